@@ -1,0 +1,1 @@
+"""Wire models and shared vocabularies of the garment digitization service."""

@@ -1,0 +1,170 @@
+"""A small binary glTF 2.0 writer for skinned, optionally textured meshes.
+
+trimesh writes meshes and textures but not skins; the avatar and the templates need both.
+"""
+
+import io
+import json
+import struct
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+from PIL import Image
+
+from services.factory.preview import vertex_normals
+
+FLOAT, UINT, USHORT = 5126, 5125, 5123
+ARRAY_BUFFER, ELEMENT_ARRAY_BUFFER = 34962, 34963
+
+
+@dataclass
+class Skeleton:
+    names: list[str]
+    parents: np.ndarray  # (b,) int, parents[i] < i
+    bone_rest: np.ndarray  # (b, 4, 4) world transforms in the bind pose
+    bone_posed: np.ndarray | None = None  # (b, 4, 4) world transforms to show, or bind pose
+
+
+@dataclass
+class MeshPart:
+    name: str
+    vertices: np.ndarray  # (n, 3) float
+    faces: np.ndarray  # (m, 3) int
+    uv: np.ndarray | None = None  # (n, 2), glTF convention
+    texture: np.ndarray | None = None  # (h, w, 3) uint8
+    joints: np.ndarray | None = None  # (n, 4) int
+    weights: np.ndarray | None = None  # (n, 4) float
+    color: tuple[float, float, float, float] = (0.8, 0.8, 0.8, 1.0)
+
+
+def _quaternion(r: np.ndarray) -> list[float]:
+    """(x, y, z, w) of a rotation matrix (orthonormalised first)."""
+    u, _, vt = np.linalg.svd(r)
+    r = u @ vt
+    w = np.sqrt(max(0.0, 1.0 + np.trace(r))) / 2.0
+    if w > 1e-6:
+        x = (r[2, 1] - r[1, 2]) / (4 * w)
+        y = (r[0, 2] - r[2, 0]) / (4 * w)
+        z = (r[1, 0] - r[0, 1]) / (4 * w)
+    else:
+        i = int(np.argmax(np.diag(r)))
+        j, k = (i + 1) % 3, (i + 2) % 3
+        q = np.zeros(3)
+        q[i] = np.sqrt(max(0.0, 1.0 + r[i, i] - r[j, j] - r[k, k])) / 2.0
+        q[j] = (r[j, i] + r[i, j]) / (4 * q[i])
+        q[k] = (r[k, i] + r[i, k]) / (4 * q[i])
+        w = (r[k, j] - r[j, k]) / (4 * q[i])
+        x, y, z = q
+    q = np.array([x, y, z, w])
+    return (q / np.linalg.norm(q)).tolist()
+
+
+class _Builder:
+    def __init__(self) -> None:
+        self.blob = bytearray()
+        self.gltf: dict = {
+            "asset": {"version": "2.0", "generator": "garment-digitizer"},
+            "buffers": [],
+            "bufferViews": [],
+            "accessors": [],
+        }
+
+    def view(self, data: bytes, target: int | None = None) -> int:
+        while len(self.blob) % 4:
+            self.blob.append(0)
+        entry = {"buffer": 0, "byteOffset": len(self.blob), "byteLength": len(data)}
+        if target:
+            entry["target"] = target
+        self.blob.extend(data)
+        self.gltf["bufferViews"].append(entry)
+        return len(self.gltf["bufferViews"]) - 1
+
+    def accessor(self, array: np.ndarray, component: int, kind: str, target: int | None, bounds: bool = False) -> int:
+        dtype = {FLOAT: "<f4", UINT: "<u4", USHORT: "<u2"}[component]
+        array = np.ascontiguousarray(array, dtype=dtype)
+        entry = {
+            "bufferView": self.view(array.tobytes(), target),
+            "componentType": component,
+            "count": int(array.shape[0]) if kind != "SCALAR" else int(array.size),
+            "type": kind,
+        }
+        if bounds:
+            entry["min"] = array.min(axis=0).tolist()
+            entry["max"] = array.max(axis=0).tolist()
+        self.gltf["accessors"].append(entry)
+        return len(self.gltf["accessors"]) - 1
+
+
+def write_glb(path: Path, parts: list[MeshPart], skeleton: Skeleton | None = None) -> None:
+    b = _Builder()
+    g = b.gltf
+    g["meshes"], g["materials"], g["nodes"] = [], [], []
+    scene_nodes = []
+    skin_index = None
+    if skeleton is not None:
+        posed = skeleton.bone_rest if skeleton.bone_posed is None else skeleton.bone_posed
+        for i, name in enumerate(skeleton.names):
+            p = skeleton.parents[i]
+            local = posed[i] if p < 0 else np.linalg.inv(posed[p]) @ posed[i]
+            g["nodes"].append({
+                "name": name,
+                "translation": local[:3, 3].tolist(),
+                "rotation": _quaternion(local[:3, :3]),
+            })
+        for i, p in enumerate(skeleton.parents):
+            if p >= 0:
+                g["nodes"][p].setdefault("children", []).append(i)
+        ibm = np.linalg.inv(skeleton.bone_rest).transpose(0, 2, 1).reshape(-1, 16)  # column-major
+        g["skins"] = [{
+            "joints": list(range(len(skeleton.names))),
+            "inverseBindMatrices": b.accessor(ibm, FLOAT, "MAT4", None),
+            "skeleton": 0,
+        }]
+        skin_index = 0
+        scene_nodes.append(0)
+    for part in parts:
+        v = np.asarray(part.vertices, np.float64)
+        attributes = {
+            "POSITION": b.accessor(v, FLOAT, "VEC3", ARRAY_BUFFER, bounds=True),
+            "NORMAL": b.accessor(vertex_normals(v, part.faces), FLOAT, "VEC3", ARRAY_BUFFER),
+        }
+        material = {"name": part.name, "pbrMetallicRoughness": {"metallicFactor": 0.0, "roughnessFactor": 0.9}}
+        if part.uv is not None:
+            attributes["TEXCOORD_0"] = b.accessor(part.uv, FLOAT, "VEC2", ARRAY_BUFFER)
+        if part.texture is not None:
+            png = io.BytesIO()
+            Image.fromarray(part.texture).save(png, format="PNG")
+            g.setdefault("images", []).append({"bufferView": b.view(png.getvalue()), "mimeType": "image/png"})
+            g.setdefault("samplers", [{"magFilter": 9729, "minFilter": 9987}])
+            g.setdefault("textures", []).append({"sampler": 0, "source": len(g["images"]) - 1})
+            material["pbrMetallicRoughness"]["baseColorTexture"] = {"index": len(g["textures"]) - 1}
+        else:
+            material["pbrMetallicRoughness"]["baseColorFactor"] = list(part.color)
+        if part.joints is not None and skin_index is not None:
+            attributes["JOINTS_0"] = b.accessor(part.joints, USHORT, "VEC4", ARRAY_BUFFER)
+            w = np.asarray(part.weights, np.float64)
+            attributes["WEIGHTS_0"] = b.accessor(w / w.sum(axis=1, keepdims=True), FLOAT, "VEC4", ARRAY_BUFFER)
+        g["materials"].append(material)
+        indices = b.accessor(np.asarray(part.faces).ravel(), UINT, "SCALAR", ELEMENT_ARRAY_BUFFER)
+        g["meshes"].append({
+            "name": part.name,
+            "primitives": [{"attributes": attributes, "indices": indices, "material": len(g["materials"]) - 1}],
+        })
+        node = {"name": part.name, "mesh": len(g["meshes"]) - 1}
+        if part.joints is not None and skin_index is not None:
+            node["skin"] = skin_index
+        g["nodes"].append(node)
+        scene_nodes.append(len(g["nodes"]) - 1)
+    g["scenes"] = [{"nodes": scene_nodes}]
+    g["scene"] = 0
+    while len(b.blob) % 4:
+        b.blob.append(0)
+    g["buffers"].append({"byteLength": len(b.blob)})
+    text = json.dumps(g, separators=(",", ":")).encode()
+    text += b" " * ((4 - len(text) % 4) % 4)
+    total = 12 + 8 + len(text) + 8 + len(b.blob)
+    with open(path, "wb") as f:
+        f.write(struct.pack("<III", 0x46546C67, 2, total))
+        f.write(struct.pack("<II", len(text), 0x4E4F534A) + text)
+        f.write(struct.pack("<II", len(b.blob), 0x004E4942) + bytes(b.blob))
