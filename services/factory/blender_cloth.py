@@ -75,8 +75,10 @@ def simulate(job):
     s.sewing_force_max = 0.0
     s.rest_shape_key = rest
     if shrink.max() > 0:
+        # Shrinking runs from shrink_min (weight 0) to shrink_max (weight 1) of the group.
         s.vertex_group_shrink = "shrink"
-        s.shrink_min = float(shrink.max())
+        s.shrink_min = 0.0
+        s.shrink_max = float(shrink.max())
     c = cloth.collision_settings
     c.collision_quality = 3
     c.distance_min = 0.004

@@ -25,7 +25,7 @@ VERSION = 1
 ATLAS_SIZE = 1024
 SPACING = {GarmentType.tshirt: 0.02, GarmentType.trousers: 0.022}
 PRESET_SCHEDULE = Schedule(sew=1, settle=30, morph=0, final=0)
-SKIN_MARGIN = 0.003
+SKIN_MARGIN = 0.006  # clear of the skin, so LBS posing does not sink cloth into it
 
 
 def stitch(vertices: np.ndarray, mesh: PatternMesh, iterations: int = 40) -> np.ndarray:
