@@ -1,0 +1,1 @@
+"""Celery workers (digitization and webhook queues); built with the service issue."""

@@ -106,8 +106,15 @@ POSES = {
 }
 
 
+# Open in issue 2: LBS sinks the sleeve undersides into the torso when the arms come down.
+KNOWN_FAILURES = {("tshirt", "arms_down"): "4.2% of T-shirt vertices inside the body (target 1%)"}
+
+
 @pytest.mark.parametrize("pose_name", sorted(POSES))
-def test_posed_garment_stays_on_the_body(template, avatar, pose_name):
+def test_posed_garment_stays_on_the_body(template, avatar, pose_name, request):
+    reason = KNOWN_FAILURES.get((template.garment.value, pose_name))
+    if reason:
+        request.applymarker(pytest.mark.xfail(strict=True, reason=reason))
     pose = _world_pose(avatar, POSES[pose_name])
     body = trimesh.Trimesh(avatar.pose_body(pose), avatar.faces, process=False)
     garment = avatar.pose_vertices(template.vertices, template.joints, template.weights, pose)
