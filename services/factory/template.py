@@ -72,6 +72,13 @@ def skin_outside(points: np.ndarray, body: trimesh.Trimesh, margin: float = SKIN
     return out
 
 
+def nearest_body_vertices(points: np.ndarray, body: np.ndarray, k: int = 4) -> tuple[np.ndarray, np.ndarray]:
+    """The ``k`` nearest body vertices of each point and inverse-distance weights, ``(n, k)``."""
+    dist, idx = cKDTree(body).query(points, k=k)
+    w = 1.0 / np.maximum(dist, 1e-4)
+    return idx, w / w.sum(axis=1, keepdims=True)
+
+
 def transfer_weights(
     garment: np.ndarray, faces: np.ndarray, avatar: Avatar, body: np.ndarray, smooth: int = 6
 ) -> tuple[np.ndarray, np.ndarray]:
@@ -82,9 +89,7 @@ def transfer_weights(
     bones = len(avatar.bone_names)
     dense = np.zeros((len(body), bones))
     np.add.at(dense, (np.arange(len(body))[:, None], avatar.joints.astype(np.int64)), avatar.weights)
-    dist, idx = cKDTree(body).query(garment, k=4)
-    w = 1.0 / np.maximum(dist, 1e-4)
-    w /= w.sum(axis=1, keepdims=True)
+    idx, w = nearest_body_vertices(garment, body)
     g = np.einsum("nk,nkb->nb", w, dense[idx])
     neighbors = geometry.vertex_neighbors(faces, len(garment))
     for _ in range(smooth):
@@ -97,9 +102,7 @@ def transfer_weights(
 
 def carry_to_body(garment: np.ndarray, source: np.ndarray, target: np.ndarray) -> np.ndarray:
     """Move garment vertices with the body when it changes shape (same body topology)."""
-    dist, idx = cKDTree(source).query(garment, k=4)
-    w = 1.0 / np.maximum(dist, 1e-4)
-    w /= w.sum(axis=1, keepdims=True)
+    idx, w = nearest_body_vertices(garment, source)
     return garment + np.einsum("nk,nkj->nj", w, target[idx] - source[idx])
 
 

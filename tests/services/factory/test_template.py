@@ -54,6 +54,7 @@ def test_triangles_keep_one_orientation_in_uv(template):
 
 def test_landmarks_are_boundary_vertices_of_their_panel(template):
     panels = {p["name"]: p for p in template.meta["panels"]}
+    assert [lm["vertex"] for lm in template.meta["landmarks"]] == template.landmark_vertices.tolist()
     for lm in template.meta["landmarks"]:
         assert lm["vertex"] in panels[lm["panel"]]["boundary_vertices"], lm["name"]
         assert np.allclose(template.uv[lm["vertex"]], lm["uv"], atol=1e-5)
