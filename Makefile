@@ -7,12 +7,17 @@ GARMENT ?= both
 
 .PHONY: setup setup-factory test test-slow assets clean
 
-setup: $(VENV)/.installed
+setup: $(VENV)/.installed node_modules/.installed
 
 $(VENV)/.installed: pyproject.toml constraints.txt
 	test -x $(PY) || $(PYTHON) -m venv $(VENV)
 	$(PY) -m pip install -q --upgrade pip
 	$(PY) -m pip install -q -c constraints.txt -e '.[dev]'
+	touch $@
+
+# The Khronos glTF validator, used by the tests.
+node_modules/.installed: package.json package-lock.json
+	npm ci --no-audit --no-fund --silent
 	touch $@
 
 # torch, anny and Blender: only needed to rebuild assets, data and models.
@@ -38,4 +43,4 @@ assets: setup-factory
 	$(PY) -m services.factory.assets --garment $(GARMENT)
 
 clean:
-	rm -rf $(VENV) $(BVENV) .pytest_cache
+	rm -rf $(VENV) $(BVENV) .pytest_cache node_modules

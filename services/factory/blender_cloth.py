@@ -8,7 +8,9 @@ JOB.npz holds ``body (k, nb, 3)``: body shapes to blend through (key 0 is the st
 next one is reached over ``morph_frames``), ``body_faces``, ``garment (n, 3)`` initial
 positions, ``rest (n, 3)`` flat pattern (the cloth's rest shape), ``faces``, ``seams
 (s, 2)`` sewn vertex pairs, ``shrink (n,)`` per-vertex shrink factor, and the schedule:
-``sew_frames`` (gravity off), ``settle_frames``, ``morph_frames``, ``final_frames``.
+``sew_frames`` (gravity off), ``settle_frames``, ``morph_frames``, ``final_frames``; and
+the fabric: ``quality`` (solver steps per frame), ``mass`` (kg per vertex), ``tension``,
+``shear``, ``bending`` (Blender's stiffness units), ``sewing_force`` (0: unbounded).
 OUT.npz gets ``snapshots (k, n, 3)``: the garment after settling on every body key.
 """
 
@@ -55,8 +57,13 @@ def simulate(job):
 
     garment = _mesh_object("garment", job["garment"], job["faces"], job["seams"])
     garment.shape_key_add(name="basis")
+    # The rest shape is the flat pattern. Blender 4.5 ignores ``rest_shape_key`` here (the
+    # cloth keeps its start lengths), so the pattern is a shape key switched on at frame 2
+    # with a dynamic base mesh: rest lengths follow the input mesh, positions stay simulated.
     rest = garment.shape_key_add(name="pattern")
     rest.data.foreach_set("co", job["rest"].astype(np.float32).ravel())
+    _keyframe(rest, "value", 1, 0.0)
+    _keyframe(rest, "value", 2, 1.0)
     group = garment.vertex_groups.new(name="shrink")
     shrink = job["shrink"]
     for i in np.flatnonzero(shrink > 0):
@@ -64,16 +71,16 @@ def simulate(job):
 
     cloth = garment.modifiers.new("cloth", "CLOTH")
     s = cloth.settings
-    s.quality = 8
-    s.mass = 0.03  # kg per vertex: light enough that gravity does not pull seams open
+    s.quality = int(job["quality"])
+    s.mass = float(job["mass"])
     s.air_damping = 2.0
-    s.tension_stiffness = s.compression_stiffness = 40.0
-    s.shear_stiffness = 8.0
-    s.bending_stiffness = 1.0
+    s.tension_stiffness = s.compression_stiffness = float(job["tension"])
+    s.shear_stiffness = float(job["shear"])
+    s.bending_stiffness = float(job["bending"])
     s.tension_damping = s.compression_damping = s.shear_damping = 5.0
     s.use_sewing_springs = True
-    s.sewing_force_max = 0.0
-    s.rest_shape_key = rest
+    s.sewing_force_max = float(job["sewing_force"])  # 0: unbounded
+    s.use_dynamic_mesh = True
     if shrink.max() > 0:
         # Shrinking runs from shrink_min (weight 0) to shrink_max (weight 1) of the group.
         s.vertex_group_shrink = "shrink"

@@ -9,6 +9,7 @@ from pathlib import Path
 
 import numpy as np
 
+from services.factory.npz import save_npz
 from services.pipeline import skinning
 
 # Phenotype values in [0, 1]. In anny gender 0 is male and 1 female, and age interpolates
@@ -124,5 +125,5 @@ def build_avatar(out_dir: Path) -> dict:
     }
     out_dir.mkdir(parents=True, exist_ok=True)
     (out_dir / "avatar.json").write_text(json.dumps(meta, indent=1) + "\n")
-    np.savez_compressed(out_dir / "avatar.npz", **arrays)
+    save_npz(out_dir / "avatar.npz", arrays)
     return meta

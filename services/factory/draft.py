@@ -16,6 +16,9 @@ from services.pipeline.avatar import Avatar
 EASE_CHEST = 0.03  # per quarter of the girth
 EASE_HIP = 0.02
 LIFT = 0.012  # collar and shoulder seams sit this far above the skin
+# The simulation keeps cloth 8 mm off the skin (4 mm body + 4 mm cloth collision distance),
+# which adds this much to every girth the garment has to go around.
+CLEARANCE = 2 * np.pi * 0.008
 
 
 def _parts(avatar: Avatar) -> tuple[np.ndarray, np.ndarray]:
@@ -80,14 +83,15 @@ def trousers_measurements(avatar: Avatar, body: np.ndarray, bones: np.ndarray) -
     hip_joint = float(bones[avatar.bone_index["upperleg01.L"], 1, 3])
     knee_y = float(bones[avatar.bone_index["lowerleg01.L"], 1, 3])
     ankle_y = float(bones[avatar.bone_index["foot.L"], 1, 3])
-    crotch_y = crotch_height(lower) - 0.025
+    crotch_y = crotch_height(lower) - 0.045
     waist_y = hip_joint + 0.09
     hip_y = float(max(np.linspace(crotch_y + 0.06, waist_y - 0.04, 8), key=lambda y: section(lower, y).perimeter))
     hip = section(lower, hip_y).perimeter
-    waist = section(lower, waist_y).perimeter
+    # The elastic waistband grips; the cloth above the hips must still go around the belly.
+    waist = max(section(lower, y).perimeter for y in np.linspace(hip_y, waist_y, 6))
     left = lower[lower[:, 0] > 0.005]
     thigh = section(left, crotch_y - 0.03).perimeter
-    knee = section(left, knee_y).perimeter
+    knee = max(section(left, y).perimeter for y in np.linspace(knee_y - 0.2, knee_y, 5))  # knee or calf
     hem_y = ankle_y + 0.03
     m = {
         "waist_y": waist_y,
@@ -101,12 +105,12 @@ def trousers_measurements(avatar: Avatar, body: np.ndarray, bones: np.ndarray) -
         "waist_girth_body": waist,
         "thigh_girth_body": thigh,
     }
-    for kind, shift, ext in (("front", -0.01, 0.045), ("back", 0.01, 0.09)):
-        m[f"{kind}_waist_half"] = waist / 4 + EASE_HIP / 2 + shift
-        m[f"{kind}_hip_half"] = hip / 4 + EASE_HIP + shift
+    for kind, shift, ext in (("front", -0.01, 0.05), ("back", 0.01, 0.10)):
+        m[f"{kind}_waist_half"] = (waist + CLEARANCE) / 4 + EASE_HIP / 2 + shift
+        m[f"{kind}_hip_half"] = (hip + CLEARANCE) / 4 + EASE_HIP + shift
         m[f"{kind}_crotch_ext"] = ext
-        m[f"{kind}_thigh"] = thigh / 2 + 0.04 + 2 * shift
-        m[f"{kind}_knee"] = knee / 2 + 0.05 + 2 * shift
-        m[f"{kind}_hem"] = knee / 2 + 0.03 + 2 * shift
+        m[f"{kind}_thigh"] = (thigh + CLEARANCE) / 2 + 0.04 + 2 * shift
+        m[f"{kind}_knee"] = (knee + CLEARANCE) / 2 + 0.05 + 2 * shift
+        m[f"{kind}_hem"] = (knee + CLEARANCE) / 2 + 0.03 + 2 * shift
         m[f"{kind}_center_x"] = 0.008 if kind == "front" else 0.025
     return m

@@ -8,7 +8,7 @@ import os
 import subprocess
 import tempfile
 import time
-from dataclasses import dataclass
+from dataclasses import asdict, dataclass
 from pathlib import Path
 
 import numpy as np
@@ -27,6 +27,18 @@ class Schedule:
     final: int = 24
 
 
+@dataclass(frozen=True)
+class Fabric:
+    """Cloth material in Blender's units; ``mass`` is per vertex."""
+
+    mass: float = 0.03
+    tension: float = 40.0
+    shear: float = 8.0
+    bending: float = 1.0
+    quality: int = 8
+    sewing_force: float = 0.0  # 0: unbounded
+
+
 def blender_python() -> str:
     return os.environ.get("BLENDER_PYTHON", str(ROOT / ".venv-blender" / "bin" / "python"))
 
@@ -40,6 +52,7 @@ def drape(
     seams: np.ndarray,
     shrink: np.ndarray,
     schedule: Schedule,
+    fabric: Fabric = Fabric(),
 ) -> tuple[np.ndarray, float]:
     """Simulate and return the garment after settling on each body key.
 
@@ -73,6 +86,7 @@ def drape(
             settle_frames=schedule.settle,
             morph_frames=schedule.morph,
             final_frames=schedule.final,
+            **asdict(fabric),
         )
         start = time.perf_counter()
         proc = subprocess.run(

@@ -16,8 +16,9 @@ from scipy.spatial import cKDTree
 
 from api_schemas.garments import GarmentType, flip_name
 from services.factory import draft, pattern, placement
-from services.factory.drape import Schedule, drape
+from services.factory.drape import Fabric, Schedule, drape
 from services.factory.mesher import PatternMesh, mesh_pattern, pack_uv
+from services.factory.npz import save_npz
 from services.pipeline import geometry
 from services.pipeline.avatar import Avatar
 
@@ -25,6 +26,7 @@ VERSION = 1
 ATLAS_SIZE = 1024
 SPACING = {GarmentType.tshirt: 0.02, GarmentType.trousers: 0.022}
 PRESET_SCHEDULE = Schedule(sew=1, settle=30, morph=0, final=0)
+FABRIC = {GarmentType.tshirt: Fabric(), GarmentType.trousers: Fabric()}
 SKIN_MARGIN = 0.006  # clear of the skin, so LBS posing does not sink cloth into it
 
 
@@ -125,19 +127,22 @@ def drape_quality(
     }
 
 
-def build_template(garment: GarmentType, avatar: Avatar, out_dir: Path, log=print) -> dict:
+def build_template(
+    garment: GarmentType, avatar: Avatar, out_dir: Path, log=print, fabric: Fabric | None = None
+) -> dict:
     tpose = avatar.named_pose("tpose")
     body_t = avatar.pose_body(tpose)
     bones_t = avatar.posed_bones(tpose)
     body_a = avatar.bodies["default"].vertices.astype(np.float64)
     if garment is GarmentType.tshirt:
-        m = draft.tshirt_measurements(avatar, body_t, bones_t)
-        pat, place = pattern.tshirt_pattern(m), placement.place_tshirt
+        measure, draw, place = draft.tshirt_measurements, pattern.tshirt_pattern, placement.place_tshirt
         shrink_edges = ()
     else:
-        m = draft.trousers_measurements(avatar, body_t, bones_t)
-        pat, place = pattern.trousers_pattern(m), placement.place_trousers
+        measure, draw, place = draft.trousers_measurements, pattern.trousers_pattern, placement.place_trousers
         shrink_edges = ("waist",)  # an elastic waistband holds the trousers up
+    # Rounded to 0.01 mm so that template.json holds exactly what the pattern was drawn from.
+    m = {k: round(float(v), 5) for k, v in measure(avatar, body_t, bones_t).items()}
+    pat = draw(m)
     mesh = mesh_pattern(pat, SPACING[garment])
     uv, boxes = pack_uv(mesh)
     body_t_mesh = trimesh.Trimesh(body_t, avatar.faces, process=False)
@@ -147,9 +152,9 @@ def build_template(garment: GarmentType, avatar: Avatar, out_dir: Path, log=prin
     for (panel_name, edge_name), ids in mesh.edge_vertices.items():
         if edge_name in shrink_edges:
             shrink[ids] = 0.06
-    schedule = Schedule()
+    schedule, fabric = Schedule(), fabric or FABRIC[garment]
     snaps, seconds = drape(np.stack([body_t, body_a]), avatar.faces, start, rest, mesh.faces,
-                           mesh.seam_pairs, shrink, schedule)
+                           mesh.seam_pairs, shrink, schedule, fabric)
     body_a_mesh = trimesh.Trimesh(body_a, avatar.faces, process=False)
     quality_args = (mesh.points, mesh.faces, mesh.seam_pairs)
     raw = drape_quality(snaps[-1].astype(np.float64), *quality_args, body_a_mesh)
@@ -179,7 +184,7 @@ def build_template(garment: GarmentType, avatar: Avatar, out_dir: Path, log=prin
         target = body.vertices.astype(np.float64)
         carried = carry_to_body(draped, body_a, target)
         snap, sec = drape(target[None], avatar.faces, carried, rest, mesh.faces, mesh.seam_pairs,
-                          shrink, PRESET_SCHEDULE)
+                          shrink, PRESET_SCHEDULE, fabric)
         target_mesh = trimesh.Trimesh(target, avatar.faces, process=False)
         final = skin_outside(stitch(snap[-1].astype(np.float64), mesh), target_mesh)
         quality[name] = drape_quality(final, *quality_args, target_mesh)
@@ -220,10 +225,10 @@ def build_template(garment: GarmentType, avatar: Avatar, out_dir: Path, log=prin
         "panels": panels,
         "seams": [{"a": {"panel": s.a[0], "edge": s.a[1]}, "b": {"panel": s.b[0], "edge": s.b[1]}}
                   for s in pat.seams],
-        "measurements": {k: round(float(v), 5) for k, v in m.items()},
+        "measurements": m,
         "drape": {
             "schedule": asdict(schedule),
-            "simulation_seconds": round(seconds, 1),
+            "fabric": asdict(fabric),
             "raw_simulation": raw,
             "quality": quality,
         },
@@ -231,5 +236,5 @@ def build_template(garment: GarmentType, avatar: Avatar, out_dir: Path, log=prin
     }
     out_dir.mkdir(parents=True, exist_ok=True)
     (out_dir / "template.json").write_text(json.dumps(meta, indent=1) + "\n")
-    np.savez_compressed(out_dir / "template.npz", **arrays)
+    save_npz(out_dir / "template.npz", arrays)
     return meta

@@ -1,0 +1,57 @@
+import json
+import subprocess
+from pathlib import Path
+
+import numpy as np
+import pytest
+import trimesh
+
+from services.factory.gltf import MeshPart, Skeleton, write_glb
+
+ROOT = Path(__file__).resolve().parents[3]
+COMMITTED = [
+    "models/avatars/avatar_apose.glb",
+    "models/avatars/avatar_tpose.glb",
+    "models/templates/tshirt/garment.glb",
+    "models/templates/trousers/garment.glb",
+]
+
+
+def validate(*paths: Path) -> list[dict]:
+    """Run the Khronos glTF validator (npm ``gltf-validator``) on GLB files."""
+    proc = subprocess.run(
+        ["node", str(ROOT / "tools" / "validate_gltf.mjs"), *map(str, paths)],
+        capture_output=True, text=True, cwd=ROOT,
+    )
+    reports = [json.loads(line) for line in proc.stdout.splitlines()]
+    assert len(reports) == len(paths), proc.stderr
+    return reports
+
+
+@pytest.mark.parametrize("path", COMMITTED)
+def test_committed_glbs_have_no_validator_errors(path):
+    (report,) = validate(ROOT / path)
+    assert report["numErrors"] == 0, report["errors"]
+
+
+def test_skinned_textured_glb_round_trips(tmp_path):
+    rest = np.tile(np.eye(4), (2, 1, 1))
+    rest[1, 1, 3] = 1.0
+    posed = rest.copy()
+    posed[1, :3, :3] = [[0.0, -1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, 1.0]]
+    vertices = np.array([[0.0, 0.0, 0.0], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [1.0, 1.0, 0.0]])
+    faces = np.array([[0, 1, 2], [1, 3, 2]])
+    part = MeshPart(
+        "quad", vertices, faces,
+        uv=np.array([[0.0, 1.0], [1.0, 1.0], [0.0, 0.0], [1.0, 0.0]]),
+        texture=np.full((8, 8, 3), 200, np.uint8),
+        joints=np.array([[0, 0, 0, 0], [0, 0, 0, 0], [1, 0, 0, 0], [1, 0, 0, 0]]),
+        weights=np.tile([1.0, 0.0, 0.0, 0.0], (4, 1)),
+    )
+    path = tmp_path / "quad.glb"
+    write_glb(path, [part], Skeleton(["root", "tip"], np.array([-1, 0]), rest, posed))
+    (report,) = validate(path)
+    assert report["numErrors"] == 0, report["errors"]
+    loaded = trimesh.load(path, force="mesh")
+    assert len(loaded.faces) == 2
+    assert np.allclose(np.sort(loaded.bounds.ravel()), np.sort([[0, 0, 0], [1, 1, 0]], axis=None))
