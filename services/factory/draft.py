@@ -70,7 +70,7 @@ def tshirt_measurements(avatar: Avatar, body: np.ndarray, bones: np.ndarray) -> 
         "sleeve_width": float(sleeve_width),
         "cuff_width": float(min(sleeve_width * 0.95, max(2 * np.pi * (r_cuff + 0.03), sleeve_width * 0.85))),
         "sleeve_length": 0.19,
-        "cap_height": 0.035,
+        "cap_height": 0.07,  # a relaxed cap: the sleeve is sewn in T-pose but worn in A-pose
         "chest_girth_body": chest.perimeter,
         "hip_girth_body": hip.perimeter,
     }

@@ -29,6 +29,8 @@ class Panel:
     name: str
     facing: str  # "front" | "back"
     edges: tuple[Edge, ...]
+    mirror_of: str | None = None  # meshed as the mirror image of this panel
+    symmetric: bool = False  # mirror-symmetric about x = 0, outline starting on that line
 
     def edge(self, name: str) -> Edge:
         for e in self.edges:
@@ -95,13 +97,13 @@ def bezier(p0, p1, p2, p3, count: int = 24) -> np.ndarray:
     )
 
 
-def mirror_panel(panel: Panel, name: str, facing: str, rename: dict[str, str]) -> Panel:
-    """Mirror ``x -> -x``; edge order and directions are reversed to stay counter-clockwise."""
-    edges = tuple(
-        Edge(rename.get(e.name, e.name), (e.points * [-1.0, 1.0])[::-1].copy())
-        for e in reversed(panel.edges)
-    )
-    return Panel(name, facing, edges)
+def mirror_panel(panel: Panel, name: str, facing: str) -> Panel:
+    """Mirror ``x -> -x``; edge order and directions are reversed to stay counter-clockwise.
+
+    Edge names are kept: mirroring a left piece gives the right one with the same edges.
+    """
+    edges = tuple(Edge(e.name, (e.points * [-1.0, 1.0])[::-1].copy()) for e in reversed(panel.edges))
+    return Panel(name, facing, edges, mirror_of=panel.name)
 
 
 # --- T-shirt ------------------------------------------------------------------------------
@@ -138,7 +140,7 @@ def _torso_panel(name: str, facing: str, m: dict[str, float], neck_drop: float, 
         Edge(f"hem_{o}", line((-Wh, yh), (0.0, yh))),
     )
     assert abs(ynf - neck_half[-1, 1]) < 1e-9
-    return Panel(name, facing, edges)
+    return Panel(name, facing, edges, symmetric=True)
 
 
 def _sleeve_panel(name: str, m: dict[str, float], plus: str) -> Panel:
@@ -165,7 +167,7 @@ def tshirt_pattern(m: dict[str, float]) -> Pattern:
     back = _torso_panel("back", "back", m, m["back_neck_drop"], plus_side="r")
     # Seen from outside with the cap up, the left sleeve has the back at +x, the right the front.
     sleeve_l = _sleeve_panel("sleeve_l", m, plus="back")
-    sleeve_r = _sleeve_panel("sleeve_r", m, plus="front")
+    sleeve_r = mirror_panel(sleeve_l, "sleeve_r", "front")
     seams = []
     for s in ("l", "r"):
         seams += [
@@ -252,8 +254,8 @@ def _trouser_half(name: str, facing: str, m: dict[str, float], kind: str) -> Pan
 def trousers_pattern(m: dict[str, float]) -> Pattern:
     front_l = _trouser_half("front_l", "front", m, "front")
     back_r = _trouser_half("back_r", "back", m, "back")
-    front_r = mirror_panel(front_l, "front_r", "front", {})
-    back_l = mirror_panel(back_r, "back_l", "back", {})
+    front_r = mirror_panel(front_l, "front_r", "front")
+    back_l = mirror_panel(back_r, "back_l", "back")
     seams = []
     for s in ("l", "r"):
         seams += [

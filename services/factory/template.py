@@ -63,6 +63,32 @@ def stitch(vertices: np.ndarray, mesh: PatternMesh, iterations: int = 40) -> np.
     return vertices + shift
 
 
+def symmetrize(vertices: np.ndarray, mesh: PatternMesh) -> np.ndarray:
+    """Make a drape mirror-symmetric by mirroring its better half onto the other.
+
+    The avatar is symmetric but the cloth solver is not quite, so a sleeve can twist one
+    way on one arm only. Of the two halves, the one with more faces within 20% of their
+    pattern area is kept; vertices on the centre line (their own mirror image, or sewn to it
+    as along the trousers' crotch seams) get x = 0.
+    """
+    m = mesh.mirror
+    centre = m == np.arange(len(m))
+    pairs = mesh.seam_pairs[m[mesh.seam_pairs[:, 0]] == mesh.seam_pairs[:, 1]]
+    centre[pairs.ravel()] = True
+    rest = geometry.face_areas(mesh.points, mesh.faces)
+    best, best_score = vertices, -1.0
+    for sign in (1.0, -1.0):
+        keep = sign * vertices[:, 0] > sign * vertices[m, 0]
+        out = vertices.copy()
+        out[m[keep]] = vertices[keep] * [-1.0, 1.0, 1.0]
+        out[centre, 0] = 0.0
+        ratio = geometry.face_areas(out, mesh.faces) / rest
+        score = float((np.abs(ratio - 1.0) <= 0.2).mean())
+        if score > best_score:
+            best, best_score = out, score
+    return best
+
+
 def skin_outside(points: np.ndarray, body: trimesh.Trimesh, margin: float = SKIN_MARGIN) -> np.ndarray:
     """Push points that are inside the body or closer than ``margin`` out along its normal."""
     closest, _, tri = trimesh.proximity.closest_point(body, points)
@@ -79,6 +105,11 @@ def nearest_body_vertices(points: np.ndarray, body: np.ndarray, k: int = 4) -> t
     dist, idx = cKDTree(body).query(points, k=k)
     w = 1.0 / np.maximum(dist, 1e-4)
     return idx, w / w.sum(axis=1, keepdims=True)
+
+
+def finish(simulated: np.ndarray, mesh: PatternMesh, body: trimesh.Trimesh) -> np.ndarray:
+    """Stitch, symmetrize and clear the skin: simulated cloth ``(n, 3)`` to a template drape."""
+    return skin_outside(symmetrize(stitch(simulated.astype(np.float64), mesh), mesh), body)
 
 
 def transfer_weights(
@@ -159,8 +190,8 @@ def build_template(
     quality_args = (mesh.points, mesh.faces, mesh.seam_pairs)
     raw = drape_quality(snaps[-1].astype(np.float64), *quality_args, body_a_mesh)
     log(f"{garment.value}: {len(mesh.points)} vertices, simulated in {seconds:.0f} s, raw {raw}")
-    draped = skin_outside(stitch(snaps[-1].astype(np.float64), mesh), body_a_mesh)
-    draped_t = skin_outside(stitch(snaps[0].astype(np.float64), mesh), body_t_mesh)
+    draped = finish(snaps[-1], mesh, body_a_mesh)
+    draped_t = finish(snaps[0], mesh, body_t_mesh)
     quality = {"default": drape_quality(draped, *quality_args, body_a_mesh)}
     log(f"  default: {quality['default']}")
     joints, weights = transfer_weights(draped, mesh.faces, avatar, body_a)
@@ -175,6 +206,7 @@ def build_template(
         "vertex_panel": mesh.vertex_panel.astype(np.uint8),
         "boundary": mesh.boundary,
         "seam_pairs": mesh.seam_pairs.astype(np.int32),
+        "mirror": mesh.mirror.astype(np.int32),
         "joints": joints,
         "weights": weights,
     }
@@ -186,7 +218,7 @@ def build_template(
         snap, sec = drape(target[None], avatar.faces, carried, rest, mesh.faces, mesh.seam_pairs,
                           shrink, PRESET_SCHEDULE, fabric)
         target_mesh = trimesh.Trimesh(target, avatar.faces, process=False)
-        final = skin_outside(stitch(snap[-1].astype(np.float64), mesh), target_mesh)
+        final = finish(snap[-1], mesh, target_mesh)
         quality[name] = drape_quality(final, *quality_args, target_mesh)
         arrays[f"drape.{name}"] = final.astype(np.float32)
         log(f"  {name}: settled in {sec:.0f} s, {quality[name]}")

@@ -1,5 +1,6 @@
 import numpy as np
 import pytest
+from scipy.spatial import cKDTree
 
 from api_schemas.garments import GarmentType
 from services.factory.mesher import mesh_pattern, pack_uv, resample
@@ -64,3 +65,21 @@ def test_pack_uv_keeps_one_scale_and_disjoint_boxes(rebuilt):
         for j in range(i + 1, len(names)):
             a, b = boxes[names[i]], boxes[names[j]]
             assert a[2] <= b[0] or b[2] <= a[0] or a[3] <= b[1] or b[3] <= a[1], (names[i], names[j])
+
+
+def test_mirrored_and_symmetric_panels_mesh_as_mirror_images(rebuilt):
+    _, mesh = rebuilt
+    names = [p.name for p in mesh.pattern.panels]
+    for pid, panel in enumerate(mesh.pattern.panels):
+        mine = mesh.points[mesh.vertex_panel == pid]
+        if panel.symmetric:
+            other = mine
+        elif panel.mirror_of is not None:
+            other = mesh.points[mesh.vertex_panel == names.index(panel.mirror_of)]
+        else:
+            continue
+        distance, _ = cKDTree(other).query(mine * [-1, 1])
+        assert len(mine) == len(other) and distance.max() < 1e-9, panel.name
+    edges = np.sort(np.concatenate([mesh.faces[:, [0, 1]], mesh.faces[:, [1, 2]], mesh.faces[:, [2, 0]]]), 1)
+    _, uses = np.unique(edges, axis=0, return_counts=True)
+    assert uses.max() == 2  # a manifold surface with boundary

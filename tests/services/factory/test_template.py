@@ -67,7 +67,7 @@ def test_flip_partners_are_mirror_images(template):
         partner = by_name[lm["flip"]]
         assert partner["flip"] == lm["name"] and lm["flip"] == flip_name(lm["name"])
         a, b = template.vertices[lm["vertex"]], template.vertices[partner["vertex"]]
-        assert np.allclose(a * [-1, 1, 1], b, atol=0.03), (lm["name"], a, b)
+        assert np.allclose(a * [-1, 1, 1], b, atol=0.002), (lm["name"], a, b)
         if "left" in lm["name"]:
             assert a[0] > 0  # the wearer's left is +X
 
@@ -76,6 +76,15 @@ def _default_quality(template, avatar):
     body = trimesh.Trimesh(avatar.bodies["default"].vertices, avatar.faces, process=False)
     return drape_quality(template.vertices.astype(np.float64), template.pattern, template.faces,
                          template.seam_pairs, body)
+
+
+def test_mirror_map_is_a_flip_of_mesh_and_drape(template):
+    m = template.mirror
+    assert np.array_equal(m[m], np.arange(len(m)))
+    assert np.allclose(template.pattern[m] * [-1, 1], template.pattern, atol=1e-6)
+    assert np.allclose(template.vertices[m] * [-1, 1, 1], template.vertices, atol=0.002)
+    flipped = np.sort(m[template.faces][:, ::-1], axis=1)
+    assert {tuple(f) for f in flipped} == {tuple(f) for f in np.sort(template.faces, axis=1)}
 
 
 def test_drape_seams_closed_and_outside_the_body(template, avatar):
