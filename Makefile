@@ -4,8 +4,17 @@ VENV := .venv
 BVENV := .venv-blender
 PY := $(VENV)/bin/python
 GARMENT ?= both
+OUT ?= data/synthetic
+COUNT ?= 1000
+SEED ?= 0
+SPLIT ?= train
+MODE ?= model
+WIDTH ?= 384
+HEIGHT ?= 512
+WORKERS ?= 2
+DATA ?= data/synthetic
 
-.PHONY: setup setup-factory test test-slow assets clean
+.PHONY: setup setup-factory test test-slow assets dataset contact-sheet bench clean
 
 setup: $(VENV)/.installed node_modules/.installed
 
@@ -41,6 +50,20 @@ test-slow: setup-factory
 
 assets: setup-factory
 	$(PY) -m services.factory.assets --garment $(GARMENT)
+
+dataset: setup
+	$(PY) -m services.factory.dataset --out $(OUT) --count $(COUNT) --seed $(SEED) --split $(SPLIT) \
+		--garment $(GARMENT) --mode $(MODE) --width $(WIDTH) --height $(HEIGHT) --workers $(WORKERS)
+
+# Contact sheets for docs/images: one on-model and one product-shot split.
+contact-sheet: setup
+	$(PY) -m services.factory.dataset --out build/sheet --count 16 --seed 7 --split test --no-progress
+	$(PY) -m services.factory.contact_sheet build/sheet --split test --count 16 --out docs/images/contact_sheet_model.png
+	$(PY) -m services.factory.dataset --out build/sheet-product --count 8 --seed 7 --split test --mode product --no-progress
+	$(PY) -m services.factory.contact_sheet build/sheet-product --split test --count 8 --out docs/images/contact_sheet_product.png
+
+bench: setup
+	$(PY) -m services.factory.bench
 
 clean:
 	rm -rf $(VENV) $(BVENV) .pytest_cache node_modules

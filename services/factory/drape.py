@@ -5,6 +5,7 @@ its interpreter (default ``.venv-blender/bin/python``).
 """
 
 import os
+import shutil
 import subprocess
 import tempfile
 import time
@@ -89,8 +90,11 @@ def drape(
             **asdict(fabric),
         )
         start = time.perf_counter()
+        # One CPU: Blender's threaded cloth solver then sums in a fixed order, so a rebuild
+        # reproduces the assets bit for bit.
+        pin = ["taskset", "-c", str(min(os.sched_getaffinity(0)))] if shutil.which("taskset") else []
         proc = subprocess.run(
-            [blender_python(), str(SCRIPT), str(job), str(out)],
+            [*pin, blender_python(), str(SCRIPT), str(job), str(out)],
             capture_output=True,
             text=True,
         )
