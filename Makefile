@@ -58,9 +58,9 @@ dataset: setup
 # Contact sheets for docs/images: one on-model and one product-shot split.
 contact-sheet: setup
 	$(PY) -m services.factory.dataset --out build/sheet --count 16 --seed 7 --split test --no-progress
-	$(PY) -m services.factory.contact_sheet build/sheet --split test --count 16 --out docs/images/contact_sheet_model.png
+	$(PY) -m services.factory.contact_sheet build/sheet --split test --count 16 --out docs/images/contact_sheet_model.jpg
 	$(PY) -m services.factory.dataset --out build/sheet-product --count 8 --seed 7 --split test --mode product --no-progress
-	$(PY) -m services.factory.contact_sheet build/sheet-product --split test --count 8 --out docs/images/contact_sheet_product.png
+	$(PY) -m services.factory.contact_sheet build/sheet-product --split test --count 8 --out docs/images/contact_sheet_product.jpg
 
 bench: setup
 	$(PY) -m services.factory.bench

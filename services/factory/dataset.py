@@ -57,6 +57,7 @@ class SampleRecord(BaseModel):
     hair: dict | None
     lighting: str
     background: str
+    pushed_out: dict[str, float] = {}
 
 
 def sample_paths(split_dir: Path, index: int) -> dict[str, Path]:

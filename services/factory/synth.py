@@ -191,7 +191,7 @@ class Generator:
         else:
             mode, pose = poses.sample_pose(rng, self.avatar)
         av = self.avatar
-        specs, meshes, posed_garments = {}, [], {}
+        specs, meshes, posed_garments, sunk = {}, [], {}, {}
         body_posed = self._pose(bone_rest, pose, body_rest, av.joints, av.weights)
         body_normals = vertex_normals(body_posed, av.faces)
         tree = cKDTree(body_posed)
@@ -209,7 +209,7 @@ class Generator:
                 v[:, 2] = v[:, 2] * 0.04
             else:
                 v = self._pose(bone_rest, pose, rest, t.joints, t.weights)
-                v = _push_out(v, body_posed, body_normals, tree, 0.004)
+                v, sunk[g.value] = _push_out(v, body_posed, body_normals, tree, 0.004)
             posed_garments[g] = v
             target = g in targets
             spec = textures.sample_spec(rng, c.texture_families, residue=seed % 4) if target else \
@@ -258,6 +258,8 @@ class Generator:
             "hair": None if product else {"style": hair_style, "color": hair_color.round(3).tolist()},
             "lighting": light_name,
             "background": bg_name,
+            # Share of garment vertices that LBS left inside the skin, moved back out.
+            "pushed_out": {k: round(v, 4) for k, v in sunk.items()},
         }
         return Sample(image=image, segmentation=frame.classes, uv=uv, record=record)
 
@@ -284,14 +286,17 @@ def _linear_depth(d, near: float = 0.05, far: float = 20.0):
     return 2.0 * near * far / (far + near - z * (far - near))
 
 
-def _push_out(points, body, normals, tree, margin: float) -> np.ndarray:
-    """Move garment points that LBS sank into the body back out along the skin normal."""
+def _push_out(points, body, normals, tree, margin: float) -> tuple[np.ndarray, float]:
+    """Move garment points that LBS sank into the body back out along the skin normal.
+
+    Returns the points and the share of them that were inside the skin.
+    """
     _, idx = tree.query(points)
     depth = np.einsum("ij,ij->i", points - body[idx], normals[idx])
     inside = depth < margin
     out = points.copy()
     out[inside] += (margin - depth[inside])[:, None] * normals[idx[inside]]
-    return out
+    return out, float((depth < 0).mean())
 
 
 def bleed_index(panel: np.ndarray) -> np.ndarray:
