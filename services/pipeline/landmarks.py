@@ -1,0 +1,143 @@
+"""Landmark and segmentation inference with the ONNX network: pre- and post-processing.
+
+numpy/OpenCV only. Coordinates are photo pixels (x right, y down, pixel centres at +0.5).
+The network sees the photo letterboxed to its input size; heatmaps are decoded with a
+sub-pixel quadratic fit around the peak and mapped back through the letterbox.
+"""
+
+from dataclasses import dataclass
+
+import cv2
+import numpy as np
+
+from api_schemas.garments import LANDMARK_NAMES, SEGMENTATION_CLASSES, GarmentType
+
+# Heatmap channels: the T-shirt's landmarks, then the trousers'.
+CHANNELS = {
+    GarmentType.tshirt: slice(0, len(LANDMARK_NAMES[GarmentType.tshirt])),
+    GarmentType.trousers: slice(len(LANDMARK_NAMES[GarmentType.tshirt]),
+                                len(LANDMARK_NAMES[GarmentType.tshirt]) + len(LANDMARK_NAMES[GarmentType.trousers])),
+}
+GARMENT_CLASS = {g: SEGMENTATION_CLASSES.index(g.value) for g in GarmentType}
+
+
+@dataclass(frozen=True)
+class Letterbox:
+    """Maps photo pixels to network-input pixels: ``input = photo * scale + offset``."""
+
+    scale: float
+    offset_x: float
+    offset_y: float
+
+    def to_photo(self, xy: np.ndarray) -> np.ndarray:
+        return (xy - [self.offset_x, self.offset_y]) / self.scale
+
+
+def letterbox(image: np.ndarray, size_hw: tuple[int, int], fill: int = 255) -> tuple[np.ndarray, Letterbox]:
+    """Resize ``image (h, w, 3)`` to fit ``size_hw`` keeping its aspect, padded with ``fill``."""
+    h, w = image.shape[:2]
+    H, W = size_hw
+    scale = min(H / h, W / w)
+    nh, nw = max(1, round(h * scale)), max(1, round(w * scale))
+    resized = cv2.resize(image, (nw, nh), interpolation=cv2.INTER_AREA if scale < 1 else cv2.INTER_LINEAR)
+    out = np.full((H, W, 3), fill, np.uint8)
+    oy, ox = (H - nh) // 2, (W - nw) // 2
+    out[oy : oy + nh, ox : ox + nw] = resized
+    return out, Letterbox(scale=nw / w, offset_x=float(ox), offset_y=float(oy))
+
+
+def decode_heatmaps(heatmaps: np.ndarray, stride: float) -> tuple[np.ndarray, np.ndarray]:
+    """Peak positions and values of heatmaps ``(k, h, w)``.
+
+    The peak is refined by fitting a parabola through it and its neighbours on each axis.
+    Returns ``xy (k, 2)`` in input pixels (heatmap cell centres at ``(i + 0.5) * stride``)
+    and ``peak (k,)``.
+    """
+    k, h, w = heatmaps.shape
+    flat = heatmaps.reshape(k, -1).argmax(axis=1)
+    ys, xs = np.divmod(flat, w)
+    xy = np.empty((k, 2))
+    peak = heatmaps[np.arange(k), ys, xs]
+    for i, (x, y) in enumerate(zip(xs, ys)):
+        hm = heatmaps[i]
+        dx = dy = 0.0
+        if 0 < x < w - 1:
+            left, right = hm[y, x - 1], hm[y, x + 1]
+            denom = left - 2 * hm[y, x] + right
+            dx = 0.5 * (left - right) / denom if denom < 0 else 0.0
+        if 0 < y < h - 1:
+            up, down = hm[y - 1, x], hm[y + 1, x]
+            denom = up - 2 * hm[y, x] + down
+            dy = 0.5 * (up - down) / denom if denom < 0 else 0.0
+        xy[i] = ((x + 0.5 + np.clip(dx, -0.5, 0.5)) * stride, (y + 0.5 + np.clip(dy, -0.5, 0.5)) * stride)
+    return xy, peak
+
+
+def flip_heatmaps(heatmaps: np.ndarray) -> np.ndarray:
+    """Mirror heatmaps ``(22, h, w)`` left-right and swap left/right channels."""
+    from api_schemas.garments import flip_permutation
+
+    out = heatmaps[..., ::-1].copy()
+    for g, sl in CHANNELS.items():
+        out[sl] = out[sl][flip_permutation(g)]
+    return out
+
+
+@dataclass
+class Prediction:
+    landmarks: dict[GarmentType, np.ndarray]  # (l, 4): x, y, visibility 0/1/2, confidence
+    segmentation: np.ndarray  # (h, w) uint8 class ids at the photo's resolution
+    garments: list[GarmentType]  # garments found in the photo (by parse area)
+
+
+class LandmarkModel:
+    """The ONNX landmark + parsing network with its pre- and post-processing."""
+
+    def __init__(self, path, threads: int = 1, min_confidence: float = 0.2, min_area: float = 0.02) -> None:
+        import onnxruntime as ort  # the gateway never imports this module
+
+        options = ort.SessionOptions()
+        options.intra_op_num_threads = threads
+        options.inter_op_num_threads = 1
+        options.execution_mode = ort.ExecutionMode.ORT_SEQUENTIAL
+        options.graph_optimization_level = ort.GraphOptimizationLevel.ORT_ENABLE_ALL
+        self.session = ort.InferenceSession(str(path), options, providers=["CPUExecutionProvider"])
+        shape = self.session.get_inputs()[0].shape
+        self.input_hw = (int(shape[2]), int(shape[3]))
+        self.min_confidence = min_confidence
+        self.min_area = min_area
+
+    def run(self, image: np.ndarray) -> tuple[np.ndarray, np.ndarray, Letterbox]:
+        """Raw outputs for an RGB photo: heatmaps ``(22, h, w)``, parse logits ``(6, h, w)``."""
+        boxed, box = letterbox(image, self.input_hw)
+        x = (boxed.astype(np.float32) / 255.0).transpose(2, 0, 1)[None]
+        heatmaps, parse = self.session.run(None, {self.session.get_inputs()[0].name: x})
+        return heatmaps[0], parse[0], box
+
+    def predict(self, image: np.ndarray, garment: GarmentType | str = "auto") -> Prediction:
+        """Landmarks and segmentation of an RGB photo ``(h, w, 3) uint8``."""
+        h, w = image.shape[:2]
+        heatmaps, parse, box = self.run(image)
+        stride = self.input_hw[0] / heatmaps.shape[1]
+        labels = parse.argmax(axis=0).astype(np.uint8)
+        seg_input = cv2.resize(labels, self.input_hw[::-1], interpolation=cv2.INTER_NEAREST)
+        x0, y0 = int(round(box.offset_x)), int(round(box.offset_y))
+        x1, y1 = x0 + int(round(w * box.scale)), y0 + int(round(h * box.scale))
+        segmentation = cv2.resize(seg_input[y0:y1, x0:x1], (w, h), interpolation=cv2.INTER_NEAREST)
+        if garment == "auto":
+            area = {g: float((labels == GARMENT_CLASS[g]).mean()) for g in GarmentType}
+            garments = [g for g in GarmentType if area[g] >= self.min_area]
+        else:
+            garments = [GarmentType(garment)]
+        landmarks = {}
+        for g in garments:
+            xy, peak = decode_heatmaps(heatmaps[CHANNELS[g]], stride)
+            photo = box.to_photo(xy)
+            conf = np.clip(peak, 0.0, 1.0)
+            vis = np.zeros(len(xy))
+            for i, (x, y) in enumerate(photo):
+                if conf[i] < self.min_confidence or not (0 <= x < w and 0 <= y < h):
+                    continue
+                vis[i] = 2 if segmentation[int(y), int(x)] == GARMENT_CLASS[g] else 1
+            landmarks[g] = np.column_stack([photo, vis, conf])
+        return Prediction(landmarks=landmarks, segmentation=segmentation, garments=garments)

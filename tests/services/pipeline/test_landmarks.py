@@ -1,0 +1,41 @@
+import numpy as np
+
+from api_schemas.garments import flip_permutation
+from services.pipeline.landmarks import CHANNELS, decode_heatmaps, flip_heatmaps, letterbox
+
+
+def gaussian(h: int, w: int, cx: float, cy: float, sigma: float = 1.5) -> np.ndarray:
+    """A heatmap whose cell (i, j) has its centre at ((j + 0.5), (i + 0.5)) in cell units."""
+    yy, xx = np.mgrid[0:h, 0:w] + 0.5
+    return np.exp(-((xx - cx) ** 2 + (yy - cy) ** 2) / (2 * sigma**2))
+
+
+def test_known_heatmap_decodes_to_its_subpixel_peak():
+    peaks = [(10.3, 20.7), (5.5, 5.5), (30.9, 40.1)]
+    maps = np.stack([gaussian(64, 48, x, y) for x, y in peaks])
+    xy, value = decode_heatmaps(maps, stride=4)
+    assert np.allclose(xy / 4, peaks, atol=0.08)
+    assert np.all(value > 0.8)
+
+
+def test_flip_of_heatmaps_maps_to_mirrored_swapped_points():
+    rng = np.random.default_rng(0)
+    points = rng.uniform([3, 3], [45, 61], size=(22, 2))
+    maps = np.stack([gaussian(64, 48, x, y) for x, y in points])
+    xy, _ = decode_heatmaps(flip_heatmaps(maps), stride=1)
+    expected = points.copy()
+    expected[:, 0] = 48 - expected[:, 0]
+    for g, sl in CHANNELS.items():
+        expected[sl] = expected[sl][flip_permutation(g)]
+    assert np.allclose(xy, expected, atol=0.08)
+    assert np.allclose(flip_heatmaps(flip_heatmaps(maps)), maps)
+
+
+def test_letterbox_round_trips_points():
+    image = np.zeros((1365, 1024, 3), np.uint8)
+    boxed, box = letterbox(image, (256, 192))
+    assert boxed.shape == (256, 192, 3)
+    photo = np.array([[0.0, 0.0], [1024.0, 1365.0], [512.0, 700.0]])
+    mapped = photo * box.scale + [box.offset_x, box.offset_y]
+    assert np.allclose(box.to_photo(mapped), photo)
+    assert mapped[:, 0].max() <= 192 + 1e-6 and mapped[:, 1].max() <= 256 + 1e-6
