@@ -12,9 +12,9 @@ MODE ?= model
 WIDTH ?= 384
 HEIGHT ?= 512
 WORKERS ?= 2
-DATA ?= data/synthetic
+DATA ?= data/landmarks
 
-.PHONY: setup setup-factory test test-slow assets dataset contact-sheet bench clean
+.PHONY: setup setup-factory test test-slow assets dataset contact-sheet bench train-landmarks eval-landmarks clean
 
 setup: $(VENV)/.installed node_modules/.installed
 
@@ -61,6 +61,29 @@ contact-sheet: setup
 	$(PY) -m services.factory.contact_sheet build/sheet --split test --count 16 --out docs/images/contact_sheet_model.jpg
 	$(PY) -m services.factory.dataset --out build/sheet-product --count 8 --seed 7 --split test --mode product --no-progress
 	$(PY) -m services.factory.contact_sheet build/sheet-product --split test --count 8 --out docs/images/contact_sheet_product.jpg
+
+# Landmark network: synthetic data (held-out texture families, light and bodies kept out of
+# training for the "holdout" split), training (resumable), ONNX export, evaluation.
+LM_DATA ?= data/landmarks
+LM_EPOCHS ?= 12
+LM_TRAIN := --texture-families solid,stripes,checks,plaid,dots,floral,noise,gradient,colorblock,chest_print \
+	--lighting softbox_front,key_left,key_right,high_key,dramatic \
+	--bodies default,female_slim,female_average,male_average,male_heavy
+LM_HOLD := --texture-families camouflage,text --lighting warm_window --bodies female_heavy,male_slim
+LM_GEN = $(PY) -m services.factory.dataset --width 192 --height 256 --workers $(WORKERS) --no-progress
+
+train-landmarks: setup-factory
+	$(LM_GEN) --out $(LM_DATA) --split train --count 7000 --seed 11 $(LM_TRAIN)
+	$(LM_GEN) --out $(LM_DATA)-product --split train --count 1500 --seed 12 --mode product $(LM_TRAIN)
+	$(LM_GEN) --out $(LM_DATA) --split val --count 400 --seed 11 $(LM_TRAIN)
+	$(LM_GEN) --out $(LM_DATA) --split test --count 500 --seed 11 $(LM_TRAIN)
+	$(LM_GEN) --out $(LM_DATA) --split holdout --count 500 --seed 11 $(LM_HOLD)
+	$(PY) -m services.factory.train_landmarks --data $(LM_DATA) --data $(LM_DATA)-product --val $(LM_DATA) \
+		--epochs $(LM_EPOCHS) --out models/landmarks.onnx
+	$(MAKE) eval-landmarks
+
+eval-landmarks: setup
+	$(PY) -m services.factory.eval_landmarks --data $(DATA) --split test --split holdout
 
 bench: setup
 	$(PY) -m services.factory.bench

@@ -1,0 +1,232 @@
+"""Train the landmark + parsing network on synthetic data, export it to ONNX.
+
+Usage: ``python -m services.factory.train_landmarks --data DIR [--data DIR ...] --val DIR
+--out models/landmarks.onnx [--epochs N] [--work build/landmarks]``. Resumes from the
+checkpoint in ``--work``; logs one JSON line per epoch to ``--work/log.jsonl``.
+"""
+
+import argparse
+import json
+import time
+from pathlib import Path
+
+import cv2
+import numpy as np
+import torch
+from torch.nn import functional as F
+
+from api_schemas.garments import GarmentType, flip_permutation
+from services.factory.dataset import DatasetSplit
+from services.factory.landmark_net import INPUT_HW, LANDMARKS, STRIDE, LandmarkNet
+from services.pipeline.landmarks import CHANNELS
+
+SIGMA = 1.5  # heatmap Gaussian, in heatmap cells
+
+
+def combined_landmarks(sample: dict) -> np.ndarray:
+    """All 22 landmarks ``(22, 3)`` of a sample; garments that are not targets get v = 0."""
+    out = np.zeros((LANDMARKS, 3))
+    for g, pts in sample["landmarks"].items():
+        out[CHANNELS[GarmentType(g)]] = pts
+    return out
+
+
+def flip_combined(points: np.ndarray, width: int) -> np.ndarray:
+    out = points.copy()
+    for g, sl in CHANNELS.items():
+        out[sl] = points[sl][flip_permutation(g)]
+    out[:, 0] = width - out[:, 0]
+    return out
+
+
+def augment(image, seg, points, rng):
+    """Random crop/scale/rotation, flip with the landmark swap, colour jitter, blur, noise,
+    JPEG artefacts and random erasing; the photo ends at the network's input size."""
+    H, W = INPUT_HW
+    h, w = image.shape[:2]
+    scale = rng.uniform(0.75, 1.25) * min(H / h, W / w)
+    angle = rng.uniform(-15, 15)
+    center = np.array([w / 2, h / 2]) + rng.uniform(-0.08, 0.08, 2) * [w, h]
+    m = cv2.getRotationMatrix2D(tuple(center), angle, scale)
+    m[:, 2] += np.array([W / 2, H / 2]) - center
+    image = cv2.warpAffine(image, m, (W, H), flags=cv2.INTER_LINEAR, borderValue=tuple(int(v) for v in rng.integers(0, 256, 3)))
+    seg = cv2.warpAffine(seg, m, (W, H), flags=cv2.INTER_NEAREST, borderValue=0)
+    pts = points.copy()
+    pts[:, :2] = points[:, :2] @ m[:, :2].T + m[:, 2]
+    outside = (pts[:, 0] < 0) | (pts[:, 0] >= W) | (pts[:, 1] < 0) | (pts[:, 1] >= H)
+    pts[outside, 2] = 0
+    if rng.random() < 0.5:
+        image, seg = image[:, ::-1], seg[:, ::-1]
+        pts = flip_combined(pts, W)
+    img = image.astype(np.float32)
+    img = img * rng.uniform(0.7, 1.3) + rng.uniform(-25, 25)  # contrast, brightness
+    gray = img.mean(axis=2, keepdims=True)
+    img = gray + (img - gray) * rng.uniform(0.6, 1.4)  # saturation
+    img = img * rng.uniform(0.9, 1.1, 3)  # white balance
+    if rng.random() < 0.3:
+        img = cv2.GaussianBlur(img, (0, 0), rng.uniform(0.3, 1.2))
+    img += rng.normal(0, rng.uniform(0, 6), img.shape)
+    img = np.clip(img, 0, 255).astype(np.uint8)
+    if rng.random() < 0.4:
+        ok, buf = cv2.imencode(".jpg", img, [cv2.IMWRITE_JPEG_QUALITY, int(rng.integers(25, 90))])
+        img = cv2.imdecode(buf, cv2.IMREAD_UNCHANGED)
+    if rng.random() < 0.3:  # random erasing
+        eh, ew = int(rng.uniform(0.1, 0.3) * H), int(rng.uniform(0.1, 0.3) * W)
+        y0, x0 = int(rng.integers(0, H - eh)), int(rng.integers(0, W - ew))
+        img[y0 : y0 + eh, x0 : x0 + ew] = rng.integers(0, 256, (eh, ew, 3))
+    return np.ascontiguousarray(img), np.ascontiguousarray(seg), pts
+
+
+def heatmap_targets(points: np.ndarray) -> np.ndarray:
+    """Gaussian heatmaps ``(22, H/4, W/4)`` for every landmark with visibility > 0."""
+    h, w = INPUT_HW[0] // STRIDE, INPUT_HW[1] // STRIDE
+    yy, xx = np.mgrid[0:h, 0:w] + 0.5
+    out = np.zeros((LANDMARKS, h, w), np.float32)
+    for i, (x, y, v) in enumerate(points):
+        if v > 0:
+            cx, cy = x / STRIDE, y / STRIDE
+            out[i] = np.exp(-((xx - cx) ** 2 + (yy - cy) ** 2) / (2 * SIGMA**2))
+    return out
+
+
+class Samples(torch.utils.data.Dataset):
+    def __init__(self, splits: list[DatasetSplit], train: bool, seed: int = 0) -> None:
+        self.items = [(s, i) for s in splits for i in range(len(s))]
+        self.train, self.seed, self.epoch = train, seed, 0
+
+    def __len__(self) -> int:
+        return len(self.items)
+
+    def __getitem__(self, k: int):
+        split, i = self.items[k]
+        sample = split[i]
+        image, seg, pts = sample["image"], sample["segmentation"], combined_landmarks(sample)
+        if self.train:
+            rng = np.random.default_rng([self.seed, self.epoch, k])
+            image, seg, pts = augment(image, seg, pts, rng)
+        else:
+            from services.pipeline.landmarks import letterbox
+
+            image, box = letterbox(image, INPUT_HW)
+            seg, _ = letterbox(np.repeat(seg[..., None], 3, 2), INPUT_HW, fill=0)
+            seg = seg[..., 0]
+            pts = pts.copy()
+            pts[:, :2] = pts[:, :2] * box.scale + [box.offset_x, box.offset_y]
+        h, w = INPUT_HW[0] // STRIDE, INPUT_HW[1] // STRIDE
+        seg_small = cv2.resize(seg, (w, h), interpolation=cv2.INTER_NEAREST)
+        return (
+            torch.from_numpy(image.transpose(2, 0, 1).astype(np.float32) / 255.0),
+            torch.from_numpy(heatmap_targets(pts)),
+            torch.from_numpy(seg_small.astype(np.int64)),
+            torch.from_numpy(pts.astype(np.float32)),
+        )
+
+
+def losses(model, batch):
+    image, heat, seg, _ = batch
+    h1, h2, parse = model(image, intermediate=True)
+    hm = 100.0 * (F.mse_loss(h1, heat) + F.mse_loss(h2, heat))
+    ce = F.cross_entropy(parse, seg)
+    return hm + ce, hm.item(), ce.item()
+
+
+@torch.no_grad()
+def validate(model, loader) -> dict:
+    """Normalised error of visible landmarks (heatmap argmax, input pixels) and parse mIoU."""
+    from services.pipeline.landmarks import decode_heatmaps
+
+    model.eval()
+    errors, inter, union = [], np.zeros(6), np.zeros(6)
+    for image, _, seg, pts in loader:
+        heat, parse = model(image)
+        labels = parse.argmax(1).numpy()
+        for b in range(len(image)):
+            xy, _ = decode_heatmaps(heat[b].numpy(), STRIDE)
+            p = pts[b].numpy()
+            vis = p[:, 2] == 2
+            d = (xy[vis] - p[vis, :2]) / [INPUT_HW[1], INPUT_HW[0]]
+            errors += list(np.linalg.norm(d, axis=1))
+            for c in range(6):
+                a, t = labels[b] == c, seg[b].numpy() == c
+                inter[c] += (a & t).sum()
+                union[c] += (a | t).sum()
+    model.train()
+    iou = inter / np.maximum(union, 1)
+    return {"ne": float(np.mean(errors)), "miou": float(iou.mean()), "iou": iou.round(4).tolist()}
+
+
+def export_onnx(model: LandmarkNet, path: Path) -> float:
+    """Write the ONNX file and return the largest difference from torch on a random batch."""
+    import onnxruntime as ort
+
+    model.eval()
+    x = torch.rand(1, 3, *INPUT_HW)
+    torch.onnx.export(model, (x,), str(path), input_names=["image"], output_names=["heatmaps", "parse"],
+                      opset_version=17, dynamo=False)
+    session = ort.InferenceSession(str(path), providers=["CPUExecutionProvider"])
+    with torch.no_grad():
+        ref = [t.numpy() for t in model(x)]
+    got = session.run(None, {"image": x.numpy()})
+    return float(max(np.abs(a - b).max() for a, b in zip(ref, got)))
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__)
+    parser.add_argument("--data", action="append", required=True, help="dataset dir with a train split")
+    parser.add_argument("--val", required=True, help="dataset dir with a val split")
+    parser.add_argument("--out", default="models/landmarks.onnx")
+    parser.add_argument("--work", default="build/landmarks")
+    parser.add_argument("--epochs", type=int, default=12)
+    parser.add_argument("--batch", type=int, default=16)
+    parser.add_argument("--lr", type=float, default=2e-3)
+    parser.add_argument("--width", type=int, default=32)
+    parser.add_argument("--threads", type=int, default=2)
+    args = parser.parse_args()
+    torch.set_num_threads(args.threads)
+    torch.manual_seed(0)
+    work = Path(args.work)
+    work.mkdir(parents=True, exist_ok=True)
+    train = Samples([DatasetSplit(Path(d), "train") for d in args.data], train=True)
+    val = Samples([DatasetSplit(Path(args.val), "val")], train=False)
+    loader = torch.utils.data.DataLoader(train, batch_size=args.batch, shuffle=True, num_workers=1,
+                                         generator=torch.Generator().manual_seed(0), drop_last=True,
+                                         persistent_workers=False)
+    val_loader = torch.utils.data.DataLoader(val, batch_size=32, num_workers=1)
+    model = LandmarkNet(args.width)
+    opt = torch.optim.AdamW(model.parameters(), lr=args.lr, weight_decay=1e-4)
+    total = args.epochs * len(loader)
+    sched = torch.optim.lr_scheduler.OneCycleLR(opt, max_lr=args.lr, total_steps=total, pct_start=0.1)
+    start_epoch = 0
+    ckpt = work / "checkpoint.pt"
+    if ckpt.exists():
+        state = torch.load(ckpt, weights_only=False)
+        model.load_state_dict(state["model"])
+        opt.load_state_dict(state["opt"])
+        sched.load_state_dict(state["sched"])
+        start_epoch = state["epoch"] + 1
+        print(f"resumed after epoch {state['epoch']}")
+    log = (work / "log.jsonl").open("a")
+    for epoch in range(start_epoch, args.epochs):
+        train.epoch = epoch
+        t0, sums, n = time.perf_counter(), np.zeros(3), 0
+        for batch in loader:
+            loss, hm, ce = losses(model, batch)
+            opt.zero_grad()
+            loss.backward()
+            opt.step()
+            sched.step()
+            sums += (loss.item(), hm, ce)
+            n += 1
+        metrics = validate(model, val_loader)
+        entry = {"epoch": epoch, "loss": sums[0] / n, "heatmap": sums[1] / n, "parse": sums[2] / n,
+                 "val_ne": metrics["ne"], "val_miou": metrics["miou"], "seconds": round(time.perf_counter() - t0, 1)}
+        print(json.dumps(entry), flush=True)
+        log.write(json.dumps(entry) + "\n")
+        log.flush()
+        torch.save({"model": model.state_dict(), "opt": opt.state_dict(), "sched": sched.state_dict(), "epoch": epoch}, ckpt)
+    diff = export_onnx(model, Path(args.out))
+    print(f"exported {args.out}; ONNX vs torch max difference {diff:.2e}")
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,27 @@
+import numpy as np
+import onnxruntime as ort
+import torch
+
+from services.factory.landmark_net import CLASSES, INPUT_HW, LANDMARKS, STRIDE, LandmarkNet
+from services.factory.train_landmarks import export_onnx, flip_combined, heatmap_targets
+from services.pipeline.landmarks import decode_heatmaps
+
+
+def test_onnx_export_matches_torch_on_a_batch(tmp_path):
+    torch.manual_seed(0)
+    model = LandmarkNet(width=8)
+    path = tmp_path / "net.onnx"
+    assert export_onnx(model, path) < 1e-4
+    session = ort.InferenceSession(str(path), providers=["CPUExecutionProvider"])
+    heat, parse = session.run(None, {"image": np.random.default_rng(0).random((1, 3, *INPUT_HW), np.float32)})
+    assert heat.shape == (1, LANDMARKS, INPUT_HW[0] // STRIDE, INPUT_HW[1] // STRIDE)
+    assert parse.shape == (1, CLASSES, INPUT_HW[0] // STRIDE, INPUT_HW[1] // STRIDE)
+
+
+def test_heatmap_targets_decode_back_to_their_points():
+    rng = np.random.default_rng(1)
+    pts = np.column_stack([rng.uniform(8, INPUT_HW[1] - 8, LANDMARKS), rng.uniform(8, INPUT_HW[0] - 8, LANDMARKS),
+                           np.full(LANDMARKS, 2.0)])
+    xy, peak = decode_heatmaps(heatmap_targets(pts), STRIDE)
+    assert np.abs(xy - pts[:, :2]).max() < 0.35  # sub-pixel, in input pixels
+    assert np.allclose(flip_combined(flip_combined(pts, INPUT_HW[1]), INPUT_HW[1]), pts)
