@@ -65,7 +65,7 @@ contact-sheet: setup
 # Landmark network: synthetic data (held-out texture families, light and bodies kept out of
 # training for the "holdout" split), training (resumable), ONNX export, evaluation.
 LM_DATA ?= data/landmarks
-LM_EPOCHS ?= 12
+LM_EPOCHS ?= 14
 LM_TRAIN := --texture-families solid,stripes,checks,plaid,dots,floral,noise,gradient,colorblock,chest_print \
 	--lighting softbox_front,key_left,key_right,high_key,dramatic \
 	--bodies default,female_slim,female_average,male_average,male_heavy
@@ -80,7 +80,7 @@ train-landmarks: setup-factory
 	$(LM_GEN) --out $(LM_DATA) --split holdout --count 500 --seed 11 $(LM_HOLD)
 	$(PY) -m services.factory.train_landmarks --data $(LM_DATA) --data $(LM_DATA)-product --val $(LM_DATA) \
 		--epochs $(LM_EPOCHS) --out models/landmarks.onnx
-	$(MAKE) eval-landmarks
+	$(PY) -m services.factory.eval_landmarks --data $(LM_DATA) --split test --split holdout --card models/landmarks.md
 
 eval-landmarks: setup
 	$(PY) -m services.factory.eval_landmarks --data $(DATA) --split test --split holdout

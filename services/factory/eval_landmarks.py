@@ -61,6 +61,8 @@ def main() -> None:
     parser.add_argument("--data", required=True)
     parser.add_argument("--split", action="append", default=None)
     parser.add_argument("--model", default=str(ROOT / "models" / "landmarks.onnx"))
+    parser.add_argument("--card", default="", help="also write the model card here")
+    parser.add_argument("--log", default=str(ROOT / "build" / "landmarks" / "log.jsonl"), help="training log, for the card")
     args = parser.parse_args()
     model = LandmarkModel(args.model, threads=2)
     report = {s: evaluate(model, DatasetSplit(Path(args.data), s)) for s in args.split or ["test"]}
@@ -73,6 +75,35 @@ def main() -> None:
     out = ROOT / "reports" / "eval-landmarks.json"
     out.parent.mkdir(exist_ok=True)
     out.write_text(json.dumps(report, indent=1) + "\n")
+    if args.card:
+        write_card(Path(args.model), report, Path(args.card), Path(args.log))
+
+
+def write_card(model_path: Path, report: dict, card: Path, log: Path) -> None:
+    """The model card next to the ONNX file: data, command, input, outputs, metrics, size."""
+    rows = []
+    for split, r in report.items():
+        for g in GarmentType:
+            if g.value in r:
+                m = r[g.value]
+                rows.append(f"| {split} | {g.value} | {m['ne']:.4f} | {m['pck05']:.3f} | {m['iou_' + g.value]:.3f} | {r['all']['miou']:.3f} |")
+    epochs = len(log.read_text().splitlines()) if log.exists() else "?"
+    card.write_text(f"""# {model_path.name}: garment landmarks and parsing
+
+- Network: `services/factory/landmark_net.py` (JPPNet-style: shared encoder, parsing head, landmark
+  heatmaps, refinement fed with both), trained from scratch, {epochs} epochs.
+- Data: `make train-landmarks` generates 7000 on-model and 1500 product-shot synthetic photos
+  (192x256) with 10 texture families, 5 lighting presets and 5 body shapes; the `holdout` split uses
+  the 2 other families (camouflage, text), the warm-window light and the other 2 bodies.
+- Command: `make train-landmarks` (data, training, ONNX export, evaluation); `make eval-landmarks`.
+- Input: `image (1, 3, 256, 192)` float RGB in [0, 1], the photo letterboxed (white) to 3:4.
+- Outputs: `heatmaps (1, 22, 64, 48)` (T-shirt 14 then trousers 8, order of the design) and
+  `parse (1, 6, 64, 48)` logits of the design's classes. Decoding: `services/pipeline/landmarks.py`.
+- Size: {model_path.stat().st_size / 1e6:.2f} MB.
+
+| split | garment | NE | PCK@0.05 | garment IoU | mIoU |
+| --- | --- | --- | --- | --- | --- |
+""" + "\n".join(rows) + "\n")
 
 
 if __name__ == "__main__":
