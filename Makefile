@@ -65,7 +65,7 @@ contact-sheet: setup
 # Landmark network: synthetic data (held-out texture families, light and bodies kept out of
 # training for the "holdout" split), training (resumable), ONNX export, evaluation.
 LM_DATA ?= data/landmarks
-LM_EPOCHS ?= 14
+LM_EPOCHS ?= 12
 LM_TRAIN := --texture-families solid,stripes,checks,plaid,dots,floral,noise,gradient,colorblock,chest_print \
 	--lighting softbox_front,key_left,key_right,high_key,dramatic \
 	--bodies default,female_slim,female_average,male_average,male_heavy

@@ -21,6 +21,8 @@ from services.factory.landmark_net import INPUT_HW, LANDMARKS, STRIDE, LandmarkN
 from services.pipeline.landmarks import CHANNELS
 
 SIGMA = 1.5  # heatmap Gaussian, in heatmap cells
+BETA = 20.0  # soft-argmax sharpness on heatmaps in [0, 1]
+COORD_WEIGHT = 10.0
 
 
 def combined_landmarks(sample: dict) -> np.ndarray:
@@ -112,22 +114,37 @@ class Samples(torch.utils.data.Dataset):
             seg = seg[..., 0]
             pts = pts.copy()
             pts[:, :2] = pts[:, :2] * box.scale + [box.offset_x, box.offset_y]
-        h, w = INPUT_HW[0] // STRIDE, INPUT_HW[1] // STRIDE
-        seg_small = cv2.resize(seg, (w, h), interpolation=cv2.INTER_NEAREST)
         return (
             torch.from_numpy(image.transpose(2, 0, 1).astype(np.float32) / 255.0),
             torch.from_numpy(heatmap_targets(pts)),
-            torch.from_numpy(seg_small.astype(np.int64)),
+            torch.from_numpy(seg.astype(np.int64)),
             torch.from_numpy(pts.astype(np.float32)),
         )
 
 
+def soft_argmax(heat: torch.Tensor) -> torch.Tensor:
+    """Expected peak ``(b, k, 2)`` x, y in heatmap cells (cell centres at +0.5)."""
+    b, k, h, w = heat.shape
+    p = torch.softmax(BETA * heat.flatten(2), -1).view(b, k, h, w)
+    xs = torch.arange(w, dtype=heat.dtype) + 0.5
+    ys = torch.arange(h, dtype=heat.dtype) + 0.5
+    return torch.stack([(p.sum(2) * xs).sum(-1), (p.sum(3) * ys).sum(-1)], -1)
+
+
 def losses(model, batch):
-    image, heat, seg, _ = batch
+    """Heatmap MSE on both stages, parse cross-entropy, and an L1 loss on the soft-argmax of
+    the refined heatmaps: the MSE alone starts from flat maps and learns the peaks slowly,
+    the coordinate term pulls them to the right place from the first steps."""
+    image, heat, seg, pts = batch
     h1, h2, parse = model(image, intermediate=True)
     hm = 100.0 * (F.mse_loss(h1, heat) + F.mse_loss(h2, heat))
-    ce = F.cross_entropy(parse, seg)
-    return hm + ce, hm.item(), ce.item()
+    # The parse is scored at input resolution, as the pipeline upsamples it, for sharp edges.
+    ce = F.cross_entropy(F.interpolate(parse, size=INPUT_HW, mode="bilinear", align_corners=False), seg)
+    vis = (pts[..., 2] > 0).float()
+    err = (soft_argmax(h2) - pts[..., :2] / STRIDE).abs().sum(-1)
+    scale = INPUT_HW[1] / STRIDE
+    coord = COORD_WEIGHT * (err * vis).sum() / vis.sum().clamp(min=1) / scale
+    return hm + ce + coord, hm.item(), ce.item(), coord.item()
 
 
 @torch.no_grad()
@@ -139,7 +156,7 @@ def validate(model, loader) -> dict:
     errors, inter, union = [], np.zeros(6), np.zeros(6)
     for image, _, seg, pts in loader:
         heat, parse = model(image)
-        labels = parse.argmax(1).numpy()
+        labels = F.interpolate(parse, size=INPUT_HW, mode="bilinear", align_corners=False).argmax(1).numpy()
         for b in range(len(image)):
             xy, _ = decode_heatmaps(heat[b].numpy(), STRIDE)
             p = pts[b].numpy()
@@ -208,17 +225,17 @@ def main() -> None:
     log = (work / "log.jsonl").open("a")
     for epoch in range(start_epoch, args.epochs):
         train.epoch = epoch
-        t0, sums, n = time.perf_counter(), np.zeros(3), 0
+        t0, sums, n = time.perf_counter(), np.zeros(4), 0
         for batch in loader:
-            loss, hm, ce = losses(model, batch)
+            loss, hm, ce, coord = losses(model, batch)
             opt.zero_grad()
             loss.backward()
             opt.step()
             sched.step()
-            sums += (loss.item(), hm, ce)
+            sums += (loss.item(), hm, ce, coord)
             n += 1
         metrics = validate(model, val_loader)
-        entry = {"epoch": epoch, "loss": sums[0] / n, "heatmap": sums[1] / n, "parse": sums[2] / n,
+        entry = {"epoch": epoch, "loss": sums[0] / n, "heatmap": sums[1] / n, "parse": sums[2] / n, "coord": sums[3] / n,
                  "val_ne": metrics["ne"], "val_miou": metrics["miou"], "seconds": round(time.perf_counter() - t0, 1)}
         print(json.dumps(entry), flush=True)
         log.write(json.dumps(entry) + "\n")

@@ -120,7 +120,9 @@ class LandmarkModel:
         heatmaps, parse, box = self.run(image)
         stride = self.input_hw[0] / heatmaps.shape[1]
         labels = parse.argmax(axis=0).astype(np.uint8)
-        seg_input = cv2.resize(labels, self.input_hw[::-1], interpolation=cv2.INTER_NEAREST)
+        # Logits are upsampled before the argmax: smoother class edges than upsampled labels.
+        logits = cv2.resize(parse.transpose(1, 2, 0), self.input_hw[::-1], interpolation=cv2.INTER_LINEAR)
+        seg_input = logits.argmax(axis=2).astype(np.uint8)
         x0, y0 = int(round(box.offset_x)), int(round(box.offset_y))
         x1, y1 = x0 + int(round(w * box.scale)), y0 + int(round(h * box.scale))
         segmentation = cv2.resize(seg_input[y0:y1, x0:x1], (w, h), interpolation=cv2.INTER_NEAREST)

@@ -3,7 +3,7 @@ import onnxruntime as ort
 import torch
 
 from services.factory.landmark_net import CLASSES, INPUT_HW, LANDMARKS, STRIDE, LandmarkNet
-from services.factory.train_landmarks import export_onnx, flip_combined, heatmap_targets
+from services.factory.train_landmarks import export_onnx, flip_combined, heatmap_targets, soft_argmax
 from services.pipeline.landmarks import decode_heatmaps
 
 
@@ -25,3 +25,11 @@ def test_heatmap_targets_decode_back_to_their_points():
     xy, peak = decode_heatmaps(heatmap_targets(pts), STRIDE)
     assert np.abs(xy - pts[:, :2]).max() < 0.35  # sub-pixel, in input pixels
     assert np.allclose(flip_combined(flip_combined(pts, INPUT_HW[1]), INPUT_HW[1]), pts)
+
+
+def test_soft_argmax_finds_the_target_peaks():
+    rng = np.random.default_rng(2)
+    pts = np.column_stack([rng.uniform(16, INPUT_HW[1] - 16, LANDMARKS), rng.uniform(16, INPUT_HW[0] - 16, LANDMARKS),
+                           np.full(LANDMARKS, 2.0)])
+    heat = torch.from_numpy(heatmap_targets(pts))[None]
+    assert np.abs(soft_argmax(heat)[0].numpy() * STRIDE - pts[:, :2]).max() < 1.0  # input pixels
