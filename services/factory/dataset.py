@@ -202,7 +202,8 @@ class DatasetSplit:
 
     def atlas(self, i: int, garment: GarmentType, size: int = 512) -> np.ndarray:
         """The ground-truth atlas ``(size, size, 3) uint8`` of a sample's garment, regenerated."""
-        from services.factory.synth import bleed_index, render_atlas
+        from services.factory.synth import render_atlas
+        from services.pipeline.atlas import bleed_index
         from services.factory.textures import TextureSpec
         from services.pipeline.template import load_template
 

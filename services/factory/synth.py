@@ -19,6 +19,7 @@ from api_schemas.garments import SEGMENTATION_CLASSES, GarmentType
 from services.factory import poses, props, textures
 from services.factory.preview import vertex_normals
 from services.factory.render import Camera, Frame, Lighting, Mesh, Renderer, project
+from services.pipeline.atlas import bleed_index
 from services.pipeline.avatar import Avatar, load_avatar
 from services.pipeline.template import GarmentTemplate, load_template
 
@@ -297,16 +298,6 @@ def _push_out(points, body, normals, tree, margin: float) -> tuple[np.ndarray, f
     out = points.copy()
     out[inside] += (margin - depth[inside])[:, None] * normals[idx[inside]]
     return out, float((depth < 0).mean())
-
-
-def bleed_index(panel: np.ndarray) -> np.ndarray:
-    """For every atlas texel, the flat index of the nearest panel texel ``(s, s) int``."""
-    inside = (panel >= 0).astype(np.uint8)
-    _, labels = cv2.distanceTransformWithLabels(1 - inside, cv2.DIST_L2, 3, labelType=cv2.DIST_LABEL_PIXEL)
-    flat = np.flatnonzero(inside.ravel())
-    lut = np.zeros(labels.max() + 1, np.int64)
-    lut[labels.ravel()[flat]] = flat
-    return lut[labels]
 
 
 def render_atlas(spec, x, y, panel, chest, bleed: np.ndarray) -> np.ndarray:

@@ -1,0 +1,31 @@
+"""Atlas texel bookkeeping: where each texel's colour came from, and bleeding past panels.
+
+An atlas is ``(s, s, 3) uint8`` RGB in the UV convention of the design (origin top-left,
+v down). Texels between panels are never seen by a renderer directly, but mip-mapping and
+bilinear filtering mix them into border texels, so they get the colour of the nearest
+panel texel.
+"""
+
+import cv2
+import numpy as np
+
+# Per-texel source codes (the ``source`` mask of a digitization).
+HOLE, SEEN, SEEN_BACK, COPIED, INPAINTED, OUTSIDE = 0, 1, 2, 3, 4, 255
+SOURCE_NAMES = {HOLE: "hole", SEEN: "seen", SEEN_BACK: "seen_back", COPIED: "copied", INPAINTED: "inpainted",
+                OUTSIDE: "outside"}
+
+
+def bleed_index(panel: np.ndarray) -> np.ndarray:
+    """For every atlas texel, the flat index of the nearest panel texel ``(s, s) int``."""
+    inside = (panel >= 0).astype(np.uint8)
+    _, labels = cv2.distanceTransformWithLabels(1 - inside, cv2.DIST_L2, 3, labelType=cv2.DIST_LABEL_PIXEL)
+    flat = np.flatnonzero(inside.ravel())
+    lut = np.zeros(labels.max() + 1, np.int64)
+    lut[labels.ravel()[flat]] = flat
+    return lut[labels]
+
+
+def bleed(atlas: np.ndarray, index: np.ndarray) -> np.ndarray:
+    """``atlas`` with every texel replaced by its nearest panel texel (panel texels keep
+    their own colour); ``index`` from :func:`bleed_index`."""
+    return atlas.reshape(-1, atlas.shape[-1])[index].reshape(atlas.shape)

@@ -1,0 +1,78 @@
+"""Filling the atlas holes: classical OpenCV methods (the learned network is in
+``inpaint_net``). Each panel is filled on its own, from its own texels only, so colours never
+leak across the gaps between panels; known texels are never altered.
+"""
+
+from typing import Literal
+
+import cv2
+import numpy as np
+
+ClassicalMethod = Literal["telea", "ns", "fsr"]
+CLASSICAL: tuple[str, ...] = ("telea", "ns", "fsr")
+
+
+def panel_boxes(panel: np.ndarray) -> list[tuple[int, slice, slice]]:
+    """``(panel id, rows, cols)`` of each panel's bounding box, with a 2-texel border."""
+    out = []
+    for p in np.unique(panel[panel >= 0]):
+        ys, xs = np.nonzero(panel == p)
+        y0, y1 = max(ys.min() - 2, 0), min(ys.max() + 3, panel.shape[0])
+        x0, x1 = max(xs.min() - 2, 0), min(xs.max() + 3, panel.shape[1])
+        out.append((int(p), slice(y0, y1), slice(x0, x1)))
+    return out
+
+
+def fill_from_nearest(image: np.ndarray, known: np.ndarray) -> np.ndarray:
+    """``image`` with every unknown pixel set to its nearest known pixel's value."""
+    if known.all() or not known.any():
+        return image.copy()
+    _, labels = cv2.distanceTransformWithLabels((~known).astype(np.uint8), cv2.DIST_L2, 3,
+                                                labelType=cv2.DIST_LABEL_PIXEL)
+    flat = np.flatnonzero(known.ravel())
+    lut = np.zeros(labels.max() + 1, np.int64)
+    lut[labels.ravel()[flat]] = flat
+    return image.reshape(-1, image.shape[-1])[lut[labels]].reshape(image.shape)
+
+
+def _classical(crop: np.ndarray, hole: np.ndarray, method: str, radius: int) -> np.ndarray:
+    if method == "telea":
+        return cv2.inpaint(crop, hole.astype(np.uint8), radius, cv2.INPAINT_TELEA)
+    if method == "ns":
+        return cv2.inpaint(crop, hole.astype(np.uint8), radius, cv2.INPAINT_NS)
+    if method == "fsr":
+        # FSR is slow on large holes: solve at quarter resolution, then keep its low
+        # frequencies only where the full-resolution texels are missing.
+        h, w = hole.shape
+        small = cv2.resize(crop, (max(w // 4, 1), max(h // 4, 1)), interpolation=cv2.INTER_AREA)
+        small_known = cv2.resize((~hole).astype(np.uint8), small.shape[1::-1], interpolation=cv2.INTER_NEAREST)
+        small_known = cv2.erode(small_known, np.ones((2, 2), np.uint8))
+        out = np.zeros_like(small)
+        cv2.xphoto.inpaint(small, small_known, out, cv2.xphoto.INPAINT_FSR_FAST)
+        return cv2.resize(out, (w, h), interpolation=cv2.INTER_LINEAR)
+    raise ValueError(f"unknown inpainting method {method!r}; choose from {CLASSICAL}")
+
+
+def inpaint_classical(atlas: np.ndarray, holes: np.ndarray, panel: np.ndarray, method: ClassicalMethod = "telea",
+                      radius: int = 3) -> np.ndarray:
+    """Fill ``holes (s, s) bool`` of ``atlas (s, s, 3) uint8`` panel by panel.
+
+    ``panel (s, s) int16`` is the texel's panel (-1 between panels). A panel with no known
+    texel at all is left as it is. Texels outside ``holes`` are returned unchanged.
+    """
+    if method not in CLASSICAL:
+        raise ValueError(f"unknown inpainting method {method!r}; choose from {CLASSICAL}")
+    out = atlas.copy()
+    for p, rows, cols in panel_boxes(panel):
+        inside = panel[rows, cols] == p
+        hole = holes[rows, cols] & inside
+        known = inside & ~hole
+        if not hole.any() or not known.any():
+            continue
+        # Texels of other panels and gaps take this panel's nearest colours first, so the
+        # fill sees only this panel.
+        crop = fill_from_nearest(out[rows, cols], known)
+        filled = _classical(crop, hole, method, radius)
+        region = out[rows, cols]
+        region[hole] = filled[hole]
+    return out

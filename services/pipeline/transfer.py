@@ -1,0 +1,184 @@
+"""Texture transfer: a photo, its landmarks and segmentation -> the garment's UV atlas.
+
+Backward warping: every atlas texel is mapped to its canonical-view position (exact, see
+``views``) and from there into the photo by a Thin-Plate-Spline fitted to the landmarks and,
+optionally, to matched points of the garment outline. A texel keeps the photo's colour only
+where the photo pixel is of the garment's class; arms, hair, other garments and background
+leave holes for the inpainting. Texels facing away come from the back photo when there is
+one (flipped left-right, so the wearer's left is on the image's right as in a front photo),
+else from the front photo by the ``back`` strategy.
+"""
+
+from dataclasses import dataclass
+from typing import Literal
+
+import cv2
+import numpy as np
+
+from api_schemas.garments import SEGMENTATION_CLASSES, GarmentType
+from services.pipeline import atlas as codes
+from services.pipeline.outline import outer_contour, outline_correspondences
+from services.pipeline.tps import ThinPlateSpline
+from services.pipeline.views import CanonicalViews
+
+BackStrategy = Literal["mirror", "copy", "tile", "inpaint"]
+
+
+class TransferError(ValueError):
+    """The photo cannot be warped (too few usable landmarks, degenerate input)."""
+
+
+@dataclass(frozen=True)
+class TransferOptions:
+    outline: bool = True  # add outline correspondences to the landmarks
+    per_segment: int = 6  # outline points between two landmarks
+    regularization: float = 1e3  # TPS smoothing, in units of U on canonical pixels
+    min_confidence: float = 0.2  # landmarks below this are not used
+    back: BackStrategy = "mirror"  # facing-away texels without a back photo
+    step: int = 8  # TPS evaluated exactly every ``step`` canonical pixels
+
+
+@dataclass
+class SideWarp:
+    """A fitted canonical-view -> photo warp: ``dense (h, w, 2) float32`` photo position of
+    every canonical pixel (pixel centres at +0.5), and the TPS correspondences used."""
+
+    dense: np.ndarray
+    controls: int
+    outline_points: int
+
+    def at(self, canonical_xy: np.ndarray) -> np.ndarray:
+        """Photo positions ``(..., 2) float32`` of canonical positions (NaN stays NaN)."""
+        off = np.isnan(canonical_xy[..., 0])
+        tx = np.where(off, -1e4, canonical_xy[..., 0] - 0.5).astype(np.float32)
+        ty = np.where(off, -1e4, canonical_xy[..., 1] - 0.5).astype(np.float32)
+        xy = cv2.remap(self.dense, tx, ty, cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE)
+        xy[off] = np.nan
+        return xy
+
+
+@dataclass
+class Transfer:
+    atlas: np.ndarray  # (s, s, 3) uint8, holes black
+    source: np.ndarray  # (s, s) uint8 codes of ``atlas`` (HOLE, SEEN, SEEN_BACK, COPIED, OUTSIDE)
+    front: SideWarp
+    back: SideWarp | None
+
+
+def fit_warp(views: CanonicalViews, landmarks: np.ndarray, segmentation: np.ndarray,
+             options: TransferOptions) -> SideWarp:
+    """TPS from the canonical view to the photo, evaluated over the canonical image.
+
+    ``landmarks (l, 4)``: x, y, visibility, confidence in photo pixels;
+    ``segmentation (h, w) uint8`` class ids of the photo.
+    """
+    landmarks = np.asarray(landmarks, np.float64)
+    if landmarks.shape != (len(views.landmarks), 4):
+        raise TransferError(f"expected landmarks of shape ({len(views.landmarks)}, 4), got {landmarks.shape}")
+    usable = (landmarks[:, 2] > 0) & (landmarks[:, 3] >= options.min_confidence) & np.isfinite(landmarks[:, :2]).all(1)
+    if usable.sum() < 3:
+        raise TransferError(f"only {int(usable.sum())} usable landmarks for {views.garment.value}; at least 3 needed")
+    src, dst = views.landmarks[usable], landmarks[usable, :2]
+    outline_points = 0
+    if options.outline:
+        garment_mask = segmentation == SEGMENTATION_CLASSES.index(views.garment.value)
+        photo_contour = outer_contour(garment_mask, near=dst)
+        canon_contour = outer_contour(views.silhouette)
+        on_edge = usable & (landmarks[:, 2] == 2)
+        c, p = outline_correspondences(views.garment, canon_contour, views.landmarks, photo_contour,
+                                       landmarks[:, :2], on_edge, per_segment=options.per_segment)
+        src, dst = np.vstack([src, c]), np.vstack([dst, p])
+        outline_points = len(c)
+    tps = ThinPlateSpline(src, dst, options.regularization)
+    map_x, map_y = tps.dense_map(views.shape, options.step)
+    return SideWarp(dense=np.dstack([map_x, map_y]), controls=len(src), outline_points=outline_points)
+
+
+def sample(photo: np.ndarray, segmentation: np.ndarray, garment: GarmentType, xy: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Colours ``(s, s, 3) uint8`` of ``photo`` at texel positions ``xy``, and where the
+    photo pixel there is of the garment's class ``(s, s) bool``."""
+    bad = np.isnan(xy[..., 0])
+    mx = np.where(bad, -1e4, xy[..., 0] - 0.5).astype(np.float32)
+    my = np.where(bad, -1e4, xy[..., 1] - 0.5).astype(np.float32)
+    colour = cv2.remap(photo, mx, my, cv2.INTER_LINEAR, borderMode=cv2.BORDER_CONSTANT, borderValue=0)
+    # Eroded: bilinear samples on the garment's edge mix in the occluder's or background's colour.
+    garment_mask = cv2.erode((segmentation == SEGMENTATION_CLASSES.index(garment.value)).astype(np.uint8),
+                             np.ones((3, 3), np.uint8))
+    ok = cv2.remap(garment_mask, mx, my, cv2.INTER_NEAREST, borderMode=cv2.BORDER_CONSTANT, borderValue=0)
+    return colour, ok.astype(bool)
+
+
+def mirrored_positions(views: CanonicalViews) -> np.ndarray:
+    """Texel canonical positions mirrored about the garment's centre line ``(s, s, 2)``."""
+    out = views.texel_xy.copy()
+    center = views.landmarks[:, 0].mean()  # the landmarks come in mirrored pairs (and centre points)
+    out[..., 0] = 2 * center - out[..., 0]
+    return out
+
+
+def tile_patch(atlas: np.ndarray, known: np.ndarray, panel: np.ndarray, max_size: int = 128) -> np.ndarray | None:
+    """The largest square of known texels (at most ``max_size``) within one panel, or None."""
+    best = None
+    for p in np.unique(panel[panel >= 0]):
+        ok = (known & (panel == p)).astype(np.uint8)
+        if not ok.any():
+            continue
+        dist = cv2.distanceTransform(ok, cv2.DIST_C, 3)
+        y, x = np.unravel_index(int(dist.argmax()), dist.shape)
+        r = int(min(dist[y, x] - 1, max_size // 2))
+        if r >= 4 and (best is None or r > best[0]):
+            best = (r, y, x)
+    if best is None:
+        return None
+    r, y, x = best
+    return atlas[y - r : y + r, x - r : x + r]
+
+
+def tile(patch: np.ndarray, size: int) -> np.ndarray:
+    """``(size, size, 3)`` of mirror-tiled ``patch``, seamless at the tile edges."""
+    block = np.vstack([np.hstack([patch, patch[:, ::-1]]), np.hstack([patch[::-1], patch[::-1, ::-1]])])
+    reps = -(-size // block.shape[0]), -(-size // block.shape[1])
+    return np.tile(block, (*reps, 1))[:size, :size]
+
+
+def transfer(views: CanonicalViews, photo: np.ndarray, landmarks: np.ndarray, segmentation: np.ndarray,
+             back_photo: np.ndarray | None = None, back_landmarks: np.ndarray | None = None,
+             back_segmentation: np.ndarray | None = None, options: TransferOptions = TransferOptions()) -> Transfer:
+    """Warp ``photo (h, w, 3) uint8`` into the atlas of ``views``' garment.
+
+    The back photo, when given, is already flipped left-right and comes with its own
+    landmarks and segmentation (predicted on the flipped image).
+    """
+    if photo.ndim != 3 or photo.shape[2] != 3 or photo.dtype != np.uint8:
+        raise TransferError(f"photo must be (h, w, 3) uint8, got {photo.shape} {photo.dtype}")
+    if segmentation.shape != photo.shape[:2]:
+        raise TransferError(f"segmentation {segmentation.shape} does not match photo {photo.shape[:2]}")
+    s = views.atlas_size
+    atlas = np.zeros((s, s, 3), np.uint8)
+    source = np.where(views.panel >= 0, codes.HOLE, codes.OUTSIDE).astype(np.uint8)
+    front = fit_warp(views, landmarks, segmentation, options)
+    colour, ok = sample(photo, segmentation, views.garment, front.at(views.texel_xy))
+    seen = ok & views.seen["front"] & (views.panel >= 0)
+    atlas[seen], source[seen] = colour[seen], codes.SEEN
+    back_side = views.seen["back"] & (views.panel >= 0) & (source == codes.HOLE)
+    back = None
+    if back_photo is not None:
+        if back_landmarks is None or back_segmentation is None:
+            raise TransferError("a back photo needs its landmarks and segmentation")
+        back = fit_warp(views, back_landmarks, back_segmentation, options)
+        colour, ok = sample(back_photo, back_segmentation, views.garment, back.at(views.texel_xy))
+        got = back_side & ok
+        atlas[got], source[got] = colour[got], codes.SEEN_BACK
+    elif options.back in ("mirror", "copy"):
+        # mirror: the back shows the front as if seen through the cloth (the paper's copy);
+        # copy: the front's picture as it is, so a print reads the same way round.
+        positions = views.texel_xy if options.back == "mirror" else mirrored_positions(views)
+        colour, ok = sample(photo, segmentation, views.garment, front.at(positions))
+        got = back_side & ok
+        atlas[got], source[got] = colour[got], codes.COPIED
+    elif options.back == "tile":
+        patch = tile_patch(atlas, seen, views.panel)
+        if patch is not None:
+            tiled = tile(patch, s)
+            atlas[back_side], source[back_side] = tiled[back_side], codes.COPIED
+    return Transfer(atlas=atlas, source=source, front=front, back=back)

@@ -1,0 +1,133 @@
+"""Canonical views of a template: where every atlas texel appears in a front and a back view.
+
+The texture transfer warps a photo into the atlas in two steps: atlas texel -> canonical
+view (exact, from the template's geometry, computed here) -> photo (a TPS fitted to the
+landmarks and the outline, per photo). The canonical view is an orthographic projection of
+the template draped on the default avatar in its A-pose, along -Z: pixel
+``x = (X - x_min) * scale + margin``, ``y = (y_max - Y) * scale + margin`` (pixel centres at
++0.5, like the photo). The back view uses the same projection seen from behind, so it matches
+a back photo flipped left-right (the wearer's left on the image's right, as in a front
+photo); visibility is the surface nearest to each camera.
+"""
+
+from dataclasses import dataclass
+from functools import lru_cache
+
+import cv2
+import numpy as np
+
+from api_schemas.garments import GarmentType
+from services.pipeline.template import GarmentTemplate, load_template
+
+METRES_PER_PIXEL = 0.002
+SMOOTHING = 20  # Taubin iterations: the drape's wrinkles are not the photo's wrinkles
+MARGIN = 16  # pixels around the garment in the canonical image
+DEPTH_TOLERANCE = 0.012  # metres: texels this close to the nearest surface count as seen
+SIDES = ("front", "back")
+
+
+@dataclass(frozen=True)
+class CanonicalViews:
+    garment: GarmentType
+    atlas_size: int
+    shape: tuple[int, int]  # (h, w) of the canonical image
+    texel_xy: np.ndarray  # (s, s, 2) float32 canonical pixel of every texel, NaN off the mesh
+    seen: dict[str, np.ndarray]  # side -> (s, s) bool, texel visible from that side
+    panel: np.ndarray  # (s, s) int16 panel index of every texel, -1 between panels
+    silhouette: np.ndarray  # (h, w) uint8 0/1, the garment's outline in the canonical view
+    landmarks: np.ndarray  # (l, 2) float canonical pixel of each landmark, design order
+
+
+def smoothed_vertices(template: GarmentTemplate, iterations: int = SMOOTHING) -> np.ndarray:
+    """Draped vertices ``(n, 3) float64`` with the wrinkles smoothed out (Taubin's
+    shrink-free smoothing over mesh edges and seams)."""
+    import scipy.sparse as sp
+
+    n = len(template.vertices)
+    f = template.faces
+    edges = np.vstack([f[:, [0, 1]], f[:, [1, 2]], f[:, [2, 0]], template.seam_pairs])
+    adjacency = sp.coo_matrix((np.ones(len(edges)), (edges[:, 0], edges[:, 1])), shape=(n, n))
+    adjacency = ((adjacency + adjacency.T) > 0).astype(np.float64)
+    mean = sp.diags(1.0 / np.maximum(np.asarray(adjacency.sum(1)).ravel(), 1)) @ adjacency
+    v = template.vertices.astype(np.float64)
+    for _ in range(iterations):
+        v = v + 0.5 * (mean @ v - v)
+        v = v - 0.53 * (mean @ v - v)
+    return v
+
+
+def rasterize_uv(template: GarmentTemplate, size: int, vertices: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Surface point (of ``vertices (n, 3)``) at every atlas texel centre:
+    ``xyz (s, s, 3) float32`` (NaN where no face covers the texel) and ``face (s, s) int32``
+    (-1 there)."""
+    face_id = np.zeros((size, size), np.int32)
+    corners = np.round((template.uv[template.faces] * size - 0.5) * 16).astype(np.int32)  # 4 bits sub-pixel
+    for f, tri in enumerate(corners):
+        cv2.fillConvexPoly(face_id, tri, f + 1, lineType=cv2.LINE_8, shift=4)
+    face = face_id - 1
+    hit = face >= 0
+    xyz = np.full((size, size, 3), np.nan, np.float32)
+    ys, xs = np.nonzero(hit)
+    tri = template.faces[face[ys, xs]]  # (k, 3)
+    uv = template.uv[tri].astype(np.float64)  # (k, 3, 2)
+    p = (np.column_stack([xs, ys]) + 0.5) / size
+    e1, e2, d = uv[:, 1] - uv[:, 0], uv[:, 2] - uv[:, 0], p - uv[:, 0]
+    det = e1[:, 0] * e2[:, 1] - e1[:, 1] * e2[:, 0]
+    det = np.where(np.abs(det) < 1e-18, 1e-18, det)
+    b1 = (d[:, 0] * e2[:, 1] - d[:, 1] * e2[:, 0]) / det
+    b2 = (e1[:, 0] * d[:, 1] - e1[:, 1] * d[:, 0]) / det
+    bary = np.clip(np.column_stack([1 - b1 - b2, b1, b2]), 0, 1)
+    bary /= bary.sum(1, keepdims=True)
+    xyz[ys, xs] = np.einsum("kj,kjc->kc", bary, vertices[tri])
+    return xyz, face
+
+
+def build_views(template: GarmentTemplate, size: int | None = None, smoothing: int = SMOOTHING) -> CanonicalViews:
+    """Canonical front and back views of a template at atlas resolution ``size``."""
+    size = size or template.atlas_size
+    vertices = smoothed_vertices(template, smoothing)
+    xyz, face = rasterize_uv(template, size, vertices)
+    lo, hi = vertices.min(0), vertices.max(0)
+    scale = 1.0 / METRES_PER_PIXEL
+    h = int(np.ceil((hi[1] - lo[1]) * scale)) + 2 * MARGIN
+    w = int(np.ceil((hi[0] - lo[0]) * scale)) + 2 * MARGIN
+
+    def project(points: np.ndarray) -> np.ndarray:
+        return np.stack([(points[..., 0] - lo[0]) * scale + MARGIN, (hi[1] - points[..., 1]) * scale + MARGIN], -1)
+
+    texel_xy = project(xyz).astype(np.float32)
+    hit = face >= 0
+    v = vertices[template.faces]
+    ys, xs = np.nonzero(hit)
+    px = np.clip(texel_xy[ys, xs].astype(int), 0, [w - 1, h - 1])
+    flat = px[:, 1] * w + px[:, 0]
+    z = xyz[ys, xs, 2]
+    seen = {}
+    for side, sign in (("front", 1.0), ("back", -1.0)):
+        nearest = np.full(h * w, -np.inf)
+        np.maximum.at(nearest, flat, sign * z)
+        # Depth only: wrinkles tilt faces away from the camera without hiding them.
+        visible = sign * z >= nearest[flat] - DEPTH_TOLERANCE
+        mask = np.zeros((size, size), bool)
+        mask[ys[visible], xs[visible]] = True
+        seen[side] = mask
+    silhouette = np.zeros((h, w), np.uint8)
+    tris = np.round((project(v.astype(np.float64)) - 0.5) * 16).astype(np.int32)
+    for tri in tris:  # one call per triangle: a single fillPoly would XOR overlaps
+        cv2.fillConvexPoly(silhouette, tri, 1, lineType=cv2.LINE_8, shift=4)
+    return CanonicalViews(
+        garment=template.garment,
+        atlas_size=size,
+        shape=(h, w),
+        texel_xy=texel_xy,
+        seen=seen,
+        panel=template.panel_masks(size),
+        silhouette=silhouette,
+        landmarks=project(vertices[template.landmark_vertices]),
+    )
+
+
+@lru_cache(maxsize=8)
+def canonical_views(garment: GarmentType | str, size: int = 1024) -> CanonicalViews:
+    """The cached views of a shipped template (about a second to build, once per process)."""
+    return build_views(load_template(garment), size)
