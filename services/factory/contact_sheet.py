@@ -10,25 +10,11 @@ import cv2
 import numpy as np
 
 from services.factory.dataset import DatasetSplit
-
-CLASS_COLORS = np.array(
-    [[0, 0, 0], [230, 60, 60], [60, 90, 230], [230, 200, 160], [120, 60, 20], [60, 200, 60]], np.uint8
-)
-VISIBLE, OCCLUDED = (40, 255, 40), (255, 60, 200)
-
+from services.pipeline.overlay import draw_overlay
 
 def overlay(sample: dict) -> np.ndarray:
     """The photo beside a copy with segmentation tinted in and landmarks marked."""
-    image = sample["image"]
-    seg = CLASS_COLORS[sample["segmentation"]]
-    tinted = np.where(sample["segmentation"][..., None] > 0, (0.55 * image + 0.45 * seg).astype(np.uint8), image)
-    tinted = np.ascontiguousarray(tinted)
-    for pts in sample["landmarks"].values():
-        for x, y, v in pts:
-            if v > 0:
-                cv2.circle(tinted, (int(x), int(y)), 4, VISIBLE if v == 2 else OCCLUDED, -1, cv2.LINE_AA)
-                cv2.circle(tinted, (int(x), int(y)), 4, (0, 0, 0), 1, cv2.LINE_AA)
-    return np.hstack([image, tinted])
+    return np.hstack([sample["image"], draw_overlay(sample["image"], sample["segmentation"], sample["landmarks"])])
 
 
 def contact_sheet(data: Path, split: str, count: int, columns: int = 4) -> np.ndarray:

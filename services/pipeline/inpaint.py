@@ -41,12 +41,14 @@ def _classical(crop: np.ndarray, hole: np.ndarray, method: str, radius: int) -> 
     if method == "ns":
         return cv2.inpaint(crop, hole.astype(np.uint8), radius, cv2.INPAINT_NS)
     if method == "fsr":
-        # FSR is slow on large holes: solve at quarter resolution, then keep its low
-        # frequencies only where the full-resolution texels are missing.
+        # FSR is slow on large holes: solve at quarter resolution (large panels only), then
+        # keep its low frequencies only where the full-resolution texels are missing.
         h, w = hole.shape
-        small = cv2.resize(crop, (max(w // 4, 1), max(h // 4, 1)), interpolation=cv2.INTER_AREA)
+        factor = 4 if min(h, w) >= 256 else 1
+        small = cv2.resize(crop, (w // factor, h // factor), interpolation=cv2.INTER_AREA)
         small_known = cv2.resize((~hole).astype(np.uint8), small.shape[1::-1], interpolation=cv2.INTER_NEAREST)
-        small_known = cv2.erode(small_known, np.ones((2, 2), np.uint8))
+        if factor > 1:
+            small_known = cv2.erode(small_known, np.ones((2, 2), np.uint8))
         out = np.zeros_like(small)
         cv2.xphoto.inpaint(small, small_known, out, cv2.xphoto.INPAINT_FSR_FAST)
         return cv2.resize(out, (w, h), interpolation=cv2.INTER_LINEAR)

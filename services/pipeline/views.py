@@ -19,7 +19,7 @@ import numpy as np
 from api_schemas.garments import GarmentType
 from services.pipeline.template import GarmentTemplate, load_template
 
-METRES_PER_PIXEL = 0.002
+METRES_PER_PIXEL = 0.002  # at a 1024 atlas (about two texels a pixel), scaled with the atlas
 SMOOTHING = 20  # Taubin iterations: the drape's wrinkles are not the photo's wrinkles
 MARGIN = 16  # pixels around the garment in the canonical image
 DEPTH_TOLERANCE = 0.012  # metres: texels this close to the nearest surface count as seen
@@ -88,7 +88,7 @@ def build_views(template: GarmentTemplate, size: int | None = None, smoothing: i
     vertices = smoothed_vertices(template, smoothing)
     xyz, face = rasterize_uv(template, size, vertices)
     lo, hi = vertices.min(0), vertices.max(0)
-    scale = 1.0 / METRES_PER_PIXEL
+    scale = size / (1024 * METRES_PER_PIXEL)  # coarser than the texels, so every pixel sees both surfaces
     h = int(np.ceil((hi[1] - lo[1]) * scale)) + 2 * MARGIN
     w = int(np.ceil((hi[0] - lo[0]) * scale)) + 2 * MARGIN
 

@@ -1,7 +1,6 @@
 """The synthetic generator and the dataset format, on a few real samples."""
 
 import json
-from argparse import Namespace
 
 import cv2
 import numpy as np
@@ -10,20 +9,15 @@ from pydantic import ValidationError
 
 from api_schemas.garments import SEGMENTATION_CLASSES, GarmentType
 from services.factory.dataset import GARMENT_CLASS, SPLITS, DatasetSplit, flip_sample, write_dataset
+from tests.synthetic import dataset_args
 
-
-
-def _args(out, split, count, mode="model", seed=3):
-    return Namespace(out=str(out), count=count, seed=seed, split=split, garment="both", mode=mode,
-                     width=192, height=256, workers=1, texture_families="", lighting="", bodies="",
-                     progress=False)
 
 
 @pytest.fixture(scope="module")
 def data(tmp_path_factory):
     root = tmp_path_factory.mktemp("synthetic")
-    write_dataset(_args(root, "train", 10))
-    write_dataset(_args(root, "test", 4, mode="product"))
+    write_dataset(dataset_args(root, "train", 10))
+    write_dataset(dataset_args(root, "test", 4, mode="product"))
     return root
 
 
@@ -112,7 +106,7 @@ def test_visibility_map_marks_seen_texels(data):
 
 
 def test_same_seed_same_files_and_split_texture_seeds_disjoint(data, tmp_path):
-    write_dataset(_args(tmp_path, "train", 3))
+    write_dataset(dataset_args(tmp_path, "train", 3))
     for i in range(3):
         for suffix in (".jpg", "_seg.png", "_uv.png"):
             name = f"{i:06d}{suffix}"
@@ -125,7 +119,7 @@ def test_same_seed_same_files_and_split_texture_seeds_disjoint(data, tmp_path):
 
 def test_resume_skips_finished_samples(data):
     before = (data / "train" / "samples.jsonl").read_text()
-    write_dataset(_args(data, "train", 10))
+    write_dataset(dataset_args(data, "train", 10))
     assert (data / "train" / "samples.jsonl").read_text() == before
 
 

@@ -1,5 +1,3 @@
-import json
-import subprocess
 from pathlib import Path
 
 import numpy as np
@@ -7,6 +5,7 @@ import pytest
 import trimesh
 
 from services.factory.gltf import MeshPart, Skeleton, write_glb
+from tests.gltf_validator import validate
 
 ROOT = Path(__file__).resolve().parents[3]
 COMMITTED = [
@@ -15,17 +14,6 @@ COMMITTED = [
     "models/templates/tshirt/garment.glb",
     "models/templates/trousers/garment.glb",
 ]
-
-
-def validate(*paths: Path) -> list[dict]:
-    """Run the Khronos glTF validator (npm ``gltf-validator``) on GLB files."""
-    proc = subprocess.run(
-        ["node", str(ROOT / "tools" / "validate_gltf.mjs"), *map(str, paths)],
-        capture_output=True, text=True, cwd=ROOT,
-    )
-    reports = [json.loads(line) for line in proc.stdout.splitlines()]
-    assert len(reports) == len(paths), proc.stderr
-    return reports
 
 
 @pytest.mark.parametrize("path", COMMITTED)

@@ -1,0 +1,202 @@
+"""The single entry point: a photo (and optionally a back view) -> UV atlas, GLB garments.
+
+Stages: landmarks and segmentation (ONNX) -> TPS transfer into the atlas -> inpainting of
+the holes -> bleeding past the panels -> GLB export. ``Digitizer`` holds the models (load
+once per worker process); ``digitize`` uses a process-wide default one.
+"""
+
+import json
+import time
+from dataclasses import dataclass, field
+from functools import lru_cache
+from pathlib import Path
+
+import numpy as np
+
+from api_schemas.garments import LANDMARK_NAMES, GarmentType
+from services.pipeline import atlas as codes
+from services.pipeline.avatar import Avatar, load_avatar
+from services.pipeline.export import garment_glb, outfit_glb
+from services.pipeline.imageio import encode_png
+from services.pipeline.inpaint import CLASSICAL, ClassicalMethod, inpaint_classical
+from services.pipeline.landmarks import LandmarkModel, Prediction
+from services.pipeline.overlay import draw_overlay
+from services.pipeline.template import GarmentTemplate, load_template
+from services.pipeline.transfer import TransferOptions, transfer
+from services.pipeline.views import canonical_views
+
+MODELS = Path(__file__).resolve().parents[2] / "models"
+
+
+class DigitizeError(ValueError):
+    """The photo cannot be digitized; the message says why (shown to the client)."""
+
+
+@dataclass(frozen=True)
+class DigitizeOptions:
+    transfer: TransferOptions = field(default_factory=TransferOptions)
+    inpaint: ClassicalMethod = "telea"
+    atlas_size: int = 1024
+    body: str = "default"  # avatar body preset of the outfit
+
+
+@dataclass
+class GarmentResult:
+    garment: GarmentType
+    atlas: np.ndarray  # (s, s, 3) uint8, complete and bled past the panels
+    raw_atlas: np.ndarray  # (s, s, 3) uint8, the transfer before inpainting (holes black)
+    source: np.ndarray  # (s, s) uint8 codes of ``services.pipeline.atlas``
+    landmarks: np.ndarray  # (l, 4) x, y, visibility, confidence in photo pixels
+    glb: bytes
+    quality: dict
+
+
+@dataclass
+class Digitization:
+    garments: dict[GarmentType, GarmentResult]
+    segmentation: np.ndarray  # (h, w) uint8 class ids at the photo's resolution
+    overlay: np.ndarray  # (h, w, 3) uint8
+    outfit_glb: bytes
+    timings_ms: dict[str, float]
+
+    def landmarks_json(self) -> dict:
+        """``{garment: {names, points}}``, points ``[x, y, visibility, confidence]``."""
+        return {g.value: {"names": list(LANDMARK_NAMES[g]), "points": np.round(r.landmarks, 3).tolist()}
+                for g, r in self.garments.items()}
+
+    def result_json(self) -> dict:
+        return {"garments": [g.value for g in self.garments], "timings_ms": self.timings_ms,
+                "quality": {g.value: r.quality for g, r in self.garments.items()}}
+
+    def artifacts(self) -> dict[str, bytes]:
+        """File name -> bytes. The first garment also gets the plain names (``atlas.png``,
+        ``garment.glb``, ``source.png``); every garment gets ``<garment>_...`` names."""
+        out: dict[str, bytes] = {}
+        for k, (g, r) in enumerate(self.garments.items()):
+            files = {"atlas.png": encode_png(r.atlas), "garment.glb": r.glb, "source.png": encode_png(r.source),
+                     "atlas_raw.png": encode_png(r.raw_atlas)}
+            for name, data in files.items():
+                out[f"{g.value}_{name}"] = data
+                if k == 0:
+                    out[name] = data
+        out["outfit.glb"] = self.outfit_glb
+        out["landmarks.json"] = json.dumps(self.landmarks_json(), indent=1).encode()
+        out["segmentation.png"] = encode_png(self.segmentation)
+        out["overlay.png"] = encode_png(self.overlay)
+        out["result.json"] = json.dumps(self.result_json(), indent=1).encode()
+        return out
+
+    def write(self, directory: Path) -> list[Path]:
+        directory = Path(directory)
+        directory.mkdir(parents=True, exist_ok=True)
+        paths = []
+        for name, data in self.artifacts().items():
+            (directory / name).write_bytes(data)
+            paths.append(directory / name)
+        return paths
+
+
+def quality(source: np.ndarray, landmarks: np.ndarray) -> dict:
+    """Fractions of the panel texels by source, and the landmark confidence."""
+    panel = source != codes.OUTSIDE
+    total = max(int(panel.sum()), 1)
+    frac = {name: round(float((source == code).sum()) / total, 4)
+            for code, name in codes.SOURCE_NAMES.items() if code not in (codes.OUTSIDE, codes.HOLE)}
+    conf = landmarks[:, 3]
+    return {"texture_" + k: v for k, v in frac.items()} | {
+        "landmark_confidence_mean": round(float(conf.mean()), 4),
+        "landmark_confidence_min": round(float(conf.min()), 4),
+        "landmarks_visible": int((landmarks[:, 2] == 2).sum()),
+    }
+
+
+class Digitizer:
+    """Models and templates, loaded once; ``digitize`` is safe to call repeatedly."""
+
+    def __init__(self, landmark_model: Path | str | None = MODELS / "landmarks.onnx", threads: int = 1) -> None:
+        """``landmark_model`` None: no network, only :meth:`from_prediction` works."""
+        self.landmarks = None
+        if landmark_model is not None:
+            path = Path(landmark_model)
+            if not path.exists():
+                raise FileNotFoundError(f"landmark model {path} is missing; run `make train-landmarks`")
+            self.landmarks = LandmarkModel(path, threads=threads)
+        self.avatar: Avatar = load_avatar()
+        self.templates: dict[GarmentType, GarmentTemplate] = {g: load_template(g) for g in GarmentType}
+
+    def digitize(self, image: np.ndarray, garment: GarmentType | str = "auto", back_image: np.ndarray | None = None,
+                 options: DigitizeOptions = DigitizeOptions()) -> Digitization:
+        """Digitize an RGB photo ``(h, w, 3) uint8``; ``garment`` may be ``auto``."""
+        if self.landmarks is None:
+            raise DigitizeError("this digitizer has no landmark model")
+        t0 = time.perf_counter()
+        prediction = self.landmarks.predict(image, garment)
+        if not prediction.garments:
+            raise DigitizeError("no T-shirt or trousers found in the photo")
+        back = None
+        if back_image is not None:
+            flipped = np.ascontiguousarray(back_image[:, ::-1])
+            back = (flipped, self.landmarks.predict(flipped, prediction.garments[0] if len(prediction.garments) == 1
+                                                    else "auto"))
+        timings = {"landmarks": (time.perf_counter() - t0) * 1e3}
+        return self.from_prediction(image, prediction, back, options, timings)
+
+    def from_prediction(self, image: np.ndarray, prediction: Prediction,
+                        back: tuple[np.ndarray, Prediction] | None = None,
+                        options: DigitizeOptions = DigitizeOptions(), timings: dict | None = None) -> Digitization:
+        """The stages after the landmarks, for a given prediction (also used with the
+        ground-truth landmarks of synthetic samples)."""
+        timings = dict(timings or {})
+        if options.inpaint not in CLASSICAL:
+            raise DigitizeError(f"unknown inpainting method {options.inpaint!r}")
+        results: dict[GarmentType, GarmentResult] = {}
+        for stage in ("transfer", "inpaint", "export"):
+            timings.setdefault(stage, 0.0)
+        for g in prediction.garments:
+            views = canonical_views(g, options.atlas_size)
+            lm = prediction.landmarks[g]
+            t = time.perf_counter()
+            back_args = {}
+            if back is not None and g in back[1].landmarks:
+                back_args = {"back_photo": back[0], "back_landmarks": back[1].landmarks[g],
+                             "back_segmentation": back[1].segmentation}
+            try:
+                moved = transfer(views, image, lm, prediction.segmentation, options=options.transfer, **back_args)
+            except ValueError as exc:
+                raise DigitizeError(f"{g.value}: {exc}") from exc
+            timings["transfer"] += (time.perf_counter() - t) * 1e3
+            t = time.perf_counter()
+            holes = moved.source == codes.HOLE
+            filled = inpaint_classical(moved.atlas, holes, views.panel, options.inpaint)
+            source = np.where(holes, codes.INPAINTED, moved.source).astype(np.uint8)
+            filled = codes.bleed(filled, bleed_cache(g, options.atlas_size))
+            timings["inpaint"] += (time.perf_counter() - t) * 1e3
+            t = time.perf_counter()
+            glb = garment_glb(self.templates[g], filled)
+            timings["export"] += (time.perf_counter() - t) * 1e3
+            results[g] = GarmentResult(garment=g, atlas=filled, raw_atlas=moved.atlas, source=source, landmarks=lm,
+                                       glb=glb, quality=quality(source, lm))
+        t = time.perf_counter()
+        outfit = outfit_glb(self.avatar, {g: (self.templates[g], r.atlas) for g, r in results.items()}, options.body)
+        overlay = draw_overlay(image, prediction.segmentation, {g: r.landmarks for g, r in results.items()})
+        timings["export"] += (time.perf_counter() - t) * 1e3
+        timings = {k: round(v, 1) for k, v in timings.items()}
+        timings["total"] = round(sum(timings.values()), 1)
+        return Digitization(garments=results, segmentation=prediction.segmentation, overlay=overlay,
+                            outfit_glb=outfit, timings_ms=timings)
+
+
+@lru_cache(maxsize=4)
+def bleed_cache(garment: GarmentType, size: int) -> np.ndarray:
+    return codes.bleed_index(canonical_views(garment, size).panel)
+
+
+@lru_cache(maxsize=1)
+def default_digitizer() -> Digitizer:
+    return Digitizer()
+
+
+def digitize(image: np.ndarray, garment: GarmentType | str = "auto", back_image: np.ndarray | None = None,
+             options: DigitizeOptions = DigitizeOptions()) -> Digitization:
+    """Digitize a photo with the shipped models (loaded on first use)."""
+    return default_digitizer().digitize(image, garment, back_image, options)

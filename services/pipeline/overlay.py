@@ -1,0 +1,29 @@
+"""The overlay picture: a photo with its segmentation tinted in and its landmarks marked."""
+
+from collections.abc import Mapping
+
+import cv2
+import numpy as np
+
+# One colour per segmentation class of the design (RGB).
+CLASS_COLORS = np.array(
+    [[0, 0, 0], [230, 60, 60], [60, 90, 230], [230, 200, 160], [120, 60, 20], [60, 200, 60]], np.uint8
+)
+VISIBLE, OCCLUDED = (40, 255, 40), (255, 60, 200)
+
+
+def draw_overlay(image: np.ndarray, segmentation: np.ndarray, landmarks: Mapping[object, np.ndarray]) -> np.ndarray:
+    """``image (h, w, 3) uint8`` tinted by ``segmentation (h, w)`` class ids, with each
+    garment's landmarks ``(l, >=3)`` (x, y, visibility, ...) drawn: green visible,
+    magenta occluded, absent ones skipped."""
+    seg = CLASS_COLORS[np.clip(segmentation, 0, len(CLASS_COLORS) - 1)]
+    tinted = np.where(segmentation[..., None] > 0, (0.55 * image + 0.45 * seg).astype(np.uint8), image)
+    tinted = np.ascontiguousarray(tinted)
+    radius = max(3, round(max(image.shape[:2]) / 200))
+    for pts in landmarks.values():
+        for x, y, v, *_ in np.asarray(pts):
+            if v > 0 and np.isfinite(x) and np.isfinite(y):
+                centre = (int(x), int(y))
+                cv2.circle(tinted, centre, radius, VISIBLE if v == 2 else OCCLUDED, -1, cv2.LINE_AA)
+                cv2.circle(tinted, centre, radius, (0, 0, 0), 1, cv2.LINE_AA)
+    return tinted

@@ -1,0 +1,61 @@
+"""The stages after the landmarks, on a real synthetic photo with its true landmarks."""
+
+import json
+
+import numpy as np
+import pytest
+
+from api_schemas.garments import GarmentType
+from services.pipeline import atlas as codes
+from services.pipeline.digitize import DigitizeError, DigitizeOptions, Digitizer
+from services.pipeline.landmarks import Prediction
+from tests.gltf_validator import validate
+
+
+@pytest.fixture(scope="module")
+def digitizer():
+    return Digitizer(landmark_model=None)
+
+
+def truth(sample) -> Prediction:
+    lms = {GarmentType(g): np.column_stack([p, np.ones(len(p))]) for g, p in sample["landmarks"].items()}
+    return Prediction(landmarks=lms, segmentation=sample["segmentation"], garments=list(lms))
+
+
+def test_artifacts_of_a_photo(photos, digitizer, tmp_path):
+    sample = photos[0]
+    result = digitizer.from_prediction(sample["image"], truth(sample), options=DigitizeOptions(atlas_size=512))
+    paths = {p.name: p for p in result.write(tmp_path)}
+    for name in ("atlas.png", "garment.glb", "outfit.glb", "landmarks.json", "segmentation.png", "overlay.png",
+                 "result.json", "source.png"):
+        assert name in paths
+    reports = validate(paths["garment.glb"], paths["outfit.glb"])
+    assert all(r["numErrors"] == 0 for r in reports), reports
+    report = json.loads(paths["result.json"].read_text())
+    for g, r in result.garments.items():
+        q = report["quality"][g.value]
+        assert q["texture_seen"] > 0.15
+        assert abs(q["texture_seen"] + q["texture_copied"] + q["texture_inpainted"] + q["texture_seen_back"] - 1) < 1e-3
+        assert not (r.source == codes.HOLE).any()
+        # Known texels are never altered by the inpainting.
+        seen = r.source == codes.SEEN
+        assert np.array_equal(r.atlas[seen], r.raw_atlas[seen])
+        # Bled: the gaps between panels carry panel colours, not black.
+        assert r.atlas[r.source == codes.OUTSIDE].mean() > 5
+    assert set(report["timings_ms"]) >= {"transfer", "inpaint", "export", "total"}
+    marks = json.loads(paths["landmarks.json"].read_text())
+    for g in result.garments:
+        assert len(marks[g.value]["names"]) == len(marks[g.value]["points"])
+
+
+def test_without_a_landmark_model_or_with_a_bad_method(photos, digitizer):
+    sample = photos[0]
+    with pytest.raises(DigitizeError, match="no landmark model"):
+        digitizer.digitize(sample["image"])
+    with pytest.raises(DigitizeError, match="unknown inpainting method"):
+        digitizer.from_prediction(sample["image"], truth(sample), options=DigitizeOptions(inpaint="magic"))
+    pred = truth(sample)
+    for lm in pred.landmarks.values():
+        lm[:, 3] = 0
+    with pytest.raises(DigitizeError, match="usable landmarks"):
+        digitizer.from_prediction(sample["image"], pred, options=DigitizeOptions(atlas_size=256))

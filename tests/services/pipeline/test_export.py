@@ -1,0 +1,49 @@
+
+import numpy as np
+import pytest
+import trimesh
+
+from api_schemas.garments import GarmentType
+from services.pipeline.avatar import load_avatar
+from services.pipeline.export import garment_glb, outfit_glb
+from services.pipeline.template import load_template
+from tests.gltf_validator import validate
+
+
+def quadrant_atlas(size: int = 64) -> np.ndarray:
+    """Red top-left, green top-right, blue bottom-left, white bottom-right."""
+    a = np.zeros((size, size, 3), np.uint8)
+    h = size // 2
+    a[:h, :h], a[:h, h:], a[h:, :h], a[h:, h:] = (255, 0, 0), (0, 255, 0), (0, 0, 255), (255, 255, 255)
+    return a
+
+
+@pytest.mark.parametrize("garment", list(GarmentType))
+def test_garment_glb_validates_and_keeps_the_uv_convention(tmp_path, garment):
+    template = load_template(garment)
+    path = tmp_path / "garment.glb"
+    path.write_bytes(garment_glb(template, quadrant_atlas()))
+    (report,) = validate(path)
+    assert report["numErrors"] == 0, report["errors"]
+    mesh = trimesh.load(path, force="mesh", process=False)
+    assert len(mesh.faces) == len(template.faces)
+    # trimesh reads UVs back with v up; the texel a vertex lands on keeps its colour.
+    texture = np.asarray(mesh.visual.material.baseColorTexture.convert("RGB"))
+    uv = mesh.visual.uv
+    px = np.clip((uv[:, 0] * 64).astype(int), 0, 63), np.clip(((1 - uv[:, 1]) * 64).astype(int), 0, 63)
+    expected = quadrant_atlas()[np.clip((template.uv[:, 1] * 64).astype(int), 0, 63),
+                                np.clip((template.uv[:, 0] * 64).astype(int), 0, 63)]
+    assert np.mean(np.all(texture[px[1], px[0]] == expected, axis=1)) > 0.99
+
+
+def test_outfit_glb_holds_the_avatar_and_both_garments(tmp_path):
+    avatar = load_avatar()
+    garments = {g: (load_template(g), quadrant_atlas()) for g in GarmentType}
+    path = tmp_path / "outfit.glb"
+    path.write_bytes(outfit_glb(avatar, garments, body="female_average"))
+    (report,) = validate(path)
+    assert report["numErrors"] == 0, report["errors"]
+    scene = trimesh.load(path, process=False)
+    assert set(scene.geometry) == {"avatar", "tshirt", "trousers"}
+    with pytest.raises(KeyError, match="no body"):
+        outfit_glb(avatar, garments, body="giant")

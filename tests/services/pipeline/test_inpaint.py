@@ -1,0 +1,43 @@
+import numpy as np
+import pytest
+
+from services.pipeline.inpaint import CLASSICAL, fill_from_nearest, inpaint_classical
+
+
+def two_panels(size: int = 160):
+    """A red panel on the left, a blue one on the right, a gap between (FSR needs panels
+    of some size)."""
+    panel = np.full((size, size), -1, np.int16)
+    panel[4:156, 4:76], panel[4:156, 84:156] = 0, 1
+    atlas = np.zeros((size, size, 3), np.uint8)
+    atlas[panel == 0], atlas[panel == 1] = (200, 30, 30), (30, 30, 200)
+    holes = np.zeros((size, size), bool)
+    holes[40:90, 40:76] = True  # touches the red panel's right border
+    atlas[holes] = 0
+    return atlas, holes, panel
+
+
+@pytest.mark.parametrize("method", CLASSICAL)
+def test_holes_fill_from_their_own_panel_and_known_texels_stay(method):
+    atlas, holes, panel = two_panels()
+    out = inpaint_classical(atlas, holes, panel, method)
+    assert np.array_equal(out[~holes], atlas[~holes])
+    filled = out[holes].astype(int)
+    assert (filled[:, 0] > 150).all() and (filled[:, 2] < 80).all()  # red, no blue leaking in
+
+
+def test_unknown_method_and_empty_panels():
+    atlas, holes, panel = two_panels()
+    with pytest.raises(ValueError, match="unknown inpainting method 'magic'"):
+        inpaint_classical(atlas, holes, panel, "magic")
+    all_holes = panel == 0
+    out = inpaint_classical(atlas, all_holes, panel)  # nothing known in panel 0: left alone
+    assert np.array_equal(out, atlas)
+
+
+def test_fill_from_nearest():
+    image = np.zeros((1, 5, 3), np.uint8)
+    image[0, 0], image[0, 4] = 10, 90
+    known = np.array([[True, False, False, False, True]])
+    out = fill_from_nearest(image, known)
+    assert out[0, :, 0].tolist() == [10, 10, 10, 90, 90] or out[0, :, 0].tolist() == [10, 10, 90, 90, 90]

@@ -1,0 +1,104 @@
+"""Texture transfer on real synthetic photos with their ground-truth landmarks."""
+
+import numpy as np
+import pytest
+
+from api_schemas.garments import GarmentType
+from services.pipeline import atlas as codes
+from services.pipeline.transfer import TransferError, TransferOptions, fit_warp, tile, transfer
+from services.pipeline.views import canonical_views
+
+SIZE = 256
+
+
+def truth_landmarks(sample, garment):
+    pts = sample["landmarks"][garment.value]
+    return np.column_stack([pts, np.ones(len(pts))])
+
+
+def gt_photo_positions(sample, garment):
+    """Mean photo position ``(s, s, 2)`` of every atlas texel seen in the photo (NaN elsewhere)."""
+    from services.factory.dataset import GARMENT_CLASS
+
+    hit = sample["uv_garment"] == GARMENT_CLASS[garment]
+    ys, xs = np.nonzero(hit)
+    uv = sample["uv"][hit]
+    flat = np.clip((uv[:, 1] * SIZE).astype(int), 0, SIZE - 1) * SIZE + np.clip((uv[:, 0] * SIZE).astype(int), 0, SIZE - 1)
+    count = np.bincount(flat, minlength=SIZE * SIZE)
+    out = np.full((SIZE * SIZE, 2), np.nan)
+    ok = count > 0
+    out[ok, 0] = np.bincount(flat, xs + 0.5, SIZE * SIZE)[ok] / count[ok]
+    out[ok, 1] = np.bincount(flat, ys + 0.5, SIZE * SIZE)[ok] / count[ok]
+    return out.reshape(SIZE, SIZE, 2)
+
+
+def garments_of(photos):
+    return [(i, GarmentType(g)) for i in range(len(photos)) for g in photos[i]["landmarks"]]
+
+
+def test_warp_puts_texels_near_where_the_renderer_put_them(photos):
+    errors = []
+    for i, g in garments_of(photos):
+        sample = photos[i]
+        views = canonical_views(g, SIZE)
+        warp = fit_warp(views, truth_landmarks(sample, g), sample["segmentation"], TransferOptions())
+        got, want = warp.at(views.texel_xy), gt_photo_positions(sample, g)
+        both = views.seen["front"] & ~np.isnan(want[..., 0])
+        errors.append(np.linalg.norm(got[both] - want[both], axis=1).mean() / np.hypot(*sample["image"].shape[:2]))
+    # A 2D warp of a 3D garment in another pose: about 1% of the diagonal on average.
+    assert np.mean(errors) < 0.02
+
+
+@pytest.mark.parametrize("back", ["mirror", "copy", "tile", "inpaint"])
+def test_sources_and_known_texels(photos, back):
+    i, g = garments_of(photos)[0]
+    sample = photos[i]
+    views = canonical_views(g, SIZE)
+    result = transfer(views, sample["image"], truth_landmarks(sample, g), sample["segmentation"],
+                      options=TransferOptions(back=back))
+    assert set(np.unique(result.source)) <= {codes.HOLE, codes.SEEN, codes.COPIED, codes.OUTSIDE}
+    assert (result.source[views.panel < 0] == codes.OUTSIDE).all()
+    assert (result.source == codes.SEEN).mean() > 0.15
+    copied = (result.source == codes.COPIED).mean()
+    assert (copied > 0.1) if back != "inpaint" else (copied == 0)
+    assert (result.atlas[result.source == codes.HOLE] == 0).all()
+
+
+def test_seen_texels_are_of_the_garment_not_of_the_background(photos):
+    i, g = garments_of(photos)[0]
+    sample = photos[i]
+    views = canonical_views(g, SIZE)
+    result = transfer(views, sample["image"], truth_landmarks(sample, g), sample["segmentation"])
+    xy = result.front.at(views.texel_xy)[result.source == codes.SEEN].astype(int)
+    assert (sample["segmentation"][xy[:, 1], xy[:, 0]] == (1 if g == GarmentType.tshirt else 2)).all()
+
+
+def test_a_back_photo_fills_the_back(photos):
+    i, g = garments_of(photos)[0]
+    sample = photos[i]
+    views = canonical_views(g, SIZE)
+    lm = truth_landmarks(sample, g)
+    # The same photo stands in for the back view: the back panels take it as "seen_back".
+    result = transfer(views, sample["image"], lm, sample["segmentation"], sample["image"], lm, sample["segmentation"])
+    assert (result.source == codes.SEEN_BACK).mean() > 0.1
+    with pytest.raises(TransferError, match="back photo needs"):
+        transfer(views, sample["image"], lm, sample["segmentation"], back_photo=sample["image"])
+
+
+def test_too_few_landmarks_is_a_clear_error(photos):
+    i, g = garments_of(photos)[0]
+    sample = photos[i]
+    views = canonical_views(g, SIZE)
+    lm = truth_landmarks(sample, g)
+    lm[2:, 3] = 0.0
+    with pytest.raises(TransferError, match="only 2 usable landmarks"):
+        transfer(views, sample["image"], lm, sample["segmentation"])
+    with pytest.raises(TransferError, match="expected landmarks of shape"):
+        transfer(views, sample["image"], lm[:3], sample["segmentation"])
+
+
+def test_tiles_are_seamless_mirrors():
+    patch = np.arange(4 * 6 * 3, dtype=np.uint8).reshape(4, 6, 3)
+    out = tile(patch, 20)
+    assert out.shape == (20, 20, 3)
+    assert np.array_equal(out[:4, :6], patch) and np.array_equal(out[:4, 6:12], patch[:, ::-1])

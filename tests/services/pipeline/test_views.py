@@ -1,0 +1,47 @@
+import numpy as np
+import pytest
+
+from api_schemas.garments import GarmentType
+from services.pipeline.template import load_template
+from services.pipeline.views import build_views, canonical_views
+
+
+@pytest.mark.parametrize("garment", list(GarmentType))
+def test_front_and_back_panels_are_seen_from_their_side(garment):
+    template = load_template(garment)
+    views = canonical_views(garment, 256)
+    for i, panel in enumerate(template.meta["panels"]):
+        inside = views.panel == i
+        front, back = views.seen["front"][inside].mean(), views.seen["back"][inside].mean()
+        if panel["name"].startswith("sleeve"):  # a tube: half of it from each side
+            assert 0.3 < front < 0.7 and 0.3 < back < 0.7
+        elif panel["facing"] == "front":
+            assert front > 0.9 and back < 0.15
+        else:
+            assert back > 0.8 and front < 0.15
+
+
+def test_texels_land_inside_the_silhouette_and_landmarks_on_its_edge():
+    views = canonical_views(GarmentType.trousers, 256)
+    xy = views.texel_xy[~np.isnan(views.texel_xy[..., 0])]
+    assert xy.min() >= 0 and (xy[:, 0] < views.shape[1]).all() and (xy[:, 1] < views.shape[0]).all()
+    px = xy.astype(int)
+    assert views.silhouette[px[:, 1], px[:, 0]].mean() > 0.99
+    # Every trousers landmark is on the outline (waist, hems, crotch): the silhouette's
+    # edge passes within 5 pixels (2 cm; the legs meet just below the crotch).
+    import cv2
+
+    edge = views.silhouette - cv2.erode(views.silhouette, np.ones((3, 3), np.uint8))
+    dist = cv2.distanceTransform((1 - edge).astype(np.uint8), cv2.DIST_L2, 3)
+    for x, y in views.landmarks:
+        assert dist[int(y), int(x)] < 5
+
+
+def test_views_are_left_right_symmetric():
+    template = load_template(GarmentType.tshirt)
+    views = build_views(template, 256)
+    centre = views.landmarks[:, 0].mean()
+    assert abs(views.landmarks[1, 0] - centre) < 1.0  # neck_front on the centre line
+    mirrored = views.silhouette[:, ::-1]
+    overlap = (mirrored & views.silhouette).sum() / views.silhouette.sum()
+    assert overlap > 0.97
