@@ -19,7 +19,7 @@ from api_schemas.garments import SEGMENTATION_CLASSES, GarmentType
 from services.pipeline import atlas as codes
 from services.pipeline.outline import outer_contour, outline_correspondences
 from services.pipeline.tps import ThinPlateSpline
-from services.pipeline.views import CanonicalViews
+from services.pipeline.views import OFF_MESH, CanonicalViews, remap_coordinates
 
 BackStrategy = Literal["mirror", "copy", "tile", "inpaint"]
 
@@ -40,20 +40,25 @@ class TransferOptions:
 
 @dataclass
 class SideWarp:
-    """A fitted canonical-view -> photo warp: ``dense (h, w, 2) float32`` photo position of
-    every canonical pixel (pixel centres at +0.5), and the TPS correspondences used."""
+    """A fitted canonical-view -> photo warp: ``map_x, map_y (h, w) float32``, the photo's
+    ``cv2.remap`` coordinates of every canonical pixel, and the TPS correspondences used."""
 
-    dense: np.ndarray
+    map_x: np.ndarray
+    map_y: np.ndarray
     controls: int
     outline_points: int
 
+    def remap(self, canonical: np.ndarray) -> np.ndarray:
+        """Photo ``cv2.remap`` coordinates ``(..., 2) float32`` of canonical ``cv2.remap``
+        coordinates (``OFF_MESH`` stays far outside the photo)."""
+        # Two one-channel remaps: OpenCV's two-channel float remap is several times slower.
+        args = (canonical, None, cv2.INTER_LINEAR, None, cv2.BORDER_CONSTANT, OFF_MESH)
+        return np.dstack([cv2.remap(self.map_x, *args), cv2.remap(self.map_y, *args)])
+
     def at(self, canonical_xy: np.ndarray) -> np.ndarray:
-        """Photo positions ``(..., 2) float32`` of canonical positions (NaN stays NaN)."""
-        off = np.isnan(canonical_xy[..., 0])
-        tx = np.where(off, -1e4, canonical_xy[..., 0] - 0.5).astype(np.float32)
-        ty = np.where(off, -1e4, canonical_xy[..., 1] - 0.5).astype(np.float32)
-        xy = cv2.remap(self.dense, tx, ty, cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE)
-        xy[off] = np.nan
+        """Photo positions ``(..., 2)`` (pixel centres) of canonical positions; NaN stays NaN."""
+        xy = self.remap(remap_coordinates(canonical_xy)) + 0.5
+        xy[np.isnan(canonical_xy[..., 0])] = np.nan
         return xy
 
 
@@ -91,29 +96,27 @@ def fit_warp(views: CanonicalViews, landmarks: np.ndarray, segmentation: np.ndar
         outline_points = len(c)
     tps = ThinPlateSpline(src, dst, options.regularization)
     map_x, map_y = tps.dense_map(views.shape, options.step)
-    return SideWarp(dense=np.dstack([map_x, map_y]), controls=len(src), outline_points=outline_points)
+    return SideWarp(map_x=map_x - 0.5, map_y=map_y - 0.5, controls=len(src), outline_points=outline_points)
 
 
-def sample(photo: np.ndarray, segmentation: np.ndarray, garment: GarmentType, xy: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Colours ``(s, s, 3) uint8`` of ``photo`` at texel positions ``xy``, and where the
-    photo pixel there is of the garment's class ``(s, s) bool``."""
-    bad = np.isnan(xy[..., 0])
-    mx = np.where(bad, -1e4, xy[..., 0] - 0.5).astype(np.float32)
-    my = np.where(bad, -1e4, xy[..., 1] - 0.5).astype(np.float32)
-    colour = cv2.remap(photo, mx, my, cv2.INTER_LINEAR, borderMode=cv2.BORDER_CONSTANT, borderValue=0)
+def sample(photo: np.ndarray, segmentation: np.ndarray, garment: GarmentType, coords: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Colours ``(s, s, 3) uint8`` of ``photo`` at ``cv2.remap`` coordinates ``coords
+    (s, s, 2)``, and where the photo pixel there is of the garment's class ``(s, s) bool``."""
+    map_x, map_y = cv2.convertMaps(coords[..., 0], coords[..., 1], cv2.CV_16SC2)  # one conversion, two lookups
+    colour = cv2.remap(photo, map_x, map_y, cv2.INTER_LINEAR, borderMode=cv2.BORDER_CONSTANT, borderValue=0)
     # Eroded: bilinear samples on the garment's edge mix in the occluder's or background's colour.
     garment_mask = cv2.erode((segmentation == SEGMENTATION_CLASSES.index(garment.value)).astype(np.uint8),
                              np.ones((3, 3), np.uint8))
-    ok = cv2.remap(garment_mask, mx, my, cv2.INTER_NEAREST, borderMode=cv2.BORDER_CONSTANT, borderValue=0)
+    ok = cv2.remap(garment_mask, map_x, map_y, cv2.INTER_NEAREST, borderMode=cv2.BORDER_CONSTANT, borderValue=0)
     return colour, ok.astype(bool)
 
 
 def mirrored_positions(views: CanonicalViews) -> np.ndarray:
-    """Texel canonical positions mirrored about the garment's centre line ``(s, s, 2)``."""
+    """Texel canonical ``cv2.remap`` coordinates mirrored about the garment's centre line."""
     out = views.texel_xy.copy()
     center = views.landmarks[:, 0].mean()  # the landmarks come in mirrored pairs (and centre points)
     out[..., 0] = 2 * center - out[..., 0]
-    return out
+    return remap_coordinates(out)
 
 
 def tile_patch(atlas: np.ndarray, known: np.ndarray, panel: np.ndarray, max_size: int = 128) -> np.ndarray | None:
@@ -157,7 +160,7 @@ def transfer(views: CanonicalViews, photo: np.ndarray, landmarks: np.ndarray, se
     atlas = np.zeros((s, s, 3), np.uint8)
     source = np.where(views.panel >= 0, codes.HOLE, codes.OUTSIDE).astype(np.uint8)
     front = fit_warp(views, landmarks, segmentation, options)
-    colour, ok = sample(photo, segmentation, views.garment, front.at(views.texel_xy))
+    colour, ok = sample(photo, segmentation, views.garment, front.remap(views.texel_remap))
     seen = ok & views.seen["front"] & (views.panel >= 0)
     atlas[seen], source[seen] = colour[seen], codes.SEEN
     back_side = views.seen["back"] & (views.panel >= 0) & (source == codes.HOLE)
@@ -166,14 +169,14 @@ def transfer(views: CanonicalViews, photo: np.ndarray, landmarks: np.ndarray, se
         if back_landmarks is None or back_segmentation is None:
             raise TransferError("a back photo needs its landmarks and segmentation")
         back = fit_warp(views, back_landmarks, back_segmentation, options)
-        colour, ok = sample(back_photo, back_segmentation, views.garment, back.at(views.texel_xy))
+        colour, ok = sample(back_photo, back_segmentation, views.garment, back.remap(views.texel_remap))
         got = back_side & ok
         atlas[got], source[got] = colour[got], codes.SEEN_BACK
     elif options.back in ("mirror", "copy"):
         # mirror: the back shows the front as if seen through the cloth (the paper's copy);
         # copy: the front's picture as it is, so a print reads the same way round.
-        positions = views.texel_xy if options.back == "mirror" else mirrored_positions(views)
-        colour, ok = sample(photo, segmentation, views.garment, front.at(positions))
+        positions = views.texel_remap if options.back == "mirror" else mirrored_positions(views)
+        colour, ok = sample(photo, segmentation, views.garment, front.remap(positions))
         got = back_side & ok
         atlas[got], source[got] = colour[got], codes.COPIED
     elif options.back == "tile":

@@ -24,6 +24,7 @@ SMOOTHING = 20  # Taubin iterations: the drape's wrinkles are not the photo's wr
 MARGIN = 16  # pixels around the garment in the canonical image
 DEPTH_TOLERANCE = 0.012  # metres: texels this close to the nearest surface count as seen
 SIDES = ("front", "back")
+OFF_MESH = -1e5  # remap coordinate of texels no face covers: far outside every image
 
 
 @dataclass(frozen=True)
@@ -32,6 +33,7 @@ class CanonicalViews:
     atlas_size: int
     shape: tuple[int, int]  # (h, w) of the canonical image
     texel_xy: np.ndarray  # (s, s, 2) float32 canonical pixel of every texel, NaN off the mesh
+    texel_remap: np.ndarray  # (s, s, 2) float32 the same as ``cv2.remap`` coordinates, OFF_MESH off it
     seen: dict[str, np.ndarray]  # side -> (s, s) bool, texel visible from that side
     panel: np.ndarray  # (s, s) int16 panel index of every texel, -1 between panels
     silhouette: np.ndarray  # (h, w) uint8 0/1, the garment's outline in the canonical view
@@ -120,11 +122,18 @@ def build_views(template: GarmentTemplate, size: int | None = None, smoothing: i
         atlas_size=size,
         shape=(h, w),
         texel_xy=texel_xy,
+        texel_remap=remap_coordinates(texel_xy),
         seen=seen,
         panel=template.panel_masks(size),
         silhouette=silhouette,
         landmarks=project(vertices[template.landmark_vertices]),
     )
+
+
+def remap_coordinates(xy: np.ndarray) -> np.ndarray:
+    """Pixel-centre positions ``(..., 2)`` (NaN = none) as ``cv2.remap`` coordinates
+    (pixel-index convention, ``OFF_MESH`` for none), float32."""
+    return np.where(np.isnan(xy), OFF_MESH, xy - 0.5).astype(np.float32)
 
 
 @lru_cache(maxsize=8)

@@ -10,7 +10,7 @@ from services.pipeline.template import load_template
 from tests.gltf_validator import validate
 
 
-def quadrant_atlas(size: int = 64) -> np.ndarray:
+def quadrant_atlas(size: int = 256) -> np.ndarray:
     """Red top-left, green top-right, blue bottom-left, white bottom-right."""
     a = np.zeros((size, size, 3), np.uint8)
     h = size // 2
@@ -27,13 +27,15 @@ def test_garment_glb_validates_and_keeps_the_uv_convention(tmp_path, garment):
     assert report["numErrors"] == 0, report["errors"]
     mesh = trimesh.load(path, force="mesh", process=False)
     assert len(mesh.faces) == len(template.faces)
-    # trimesh reads UVs back with v up; the texel a vertex lands on keeps its colour.
+    # trimesh reads UVs back with v up; the texel a vertex lands on keeps its colour (up to
+    # the JPEG's ringing at the quadrant edges).
     texture = np.asarray(mesh.visual.material.baseColorTexture.convert("RGB"))
     uv = mesh.visual.uv
-    px = np.clip((uv[:, 0] * 64).astype(int), 0, 63), np.clip(((1 - uv[:, 1]) * 64).astype(int), 0, 63)
-    expected = quadrant_atlas()[np.clip((template.uv[:, 1] * 64).astype(int), 0, 63),
-                                np.clip((template.uv[:, 0] * 64).astype(int), 0, 63)]
-    assert np.mean(np.all(texture[px[1], px[0]] == expected, axis=1)) > 0.99
+    px = np.clip((uv[:, 0] * 256).astype(int), 0, 255), np.clip(((1 - uv[:, 1]) * 256).astype(int), 0, 255)
+    expected = quadrant_atlas()[np.clip((template.uv[:, 1] * 256).astype(int), 0, 255),
+                                np.clip((template.uv[:, 0] * 256).astype(int), 0, 255)]
+    close = np.abs(texture[px[1], px[0]].astype(int) - expected).max(axis=1) < 60
+    assert close.mean() > 0.97
 
 
 def test_outfit_glb_holds_the_avatar_and_both_garments(tmp_path):
