@@ -14,7 +14,7 @@ HEIGHT ?= 512
 WORKERS ?= 2
 DATA ?= data/landmarks
 
-.PHONY: setup setup-factory test test-slow assets dataset contact-sheet bench train-landmarks eval-landmarks clean
+.PHONY: setup setup-factory test test-slow assets dataset contact-sheet bench train-landmarks eval-landmarks eval-texture clean
 
 setup: $(VENV)/.installed node_modules/.installed
 
@@ -84,6 +84,13 @@ train-landmarks: setup-factory
 
 eval-landmarks: setup
 	$(PY) -m services.factory.eval_landmarks --data $(DATA) --split test --split holdout
+
+# Texture transfer and inpainting: 60 photos at 768x1024 (generated once), atlas 512.
+TEX_DATA = $(if $(filter command line,$(origin DATA)),$(DATA),data/texture)
+eval-texture: setup
+	test -f $(TEX_DATA)/test/samples.jsonl || $(PY) -m services.factory.dataset --out $(TEX_DATA) --split test \
+		--count 60 --seed 21 --width 768 --height 1024 --workers $(WORKERS) --no-progress $(LM_TRAIN)
+	$(PY) -m services.factory.eval_texture --data $(TEX_DATA) --split test --count 60
 
 bench: setup
 	$(PY) -m services.factory.bench

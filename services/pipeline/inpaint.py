@@ -41,10 +41,10 @@ def _classical(crop: np.ndarray, hole: np.ndarray, method: str, radius: int) -> 
     if method == "ns":
         return cv2.inpaint(crop, hole.astype(np.uint8), radius, cv2.INPAINT_NS)
     if method == "fsr":
-        # FSR is slow on large holes: solve at quarter resolution (large panels only), then
+        # FSR takes seconds on large holes: solve at quarter resolution (but small panels), then
         # keep its low frequencies only where the full-resolution texels are missing.
         h, w = hole.shape
-        factor = 4 if min(h, w) >= 256 else 1
+        factor = 4 if min(h, w) >= 64 else 1
         small = cv2.resize(crop, (w // factor, h // factor), interpolation=cv2.INTER_AREA)
         small_known = cv2.resize((~hole).astype(np.uint8), small.shape[1::-1], interpolation=cv2.INTER_NEAREST)
         if factor > 1:
