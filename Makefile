@@ -14,7 +14,7 @@ HEIGHT ?= 512
 WORKERS ?= 2
 DATA ?= data/landmarks
 
-.PHONY: setup setup-factory test test-slow assets dataset contact-sheet bench train-landmarks eval-landmarks eval-texture clean
+.PHONY: setup setup-factory test test-slow assets dataset contact-sheet bench train-landmarks eval-landmarks train-inpaint eval-texture clean
 
 setup: $(VENV)/.installed node_modules/.installed
 
@@ -84,6 +84,14 @@ train-landmarks: setup-factory
 
 eval-landmarks: setup
 	$(PY) -m services.factory.eval_landmarks --data $(DATA) --split test --split holdout
+
+# Inpainting network: atlases of the landmark data's textures, holes from its visibility maps
+# (run after the data step of train-landmarks; generates that data when missing).
+INPAINT_STEPS ?= 3000
+train-inpaint: setup-factory
+	test -f $(LM_DATA)/train/samples.jsonl || $(LM_GEN) --out $(LM_DATA) --split train --count 7000 --seed 11 $(LM_TRAIN)
+	test -f $(LM_DATA)/val/samples.jsonl || $(LM_GEN) --out $(LM_DATA) --split val --count 400 --seed 11 $(LM_TRAIN)
+	$(PY) -m services.factory.train_inpaint --data $(LM_DATA) --steps $(INPAINT_STEPS) --out models/inpaint.onnx
 
 # Texture transfer and inpainting: 60 photos at 768x1024 (generated once), atlas 512.
 TEX_DATA = $(if $(filter command line,$(origin DATA)),$(DATA),data/texture)

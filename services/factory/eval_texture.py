@@ -33,6 +33,7 @@ from services.pipeline.views import canonical_views
 
 ROOT = Path(__file__).resolve().parents[2]
 MODEL = ROOT / "models" / "landmarks.onnx"
+INPAINT_MODEL = ROOT / "models" / "inpaint.onnx"
 
 
 def seen_texels(split: DatasetSplit, sample: dict, garment: GarmentType, size: int) -> np.ndarray:
@@ -70,20 +71,23 @@ def transfer_metrics(views, sample, landmarks, truth, seen, positions, outline: 
             "seen_fraction": float(scored.sum() / max(seen.sum(), 1))}
 
 
-def inpaint_metrics(views, truth, seen, method: str) -> dict:
+def inpaint_metrics(views, truth, seen, method: str, network=None) -> dict:
     front = views.seen["front"] & (views.panel >= 0)
     holes = front & ~seen
     damaged = truth.copy()
     damaged[holes] = 0
     t = time.perf_counter()
-    filled = inpaint_classical(damaged, holes, views.panel, method)
+    if method == "network":
+        filled = network.inpaint(damaged, holes, views.panel)
+    else:
+        filled = inpaint_classical(damaged, holes, views.panel, method)
     ms = (time.perf_counter() - t) * 1e3
     return {"psnr_panel": psnr(filled, truth, front), "ssim_panel": ssim(filled, truth, front),
             "psnr_hole": psnr(filled, truth, holes), "ssim_hole": ssim(filled, truth, holes),
             "hole_fraction": float(holes.sum() / max(front.sum(), 1)), "ms": ms}
 
 
-def evaluate(split: DatasetSplit, size: int, count: int, model=None) -> dict:
+def evaluate(split: DatasetSplit, size: int, count: int, model=None, network=None) -> dict:
     rows: dict[GarmentType, dict[str, list[float]]] = {}
     for i in range(min(count, len(split))):
         sample = split[i]
@@ -111,8 +115,8 @@ def evaluate(split: DatasetSplit, size: int, count: int, model=None) -> dict:
                         continue
                     for name, value in m.items():
                         row.setdefault(f"{key}_{name}", []).append(value)
-            for method in CLASSICAL:
-                for name, value in inpaint_metrics(views, truth, seen, method).items():
+            for method in ("network", *CLASSICAL) if network is not None else CLASSICAL:
+                for name, value in inpaint_metrics(views, truth, seen, method, network).items():
                     row.setdefault(f"inpaint_{method}_{name}", []).append(value)
     report = {}
     for g, row in rows.items():
@@ -131,8 +135,10 @@ def print_table(report: dict) -> None:
                     print(f"  {key:<28}{m[key + '_psnr']:>7.2f}{m[key + '_ssim']:>7.3f}{m[key + '_warp_error']:>10.4f}"
                           f"{m[key + '_seen_fraction']:>7.2f}")
             print(f"  {'inpainting':<28}{'PSNR':>7}{'SSIM':>7}{'hole PSNR':>10}{'hole SSIM':>10}{'holes':>7}{'ms':>7}")
-            for method in CLASSICAL:
+            for method in ("network", *CLASSICAL):
                 p = f"inpaint_{method}_"
+                if p + "psnr_panel" not in m:
+                    continue
                 print(f"  {method:<28}{m[p + 'psnr_panel']:>7.2f}{m[p + 'ssim_panel']:>7.3f}{m[p + 'psnr_hole']:>10.2f}"
                       f"{m[p + 'ssim_hole']:>10.3f}{m[p + 'hole_fraction']:>7.3f}{m[p + 'ms']:>7.0f}")
 
@@ -143,14 +149,20 @@ def main() -> None:
     parser.add_argument("--split", action="append", default=None)
     parser.add_argument("--size", type=int, default=512, help="atlas size")
     parser.add_argument("--count", type=int, default=100, help="photos per split")
-    parser.add_argument("--model", default=str(MODEL))
+    parser.add_argument("--model", default=str(MODEL), help="landmark model; skipped when missing")
+    parser.add_argument("--inpaint-model", default=str(INPAINT_MODEL), help="skipped when missing")
     args = parser.parse_args()
-    model = None
+    model = network = None
     if Path(args.model).exists():
         from services.pipeline.landmarks import LandmarkModel
 
         model = LandmarkModel(args.model, threads=2)
-    report = {s: evaluate(DatasetSplit(Path(args.data), s), args.size, args.count, model) for s in args.split or ["test"]}
+    if Path(args.inpaint_model).exists():
+        from services.pipeline.inpaint_net import InpaintModel
+
+        network = InpaintModel(args.inpaint_model, threads=2)
+    report = {s: evaluate(DatasetSplit(Path(args.data), s), args.size, args.count, model, network)
+              for s in args.split or ["test"]}
     print_table(report)
     out = ROOT / "reports" / "eval-texture.json"
     out.parent.mkdir(exist_ok=True)

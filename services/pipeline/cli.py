@@ -9,9 +9,8 @@ import json
 import sys
 from pathlib import Path
 
-from services.pipeline.digitize import MODELS, DigitizeError, DigitizeOptions, Digitizer
+from services.pipeline.digitize import INPAINT_METHODS, MODELS, DigitizeError, DigitizeOptions, Digitizer
 from services.pipeline.imageio import ImageError, decode_image
-from services.pipeline.inpaint import CLASSICAL
 from services.pipeline.transfer import TransferOptions
 
 
@@ -22,7 +21,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--garment", default="auto", choices=["tshirt", "trousers", "auto"])
     parser.add_argument("--back", type=Path, help="a photo of the back")
     parser.add_argument("--out", type=Path, required=True)
-    parser.add_argument("--inpaint", default="telea", choices=list(CLASSICAL))
+    parser.add_argument("--inpaint", default="auto", choices=list(INPAINT_METHODS))
     parser.add_argument("--back-strategy", default="mirror", choices=["mirror", "copy", "tile", "inpaint"],
                         help="facing-away texels without a back photo")
     parser.add_argument("--no-outline", action="store_true", help="TPS on the landmarks only")

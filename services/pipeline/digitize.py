@@ -18,7 +18,7 @@ from services.pipeline import atlas as codes
 from services.pipeline.avatar import Avatar, load_avatar
 from services.pipeline.export import garment_glb, outfit_glb
 from services.pipeline.imageio import encode_png
-from services.pipeline.inpaint import CLASSICAL, ClassicalMethod, inpaint_classical
+from services.pipeline.inpaint import CLASSICAL, inpaint_classical
 from services.pipeline.landmarks import LandmarkModel, Prediction
 from services.pipeline.overlay import draw_overlay
 from services.pipeline.template import GarmentTemplate, load_template
@@ -26,6 +26,7 @@ from services.pipeline.transfer import TransferOptions, transfer
 from services.pipeline.views import canonical_views
 
 MODELS = Path(__file__).resolve().parents[2] / "models"
+INPAINT_METHODS = ("auto", "network", *CLASSICAL)  # auto: the network when it is loaded, else telea
 
 
 class DigitizeError(ValueError):
@@ -35,7 +36,7 @@ class DigitizeError(ValueError):
 @dataclass(frozen=True)
 class DigitizeOptions:
     transfer: TransferOptions = field(default_factory=TransferOptions)
-    inpaint: ClassicalMethod = "telea"
+    inpaint: str = "auto"  # one of INPAINT_METHODS
     atlas_size: int = 1024
     body: str = "default"  # avatar body preset of the outfit
 
@@ -113,14 +114,21 @@ def quality(source: np.ndarray, landmarks: np.ndarray) -> dict:
 class Digitizer:
     """Models and templates, loaded once; ``digitize`` is safe to call repeatedly."""
 
-    def __init__(self, landmark_model: Path | str | None = MODELS / "landmarks.onnx", threads: int = 1) -> None:
-        """``landmark_model`` None: no network, only :meth:`from_prediction` works."""
+    def __init__(self, landmark_model: Path | str | None = MODELS / "landmarks.onnx", threads: int = 1,
+                 inpaint_model: Path | str | None = MODELS / "inpaint.onnx") -> None:
+        """``landmark_model`` None: no network, only :meth:`from_prediction` works.
+        ``inpaint_model`` None or missing: classical inpainting only."""
         self.landmarks = None
         if landmark_model is not None:
             path = Path(landmark_model)
             if not path.exists():
                 raise FileNotFoundError(f"landmark model {path} is missing; run `make train-landmarks`")
             self.landmarks = LandmarkModel(path, threads=threads)
+        self.inpainter = None
+        if inpaint_model is not None and Path(inpaint_model).exists():
+            from services.pipeline.inpaint_net import InpaintModel
+
+            self.inpainter = InpaintModel(inpaint_model, threads=threads)
         self.avatar: Avatar = load_avatar()
         self.templates: dict[GarmentType, GarmentTemplate] = {g: load_template(g) for g in GarmentType}
 
@@ -147,8 +155,13 @@ class Digitizer:
         """The stages after the landmarks, for a given prediction (also used with the
         ground-truth landmarks of synthetic samples)."""
         timings = dict(timings or {})
-        if options.inpaint not in CLASSICAL:
-            raise DigitizeError(f"unknown inpainting method {options.inpaint!r}")
+        method = options.inpaint
+        if method not in INPAINT_METHODS:
+            raise DigitizeError(f"unknown inpainting method {method!r}; choose from {INPAINT_METHODS}")
+        if method == "auto":
+            method = "network" if self.inpainter is not None else "telea"
+        if method == "network" and self.inpainter is None:
+            raise DigitizeError("inpainting method 'network' needs models/inpaint.onnx; run `make train-inpaint`")
         results: dict[GarmentType, GarmentResult] = {}
         for stage in ("transfer", "inpaint", "export"):
             timings.setdefault(stage, 0.0)
@@ -167,7 +180,10 @@ class Digitizer:
             timings["transfer"] += (time.perf_counter() - t) * 1e3
             t = time.perf_counter()
             holes = moved.source == codes.HOLE
-            filled = inpaint_classical(moved.atlas, holes, views.panel, options.inpaint)
+            if method == "network":
+                filled = self.inpainter.inpaint(moved.atlas, holes, views.panel)
+            else:
+                filled = inpaint_classical(moved.atlas, holes, views.panel, method)
             source = np.where(holes, codes.INPAINTED, moved.source).astype(np.uint8)
             filled = codes.bleed(filled, bleed_cache(g, options.atlas_size))
             timings["inpaint"] += (time.perf_counter() - t) * 1e3

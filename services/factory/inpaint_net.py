@@ -1,0 +1,53 @@
+"""The mask-aware inpainting network (gated convolutions, sized for the CPU), in torch.
+
+A U-Net of gated convolutions (each layer learns a soft mask of which inputs to trust, so
+holes do not leak their placeholder colour): encoder to 1/8 resolution, dilated gated
+convolutions there for a wide view, a light decoder with skip connections. Most of the work
+happens at 1/4 and 1/8 resolution so that a 512x512 input runs in a few hundred ms.
+
+Input ``(b, 4, h, w)``: RGB in [0, 1] with each hole texel pre-filled by its nearest known
+texel's colour (``services.pipeline.inpaint.fill_from_nearest``), then the hole mask (1 = hole);
+``h`` and ``w`` multiples of 8. Output ``(b, 3, h, w)`` RGB in [0, 1], the known pixels
+already put back.
+"""
+
+import torch
+from torch import nn
+from torch.nn import functional as F
+
+
+class GatedConv(nn.Module):
+    def __init__(self, cin: int, cout: int, k: int = 3, stride: int = 1, dilation: int = 1) -> None:
+        super().__init__()
+        self.conv = nn.Conv2d(cin, 2 * cout, k, stride, dilation * (k // 2), dilation=dilation)
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        feature, gate = self.conv(x).chunk(2, dim=1)
+        return F.elu(feature) * torch.sigmoid(gate)
+
+
+class InpaintNet(nn.Module):
+    def __init__(self, width: int = 24) -> None:
+        super().__init__()
+        w = width
+        self.e0 = GatedConv(4, w)  # 1
+        self.e1 = GatedConv(w, 2 * w, stride=2)  # 1/2
+        self.e2 = GatedConv(2 * w, 3 * w, stride=2)  # 1/4
+        self.e3 = GatedConv(3 * w, 4 * w, stride=2)  # 1/8
+        self.context = nn.Sequential(*[GatedConv(4 * w, 4 * w, dilation=d) for d in (2, 4, 8, 2)])
+        self.d2 = GatedConv(4 * w + 3 * w, 3 * w)  # 1/4
+        self.d1 = GatedConv(3 * w + 2 * w, 2 * w)  # 1/2
+        self.d0 = nn.Sequential(nn.Conv2d(2 * w + w, w, 1), nn.ELU(), nn.Conv2d(w, 3, 3, padding=1))  # 1
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        image, hole = x[:, :3], x[:, 3:4]
+        f0 = self.e0(x)
+        f1 = self.e1(f0)
+        f2 = self.e2(f1)
+        f3 = self.context(self.e3(f2))
+        u = self.d2(torch.cat([F.interpolate(f3, size=f2.shape[-2:], mode="nearest"), f2], 1))
+        u = self.d1(torch.cat([F.interpolate(u, size=f1.shape[-2:], mode="nearest"), f1], 1))
+        u = self.d0(torch.cat([F.interpolate(u, size=f0.shape[-2:], mode="bilinear", align_corners=False), f0], 1))
+        # A residual over the nearest-colour fill, then the known pixels put back exactly.
+        out = torch.clamp(image + u, 0.0, 1.0)
+        return out * hole + image * (1 - hole)
