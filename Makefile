@@ -14,7 +14,7 @@ HEIGHT ?= 512
 WORKERS ?= 2
 DATA ?= data/landmarks
 
-.PHONY: setup setup-factory test test-slow assets dataset contact-sheet bench train-landmarks eval-landmarks train-inpaint eval-texture clean
+.PHONY: setup setup-factory test test-slow assets dataset contact-sheet bench train-landmarks eval-landmarks train-inpaint eval-texture texture-figure clean
 
 setup: $(VENV)/.installed node_modules/.installed
 
@@ -65,7 +65,7 @@ contact-sheet: setup
 # Landmark network: synthetic data (held-out texture families, light and bodies kept out of
 # training for the "holdout" split), training (resumable), ONNX export, evaluation.
 LM_DATA ?= data/landmarks
-LM_EPOCHS ?= 12
+LM_EPOCHS ?= 8
 LM_TRAIN := --texture-families solid,stripes,checks,plaid,dots,floral,noise,gradient,colorblock,chest_print \
 	--lighting softbox_front,key_left,key_right,high_key,dramatic \
 	--bodies default,female_slim,female_average,male_average,male_heavy
@@ -80,7 +80,8 @@ train-landmarks: setup-factory
 	$(LM_GEN) --out $(LM_DATA) --split holdout --count 500 --seed 11 $(LM_HOLD)
 	$(PY) -m services.factory.train_landmarks --data $(LM_DATA) --data $(LM_DATA)-product --val $(LM_DATA) \
 		--epochs $(LM_EPOCHS) --out models/landmarks.onnx
-	$(PY) -m services.factory.eval_landmarks --data $(LM_DATA) --split test --split holdout --card models/landmarks.md
+	$(PY) -m services.factory.eval_landmarks --data $(LM_DATA) --split test --split holdout --card models/landmarks.md \
+		--figure docs/images/landmark_predictions.jpg
 
 eval-landmarks: setup
 	$(PY) -m services.factory.eval_landmarks --data $(DATA) --split test --split holdout
@@ -99,6 +100,10 @@ eval-texture: setup
 	test -f $(TEX_DATA)/test/samples.jsonl || $(PY) -m services.factory.dataset --out $(TEX_DATA) --split test \
 		--count 60 --seed 21 --width 768 --height 1024 --workers $(WORKERS) --no-progress $(LM_TRAIN)
 	$(PY) -m services.factory.eval_texture --data $(TEX_DATA) --split test --count 60
+
+# Before/after pictures of the texture transfer (predicted landmarks, data of eval-texture).
+texture-figure: setup-factory
+	$(PY) -m services.factory.texture_figure --data $(TEX_DATA) --split test --count 2 --out docs/images/texture_transfer.jpg
 
 bench: setup
 	$(PY) -m services.factory.bench

@@ -12,6 +12,7 @@ import argparse
 import json
 from pathlib import Path
 
+import cv2
 import numpy as np
 
 from api_schemas.garments import LANDMARK_NAMES, SEGMENTATION_CLASSES, GarmentType
@@ -21,8 +22,10 @@ from services.pipeline.landmarks import LandmarkModel
 ROOT = Path(__file__).resolve().parents[2]
 
 
-def evaluate(model: LandmarkModel, split: DatasetSplit) -> dict:
+def evaluate(model: LandmarkModel, split: DatasetSplit, per_sample: list | None = None) -> dict:
+    """Metrics of one split; ``per_sample`` (if given) receives ``(index, mean NE)``."""
     errors = {g: [[] for _ in LANDMARK_NAMES[g]] for g in GarmentType}
+    auto_right = 0
     inter = np.zeros(len(SEGMENTATION_CLASSES))
     union = np.zeros(len(SEGMENTATION_CLASSES))
     for i in range(len(split)):
@@ -33,12 +36,17 @@ def evaluate(model: LandmarkModel, split: DatasetSplit) -> dict:
         for c in range(len(SEGMENTATION_CLASSES)):
             inter[c] += np.sum((pred.segmentation == c) & (truth == c))
             union[c] += np.sum((pred.segmentation == c) | (truth == c))
+        auto_right += set(pred.garments) == {GarmentType(g) for g in sample["landmarks"]}
+        mine = []
         for g, pts in sample["landmarks"].items():
             g = GarmentType(g)
             guess = model.predict(sample["image"], garment=g).landmarks[g] if g not in pred.landmarks else pred.landmarks[g]
             for k, ((x, y, v), (px, py, _, _)) in enumerate(zip(pts, guess)):
                 if v == 2:
                     errors[g][k].append(np.hypot((px - x) / w, (py - y) / h))
+                    mine.append(errors[g][k][-1])
+        if per_sample is not None and mine:
+            per_sample.append((i, float(np.mean(mine))))
     iou = inter / np.maximum(union, 1)
     report = {}
     for g in GarmentType:
@@ -52,8 +60,32 @@ def evaluate(model: LandmarkModel, split: DatasetSplit) -> dict:
             "ne_per_landmark": {n: float(np.mean(e)) if e else None for n, e in zip(LANDMARK_NAMES[g], errors[g])},
             f"iou_{g.value}": float(iou[SEGMENTATION_CLASSES.index(g.value)]),
         }
-    report["all"] = {"miou": float(iou.mean()), **{f"iou_{c}": float(v) for c, v in zip(SEGMENTATION_CLASSES, iou)}}
+    report["all"] = {"miou": float(iou.mean()), **{f"iou_{c}": float(v) for c, v in zip(SEGMENTATION_CLASSES, iou)},
+                      "auto_accuracy": auto_right / max(len(split), 1)}
     return report
+
+
+def figure(model: LandmarkModel, split: DatasetSplit, per_sample: list, count: int = 4) -> np.ndarray:
+    """Rows of test photos: the truth (left of each pair) and the prediction (right); the
+    first row random samples, the second the worst by mean NE."""
+    from services.pipeline.overlay import draw_overlay
+
+    ranked = sorted(per_sample, key=lambda t: t[1])
+    rng = np.random.default_rng(0)
+    picks = [ranked[k] for k in sorted(rng.choice(len(ranked), count, replace=False))] + ranked[-count:][::-1]
+    tiles = []
+    for i, ne in picks:
+        sample = split[i]
+        pred = model.predict(sample["image"], garment="auto")
+        marks = {g: model.predict(sample["image"], garment=GarmentType(g)).landmarks[GarmentType(g)]
+                 for g in sample["landmarks"]}
+        truth = draw_overlay(sample["image"], sample["segmentation"], sample["landmarks"])
+        guess = draw_overlay(sample["image"], pred.segmentation, marks)
+        cv2.putText(guess, f"NE {ne:.3f}", (4, 14), cv2.FONT_HERSHEY_SIMPLEX, 0.45, (0, 0, 0), 2, cv2.LINE_AA)
+        cv2.putText(guess, f"NE {ne:.3f}", (4, 14), cv2.FONT_HERSHEY_SIMPLEX, 0.45, (255, 255, 255), 1, cv2.LINE_AA)
+        tiles.append(np.hstack([truth, guess, np.full((truth.shape[0], 6, 3), 255, np.uint8)]))
+    rows = [np.hstack(tiles[r : r + count]) for r in range(0, len(tiles), count)]
+    return np.vstack(rows)
 
 
 def main() -> None:
@@ -62,10 +94,14 @@ def main() -> None:
     parser.add_argument("--split", action="append", default=None)
     parser.add_argument("--model", default=str(ROOT / "models" / "landmarks.onnx"))
     parser.add_argument("--card", default="", help="also write the model card here")
+    parser.add_argument("--figure", default="", help="also draw predictions on the first split here (JPEG)")
     parser.add_argument("--log", default=str(ROOT / "build" / "landmarks" / "log.jsonl"), help="training log, for the card")
     args = parser.parse_args()
     model = LandmarkModel(args.model, threads=2)
-    report = {s: evaluate(model, DatasetSplit(Path(args.data), s)) for s in args.split or ["test"]}
+    report, ranked = {}, {}
+    for s in args.split or ["test"]:
+        ranked[s] = []
+        report[s] = evaluate(model, DatasetSplit(Path(args.data), s), ranked[s])
     print(f"{'split':<10}{'garment':<10}{'NE':>8}{'PCK@.05':>9}{'IoU':>7}{'mIoU':>7}")
     for s, r in report.items():
         for g in GarmentType:
@@ -77,6 +113,11 @@ def main() -> None:
     out.write_text(json.dumps(report, indent=1) + "\n")
     if args.card:
         write_card(Path(args.model), report, Path(args.card), Path(args.log))
+    if args.figure:
+        first = next(iter(report))
+        picture = figure(model, DatasetSplit(Path(args.data), first), ranked[first])
+        cv2.imwrite(args.figure, picture[..., ::-1], [cv2.IMWRITE_JPEG_QUALITY, 88])
+        print(f"wrote {args.figure}")
 
 
 def write_card(model_path: Path, report: dict, card: Path, log: Path) -> None:
@@ -88,6 +129,13 @@ def write_card(model_path: Path, report: dict, card: Path, log: Path) -> None:
                 m = r[g.value]
                 rows.append(f"| {split} | {g.value} | {m['ne']:.4f} | {m['pck05']:.3f} | {m['iou_' + g.value]:.3f} | {r['all']['miou']:.3f} |")
     epochs = len(log.read_text().splitlines()) if log.exists() else "?"
+    first = next(iter(report))
+    per_landmark = []
+    for g in GarmentType:
+        if g.value in report[first]:
+            cells = ", ".join(f"{n} {v:.4f}" for n, v in report[first][g.value]["ne_per_landmark"].items() if v is not None)
+            per_landmark.append(f"- {g.value}: {cells}")
+    auto = ", ".join(f"{split} {r['all']['auto_accuracy']:.3f}" for split, r in report.items())
     card.write_text(f"""# {model_path.name}: garment landmarks and parsing
 
 - Network: `services/factory/landmark_net.py` (JPPNet-style: shared encoder, parsing head, landmark
@@ -103,7 +151,13 @@ def write_card(model_path: Path, report: dict, card: Path, log: Path) -> None:
 
 | split | garment | NE | PCK@0.05 | garment IoU | mIoU |
 | --- | --- | --- | --- | --- | --- |
-""" + "\n".join(rows) + "\n")
+""" + "\n".join(rows) + f"""
+
+`auto` garment detection (the set of garments found equals the photo's): {auto}.
+
+NE per landmark ({first} split):
+
+""" + "\n".join(per_landmark) + "\n")
 
 
 if __name__ == "__main__":
