@@ -93,7 +93,9 @@ class Prediction:
 class LandmarkModel:
     """The ONNX landmark + parsing network with its pre- and post-processing."""
 
-    def __init__(self, path, threads: int = 1, min_confidence: float = 0.2, min_area: float = 0.02) -> None:
+    def __init__(self, path, threads: int = 1, min_confidence: float = 0.2, min_area: float = 0.02,
+                 flip_test: bool = True) -> None:
+        """``flip_test``: also run the mirrored photo and average (twice the time, lower error)."""
         import onnxruntime as ort  # the gateway never imports this module
 
         options = ort.SessionOptions()
@@ -106,13 +108,20 @@ class LandmarkModel:
         self.input_hw = (int(shape[2]), int(shape[3]))
         self.min_confidence = min_confidence
         self.min_area = min_area
+        self.flip_test = flip_test
 
     def run(self, image: np.ndarray) -> tuple[np.ndarray, np.ndarray, Letterbox]:
         """Raw outputs for an RGB photo: heatmaps ``(22, h, w)``, parse logits ``(6, h, w)``."""
         boxed, box = letterbox(image, self.input_hw)
         x = (boxed.astype(np.float32) / 255.0).transpose(2, 0, 1)[None]
-        heatmaps, parse = self.session.run(None, {self.session.get_inputs()[0].name: x})
-        return heatmaps[0], parse[0], box
+        name = self.session.get_inputs()[0].name
+        heatmaps, parse = (a[0] for a in self.session.run(None, {name: x}))
+        if self.flip_test:
+            # The mirrored network input: its outputs mirror back onto the same cells exactly.
+            flipped_heat, flipped_parse = (a[0] for a in self.session.run(None, {name: np.ascontiguousarray(x[..., ::-1])}))
+            heatmaps = (heatmaps + flip_heatmaps(flipped_heat)) / 2
+            parse = (parse + flipped_parse[..., ::-1]) / 2
+        return heatmaps, parse, box
 
     def predict(self, image: np.ndarray, garment: GarmentType | str = "auto") -> Prediction:
         """Landmarks and segmentation of an RGB photo ``(h, w, 3) uint8``."""

@@ -39,3 +39,22 @@ def test_letterbox_round_trips_points():
     mapped = photo * box.scale + [box.offset_x, box.offset_y]
     assert np.allclose(box.to_photo(mapped), photo)
     assert mapped[:, 0].max() <= 192 + 1e-6 and mapped[:, 1].max() <= 256 + 1e-6
+
+
+def test_flip_test_makes_any_network_mirror_equivariant(tmp_path):
+    """With the flip test, a mirrored photo gives exactly the mirrored, left/right-swapped
+    heatmaps, whatever the weights (here random ones, only for this property)."""
+    import torch
+
+    from services.factory.landmark_net import LandmarkNet
+    from services.factory.train_landmarks import export_onnx
+    from services.pipeline.landmarks import LandmarkModel
+
+    torch.manual_seed(0)
+    path = tmp_path / "net.onnx"
+    export_onnx(LandmarkNet(width=8), path)
+    model = LandmarkModel(path, flip_test=True)
+    image = np.random.default_rng(0).integers(0, 255, (256, 192, 3), dtype=np.uint8)
+    a = model.run(image)[0]
+    b = model.run(np.ascontiguousarray(image[:, ::-1]))[0]
+    assert np.allclose(flip_heatmaps(b), a, atol=1e-5)
