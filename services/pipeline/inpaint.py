@@ -44,7 +44,7 @@ def _classical(crop: np.ndarray, hole: np.ndarray, method: str, radius: int) -> 
         # FSR takes seconds on large holes: solve at quarter resolution (but small panels), then
         # keep its low frequencies only where the full-resolution texels are missing.
         h, w = hole.shape
-        factor = 4 if min(h, w) >= 64 else 1
+        factor = max(1, min(4, min(h, w) // 40))  # FSR fails on images under about 32 pixels
         small = cv2.resize(crop, (w // factor, h // factor), interpolation=cv2.INTER_AREA)
         small_known = cv2.resize((~hole).astype(np.uint8), small.shape[1::-1], interpolation=cv2.INTER_NEAREST)
         if factor > 1:

@@ -1,0 +1,146 @@
+"""Wire models of the Job API (v1): what clients send and what the gateway answers."""
+
+import json
+from datetime import datetime
+from enum import Enum
+from typing import Any
+
+from pydantic import BaseModel, ConfigDict, Field, HttpUrl, field_validator
+
+MAX_METADATA_BYTES = 16 * 1024
+
+
+class JobStatus(str, Enum):
+    queued = "queued"
+    running = "running"
+    succeeded = "succeeded"
+    failed = "failed"
+    canceled = "canceled"
+
+    @property
+    def terminal(self) -> bool:
+        return self in (JobStatus.succeeded, JobStatus.failed, JobStatus.canceled)
+
+
+class JobGarment(str, Enum):
+    """The garment asked for; ``auto`` lets the landmark network decide."""
+
+    tshirt = "tshirt"
+    trousers = "trousers"
+    auto = "auto"
+
+
+class JobCreate(BaseModel):
+    """The form fields of ``POST /v1/jobs`` besides the image files."""
+
+    model_config = ConfigDict(extra="forbid")
+
+    garment: JobGarment = JobGarment.auto
+    webhook_url: HttpUrl | None = Field(None, max_length=2048, description="Called when the job ends.")
+    metadata: dict[str, Any] = Field(
+        default_factory=dict,
+        description=f"A JSON object (at most {MAX_METADATA_BYTES} bytes) stored with the job and returned as is.",
+        examples=[{"sku": "TS-1042", "color": "navy"}],
+    )
+
+    @field_validator("metadata", mode="before")
+    @classmethod
+    def _parse_metadata(cls, value: Any) -> Any:
+        """Multipart carries the metadata as JSON text; it must decode to an object."""
+        if value is None or value == "":
+            return {}
+        if isinstance(value, (str, bytes)):
+            if len(value) > MAX_METADATA_BYTES:
+                raise ValueError(f"{len(value)} bytes of JSON; at most {MAX_METADATA_BYTES} are allowed")
+            try:
+                value = json.loads(value)
+            except json.JSONDecodeError as exc:
+                raise ValueError(f"not valid JSON ({exc})") from exc
+            if not isinstance(value, dict):
+                raise ValueError(f"must be a JSON object, not {type(value).__name__}")
+        return value
+
+
+class JobError(BaseModel):
+    """Why a job failed: a stable code and a sentence for people."""
+
+    code: str = Field(examples=["model-missing", "no-garment", "worker-lost", "timeout"])
+    detail: str
+
+
+class Artifact(BaseModel):
+    name: str = Field(examples=["atlas.png"])
+    content_type: str = Field(examples=["image/png"])
+    size: int
+    href: str = Field(examples=["/v1/jobs/01JF2W3K5V6Q9R8T7Y6X5W4V3U/artifacts/atlas.png"])
+
+
+class JobResult(BaseModel):
+    """What the pipeline reports: detected garments, stage timings and quality figures."""
+
+    garments: list[str] = Field(default_factory=list)
+    timings_ms: dict[str, float] = Field(default_factory=dict)
+    quality: dict[str, dict[str, float]] = Field(default_factory=dict)
+
+
+class WebhookAttempt(BaseModel):
+    at: datetime
+    status_code: int | None = Field(None, description="The endpoint's answer; none when it could not be reached.")
+    error: str | None = None
+    duration_ms: float
+
+
+class WebhookStatus(BaseModel):
+    """Delivery of the job's event (``job.succeeded`` or ``job.failed``) to its webhook_url."""
+
+    event: str = Field(examples=["job.succeeded"])
+    state: str = Field(description="pending, delivered, failed (gave up) or disabled (the endpoint answered 410)",
+                       examples=["delivered"])
+    attempts: list[WebhookAttempt] = Field(default_factory=list)
+    next_attempt_at: datetime | None = None
+
+
+class JobPublic(BaseModel):
+    """A job as the API shows it."""
+
+    id: str = Field(examples=["01JF2W3K5V6Q9R8T7Y6X5W4V3U"])
+    tenant: str
+    status: JobStatus
+    garment: JobGarment
+    stage: str | None = Field(None, description="The pipeline stage of a running job.", examples=["landmarks"])
+    progress: float = Field(0.0, ge=0.0, le=1.0)
+    attempts: int = Field(0, description="How many times a worker has started the job.")
+    cancel_requested: bool = False
+    metadata: dict[str, Any] = Field(default_factory=dict)
+    webhook_url: str | None = None
+    created_at: datetime
+    updated_at: datetime
+    started_at: datetime | None = None
+    finished_at: datetime | None = None
+    error: JobError | None = None
+    result: JobResult | None = None
+    artifacts: list[Artifact] = Field(default_factory=list)
+    webhook: WebhookStatus | None = None
+
+
+class JobList(BaseModel):
+    """One page of jobs, newest first; pass ``next_cursor`` as ``cursor`` for the next."""
+
+    items: list[JobPublic]
+    next_cursor: str | None = None
+
+
+class FieldError(BaseModel):
+    loc: list[str | int]
+    msg: str
+
+
+class Problem(BaseModel):
+    """RFC 9457 problem details (``application/problem+json``)."""
+
+    type: str = Field("about:blank", examples=["urn:garment-digitizer:problem:image-too-large"])
+    title: str = Field(examples=["Content Too Large"])
+    status: int = Field(examples=[413])
+    detail: str | None = Field(None, examples=["the request body exceeds the limit of 20971520 bytes"])
+    instance: str | None = Field(None, examples=["/v1/jobs"])
+    errors: list[FieldError] | None = Field(None, description="Each invalid field, for validation problems.")

@@ -1,0 +1,1 @@
+"""The HTTP gateway (FastAPI): Job API v1, health checks. Never imports the pipeline."""

@@ -1,0 +1,23 @@
+"""Bearer API keys: every /v1 request acts for the tenant of its key."""
+
+from fastapi import Depends, Request
+from fastapi.security import HTTPAuthorizationCredentials, HTTPBearer
+
+from services.gateway.apikeys import KeyRegistry, Principal
+from services.gateway.problems import ProblemError
+
+bearer = HTTPBearer(auto_error=False, description="An API key: `Authorization: Bearer <key>`.")
+
+
+def authenticate(request: Request, credentials: HTTPAuthorizationCredentials | None = Depends(bearer)
+                 ) -> Principal:
+    """The principal of the request's API key; 401 without a valid one."""
+    challenge = {"WWW-Authenticate": 'Bearer realm="garment-digitizer"'}
+    if credentials is None:
+        raise ProblemError(401, "unauthenticated", "send an API key as `Authorization: Bearer <key>`", challenge)
+    registry: KeyRegistry = request.app.state.keys
+    principal = registry.lookup(credentials.credentials)
+    if principal is None:
+        raise ProblemError(401, "invalid-api-key", "the API key is not known (or was revoked)",
+                           {"WWW-Authenticate": challenge["WWW-Authenticate"] + ', error="invalid_token"'})
+    return principal

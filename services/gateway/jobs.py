@@ -1,0 +1,230 @@
+"""The Job API v1: create, read, list and cancel jobs, download their artifacts."""
+
+import hashlib
+import json
+import logging
+from datetime import UTC, datetime
+from typing import Annotated
+
+from fastapi import APIRouter, Depends, File, Form, Header, Query, Request, Response, UploadFile
+from fastapi.responses import StreamingResponse
+from starlette.datastructures import State
+from pydantic import ValidationError
+
+from api_schemas.jobs import FieldError, JobCreate, JobGarment, JobList, JobPublic, JobStatus, Problem
+from services.gateway.apikeys import Principal, check_tenant
+from services.gateway.auth import authenticate
+from services.gateway.problems import ProblemError, validation_problem
+from services.gateway.queue import QueueUnavailable
+from services.gateway.uploads import inspect_image
+from services.store.artifacts import ArtifactNotFound
+from services.store.idempotency import MAX_KEY_LENGTH
+from services.store.ids import is_job_id
+from services.store.jobs import JobRecord
+from services.store.public import public
+from services.webhooks.addresses import BlockedTarget, Network, UnresolvedTarget, check_target
+
+log = logging.getLogger(__name__)
+router = APIRouter(prefix="/v1/jobs", tags=["jobs"], dependencies=[Depends(authenticate)])
+Auth = Annotated[Principal, Depends(authenticate)]
+INPUTS = {"image": "input_image", "back_image": "input_back_image"}  # form field -> artifact name
+
+
+def _problems(*codes: int) -> dict:
+    return {code: {"model": Problem} for code in codes}
+
+
+def _poll_headers(request: Request, record: JobRecord, response: Response) -> None:
+    if not record.status.terminal:
+        response.headers["Retry-After"] = str(request.app.state.settings.retry_after_s)
+
+
+def load_job(request: Request, job_id: str, principal: Principal) -> JobRecord:
+    """The job if the principal may see it; another tenant's job is reported as missing."""
+    record = request.app.state.jobs.get(job_id) if is_job_id(job_id) else None
+    if record is None or not (principal.admin or record.tenant == principal.tenant):
+        raise ProblemError(404, "job-not-found", f"there is no job {job_id!r}")
+    return record
+
+
+def _fingerprint(form: JobCreate, files: dict[str, bytes]) -> str:
+    """What makes two requests "the same" for an idempotency key."""
+    parts = {"form": form.model_dump(mode="json"),
+             "files": {name: hashlib.sha256(data).hexdigest() for name, data in files.items()}}
+    return hashlib.sha256(json.dumps(parts, sort_keys=True).encode()).hexdigest()
+
+
+@router.post("", status_code=202, response_model=JobPublic, operation_id="createJob",
+             summary="Submit a photo for digitization",
+             responses=_problems(400, 401, 409, 413, 415, 422, 503))
+def create_job(
+    request: Request,
+    response: Response,
+    principal: Auth,
+    image: Annotated[UploadFile, File(description="The photo: JPEG, PNG or WebP (by content).")],
+    back_image: Annotated[UploadFile | None, File(description="Optional back view of the garment.")] = None,
+    garment: Annotated[JobGarment, Form()] = JobGarment.auto,
+    webhook_url: Annotated[str | None, Form(description="https URL called when the job ends.")] = None,
+    metadata: Annotated[str | None, Form(description="A JSON object stored with the job.",
+                                         examples=['{"sku": "TS-1042"}'])] = None,
+    idempotency_key: Annotated[str | None, Header(max_length=MAX_KEY_LENGTH,
+                                                  description="Same key and payload: the same job.")] = None,
+) -> JobPublic:
+    """Queue a digitization. Answers `202` with the job, `Location` (where to poll) and
+    `Retry-After` (how long to wait before polling)."""
+    state = request.app.state
+    form = _form(garment, webhook_url, metadata, state.webhook_networks)
+    files = {"image": image.file.read()}
+    if back_image is not None:
+        files["back_image"] = back_image.file.read()
+    infos = {field: inspect_image(data, field, state.settings.max_pixels, state.settings.min_side)
+             for field, data in files.items()}
+    record = state.jobs.new_record(
+        principal.tenant, form.garment.value, metadata=form.metadata,
+        webhook_url=str(form.webhook_url) if form.webhook_url else None,
+        artifacts=[{"name": INPUTS[f], "content_type": infos[f].content_type, "size": len(files[f])} for f in files])
+    if idempotency_key is not None:
+        replayed = _claim(state, principal.tenant, idempotency_key, _fingerprint(form, files), record.id)
+        if replayed is not None:
+            return _accepted(request, response, replayed, replayed=True)
+    try:
+        for field, data in files.items():
+            state.artifacts.put(record.id, INPUTS[field], data)
+        state.jobs.create(record)
+        state.queue.enqueue(record.id)
+    except Exception as exc:
+        # Nothing was accepted: a retry with the same key must not replay this failure.
+        if idempotency_key is not None:
+            state.idempotency.release(principal.tenant, idempotency_key)
+        if not isinstance(exc, QueueUnavailable):
+            raise
+        log.error("could not queue job %s: %s", record.id, exc)
+        state.jobs.finish(record.id, JobStatus.failed,
+                          error={"code": "queue-unavailable", "detail": "the job could not be queued"})
+        raise ProblemError(503, "queue-unavailable", "the job queue is unavailable; retry later",
+                           {"Retry-After": "5"}) from None
+    return _accepted(request, response, record, replayed=False)
+
+
+def _form(garment: JobGarment, webhook_url: str | None, metadata: str | None, networks: list[Network]) -> JobCreate:
+    """The validated form fields; the webhook URL must pass the address guard now, not when
+    the job ends."""
+    try:
+        form = JobCreate(garment=garment, webhook_url=webhook_url or None, metadata=metadata)
+    except ValidationError as exc:
+        raise validation_problem(list(exc.errors())) from None
+    if form.webhook_url is not None:
+        try:
+            check_target(str(form.webhook_url), networks)
+        except (BlockedTarget, UnresolvedTarget) as exc:
+            raise ProblemError(422, "webhook-url-not-allowed", f"webhook_url: {exc}",
+                               errors=[FieldError(loc=["webhook_url"], msg=str(exc))]) from None
+    return form
+
+
+def _claim(state: State, tenant: str, key: str, fingerprint: str, job_id: str) -> JobRecord | None:
+    """Bind the Idempotency-Key to ``job_id``; the earlier job when the key replays a request."""
+    claim = state.idempotency.claim(tenant, key, fingerprint, job_id)
+    if claim.new:
+        return None
+    if not claim.same_request:
+        raise ProblemError(422, "idempotency-key-reused",
+                           "this Idempotency-Key was used with a different request; use a new key")
+    existing = state.jobs.get(claim.job_id)
+    if existing is None:
+        raise ProblemError(409, "idempotency-key-in-flight",
+                           "a request with this Idempotency-Key is still being processed; retry later",
+                           {"Retry-After": "1"})
+    return existing
+
+
+def _accepted(request: Request, response: Response, record: JobRecord, replayed: bool) -> JobPublic:
+    response.headers["Location"] = f"/v1/jobs/{record.id}"
+    response.headers["Retry-After"] = str(request.app.state.settings.retry_after_s)
+    if replayed:
+        response.headers["Idempotent-Replayed"] = "true"
+    return public(record)
+
+
+@router.get("", response_model=JobList, operation_id="listJobs", summary="List jobs, newest first",
+            responses=_problems(401, 403, 422))
+def list_jobs(
+    request: Request,
+    principal: Auth,
+    status: JobStatus | None = None,
+    garment: JobGarment | None = None,
+    created_after: Annotated[datetime | None, Query(description="Inclusive; ISO 8601 (UTC if no offset).")] = None,
+    created_before: Annotated[datetime | None, Query(description="Exclusive; ISO 8601 (UTC if no offset).")] = None,
+    tenant: Annotated[str | None, Query(description="Admin keys only: one tenant's jobs.")] = None,
+    cursor: Annotated[str | None, Query(description="`next_cursor` of the previous page.")] = None,
+    limit: Annotated[int, Query(ge=1, le=100)] = 20,
+) -> JobList:
+    """A page of the tenant's jobs (every tenant's for an admin key), with filters."""
+    if tenant is not None and not principal.admin and tenant != principal.tenant:
+        raise ProblemError(403, "forbidden", "only an admin key can list another tenant's jobs")
+    if tenant is not None:
+        try:
+            check_tenant(tenant)
+        except ValueError as exc:
+            raise ProblemError(422, "validation-error", str(exc)) from None
+    if cursor is not None and not is_job_id(cursor):
+        raise ProblemError(422, "invalid-cursor", "cursor is not one this API returned")
+    scope = tenant if principal.admin else principal.tenant
+    page = request.app.state.jobs.list(
+        scope, status=status, garment=garment.value if garment else None,
+        created_after_ms=_ms(created_after), created_before_ms=_ms(created_before), cursor=cursor, limit=limit)
+    return JobList(items=[public(r) for r in page.items], next_cursor=page.next_cursor)
+
+
+def _ms(moment: datetime | None) -> int | None:
+    if moment is None:
+        return None
+    if moment.tzinfo is None:
+        moment = moment.replace(tzinfo=UTC)
+    return max(0, int(moment.timestamp() * 1000))
+
+
+@router.get("/{job_id}", response_model=JobPublic, operation_id="getJob", summary="Read a job",
+            responses=_problems(401, 404))
+def get_job(request: Request, response: Response, job_id: str, principal: Auth) -> JobPublic:
+    """The job's status, stage and progress; its result and artifacts once it succeeded."""
+    record = load_job(request, job_id, principal)
+    _poll_headers(request, record, response)
+    return public(record)
+
+
+@router.post("/{job_id}/cancel", response_model=JobPublic, operation_id="cancelJob", summary="Cancel a job",
+             responses={202: {"model": JobPublic, "description": "A running job will stop at its next stage."},
+                        **_problems(401, 404, 409)})
+def cancel_job(request: Request, response: Response, job_id: str, principal: Auth) -> JobPublic:
+    """A queued job is canceled at once (200); a running one stops at its next stage (202).
+    A job that already succeeded or failed answers 409."""
+    record = load_job(request, job_id, principal)
+    if record.status in (JobStatus.succeeded, JobStatus.failed):
+        raise ProblemError(409, "job-finished", f"job {job_id} has already {record.status.value}; "
+                                                "there is nothing to cancel")
+    record = request.app.state.jobs.request_cancel(job_id) or record
+    if record.status == JobStatus.running:
+        response.status_code = 202
+        _poll_headers(request, record, response)
+    return public(record)
+
+
+@router.get("/{job_id}/artifacts/{name}", operation_id="getArtifact", summary="Download an artifact",
+            response_class=StreamingResponse,
+            responses={200: {"content": {"application/octet-stream": {}, "image/png": {}, "model/gltf-binary": {}},
+                             "description": "The file."}, **_problems(401, 404)})
+def get_artifact(request: Request, job_id: str, name: str, principal: Auth) -> StreamingResponse:
+    """`atlas.png`, `garment.glb`, `outfit.glb`, `landmarks.json`, `overlay.png`, ... once
+    the job succeeded; the inputs (`input_image`, `input_back_image`) from the start."""
+    record = load_job(request, job_id, principal)
+    entry = next((a for a in record.artifacts if a["name"] == name), None)
+    if entry is None:
+        names = ", ".join(a["name"] for a in record.artifacts)
+        raise ProblemError(404, "artifact-not-found", f"job {job_id} has no artifact {name!r} (it has: {names})")
+    try:
+        size, chunks = request.app.state.artifacts.open(job_id, name)
+    except ArtifactNotFound:
+        raise ProblemError(404, "artifact-not-found", f"the artifact {name!r} of job {job_id} is gone") from None
+    return StreamingResponse(chunks, media_type=entry["content_type"],
+                             headers={"Content-Length": str(size), "Cache-Control": "private, max-age=3600"})

@@ -1,0 +1,1 @@
+"""Shared service state: job records and idempotency keys in Redis, artifact storage."""

@@ -1,0 +1,127 @@
+"""Delivery of a job's event (``job.succeeded`` / ``job.failed``) to its ``webhook_url``.
+
+The schedule is data, not Celery countdowns: the sorted set ``<prefix>webhooks:due`` scores
+each job id by the time its next attempt is due, and the scheduler (``webhooks.scan``, run by
+Celery beat; one beat per deployment) queues the due ones. Every attempt is appended to the
+job record. Redirects are not followed; a 410 disables the URL for the tenant.
+"""
+
+import json
+import logging
+import random
+import time
+from datetime import UTC, datetime
+
+import httpx
+import redis
+
+from api_schemas.jobs import JobStatus
+from services.settings import Settings
+from services.store.jobs import JobRecord, JobStore, now_ms
+from services.store.public import public
+from services.webhooks.addresses import BlockedTarget, UnresolvedTarget, check_target, parse_networks
+from services.webhooks.secrets import SecretStore
+from services.webhooks.signing import headers
+
+log = logging.getLogger(__name__)
+LEASE_MS = 120_000  # a queued delivery is not queued again for this long (> any timeout)
+EVENTS = {JobStatus.succeeded: "job.succeeded", JobStatus.failed: "job.failed"}
+
+
+class Webhooks:
+    def __init__(self, settings: Settings, client: redis.Redis, jobs: JobStore) -> None:
+        self.settings = settings
+        self.r = client
+        self.jobs = jobs
+        self.secrets = SecretStore(client, settings.key_prefix)
+        self.due_key = f"{settings.key_prefix}webhooks:due"
+        self.allowed = parse_networks(settings.webhook_allow_networks)
+        self.http = httpx.Client(timeout=settings.webhook_timeout_s, follow_redirects=False, trust_env=False)
+
+    def disabled_key(self, tenant: str) -> str:
+        return f"{self.settings.key_prefix}webhooks:disabled:{tenant}"
+
+    def schedule(self, job_id: str) -> bool:
+        """Plan the event of a job that has just ended. True when this call planned it: the
+        caller then queues the first attempt at once."""
+        planned = []
+
+        def change(record: JobRecord) -> dict | None:
+            if not record.webhook_url or record.webhook is not None or record.status not in EVENTS:
+                return None
+            planned.append(True)
+            return {"webhook": {"event": EVENTS[record.status], "state": "pending", "attempts": [],
+                                "next_attempt_at": now_ms()}}
+
+        self.jobs.update(job_id, change)
+        if planned:
+            self.r.zadd(self.due_key, {job_id: now_ms() + LEASE_MS})
+        return bool(planned)
+
+    def claim_due(self, limit: int = 100) -> list[str]:
+        """The job ids whose next attempt is due, leased so the next scan skips them."""
+        now = now_ms()
+        ids = [m.decode() for m in self.r.zrangebyscore(self.due_key, "-inf", now, start=0, num=limit)]
+        if ids:
+            self.r.zadd(self.due_key, {job_id: now + LEASE_MS for job_id in ids}, xx=True)
+        return ids
+
+    def deliver(self, job_id: str) -> str | None:
+        """One attempt; returns the delivery state after it (None if the job is gone)."""
+        record = self.jobs.get(job_id)
+        if record is None or not record.webhook or record.webhook["state"] != "pending":
+            self.r.zrem(self.due_key, job_id)
+            return record.webhook["state"] if record is not None and record.webhook else None
+        url, event = record.webhook_url, record.webhook["event"]
+        if self.r.sismember(self.disabled_key(record.tenant), url):
+            return self._record(job_id, None, "the endpoint answered 410 Gone earlier; not called", "disabled")
+        started = time.perf_counter()
+        status_code, error, permanent = None, None, False
+        try:
+            check_target(url, self.allowed)
+            data = public(record).model_dump(mode="json", exclude={"webhook"})
+            body = json.dumps({"type": event, "timestamp": datetime.now(UTC).isoformat(), "data": data}).encode()
+            signed = headers(self.secrets.get(record.tenant), f"msg_{job_id}_{event}", int(time.time()), body)
+            status_code = self.http.post(url, content=body, headers=signed).status_code
+        except BlockedTarget as exc:
+            error, permanent = str(exc), True
+        except (UnresolvedTarget, httpx.HTTPError) as exc:
+            error = f"{type(exc).__name__}: {exc}"
+        duration = (time.perf_counter() - started) * 1e3
+        attempts = len(record.webhook["attempts"]) + 1
+        if status_code is not None and 200 <= status_code < 300:
+            state = "delivered"
+        elif status_code == 410:
+            self.r.sadd(self.disabled_key(record.tenant), url)
+            state, error = "disabled", "the endpoint answered 410 Gone; it gets no more events"
+        else:
+            if status_code is not None:
+                error = f"the endpoint answered {status_code}" + (" (redirects are not followed)"
+                                                                  if 300 <= status_code < 400 else "")
+            state = "failed" if permanent or attempts >= self.settings.webhook_max_attempts else "pending"
+        return self._record(job_id, status_code, error, state, duration, attempts)
+
+    def _record(self, job_id: str, status_code: int | None, error: str | None, state: str,
+                duration_ms: float = 0.0, attempts: int = 0) -> str:
+        """Append the attempt to the job, and plan the next one if the state stays pending."""
+        next_at = now_ms() + int(1000 * self.backoff_s(attempts)) if state == "pending" else None
+
+        def change(record: JobRecord) -> dict:
+            webhook = dict(record.webhook)
+            webhook["attempts"] = webhook["attempts"] + [{"at": now_ms(), "status_code": status_code,
+                                                          "error": error, "duration_ms": round(duration_ms, 1)}]
+            webhook.update(state=state, next_attempt_at=next_at)
+            return {"webhook": webhook}
+
+        self.jobs.update(job_id, change)
+        if next_at is None:
+            self.r.zrem(self.due_key, job_id)
+        else:
+            self.r.zadd(self.due_key, {job_id: next_at})
+        log.info("webhook of job %s: %s (%s)", job_id, state, error or status_code)
+        return state
+
+    def backoff_s(self, attempts: int) -> float:
+        """Exponential, capped, with jitter (between half and all of the step)."""
+        step = min(self.settings.webhook_retry_base_s * 2 ** max(attempts - 1, 0), self.settings.webhook_retry_max_s)
+        return step * random.uniform(0.5, 1.0)

@@ -1,0 +1,107 @@
+"""Delivery attempts against a real endpoint on 127.0.0.1 and a real Valkey: signing, the
+retry schedule, 410, redirects, the address guard."""
+
+import json
+import uuid
+
+import pytest
+import redis
+
+from api_schemas.jobs import JobStatus
+from services.settings import Settings
+from services.store.jobs import JobStore
+from services.webhooks.delivery import Webhooks
+from services.webhooks.signing import sign
+from tests.services.webhooks.receiver import Receiver
+
+
+@pytest.fixture
+def receiver():
+    with Receiver() as endpoint:
+        yield endpoint
+
+
+@pytest.fixture
+def hooks(valkey):
+    settings = Settings(redis_url=valkey.url(), environment="test", key_prefix=f"t{uuid.uuid4().hex[:8]}:",
+                        webhook_allow_networks="127.0.0.0/8", webhook_max_attempts=3, webhook_retry_base_s=60)
+    client = redis.Redis.from_url(valkey.url())
+    return Webhooks(settings, client, JobStore(client, settings.key_prefix, 3600))
+
+
+def ended_job(hooks, url: str, status: JobStatus = JobStatus.failed) -> str:
+    jobs = hooks.jobs
+    record = jobs.create(jobs.new_record("acme", "tshirt", webhook_url=url, metadata={"sku": "W-1"}))
+    jobs.start_attempt(record.id, 3)
+    jobs.finish(record.id, status, error={"code": "model-missing", "detail": "no model"})
+    assert hooks.schedule(record.id) and not hooks.schedule(record.id)  # planned once
+    return record.id
+
+
+def test_a_signed_event_is_delivered(hooks, receiver):
+    job_id = ended_job(hooks, receiver.url())
+    assert hooks.deliver(job_id) == "delivered"
+    (request,) = receiver.requests
+    secret = hooks.secrets.get("acme")
+    expected = sign(secret, request.headers["webhook-id"], int(request.headers["webhook-timestamp"]), request.body)
+    assert request.headers["webhook-signature"] == expected
+    event = json.loads(request.body)
+    assert event["type"] == "job.failed" and event["data"]["id"] == job_id
+    assert event["data"]["error"]["code"] == "model-missing" and "webhook" not in event["data"]
+    webhook = hooks.jobs.get(job_id).webhook
+    assert webhook["state"] == "delivered" and webhook["attempts"][0]["status_code"] == 200
+    assert hooks.r.zscore(hooks.due_key, job_id) is None
+    assert hooks.deliver(job_id) == "delivered" and len(receiver.requests) == 1  # a duplicate task does nothing
+
+
+def test_failures_are_retried_with_backoff_then_given_up(hooks, receiver):
+    receiver.answers.extend([(500, {}), (302, {"location": "http://127.0.0.1:1/elsewhere"}), (503, {})])
+    job_id = ended_job(hooks, receiver.url())
+    assert hooks.deliver(job_id) == "pending"
+    due = hooks.r.zscore(hooks.due_key, job_id)
+    record = hooks.jobs.get(job_id).webhook
+    assert 29_000 <= record["next_attempt_at"] - record["attempts"][0]["at"] <= 61_000  # 60 s, jittered
+    assert due == record["next_attempt_at"] and hooks.claim_due() == []  # not due yet
+    assert hooks.deliver(job_id) == "pending"
+    assert hooks.deliver(job_id) == "failed"
+    attempts = hooks.jobs.get(job_id).webhook["attempts"]
+    assert [a["status_code"] for a in attempts] == [500, 302, 503]
+    assert "redirects are not followed" in attempts[1]["error"]
+    assert [r.path for r in receiver.requests] == ["/hook"] * 3  # the redirect was not followed
+    assert len({r.headers["webhook-id"] for r in receiver.requests}) == 1  # the same message each time
+
+
+def test_due_retries_are_claimed_once(hooks, receiver):
+    job_id = ended_job(hooks, receiver.url())
+    hooks.r.zadd(hooks.due_key, {job_id: 0})
+    assert hooks.claim_due() == [job_id] and hooks.claim_due() == []
+
+
+def test_410_disables_the_endpoint(hooks, receiver):
+    receiver.answers.append((410, {}))
+    assert hooks.deliver(ended_job(hooks, receiver.url())) == "disabled"
+    later = ended_job(hooks, receiver.url(), JobStatus.succeeded)
+    assert hooks.deliver(later) == "disabled" and len(receiver.requests) == 1
+
+
+def test_a_private_address_is_never_called(hooks, receiver):
+    hooks.allowed = []
+    job_id = ended_job(hooks, receiver.url())
+    assert hooks.deliver(job_id) == "failed" and receiver.requests == []
+    assert "not a public address" in hooks.jobs.get(job_id).webhook["attempts"][0]["error"]
+
+
+def test_an_unreachable_endpoint_is_retried(hooks):
+    job_id = ended_job(hooks, "http://127.0.0.1:1/hook")
+    assert hooks.deliver(job_id) == "pending"
+    attempt = hooks.jobs.get(job_id).webhook["attempts"][0]
+    assert attempt["status_code"] is None and "ConnectError" in attempt["error"]
+
+
+def test_no_url_or_a_canceled_job_plans_nothing(hooks, receiver):
+    jobs = hooks.jobs
+    plain = jobs.create(jobs.new_record("acme", "auto"))
+    jobs.finish(plain.id, JobStatus.failed)
+    canceled = jobs.create(jobs.new_record("acme", "auto", webhook_url=receiver.url()))
+    jobs.request_cancel(canceled.id)
+    assert not hooks.schedule(plain.id) and not hooks.schedule(canceled.id)

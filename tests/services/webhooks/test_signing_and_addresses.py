@@ -1,0 +1,47 @@
+"""Standard Webhooks signatures and the SSRF guard (address literals only: no DNS)."""
+
+import ipaddress
+
+import pytest
+
+from services.webhooks.addresses import BlockedTarget, check_target, parse_networks
+from services.webhooks.signing import new_secret, sign
+
+
+def test_signature_matches_the_specs_example():
+    # The example of the Standard Webhooks specification's reference libraries.
+    secret = "whsec_MfKQ9r8GKYqrTwjUPD8ILPZIo2LaLaSw"
+    body = b'{"test": 2432232314}'
+    assert sign(secret, "msg_p5jXN8AQM9LWM0D4loKWxJek", 1614265330, body) == \
+        "v1,g0hM9SsE+OTPJTGt/tmIKtSyZlE3uFJELVlNIOLJ1OE="
+
+
+def test_new_secrets():
+    a, b = new_secret(), new_secret()
+    assert a.startswith("whsec_") and a != b
+    with pytest.raises(ValueError, match="whsec_"):
+        sign("plain", "id", 1, b"")
+
+
+LOOPBACK = parse_networks("127.0.0.0/8")
+
+
+@pytest.mark.parametrize("url,allowed,message", [
+    ("http://127.0.0.1:9/hook", [], "127.0.0.1, which is not a public address"),
+    ("https://10.1.2.3/hook", LOOPBACK, "not a public address"),
+    ("https://169.254.169.254/latest/meta-data", LOOPBACK, "not a public address"),
+    ("https://[::1]/hook", LOOPBACK, "::1, which is not a public address"),
+    ("https://[fd00::1]/hook", [], "not a public address"),
+    ("http://8.8.8.8/hook", [], "must use https"),
+    ("ftp://8.8.8.8/x", [], "not an http(s) URL"),
+])
+def test_blocked_targets(url, allowed, message):
+    with pytest.raises(BlockedTarget, match=message.replace("(", r"\(").replace(")", r"\)")):
+        check_target(url, allowed)
+
+
+def test_allowed_targets():
+    check_target("https://8.8.8.8/hook", [])  # public, https: checked, never called here
+    check_target("http://127.0.0.1:8080/hook", LOOPBACK)  # allowlisted: plain http too
+    assert parse_networks(" 127.0.0.0/8, ::1/128 ") == [ipaddress.ip_network("127.0.0.0/8"),
+                                                         ipaddress.ip_network("::1/128")]

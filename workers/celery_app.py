@@ -1,0 +1,44 @@
+"""The Celery application: broker settings shared by the workers and the gateway's producer.
+
+Importing this module imports Celery only; the tasks (and so the pipeline) load in workers,
+through ``include``. Run a worker with::
+
+    celery -A workers.celery_app worker -Q digitize -c 2
+"""
+
+from celery import Celery
+
+from services.settings import DIGITIZE_QUEUE, DIGITIZE_TASK, WEBHOOK_QUEUE, Settings, get_settings
+
+
+def make_celery(settings: Settings) -> Celery:
+    app = Celery("garment_digitizer", broker=settings.broker, include=["workers.tasks"])
+    app.conf.update(
+        task_serializer="json",
+        accept_content=["json"],
+        # Results live in our job records; Celery keeps none.
+        task_ignore_result=True,
+        result_backend=None,
+        # A message is acknowledged after its task ends, and goes back to the queue if the
+        # worker process dies under it; the job record counts the attempts.
+        task_acks_late=True,
+        task_reject_on_worker_lost=True,
+        worker_prefetch_multiplier=1,
+        task_soft_time_limit=settings.task_soft_time_limit_s,
+        task_time_limit=settings.task_time_limit_s,
+        broker_transport_options={"visibility_timeout": settings.visibility_timeout_s},
+        broker_connection_retry_on_startup=True,
+        task_default_queue=DIGITIZE_QUEUE,
+        task_routes={DIGITIZE_TASK: {"queue": DIGITIZE_QUEUE}, "webhooks.*": {"queue": WEBHOOK_QUEUE}},
+        # Model loading in worker_process_init may take longer than Celery's 4 s default.
+        worker_proc_alive_timeout=120,
+        worker_send_task_events=False,
+        beat_schedule={
+            "purge-artifacts": {"task": "maintenance.purge", "schedule": 3600.0},
+            "webhook-retries": {"task": "webhooks.scan", "schedule": settings.webhook_scan_interval_s},
+        },
+    )
+    return app
+
+
+app = make_celery(get_settings())

@@ -1,0 +1,137 @@
+"""One digitization job, stage by stage: the job record says where it is, and a cancel
+request is honoured between stages.
+
+Stages (progress when each starts): decode 0.05, landmarks 0.15, texture 0.45, store 0.9.
+"""
+
+import logging
+import time
+from dataclasses import dataclass
+
+import numpy as np
+import redis
+from celery.exceptions import SoftTimeLimitExceeded
+
+from api_schemas.jobs import JobStatus
+from services.pipeline.digitize import DigitizeError, DigitizeOptions, Digitization
+from services.pipeline.imageio import ImageError, decode_image
+from services.settings import Settings
+from services.store.artifacts import ArtifactStore
+from services.store.jobs import JobRecord, JobStore
+from workers import models
+
+log = logging.getLogger(__name__)
+CONTENT_TYPES = {".png": "image/png", ".glb": "model/gltf-binary", ".json": "application/json"}
+BACK_INPUT = "input_back_image"
+
+
+class Canceled(Exception):
+    """The client asked to cancel; raised at a stage boundary."""
+
+
+class JobFailed(Exception):
+    def __init__(self, code: str, detail: str) -> None:
+        super().__init__(detail)
+        self.code = code
+        self.detail = detail
+
+
+@dataclass
+class JobRunner:
+    settings: Settings
+    jobs: JobStore
+    artifacts: ArtifactStore
+
+    def run(self, job_id: str) -> JobStatus | None:
+        """Run the job unless it has ended, was canceled or used up its attempts; returns the
+        final status (None when the job no longer exists)."""
+        record = self.jobs.start_attempt(job_id, self.settings.max_attempts)
+        if record is None:
+            log.warning("job %s has expired or never existed; dropping its task", job_id)
+            return None
+        if record.status != JobStatus.running:
+            log.info("job %s is %s; not running it", job_id, record.status.value)
+            return record.status
+        log.info("job %s: attempt %d", job_id, record.attempts)
+        try:
+            return self._stages(record)
+        except Canceled:
+            self.jobs.finish(job_id, JobStatus.canceled)
+            return JobStatus.canceled
+        except JobFailed as exc:
+            self._fail(job_id, exc.code, exc.detail)
+        except SoftTimeLimitExceeded:
+            self._fail(job_id, "timeout", f"the job took longer than {self.settings.task_soft_time_limit_s} s")
+        except redis.RedisError:
+            raise  # the job store is down: the task is retried, the job is not failed
+        except Exception as exc:
+            log.exception("job %s crashed", job_id)
+            self._fail(job_id, "internal-error", f"an unexpected error stopped the job ({type(exc).__name__})")
+        return JobStatus.failed
+
+    def _fail(self, job_id: str, code: str, detail: str) -> None:
+        log.info("job %s failed: %s: %s", job_id, code, detail)
+        self.jobs.finish(job_id, JobStatus.failed, error={"code": code, "detail": detail})
+
+    def _stage(self, job_id: str, stage: str, progress: float) -> None:
+        record = self.jobs.set_stage(job_id, stage, progress)
+        if record is None or record.cancel_requested or record.status != JobStatus.running:
+            raise Canceled
+
+    def _stages(self, record: JobRecord) -> JobStatus:
+        job_id = record.id
+        try:
+            digitizer = models.digitizer(self.settings)
+        except FileNotFoundError as exc:
+            raise JobFailed("model-missing", f"the worker cannot digitize: {exc}") from None
+        timings: dict[str, float] = {}
+
+        self._stage(job_id, "decode", 0.05)
+        t = time.perf_counter()
+        names = {a["name"] for a in record.artifacts}
+        image = self._decode(job_id, "input_image")
+        back = self._decode(job_id, BACK_INPUT) if BACK_INPUT in names else None
+        timings["decode"] = (time.perf_counter() - t) * 1e3
+
+        self._stage(job_id, "landmarks", 0.15)
+        t = time.perf_counter()
+        prediction = digitizer.landmarks.predict(image, record.garment)
+        if not prediction.garments:
+            raise JobFailed("no-garment", "no T-shirt or trousers was found in the photo")
+        back_input = None
+        if back is not None:
+            # As Digitizer.digitize does: the back view, mirrored, is read like a front view.
+            flipped = np.ascontiguousarray(back[:, ::-1])
+            hint = prediction.garments[0].value if len(prediction.garments) == 1 else "auto"
+            back_input = (flipped, digitizer.landmarks.predict(flipped, hint))
+        timings["landmarks"] = (time.perf_counter() - t) * 1e3
+
+        self._stage(job_id, "texture", 0.45)
+        try:
+            result = digitizer.from_prediction(image, prediction, back_input, DigitizeOptions(), timings)
+        except DigitizeError as exc:
+            raise JobFailed("digitize-failed", str(exc)) from None
+
+        self._stage(job_id, "store", 0.9)
+        t = time.perf_counter()
+        outputs = self._store(job_id, result)
+        timings = dict(result.timings_ms, store=round((time.perf_counter() - t) * 1e3, 1))
+        summary = result.result_json() | {"timings_ms": timings}
+        self.jobs.finish(job_id, JobStatus.succeeded, result=summary, artifacts=record.artifacts + outputs)
+        log.info("job %s succeeded in %.0f ms", job_id, timings.get("total", 0))
+        return JobStatus.succeeded
+
+    def _decode(self, job_id: str, name: str) -> np.ndarray:
+        try:
+            return decode_image(self.artifacts.read(job_id, name), self.settings.max_pixels)
+        except ImageError as exc:
+            raise JobFailed("unreadable-image", f"{name}: {exc}") from None
+
+    def _store(self, job_id: str, result: Digitization) -> list[dict]:
+        entries = []
+        for name, data in result.artifacts().items():
+            self.artifacts.put(job_id, name, data)
+            suffix = name[name.rfind("."):]
+            entries.append({"name": name, "content_type": CONTENT_TYPES.get(suffix, "application/octet-stream"),
+                            "size": len(data)})
+        return entries

@@ -1,0 +1,92 @@
+"""Celery tasks (by name: the gateway queues ``digitize.run`` without importing this) and
+the worker's process signals."""
+
+import logging
+import time
+from functools import lru_cache
+
+import redis
+from celery import Task
+from celery.exceptions import TimeLimitExceeded
+from celery.signals import worker_process_init
+
+from api_schemas.jobs import JobStatus
+from services.settings import DIGITIZE_TASK, WEBHOOK_QUEUE, WEBHOOK_TASK, get_settings
+from services.store.artifacts import LocalArtifactStore
+from services.store.connection import redis_client
+from services.store.jobs import JobStore
+from services.webhooks.delivery import Webhooks
+from workers import models
+from workers.celery_app import app
+from workers.digitize import JobRunner
+
+log = logging.getLogger(__name__)
+
+
+@lru_cache(maxsize=1)
+def runner() -> JobRunner:
+    """This process's stores (created after the fork, so no connection is shared)."""
+    settings = get_settings()
+    return JobRunner(settings, JobStore(redis_client(settings), settings.key_prefix, settings.job_retention_s),
+                     LocalArtifactStore(settings.storage_dir))
+
+
+@lru_cache(maxsize=1)
+def webhooks() -> Webhooks:
+    settings = get_settings()
+    jobs = runner().jobs
+    return Webhooks(settings, jobs.r, jobs)
+
+
+def notify(job_id: str) -> None:
+    """Queue the webhook of a job that has just succeeded or failed, if it has one."""
+    if webhooks().schedule(job_id):
+        app.send_task(WEBHOOK_TASK, args=[job_id], queue=WEBHOOK_QUEUE)
+
+
+@worker_process_init.connect
+def _load_models(**_: object) -> None:
+    models.preload(get_settings())
+
+
+class DigitizeTask(Task):
+    def on_failure(self, exc: Exception, task_id: str, args: tuple, kwargs: dict, einfo: object) -> None:
+        """Celery calls this in the worker's main process when a task passes its hard time
+        limit (the task's own errors never get here: ``JobRunner`` records them)."""
+        if isinstance(exc, TimeLimitExceeded) and args:
+            limit = get_settings().task_time_limit_s
+            runner().jobs.finish(args[0], JobStatus.failed,
+                                 error={"code": "timeout", "detail": f"the job was stopped after {limit} s"})
+            notify(args[0])
+
+
+# A job store that cannot be reached is retried (the job record counts the attempts).
+STORE_DOWN = {"autoretry_for": (redis.ConnectionError, redis.TimeoutError), "retry_backoff": 2,
+              "retry_backoff_max": 60, "max_retries": 20}
+
+
+@app.task(name=DIGITIZE_TASK, base=DigitizeTask, **STORE_DOWN)
+def digitize(job_id: str) -> None:
+    if runner().run(job_id) in (JobStatus.succeeded, JobStatus.failed):
+        notify(job_id)
+
+
+@app.task(name=WEBHOOK_TASK, **STORE_DOWN)
+def deliver_webhook(job_id: str) -> None:
+    webhooks().deliver(job_id)
+
+
+@app.task(name="webhooks.scan")
+def scan_webhooks() -> None:
+    """Queue the deliveries whose retry is due (run by Celery beat)."""
+    for job_id in webhooks().claim_due():
+        app.send_task(WEBHOOK_TASK, args=[job_id], queue=WEBHOOK_QUEUE)
+
+
+@app.task(name="maintenance.purge")
+def purge() -> int:
+    """Delete the artifacts of jobs past the retention period (their records expire by TTL)."""
+    settings = get_settings()
+    removed = runner().artifacts.purge_before(int(time.time() * 1000) - settings.job_retention_s * 1000)
+    log.info("purged the artifacts of %d jobs", removed)
+    return removed
