@@ -95,15 +95,10 @@ class JobRunner:
 
         self._stage(job_id, "landmarks", 0.15)
         t = time.perf_counter()
-        prediction = digitizer.landmarks.predict(image, record.garment)
-        if not prediction.garments:
-            raise JobFailed("no-garment", "no T-shirt or trousers was found in the photo")
-        back_input = None
-        if back is not None:
-            # As Digitizer.digitize does: the back view, mirrored, is read like a front view.
-            flipped = np.ascontiguousarray(back[:, ::-1])
-            hint = prediction.garments[0].value if len(prediction.garments) == 1 else "auto"
-            back_input = (flipped, digitizer.landmarks.predict(flipped, hint))
+        try:
+            prediction, back_input = digitizer.predict(image, record.garment, back)
+        except DigitizeError as exc:
+            raise JobFailed("no-garment", str(exc)) from None
         timings["landmarks"] = (time.perf_counter() - t) * 1e3
 
         self._stage(job_id, "texture", 0.45)

@@ -12,7 +12,6 @@ per round of steps to ``--work/log.jsonl``.
 """
 
 import argparse
-import json
 import time
 from pathlib import Path
 
@@ -24,6 +23,7 @@ from api_schemas.garments import GarmentType
 from services.factory.dataset import DatasetSplit
 from services.factory.image_metrics import psnr
 from services.factory.inpaint_net import InpaintNet
+from services.factory.training import load_checkpoint, log_entry, save_checkpoint
 from services.pipeline.inpaint import fill_from_nearest, inpaint_classical
 from services.pipeline.views import canonical_views
 
@@ -186,12 +186,9 @@ def main() -> None:
     sched = torch.optim.lr_scheduler.OneCycleLR(opt, max_lr=args.lr, total_steps=args.steps, pct_start=0.05)
     step = 0
     ckpt = work / "checkpoint.pt"
-    if ckpt.exists():
-        state = torch.load(ckpt, weights_only=False)
-        model.load_state_dict(state["model"])
-        opt.load_state_dict(state["opt"])
-        sched.load_state_dict(state["sched"])
-        step = state["step"]
+    progress = load_checkpoint(ckpt, model, opt, sched)
+    if progress is not None:
+        step = progress["step"]
         print(f"resumed at step {step}", flush=True)
     train = Crops(train_split, bank, seed=0, epoch_size=args.round * args.batch)
     log = (work / "log.jsonl").open("a")
@@ -213,10 +210,8 @@ def main() -> None:
             total, n = total + loss.item(), n + 1
         entry = {"step": step, "loss": total / max(n, 1), **validate(model, val_batches),
                  "seconds": round(time.perf_counter() - t0, 1)}
-        print(json.dumps(entry), flush=True)
-        log.write(json.dumps(entry) + "\n")
-        log.flush()
-        torch.save({"model": model.state_dict(), "opt": opt.state_dict(), "sched": sched.state_dict(), "step": step}, ckpt)
+        log_entry(log, entry)
+        save_checkpoint(ckpt, model, opt, sched, step=step)
     diff = export_onnx(model, Path(args.out))
     print(f"exported {args.out}; ONNX vs torch max difference {diff:.2e}")
 

@@ -6,7 +6,6 @@ checkpoint in ``--work``; logs one JSON line per epoch to ``--work/log.jsonl``.
 """
 
 import argparse
-import json
 import time
 from pathlib import Path
 
@@ -18,6 +17,7 @@ from torch.nn import functional as F
 from api_schemas.garments import GarmentType, flip_permutation
 from services.factory.dataset import DatasetSplit
 from services.factory.landmark_net import INPUT_HW, LANDMARKS, STRIDE, LandmarkNet
+from services.factory.training import load_checkpoint, log_entry, save_checkpoint
 from services.pipeline.landmarks import CHANNELS
 
 SIGMA = 1.5  # heatmap Gaussian, in heatmap cells
@@ -215,13 +215,10 @@ def main() -> None:
     sched = torch.optim.lr_scheduler.OneCycleLR(opt, max_lr=args.lr, total_steps=total, pct_start=0.1)
     start_epoch = 0
     ckpt = work / "checkpoint.pt"
-    if ckpt.exists():
-        state = torch.load(ckpt, weights_only=False)
-        model.load_state_dict(state["model"])
-        opt.load_state_dict(state["opt"])
-        sched.load_state_dict(state["sched"])
-        start_epoch = state["epoch"] + 1
-        print(f"resumed after epoch {state['epoch']}")
+    progress = load_checkpoint(ckpt, model, opt, sched)
+    if progress is not None:
+        start_epoch = progress["epoch"] + 1
+        print(f"resumed after epoch {progress['epoch']}")
     log = (work / "log.jsonl").open("a")
     for epoch in range(start_epoch, args.epochs):
         train.epoch = epoch
@@ -237,10 +234,8 @@ def main() -> None:
         metrics = validate(model, val_loader)
         entry = {"epoch": epoch, "loss": sums[0] / n, "heatmap": sums[1] / n, "parse": sums[2] / n, "coord": sums[3] / n,
                  "val_ne": metrics["ne"], "val_miou": metrics["miou"], "seconds": round(time.perf_counter() - t0, 1)}
-        print(json.dumps(entry), flush=True)
-        log.write(json.dumps(entry) + "\n")
-        log.flush()
-        torch.save({"model": model.state_dict(), "opt": opt.state_dict(), "sched": sched.state_dict(), "epoch": epoch}, ckpt)
+        log_entry(log, entry)
+        save_checkpoint(ckpt, model, opt, sched, epoch=epoch)
     diff = export_onnx(model, Path(args.out))
     print(f"exported {args.out}; ONNX vs torch max difference {diff:.2e}")
 

@@ -132,20 +132,28 @@ class Digitizer:
         self.avatar: Avatar = load_avatar()
         self.templates: dict[GarmentType, GarmentTemplate] = {g: load_template(g) for g in GarmentType}
 
-    def digitize(self, image: np.ndarray, garment: GarmentType | str = "auto", back_image: np.ndarray | None = None,
-                 options: DigitizeOptions = DigitizeOptions()) -> Digitization:
-        """Digitize an RGB photo ``(h, w, 3) uint8``; ``garment`` may be ``auto``."""
+    def predict(self, image: np.ndarray, garment: GarmentType | str = "auto", back_image: np.ndarray | None = None
+                ) -> tuple[Prediction, tuple[np.ndarray, Prediction] | None]:
+        """Landmarks and segmentation of the photo, and of the back photo flipped left-right
+        (so that it reads like a front view) with its prediction. Raises ``DigitizeError``
+        when no garment is found."""
         if self.landmarks is None:
             raise DigitizeError("this digitizer has no landmark model")
-        t0 = time.perf_counter()
         prediction = self.landmarks.predict(image, garment)
         if not prediction.garments:
             raise DigitizeError("no T-shirt or trousers found in the photo")
         back = None
         if back_image is not None:
             flipped = np.ascontiguousarray(back_image[:, ::-1])
-            back = (flipped, self.landmarks.predict(flipped, prediction.garments[0] if len(prediction.garments) == 1
-                                                    else "auto"))
+            hint = prediction.garments[0] if len(prediction.garments) == 1 else "auto"
+            back = (flipped, self.landmarks.predict(flipped, hint))
+        return prediction, back
+
+    def digitize(self, image: np.ndarray, garment: GarmentType | str = "auto", back_image: np.ndarray | None = None,
+                 options: DigitizeOptions = DigitizeOptions()) -> Digitization:
+        """Digitize an RGB photo ``(h, w, 3) uint8``; ``garment`` may be ``auto``."""
+        t0 = time.perf_counter()
+        prediction, back = self.predict(image, garment, back_image)
         timings = {"landmarks": (time.perf_counter() - t0) * 1e3}
         return self.from_prediction(image, prediction, back, options, timings)
 

@@ -3,6 +3,7 @@
 leak across the gaps between panels; known texels are never altered.
 """
 
+from collections.abc import Callable
 from typing import Literal
 
 import cv2
@@ -55,6 +56,27 @@ def _classical(crop: np.ndarray, hole: np.ndarray, method: str, radius: int) -> 
     raise ValueError(f"unknown inpainting method {method!r}; choose from {CLASSICAL}")
 
 
+def fill_panels(atlas: np.ndarray, holes: np.ndarray, panel: np.ndarray,
+                fill: Callable[[np.ndarray, np.ndarray], np.ndarray]) -> np.ndarray:
+    """Fill ``holes`` of ``atlas`` panel by panel with ``fill(crop, hole) -> filled crop``.
+
+    Each panel's bounding box is handed over with the texels of other panels, the gaps and
+    the holes set to the panel's nearest known colours, so a fill sees only its own panel. A
+    panel with no known texel is left as it is; only hole texels are written back.
+    """
+    out = atlas.copy()
+    for p, rows, cols in panel_boxes(panel):
+        inside = panel[rows, cols] == p
+        hole = holes[rows, cols] & inside
+        known = inside & ~hole
+        if not hole.any() or not known.any():
+            continue
+        filled = fill(fill_from_nearest(out[rows, cols], known), hole)
+        region = out[rows, cols]
+        region[hole] = filled[hole]
+    return out
+
+
 def inpaint_classical(atlas: np.ndarray, holes: np.ndarray, panel: np.ndarray, method: ClassicalMethod = "telea",
                       radius: int = 3) -> np.ndarray:
     """Fill ``holes (s, s) bool`` of ``atlas (s, s, 3) uint8`` panel by panel.
@@ -64,17 +86,4 @@ def inpaint_classical(atlas: np.ndarray, holes: np.ndarray, panel: np.ndarray, m
     """
     if method not in CLASSICAL:
         raise ValueError(f"unknown inpainting method {method!r}; choose from {CLASSICAL}")
-    out = atlas.copy()
-    for p, rows, cols in panel_boxes(panel):
-        inside = panel[rows, cols] == p
-        hole = holes[rows, cols] & inside
-        known = inside & ~hole
-        if not hole.any() or not known.any():
-            continue
-        # Texels of other panels and gaps take this panel's nearest colours first, so the
-        # fill sees only this panel.
-        crop = fill_from_nearest(out[rows, cols], known)
-        filled = _classical(crop, hole, method, radius)
-        region = out[rows, cols]
-        region[hole] = filled[hole]
-    return out
+    return fill_panels(atlas, holes, panel, lambda crop, hole: _classical(crop, hole, method, radius))

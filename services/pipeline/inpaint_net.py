@@ -11,7 +11,7 @@ from pathlib import Path
 import cv2
 import numpy as np
 
-from services.pipeline.inpaint import fill_from_nearest, panel_boxes
+from services.pipeline.inpaint import fill_panels
 
 WORK_ATLAS = 512  # the atlas resolution the network was trained at
 
@@ -37,23 +37,14 @@ class InpaintModel:
 
     def inpaint(self, atlas: np.ndarray, holes: np.ndarray, panel: np.ndarray) -> np.ndarray:
         """Fill ``holes (s, s) bool`` of ``atlas (s, s, 3) uint8``; other texels unchanged."""
-        out = atlas.copy()
         factor = max(1, atlas.shape[0] // WORK_ATLAS)
-        for p, rows, cols in panel_boxes(panel):
-            inside = panel[rows, cols] == p
-            hole = holes[rows, cols] & inside
-            known = inside & ~hole
-            if not hole.any() or not known.any():
-                continue
-            crop = fill_from_nearest(out[rows, cols], known)
-            if factor > 1:
-                h, w = hole.shape
-                small = cv2.resize(crop, (w // factor, h // factor), interpolation=cv2.INTER_AREA)
-                small_hole = cv2.resize(hole.astype(np.uint8), (w // factor, h // factor),
-                                        interpolation=cv2.INTER_AREA) > 0
-                filled = cv2.resize(self.run(small, small_hole), (w, h), interpolation=cv2.INTER_LINEAR)
-            else:
-                filled = self.run(crop, hole)
-            region = out[rows, cols]
-            region[hole] = filled[hole]
-        return out
+
+        def fill(crop: np.ndarray, hole: np.ndarray) -> np.ndarray:
+            if factor == 1:
+                return self.run(crop, hole)
+            h, w = hole.shape
+            small = cv2.resize(crop, (w // factor, h // factor), interpolation=cv2.INTER_AREA)
+            small_hole = cv2.resize(hole.astype(np.uint8), (w // factor, h // factor), interpolation=cv2.INTER_AREA) > 0
+            return cv2.resize(self.run(small, small_hole), (w, h), interpolation=cv2.INTER_LINEAR)
+
+        return fill_panels(atlas, holes, panel, fill)

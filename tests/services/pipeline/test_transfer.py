@@ -4,6 +4,7 @@ import numpy as np
 import pytest
 
 from api_schemas.garments import GarmentType
+from services.factory.eval_texture import true_photo_positions
 from services.pipeline import atlas as codes
 from services.pipeline.transfer import TransferError, TransferOptions, fit_warp, tile, transfer
 from services.pipeline.views import canonical_views
@@ -16,22 +17,6 @@ def truth_landmarks(sample, garment):
     return np.column_stack([pts, np.ones(len(pts))])
 
 
-def gt_photo_positions(sample, garment):
-    """Mean photo position ``(s, s, 2)`` of every atlas texel seen in the photo (NaN elsewhere)."""
-    from services.factory.dataset import GARMENT_CLASS
-
-    hit = sample["uv_garment"] == GARMENT_CLASS[garment]
-    ys, xs = np.nonzero(hit)
-    uv = sample["uv"][hit]
-    flat = np.clip((uv[:, 1] * SIZE).astype(int), 0, SIZE - 1) * SIZE + np.clip((uv[:, 0] * SIZE).astype(int), 0, SIZE - 1)
-    count = np.bincount(flat, minlength=SIZE * SIZE)
-    out = np.full((SIZE * SIZE, 2), np.nan)
-    ok = count > 0
-    out[ok, 0] = np.bincount(flat, xs + 0.5, SIZE * SIZE)[ok] / count[ok]
-    out[ok, 1] = np.bincount(flat, ys + 0.5, SIZE * SIZE)[ok] / count[ok]
-    return out.reshape(SIZE, SIZE, 2)
-
-
 def garments_of(photos):
     return [(i, GarmentType(g)) for i in range(len(photos)) for g in photos[i]["landmarks"]]
 
@@ -42,7 +27,7 @@ def test_warp_puts_texels_near_where_the_renderer_put_them(photos):
         sample = photos[i]
         views = canonical_views(g, SIZE)
         warp = fit_warp(views, truth_landmarks(sample, g), sample["segmentation"], TransferOptions())
-        got, want = warp.at(views.texel_xy), gt_photo_positions(sample, g)
+        got, want = warp.at(views.texel_xy), true_photo_positions(sample, g, SIZE)
         both = views.seen["front"] & ~np.isnan(want[..., 0])
         errors.append(np.linalg.norm(got[both] - want[both], axis=1).mean() / np.hypot(*sample["image"].shape[:2]))
     # A 2D warp of a 3D garment in another pose: about 1% of the diagonal on average.
