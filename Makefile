@@ -14,7 +14,7 @@ HEIGHT ?= 512
 WORKERS ?= 2
 DATA ?= data/landmarks
 
-.PHONY: setup setup-factory test test-slow assets dataset contact-sheet bench train-landmarks eval-landmarks train-inpaint eval-texture texture-figure clean
+.PHONY: setup setup-factory test test-slow run demo assets dataset contact-sheet bench train-landmarks eval-landmarks train-inpaint eval-texture texture-figure clean
 
 setup: $(VENV)/.installed node_modules/.installed
 
@@ -47,6 +47,17 @@ test: setup
 
 test-slow: setup-factory
 	$(PY) -m pytest -q -m slow
+
+# The service on one machine: an embedded Valkey (unless REDIS_URL or GD_REDIS_URL is set), a
+# worker with beat and the gateway on 127.0.0.1:8000, state under ./var (services/run.py).
+run: setup
+	$(PY) -m services.run
+
+# The bundled photo through the HTTP API of `make run` (which it starts for the demo when
+# nothing answers on 127.0.0.1:8000); the artifacts go to OUT (default ./out).
+DEMO_OUT = $(if $(filter command line,$(origin OUT)),$(OUT),out)
+demo: setup
+	$(PY) -m services.demo.submit --out $(DEMO_OUT)
 
 assets: setup-factory
 	$(PY) -m services.factory.assets --garment $(GARMENT)

@@ -68,6 +68,10 @@ class Settings(BaseSettings):
     webhook_retry_max_s: float = Field(3600.0, gt=0)
     webhook_scan_interval_s: float = Field(15.0, gt=0)  # how often the scheduler looks for due retries
 
+    # Logs: "text" for a console, "json" (one object per line, with the job id) for collectors.
+    log_format: Literal["text", "json"] = "text"
+    log_level: str = "INFO"
+
     @model_validator(mode="after")
     def _consistent(self) -> "Settings":
         if self.dev_api_key is not None and self.environment != "development":

@@ -7,7 +7,9 @@ through ``include``. Run a worker with::
 """
 
 from celery import Celery
+from celery.signals import setup_logging
 
+from services.logs import configure_logging
 from services.settings import DIGITIZE_QUEUE, DIGITIZE_TASK, WEBHOOK_QUEUE, Settings, get_settings
 
 
@@ -39,6 +41,12 @@ def make_celery(settings: Settings) -> Celery:
         },
     )
     return app
+
+
+@setup_logging.connect
+def _logging(loglevel: int | str | None = None, **_: object) -> None:
+    """Workers and beat log like the gateway (``GD_LOG_FORMAT``); ``-l`` sets the level."""
+    configure_logging(get_settings(), "worker", loglevel)
 
 
 app = make_celery(get_settings())

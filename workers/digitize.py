@@ -18,6 +18,7 @@ from services.pipeline.imageio import ImageError, decode_image
 from services.settings import Settings
 from services.store.artifacts import ArtifactStore
 from services.store.jobs import JobRecord, JobStore
+from services.store.metrics import MetricsStore
 from workers import models
 
 log = logging.getLogger(__name__)
@@ -41,6 +42,7 @@ class JobRunner:
     settings: Settings
     jobs: JobStore
     artifacts: ArtifactStore
+    metrics: MetricsStore
 
     def run(self, job_id: str) -> JobStatus | None:
         """Run the job unless it has ended, was canceled or used up its attempts; returns the
@@ -113,6 +115,8 @@ class JobRunner:
         timings = dict(result.timings_ms, store=round((time.perf_counter() - t) * 1e3, 1))
         summary = result.result_json() | {"timings_ms": timings}
         self.jobs.finish(job_id, JobStatus.succeeded, result=summary, artifacts=record.artifacts + outputs)
+        # After the finish: a retry of this task (the store failing here) cannot count the job twice.
+        self.metrics.observe_stages({stage: ms for stage, ms in timings.items() if stage != "total"})
         log.info("job %s succeeded in %.0f ms", job_id, timings.get("total", 0))
         return JobStatus.succeeded
 

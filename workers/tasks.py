@@ -8,13 +8,15 @@ from functools import lru_cache
 import redis
 from celery import Task
 from celery.exceptions import TimeLimitExceeded
-from celery.signals import worker_process_init
+from celery.signals import task_postrun, task_prerun, worker_process_init
 
 from api_schemas.jobs import JobStatus
+from services.logs import current_job
 from services.settings import DIGITIZE_TASK, WEBHOOK_QUEUE, WEBHOOK_TASK, get_settings
 from services.store.artifacts import LocalArtifactStore
 from services.store.connection import redis_client
 from services.store.jobs import JobStore
+from services.store.metrics import MetricsStore
 from services.webhooks.delivery import Webhooks
 from workers import models
 from workers.celery_app import app
@@ -27,8 +29,9 @@ log = logging.getLogger(__name__)
 def runner() -> JobRunner:
     """This process's stores (created after the fork, so no connection is shared)."""
     settings = get_settings()
-    return JobRunner(settings, JobStore(redis_client(settings), settings.key_prefix, settings.job_retention_s),
-                     LocalArtifactStore(settings.storage_dir))
+    client = redis_client(settings)
+    return JobRunner(settings, JobStore(client, settings.key_prefix, settings.job_retention_s),
+                     LocalArtifactStore(settings.storage_dir), MetricsStore(client, settings.key_prefix))
 
 
 @lru_cache(maxsize=1)
@@ -47,6 +50,17 @@ def notify(job_id: str) -> None:
 @worker_process_init.connect
 def _load_models(**_: object) -> None:
     models.preload(get_settings())
+
+
+@task_prerun.connect
+def _job_context(args: tuple | None = None, **_: object) -> None:
+    """Tag the task's log records with its job (every task but the scans takes a job id)."""
+    current_job.set(args[0] if args else None)
+
+
+@task_postrun.connect
+def _end_job_context(**_: object) -> None:
+    current_job.set(None)
 
 
 class DigitizeTask(Task):

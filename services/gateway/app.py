@@ -3,17 +3,20 @@
     uvicorn --factory services.gateway.app:create_app --host 127.0.0.1 --port 8000
 """
 
+import redis
 from fastapi import FastAPI
 
-from services.gateway import health, jobs, problems
+from services.gateway import health, jobs, metrics, problems
 from services.gateway.apikeys import KeyRegistry
 from services.gateway.queue import JobQueue
 from services.gateway.uploads import BodyLimitMiddleware
+from services.logs import configure_logging
 from services.settings import Settings, get_settings
 from services.store.artifacts import LocalArtifactStore
 from services.store.connection import redis_client
 from services.store.idempotency import IdempotencyStore
 from services.store.jobs import JobStore
+from services.store.metrics import MetricsStore
 from services.webhooks.addresses import parse_networks
 
 DESCRIPTION = """Turns catalog photos of T-shirts and trousers into UV atlases and GLB garments.
@@ -25,6 +28,7 @@ download the artifacts. Every error is an RFC 9457 `application/problem+json` do
 
 def create_app(settings: Settings | None = None) -> FastAPI:
     settings = settings or get_settings()
+    configure_logging(settings, "gateway")
     app = FastAPI(title="Garment digitizer", version="1.0.0", description=DESCRIPTION,
                   openapi_tags=[{"name": "jobs", "description": "Digitization jobs and their artifacts."},
                                 {"name": "health", "description": "Probes for orchestrators."}])
@@ -35,12 +39,17 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     app.state.idempotency = IdempotencyStore(client, settings.key_prefix, settings.idempotency_ttl_s)
     app.state.keys = KeyRegistry(client, settings)
     app.state.artifacts = LocalArtifactStore(settings.storage_dir)
+    app.state.metrics = MetricsStore(client, settings.key_prefix)
+    # The queues live on the broker, which may be another Redis than the job store.
+    app.state.broker_redis = client if settings.broker == settings.redis_url else redis.Redis.from_url(
+        settings.broker, socket_timeout=5, socket_connect_timeout=5)
     app.state.queue = JobQueue(settings)
     app.state.webhook_networks = parse_networks(settings.webhook_allow_networks)
     app.add_middleware(BodyLimitMiddleware, max_bytes=settings.max_body_bytes)
     problems.install(app)
     app.include_router(jobs.router)
     app.include_router(health.router)
+    app.include_router(metrics.router)
 
     def openapi() -> dict:
         if app.openapi_schema is None:

@@ -17,6 +17,7 @@ from services.gateway.auth import authenticate
 from services.gateway.problems import ProblemError, validation_problem
 from services.gateway.queue import QueueUnavailable
 from services.gateway.uploads import inspect_image
+from services.logs import current_job
 from services.store.artifacts import ArtifactNotFound
 from services.store.idempotency import MAX_KEY_LENGTH
 from services.store.ids import is_job_id
@@ -25,7 +26,15 @@ from services.store.public import public
 from services.webhooks.addresses import BlockedTarget, Network, UnresolvedTarget, check_target
 
 log = logging.getLogger(__name__)
-router = APIRouter(prefix="/v1/jobs", tags=["jobs"], dependencies=[Depends(authenticate)])
+
+
+async def job_context(request: Request) -> None:
+    """Tag the request's log records with the job of its path. Async, so that it runs in the
+    request's own context, which the endpoint's worker thread copies."""
+    current_job.set(request.path_params.get("job_id"))
+
+
+router = APIRouter(prefix="/v1/jobs", tags=["jobs"], dependencies=[Depends(authenticate), Depends(job_context)])
 Auth = Annotated[Principal, Depends(authenticate)]
 INPUTS = {"image": "input_image", "back_image": "input_back_image"}  # form field -> artifact name
 
@@ -83,6 +92,7 @@ def create_job(
         principal.tenant, form.garment.value, metadata=form.metadata,
         webhook_url=str(form.webhook_url) if form.webhook_url else None,
         artifacts=[{"name": INPUTS[f], "content_type": infos[f].content_type, "size": len(files[f])} for f in files])
+    current_job.set(record.id)
     if idempotency_key is not None:
         replayed = _claim(state, principal.tenant, idempotency_key, _fingerprint(form, files), record.id)
         if replayed is not None:
@@ -103,6 +113,7 @@ def create_job(
                           error={"code": "queue-unavailable", "detail": "the job could not be queued"})
         raise ProblemError(503, "queue-unavailable", "the job queue is unavailable; retry later",
                            {"Retry-After": "5"}) from None
+    log.info("job %s queued (garment %s, tenant %s)", record.id, record.garment, record.tenant)
     return _accepted(request, response, record, replayed=False)
 
 

@@ -223,6 +223,17 @@ class JobStore:
 
         return self.update(job_id, change)
 
+    def count_by_status(self) -> dict[JobStatus, int]:
+        """How many jobs of every tenant have each status (within the retention period)."""
+        cutoff = "(" + lowest_id(now_ms() - self.retention_s * 1000)
+        with self.r.pipeline(transaction=False) as pipe:
+            for status in JobStatus:
+                index = self._index(None, "status", status.value)
+                pipe.zremrangebylex(index, "-", cutoff)
+                pipe.zcard(index)
+            replies = pipe.execute()
+        return dict(zip(JobStatus, replies[1::2]))
+
     # Listing.
     def list(self, tenant: str | None, status: JobStatus | None = None, garment: str | None = None,
              created_after_ms: int | None = None, created_before_ms: int | None = None,

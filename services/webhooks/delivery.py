@@ -18,6 +18,7 @@ import redis
 from api_schemas.jobs import JobStatus
 from services.settings import Settings
 from services.store.jobs import JobRecord, JobStore, now_ms
+from services.store.metrics import MetricsStore
 from services.store.public import public
 from services.webhooks.addresses import BlockedTarget, UnresolvedTarget, check_target, parse_networks
 from services.webhooks.secrets import SecretStore
@@ -34,6 +35,7 @@ class Webhooks:
         self.r = client
         self.jobs = jobs
         self.secrets = SecretStore(client, settings.key_prefix)
+        self.metrics = MetricsStore(client, settings.key_prefix)
         self.due_key = f"{settings.key_prefix}webhooks:due"
         self.allowed = parse_networks(settings.webhook_allow_networks)
         self.http = httpx.Client(timeout=settings.webhook_timeout_s, follow_redirects=False, trust_env=False)
@@ -114,6 +116,7 @@ class Webhooks:
             return {"webhook": webhook}
 
         self.jobs.update(job_id, change)
+        self.metrics.count_webhook_attempt(state)
         if next_at is None:
             self.r.zrem(self.due_key, job_id)
         else:

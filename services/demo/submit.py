@@ -1,0 +1,146 @@
+"""``make demo``: digitize the bundled sample photo through the HTTP API, as a client would.
+
+Submits ``services/demo/photo.jpg`` (a synthetic on-model photo with a T-shirt and trousers,
+made by ``services.factory.dataset``) to the service at ``--url``, polls the job (waiting as
+its ``Retry-After`` says), then writes every output artifact and ``job.json`` into ``--out``.
+When nothing answers at the default URL, the embedded stack of ``make run`` is started for
+the demo and stopped afterwards (its output goes to ``var/demo-logs/``).
+
+The API key is ``--key``, else ``GD_DEV_API_KEY``, else the development key that ``make run``
+keeps in ``var/dev-api-key``.
+
+    python -m services.demo.submit [--url http://127.0.0.1:8000] [--out out] [--photo P] [--garment auto]
+"""
+
+import argparse
+import contextlib
+import json
+import os
+import sys
+import time
+from pathlib import Path
+
+import httpx
+
+from services.run import Options, Stack, StartupError
+from services.settings import ROOT
+
+PHOTO = Path(__file__).with_name("photo.jpg")
+DEFAULT_URL = "http://127.0.0.1:8000"
+FINAL = {"succeeded", "failed", "canceled"}
+
+
+class DemoError(RuntimeError):
+    pass
+
+
+def api_key(explicit: str | None, var: Path) -> str:
+    key = explicit or os.environ.get("GD_DEV_API_KEY")
+    path = var / "dev-api-key"
+    if not key and path.exists():
+        key = path.read_text().strip()
+    if not key:
+        raise DemoError(f"no API key: pass --key, set GD_DEV_API_KEY, or start `make run` once (it writes {path})")
+    return key
+
+
+def answers(url: str) -> bool:
+    try:
+        return httpx.get(url + "/healthz", timeout=2).status_code == 200
+    except httpx.TransportError:
+        return False
+
+
+def submit(client: httpx.Client, photo: Path, garment: str) -> dict:
+    files = {"image": (photo.name, photo.read_bytes(), "image/jpeg")}
+    response = client.post("/v1/jobs", files=files, data={"garment": garment,
+                                                          "metadata": json.dumps({"source": "make demo"})})
+    if response.status_code != 202:
+        raise DemoError(f"POST /v1/jobs answered {response.status_code}: {response.text}")
+    return response.json() | {"retry_after": float(response.headers.get("Retry-After", 1))}
+
+
+def wait(client: httpx.Client, job_id: str, first_wait: float, timeout: float) -> dict:
+    """Poll until the job ends, sleeping as each answer's ``Retry-After`` asks."""
+    deadline = time.monotonic() + timeout
+    delay, shown = first_wait, None
+    while True:
+        time.sleep(delay)
+        response = client.get(f"/v1/jobs/{job_id}")
+        response.raise_for_status()
+        job = response.json()
+        where = (job["status"], job.get("stage"))
+        if where != shown:
+            print(f"  {job['status']}" + (f" ({job['stage']}, {job['progress']:.0%})" if job.get("stage") else ""),
+                  flush=True)
+            shown = where
+        if job["status"] in FINAL:
+            return job
+        if time.monotonic() > deadline:
+            raise DemoError(f"job {job_id} did not finish within {timeout:g} s")
+        delay = float(response.headers.get("Retry-After", 1))
+
+
+def download(client: httpx.Client, job: dict, out: Path) -> list[tuple[str, int]]:
+    """Every output artifact (the inputs are the demo's own photo) and the job as JSON."""
+    out.mkdir(parents=True, exist_ok=True)
+    written = []
+    for artifact in job["artifacts"]:
+        if artifact["name"].startswith("input_"):
+            continue
+        response = client.get(artifact["href"])
+        response.raise_for_status()
+        (out / artifact["name"]).write_bytes(response.content)
+        written.append((artifact["name"], len(response.content)))
+    (out / "job.json").write_text(json.dumps(job, indent=2) + "\n")
+    return written
+
+
+def run_demo(url: str, key: str, photo: Path, garment: str, out: Path, timeout: float) -> int:
+    with httpx.Client(base_url=url, headers={"Authorization": f"Bearer {key}"}, timeout=60) as client:
+        job = submit(client, photo, garment)
+        print(f"submitted {photo.name} to {url}: job {job['id']}", flush=True)
+        job = wait(client, job["id"], job["retry_after"], timeout)
+        if job["status"] != "succeeded":
+            error = job.get("error") or {}
+            print(f"job {job['id']} {job['status']}: {error.get('code')}: {error.get('detail')}", file=sys.stderr)
+            if error.get("code") == "model-missing":
+                print("the worker has no landmark model: run `make train-landmarks`, or start the service "
+                      "with GD_LANDMARK_MODEL=path/to/landmarks.onnx", file=sys.stderr)
+            return 1
+        written = download(client, job, out)
+    timings = (job.get("result") or {}).get("timings_ms", {})
+    print(f"job {job['id']} succeeded" + (f" ({timings['total']:.0f} ms in the pipeline)" if "total" in timings
+                                          else "") + f"; wrote to {out}/:")
+    for name, size in written + [("job.json", (out / "job.json").stat().st_size)]:
+        print(f"  {name:<22} {size:>10,} bytes")
+    return 0
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("--url", default=DEFAULT_URL, help="the service (default: the one of make run)")
+    parser.add_argument("--out", type=Path, default=ROOT / "out")
+    parser.add_argument("--photo", type=Path, default=PHOTO)
+    parser.add_argument("--garment", default="auto", choices=["auto", "tshirt", "trousers"])
+    parser.add_argument("--key", help="an API key (default: the development key)")
+    parser.add_argument("--var", type=Path, default=ROOT / "var", help="the state folder of make run")
+    parser.add_argument("--timeout", type=float, default=600, help="seconds to wait for the job")
+    args = parser.parse_args(argv)
+    url = args.url.rstrip("/")
+    with contextlib.ExitStack() as stack:
+        try:
+            if not answers(url):
+                if url != DEFAULT_URL:
+                    raise DemoError(f"nothing answers at {url}/healthz")
+                print(f"nothing answers at {url}; starting the embedded service for the demo "
+                      f"(output in {args.var / 'demo-logs'})", flush=True)
+                stack.enter_context(Stack(Options(var=args.var, log_dir=args.var / "demo-logs")))
+            return run_demo(url, api_key(args.key, args.var), args.photo, args.garment, args.out, args.timeout)
+        except (DemoError, StartupError, httpx.HTTPError) as exc:
+            print(f"make demo: {exc}", file=sys.stderr)
+            return 1
+
+
+if __name__ == "__main__":
+    sys.exit(main())

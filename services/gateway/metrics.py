@@ -1,0 +1,81 @@
+"""``GET /metrics``: the service's figures in the Prometheus text format (version 0.0.4).
+
+Everything is read from Redis at scrape time, so any gateway replica reports the whole
+deployment: jobs by status, the depth of the Celery queues, webhook attempts and the stage
+durations that the workers record (``services.store.metrics``). Like the probes, it needs no
+API key: expose it on the internal network only.
+"""
+
+from collections.abc import Iterable
+
+from fastapi import APIRouter, Request
+from fastapi.responses import PlainTextResponse
+
+from services.settings import DIGITIZE_QUEUE, WEBHOOK_QUEUE
+from services.store.metrics import MetricsStore
+
+router = APIRouter(tags=["health"])
+CONTENT_TYPE = "text/plain; version=0.0.4; charset=utf-8"
+# Kombu's Redis transport keeps a queue as one list per priority step (0 is the bare name)
+# and the messages handed to workers but not yet acknowledged in one hash.
+KOMBU_PRIORITY_SEPARATOR = "\x06\x16"
+KOMBU_PRIORITY_STEPS = (0, 3, 6, 9)
+KOMBU_UNACKED = "unacked"
+
+
+def _escape(value: str) -> str:
+    return value.replace("\\", "\\\\").replace("\n", "\\n").replace('"', '\\"')
+
+
+def _labels(labels: dict[str, str]) -> str:
+    return "{" + ",".join(f'{k}="{_escape(v)}"' for k, v in labels.items()) + "}" if labels else ""
+
+
+def family(name: str, kind: str, help_text: str, samples: Iterable[tuple[str, dict[str, str], float]]) -> list[str]:
+    """The lines of one metric family; ``samples`` are (name suffix, labels, value)."""
+    lines = [f"# HELP {name} {help_text}", f"# TYPE {name} {kind}"]
+    lines += [f"{name}{suffix}{_labels(labels)} {value:g}" for suffix, labels, value in samples]
+    return lines
+
+
+def _queue_depths(request: Request) -> tuple[dict[str, int], int]:
+    """Messages waiting per queue, and messages delivered but not acknowledged (running)."""
+    broker = request.app.state.broker_redis
+    queues = (DIGITIZE_QUEUE, WEBHOOK_QUEUE)
+    with broker.pipeline(transaction=False) as pipe:
+        for queue in queues:
+            for step in KOMBU_PRIORITY_STEPS:
+                pipe.llen(queue if step == 0 else f"{queue}{KOMBU_PRIORITY_SEPARATOR}{step}")
+        pipe.hlen(KOMBU_UNACKED)
+        replies = pipe.execute()
+    n = len(KOMBU_PRIORITY_STEPS)
+    return {q: sum(replies[i * n:(i + 1) * n]) for i, q in enumerate(queues)}, replies[-1]
+
+
+def render(request: Request) -> str:
+    state = request.app.state
+    metrics: MetricsStore = state.metrics
+    depths, unacked = _queue_depths(request)
+    lines = family("gd_jobs", "gauge", "Jobs within the retention period, by status.",
+                   (("", {"status": s.value}, n) for s, n in state.jobs.count_by_status().items()))
+    lines += family("gd_queue_depth", "gauge", "Tasks waiting in a Celery queue.",
+                    (("", {"queue": q}, n) for q, n in depths.items()))
+    lines += family("gd_queue_unacked", "gauge", "Tasks handed to a worker and not yet acknowledged (running).",
+                    [("", {}, unacked)])
+    lines += family("gd_webhook_attempts_total", "counter",
+                    "Webhook delivery attempts, by the delivery state each one left.",
+                    (("", {"state": s}, n) for s, n in sorted(metrics.webhook_attempts().items())))
+    samples = []
+    for stage, histogram in metrics.stage_histograms().items():
+        samples += [("_bucket", {"stage": stage, "le": le}, n) for le, n in histogram.buckets]
+        samples += [("_sum", {"stage": stage}, histogram.sum), ("_count", {"stage": stage}, histogram.count)]
+    lines += family("gd_stage_duration_seconds", "histogram", "Duration of each pipeline stage of succeeded jobs.",
+                    samples)
+    return "\n".join(lines) + "\n"
+
+
+@router.get("/metrics", operation_id="metrics", summary="Prometheus metrics", response_class=PlainTextResponse,
+            responses={200: {"content": {CONTENT_TYPE: {}}, "description": "The Prometheus text format."}})
+def metrics(request: Request) -> PlainTextResponse:
+    """Jobs by status, queue depths, webhook attempts and stage durations."""
+    return PlainTextResponse(render(request), media_type=CONTENT_TYPE)

@@ -1,0 +1,84 @@
+"""``make run``'s launcher as a user meets it: a real subprocess that starts Valkey, a worker
+and the gateway, answers, and leaves nothing behind on Ctrl-C or when a child fails."""
+
+import os
+import re
+import signal
+import socket
+import subprocess
+import sys
+from pathlib import Path
+
+import httpx
+
+from tests.workers.processes import ROOT, free_port, wait_until
+
+
+def launcher_env() -> dict[str, str]:
+    """No configured Redis (so Valkey is embedded) and no model (so the worker starts fast)."""
+    env = {k: v for k, v in os.environ.items() if not k.startswith("GD_") and k != "REDIS_URL"}
+    return env | {"GD_LANDMARK_MODEL": "/nonexistent/landmarks.onnx", "PYTHONUNBUFFERED": "1"}
+
+
+def start(tmp_path: Path, port: int) -> tuple[subprocess.Popen, Path]:
+    log = tmp_path / "run.log"
+    with log.open("wb") as out:
+        proc = subprocess.Popen([sys.executable, "-m", "services.run", "--port", str(port), "--var",
+                                 str(tmp_path / "var")], cwd=ROOT, env=launcher_env(), stdout=out,
+                                stderr=subprocess.STDOUT)
+    return proc, log
+
+
+def leftovers(var: Path) -> list[int]:
+    """Live processes started by the launcher: every child's environment names ``var``."""
+    marker = f"GD_STORAGE_DIR={var / 'artifacts'}".encode()
+    found = []
+    for proc in Path("/proc").glob("[0-9]*"):
+        try:
+            if marker in (proc / "environ").read_bytes().split(b"\0") and \
+                    (proc / "stat").read_text().rsplit(")", 1)[1].split()[0] != "Z":
+                found.append(int(proc.name))
+        except (FileNotFoundError, ProcessLookupError, PermissionError):
+            continue
+    return found
+
+
+def test_run_serves_and_stops_everything_on_ctrl_c(tmp_path):
+    port = free_port()
+    proc, log = start(tmp_path, port)
+    try:
+        wait_until(lambda: proc.poll() is not None or "Ctrl-C stops everything." in log.read_text(), 90,
+                   "the launcher's banner")
+        assert proc.poll() is None, log.read_text()
+        text = log.read_text()
+        key = (tmp_path / "var" / "dev-api-key").read_text().strip()
+        assert key in text and f"http://127.0.0.1:{port}/admin" in text
+        base = f"http://127.0.0.1:{port}"
+        assert httpx.get(base + "/healthz").status_code == 200
+        assert httpx.get(base + "/readyz").status_code == 200
+        assert httpx.get(base + "/v1/jobs", headers={"Authorization": f"Bearer {key}"}).status_code == 200
+        assert len(leftovers(tmp_path / "var")) >= 4  # valkey, the worker and its pool, the gateway
+        proc.send_signal(signal.SIGINT)
+        assert proc.wait(60) == 0, log.read_text()
+        assert leftovers(tmp_path / "var") == [], log.read_text()
+        assert "Stopped." in log.read_text()
+        assert (tmp_path / "var" / "valkey" / "dump.rdb").exists()  # Valkey saved on its way out
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+
+
+def test_run_exits_non_zero_when_a_child_dies_at_start_up(tmp_path):
+    with socket.socket() as taken:  # the gateway's port is in use: uvicorn exits at once
+        taken.bind(("127.0.0.1", 0))
+        taken.listen()
+        proc, log = start(tmp_path, taken.getsockname()[1])
+        try:
+            assert proc.wait(90) == 1
+        finally:
+            if proc.poll() is None:
+                proc.kill()
+    text = log.read_text()
+    assert re.search(r"make run: the gateway exited with status [1-9]\d* while the service was starting", text), text
+    assert "Garment digitizer is running." not in text
+    assert leftovers(tmp_path / "var") == []
