@@ -198,8 +198,11 @@ class Digitizer:
             t = time.perf_counter()
             glb = garment_glb(self.templates[g], filled)
             timings["export"] += (time.perf_counter() - t) * 1e3
+            figures = quality(source, lm)
+            if moved.back_error:
+                figures["warning"] = moved.back_error
             results[g] = GarmentResult(garment=g, atlas=filled, raw_atlas=moved.atlas, source=source, landmarks=lm,
-                                       glb=glb, quality=quality(source, lm))
+                                       glb=glb, quality=figures)
         t = time.perf_counter()
         outfit = outfit_glb(self.avatar, {g: (self.templates[g], r.atlas) for g, r in results.items()}, options.body)
         overlay = draw_overlay(image, prediction.segmentation, {g: r.landmarks for g, r in results.items()})

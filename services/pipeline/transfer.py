@@ -68,6 +68,7 @@ class Transfer:
     source: np.ndarray  # (s, s) uint8 codes of ``atlas`` (HOLE, SEEN, SEEN_BACK, COPIED, OUTSIDE)
     front: SideWarp
     back: SideWarp | None
+    back_error: str | None = None  # why a given back photo was not used
 
 
 def fit_warp(views: CanonicalViews, landmarks: np.ndarray, segmentation: np.ndarray,
@@ -164,11 +165,15 @@ def transfer(views: CanonicalViews, photo: np.ndarray, landmarks: np.ndarray, se
     seen = ok & views.seen["front"] & (views.panel >= 0)
     atlas[seen], source[seen] = colour[seen], codes.SEEN
     back_side = views.seen["back"] & (views.panel >= 0) & (source == codes.HOLE)
-    back = None
+    back, back_error = None, None
     if back_photo is not None:
         if back_landmarks is None or back_segmentation is None:
             raise TransferError("a back photo needs its landmarks and segmentation")
-        back = fit_warp(views, back_landmarks, back_segmentation, options)
+        try:
+            back = fit_warp(views, back_landmarks, back_segmentation, options)
+        except TransferError as exc:  # an unusable back view: the front's strategy instead
+            back_error = f"back photo not used: {exc}"
+    if back is not None:
         colour, ok = sample(back_photo, back_segmentation, views.garment, back.remap(views.texel_remap))
         got = back_side & ok
         atlas[got], source[got] = colour[got], codes.SEEN_BACK
@@ -184,4 +189,4 @@ def transfer(views: CanonicalViews, photo: np.ndarray, landmarks: np.ndarray, se
         if patch is not None:
             tiled = tile(patch, s)
             atlas[back_side], source[back_side] = tiled[back_side], codes.COPIED
-    return Transfer(atlas=atlas, source=source, front=front, back=back)
+    return Transfer(atlas=atlas, source=source, front=front, back=back, back_error=back_error)

@@ -68,6 +68,12 @@ def test_a_back_photo_fills_the_back(photos):
     assert (result.source == codes.SEEN_BACK).mean() > 0.1
     with pytest.raises(TransferError, match="back photo needs"):
         transfer(views, sample["image"], lm, sample["segmentation"], back_photo=sample["image"])
+    # A back view without usable landmarks is set aside, with the reason, for the front's strategy.
+    blind = lm.copy()
+    blind[:, 3] = 0
+    result = transfer(views, sample["image"], lm, sample["segmentation"], sample["image"], blind, sample["segmentation"])
+    assert result.back is None and "back photo not used: only 0 usable landmarks" in result.back_error
+    assert (result.source == codes.COPIED).mean() > 0.1
 
 
 def test_too_few_landmarks_is_a_clear_error(photos):
