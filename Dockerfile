@@ -1,4 +1,11 @@
 # The service image: the gateway, the workers and beat all run from it (docker-compose.yml).
+
+# The dashboard's 3D viewer (@google/model-viewer, one self-contained file), pinned by package-lock.json.
+FROM node:22-bookworm-slim AS viewer
+WORKDIR /build
+COPY package.json package-lock.json ./
+RUN npm ci --omit=dev --no-audit --no-fund
+
 FROM python:3.11-slim-bookworm
 
 ENV PYTHONUNBUFFERED=1 PYTHONDONTWRITEBYTECODE=1 PIP_NO_CACHE_DIR=1 PIP_DISABLE_PIP_VERSION_CHECK=1
@@ -17,6 +24,8 @@ COPY api_schemas ./api_schemas
 COPY services ./services
 COPY workers ./workers
 COPY models ./models
+COPY --from=viewer /build/node_modules/@google/model-viewer/dist/model-viewer.min.js \
+     ./node_modules/@google/model-viewer/dist/model-viewer.min.js
 RUN pip install --no-deps -e . \
     && useradd --system --uid 10001 --home-dir /app app \
     && mkdir -p /var/lib/garment-digitizer/artifacts /var/lib/garment-digitizer/beat \

@@ -16,7 +16,7 @@ DATA ?= data/landmarks
 
 .PHONY: setup setup-factory test test-slow run demo assets dataset contact-sheet bench train-landmarks eval-landmarks train-inpaint eval-texture texture-figure clean
 
-setup: $(VENV)/.installed node_modules/.installed
+setup: $(VENV)/.installed node_modules/.installed chromium
 
 $(VENV)/.installed: pyproject.toml constraints.txt
 	test -x $(PY) || $(PYTHON) -m venv $(VENV)
@@ -24,10 +24,17 @@ $(VENV)/.installed: pyproject.toml constraints.txt
 	$(PY) -m pip install -q -c constraints.txt -e '.[dev]'
 	touch $@
 
-# The Khronos glTF validator, used by the tests.
+# The Khronos glTF validator, used by the tests, and the dashboard's 3D viewer (model-viewer).
 node_modules/.installed: package.json package-lock.json
 	npm ci --no-audit --no-fund --silent
 	touch $@
+
+# Debian's chromium: the browser of the dashboard tests (Playwright drives it).
+.PHONY: chromium
+chromium:
+	@command -v chromium >/dev/null || ($(if $(filter 0,$(shell id -u)),,sudo) apt-get update -qq \
+		&& $(if $(filter 0,$(shell id -u)),,sudo) env DEBIAN_FRONTEND=noninteractive \
+		apt-get install -y -qq --no-install-recommends chromium)
 
 # torch, anny and Blender: only needed to rebuild assets, data and models.
 setup-factory: $(VENV)/.factory $(BVENV)/.installed

@@ -257,13 +257,6 @@ class Stack:
     def __exit__(self, *_: object) -> None:
         self.stop()
 
-    def dashboard_note(self) -> str:
-        try:
-            missing = httpx.get(self.base_url + "/admin", timeout=2).status_code == 404
-        except httpx.TransportError:
-            missing = False
-        return "   (not built yet: answers 404 for now)" if missing else ""
-
     def banner(self) -> str:
         landmarks = Path(self.environ.get("GD_LANDMARK_MODEL") or ROOT / "models" / "landmarks.onnx")
         redis_line = (f"{self.redis_url} (GD_REDIS_URL / REDIS_URL)" if self.external_redis
@@ -275,7 +268,7 @@ class Stack:
             "",
             "Garment digitizer is running.",
             f"  API:        {self.base_url}/v1/jobs   (OpenAPI: {self.base_url}/docs)",
-            f"  Dashboard:  {self.base_url}/admin{self.dashboard_note()}",
+            f"  Dashboard:  {self.base_url}/admin   (log in with the API key below)",
             f"  Metrics:    {self.base_url}/metrics",
             f"  API key:    {key_line}",
             f"  Valkey:     {redis_line}",

@@ -14,7 +14,7 @@ from services.settings import DIGITIZE_QUEUE, DIGITIZE_TASK, WEBHOOK_QUEUE, Sett
 
 
 def make_celery(settings: Settings) -> Celery:
-    app = Celery("garment_digitizer", broker=settings.broker, include=["workers.tasks"])
+    app = Celery("garment_digitizer", broker=settings.broker, include=["workers.tasks", "workers.heartbeat"])
     app.conf.update(
         task_serializer="json",
         accept_content=["json"],

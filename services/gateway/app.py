@@ -6,7 +6,7 @@
 import redis
 from fastapi import FastAPI
 
-from services.gateway import health, jobs, metrics, problems
+from services.gateway import admin, health, jobs, metrics, problems
 from services.gateway.apikeys import KeyRegistry
 from services.gateway.queue import JobQueue
 from services.gateway.uploads import BodyLimitMiddleware
@@ -17,6 +17,7 @@ from services.store.connection import redis_client
 from services.store.idempotency import IdempotencyStore
 from services.store.jobs import JobStore
 from services.store.metrics import MetricsStore
+from services.store.workers import WorkerRegistry
 from services.webhooks.addresses import parse_networks
 
 DESCRIPTION = """Turns catalog photos of T-shirts and trousers into UV atlases and GLB garments.
@@ -31,6 +32,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     configure_logging(settings, "gateway")
     app = FastAPI(title="Garment digitizer", version="1.0.0", description=DESCRIPTION,
                   openapi_tags=[{"name": "jobs", "description": "Digitization jobs and their artifacts."},
+                                {"name": "admin", "description": "The dashboard's view of the deployment (admin keys)."},
                                 {"name": "health", "description": "Probes for orchestrators."}])
     client = redis_client(settings)
     app.state.settings = settings
@@ -40,6 +42,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     app.state.keys = KeyRegistry(client, settings)
     app.state.artifacts = LocalArtifactStore(settings.storage_dir)
     app.state.metrics = MetricsStore(client, settings.key_prefix)
+    app.state.workers = WorkerRegistry(client, settings.key_prefix)
     # The queues live on the broker, which may be another Redis than the job store.
     app.state.broker_redis = client if settings.broker == settings.redis_url else redis.Redis.from_url(
         settings.broker, socket_timeout=5, socket_connect_timeout=5)
@@ -50,6 +53,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     app.include_router(jobs.router)
     app.include_router(health.router)
     app.include_router(metrics.router)
+    admin.install(app)
 
     def openapi() -> dict:
         if app.openapi_schema is None:

@@ -38,7 +38,7 @@ def family(name: str, kind: str, help_text: str, samples: Iterable[tuple[str, di
     return lines
 
 
-def _queue_depths(request: Request) -> tuple[dict[str, int], int]:
+def queue_depths(request: Request) -> tuple[dict[str, int], int]:
     """Messages waiting per queue, and messages delivered but not acknowledged (running)."""
     broker = request.app.state.broker_redis
     queues = (DIGITIZE_QUEUE, WEBHOOK_QUEUE)
@@ -55,7 +55,7 @@ def _queue_depths(request: Request) -> tuple[dict[str, int], int]:
 def render(request: Request) -> str:
     state = request.app.state
     metrics: MetricsStore = state.metrics
-    depths, unacked = _queue_depths(request)
+    depths, unacked = queue_depths(request)
     lines = family("gd_jobs", "gauge", "Jobs within the retention period, by status.",
                    (("", {"status": s.value}, n) for s, n in state.jobs.count_by_status().items()))
     lines += family("gd_queue_depth", "gauge", "Tasks waiting in a Celery queue.",

@@ -167,7 +167,7 @@ def test_health_and_openapi(gateway):
         schema = client.get("/openapi.json").json()
     operations = {op["operationId"]: op for path in schema["paths"].values() for op in path.values()}
     assert set(operations) == {"createJob", "listJobs", "getJob", "cancelJob", "getArtifact", "healthz", "readyz",
-                               "metrics"}
+                               "metrics", "adminOverview"}
     for op in operations.values():
         for code, response in op["responses"].items():
             if code[0] in "45":

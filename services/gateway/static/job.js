@@ -1,0 +1,161 @@
+// One job: polls GET /v1/jobs/{id} until the job ends; shows its images, 3D models (with
+// @google/model-viewer), timings, quality figures, error and webhook deliveries.
+
+import { getBlobUrl, getJson, withLogin } from "/admin/static/api.js";
+import { duration, el, fillRows, jobDuration, number, showError, statusBadge, time } from "/admin/static/format.js";
+
+const POLL_MS = 2000;
+const TERMINAL = new Set(["succeeded", "failed", "canceled"]);
+// Shown when present, in this order: the photo, what the network saw, what was made of it.
+const IMAGES = [
+  ["input_image", "Photo"], ["input_back_image", "Back photo"], ["overlay.png", "Landmarks and segmentation"],
+  ["tshirt_atlas.png", "T-shirt atlas"],
+  ["trousers_atlas.png", "Trousers atlas"], ["tshirt_atlas_raw.png", "T-shirt atlas before inpainting"],
+  ["trousers_atlas_raw.png", "Trousers atlas before inpainting"]];
+const MODELS = [["tshirt_garment.glb", "T-shirt"], ["trousers_garment.glb", "Trousers"],
+  ["outfit.glb", "Outfit on the avatar"]];
+const jobId = decodeURIComponent(location.pathname.split("/").pop());
+const blobs = new Map(); // artifact name -> Promise of a blob: URL, each fetched once
+let viewerStarted = false;
+
+function artifactUrl(name) {
+  if (!blobs.has(name)) blobs.set(name, getBlobUrl(`/v1/jobs/${encodeURIComponent(jobId)}/artifacts/${name}`));
+  return blobs.get(name);
+}
+
+function renderHeader(job) {
+  document.title = `${job.id} · Garment digitizer`;
+  document.getElementById("job-id").textContent = job.id;
+  document.getElementById("job-status").replaceChildren(statusBadge(job.status));
+  document.getElementById("app").dataset.status = job.status;
+  const progress = document.getElementById("job-progress");
+  progress.hidden = job.status !== "running";
+  progress.querySelector("progress").value = job.progress;
+  document.getElementById("job-stage").textContent = job.stage ?? "";
+  document.getElementById("job-error").hidden = !job.error;
+  document.getElementById("error-code").textContent = job.error?.code ?? "";
+  document.getElementById("error-detail").textContent = job.error?.detail ?? "";
+  const facts = [["Tenant", job.tenant], ["Garment", job.garment], ["Detected", job.result?.garments.join(", ")],
+    ["Attempts", job.attempts], ["Created", time(job.created_at)], ["Started", time(job.started_at)],
+    ["Finished", time(job.finished_at)], ["Duration", duration(jobDuration(job))],
+    ["Cancel requested", job.cancel_requested ? "yes" : null], ["Webhook URL", job.webhook_url],
+    ["Metadata", Object.keys(job.metadata).length ? JSON.stringify(job.metadata) : null]];
+  document.getElementById("facts").replaceChildren(...facts.filter(([, value]) => value !== null && value !== undefined)
+    .flatMap(([name, value]) => [el("dt", {}, name), el("dd", {}, String(value))]));
+}
+
+function renderResult(job) {
+  const timings = Object.entries(job.result?.timings_ms ?? {});
+  fillRows(document.getElementById("timings"),
+    timings.map(([stage, ms]) => el("tr", {}, el("td", {}, stage), el("td", { class: "num" }, duration(ms)))),
+    "none yet");
+  const quality = Object.entries(job.result?.quality ?? {}).flatMap(([garment, figures]) =>
+    Object.entries(figures).map(([name, value]) =>
+      el("tr", {}, el("td", {}, garment), el("td", {}, name), el("td", { class: "num" }, number(value)))));
+  fillRows(document.getElementById("quality"), quality, "none yet");
+}
+
+function renderWebhook(job) {
+  const webhook = job.webhook;
+  document.getElementById("webhook-summary").textContent = !job.webhook_url ? "The job has no webhook URL."
+    : !webhook ? "Sent when the job ends."
+    : `${webhook.event}: ${webhook.state}` + (webhook.next_attempt_at && webhook.state === "pending"
+      ? `, next attempt ${time(webhook.next_attempt_at)}` : "");
+  const rows = (webhook?.attempts ?? []).map((attempt, i) => el("tr", { "data-attempt": i + 1 },
+    el("td", { class: "num" }, String(i + 1)), el("td", {}, time(attempt.at)),
+    el("td", { class: "num" }, attempt.status_code === null ? "–" : String(attempt.status_code)),
+    el("td", { class: "problem" }, attempt.error ?? ""), el("td", { class: "num" }, duration(attempt.duration_ms))));
+  fillRows(document.getElementById("webhook"), rows, "no attempt yet");
+}
+
+function renderArtifacts(job) {
+  const items = job.artifacts.map((artifact) => {
+    const link = el("a", { href: "#", "data-artifact": artifact.name }, artifact.name);
+    link.addEventListener("click", async (event) => {
+      event.preventDefault();
+      const download = el("a", { href: await artifactUrl(artifact.name), download: artifact.name });
+      download.click();
+    });
+    return el("li", {}, link, el("span", { class: "muted" }, ` ${artifact.content_type}, ${number(artifact.size)} bytes`));
+  });
+  document.getElementById("artifacts").replaceChildren(...items);
+}
+
+async function renderImages(job) {
+  const names = new Set(job.artifacts.map((artifact) => artifact.name));
+  const gallery = document.getElementById("images");
+  for (const [name, caption] of IMAGES) {
+    if (!names.has(name) || gallery.querySelector(`[data-artifact="${name}"]`)) continue;
+    const image = el("img", { alt: caption, "data-artifact": name });
+    gallery.append(el("figure", {}, image, el("figcaption", {}, caption)));
+    image.src = await artifactUrl(name);
+  }
+}
+
+async function showModel(name) {
+  const viewer = document.getElementById("viewer");
+  const message = document.getElementById("viewer-message");
+  for (const button of document.querySelectorAll("#models button")) button.ariaPressed = button.value === name;
+  viewer.dataset.loaded = "";
+  message.textContent = `Loading ${name}…`;
+  viewer.src = await artifactUrl(name);
+  viewer.dataset.model = name;
+}
+
+async function renderModels(job) {
+  const card = document.getElementById("viewer-card");
+  const names = new Set(job.artifacts.map((artifact) => artifact.name));
+  const models = MODELS.filter(([name]) => names.has(name));
+  if (!models.length || viewerStarted) return;
+  viewerStarted = true;
+  await import("/admin/vendor/model-viewer.min.js");
+  const viewer = document.getElementById("viewer");
+  const message = document.getElementById("viewer-message");
+  viewer.addEventListener("load", () => {
+    viewer.dataset.loaded = viewer.dataset.model;
+    message.textContent = `${viewer.dataset.model}: drag to turn, scroll to zoom.`;
+  });
+  viewer.addEventListener("error", (event) => {
+    message.textContent = `The model could not be shown (${event.detail?.type ?? "error"}).`;
+  });
+  document.getElementById("models").replaceChildren(...models.map(([name, label]) => {
+    const button = el("button", { type: "button", value: name }, label);
+    button.addEventListener("click", () => showModel(name));
+    return button;
+  }));
+  card.hidden = false;
+  await showModel(models[0][0]);
+}
+
+async function poll() {
+  let job;
+  try {
+    job = await getJson(`/v1/jobs/${encodeURIComponent(jobId)}`);
+    showError(null);
+  } catch (error) {
+    if (error.status === 404) {
+      document.getElementById("job-id").textContent = jobId;
+      document.getElementById("job-status").textContent = "not found";
+      return;
+    }
+    showError(error);
+    setTimeout(poll, POLL_MS);
+    return;
+  }
+  renderHeader(job);
+  renderResult(job);
+  renderWebhook(job);
+  renderArtifacts(job);
+  // A webhook is delivered after its job ends (never for a canceled one): poll while it is pending.
+  const webhookPending = job.webhook ? job.webhook.state === "pending" : job.webhook_url && job.status !== "canceled";
+  if (!TERMINAL.has(job.status) || webhookPending) {
+    setTimeout(poll, POLL_MS);
+  }
+  try {
+    await Promise.all([renderImages(job), renderModels(job)]);
+  } catch (error) {
+    showError(error);
+  }
+}
+
+withLogin(poll);

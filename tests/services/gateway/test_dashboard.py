@@ -1,0 +1,183 @@
+"""The dashboard in headless Chromium (Playwright, Debian's ``chromium``): log in with the
+admin key, watch a job in the table go from queued to its end as a worker starts, open its
+page with the images, the 3D view and the webhook log, and take a screenshot of it (into
+``DASHBOARD_SCREENSHOT`` when set: ``docs/images/dashboard.png`` is made so).
+
+With the landmark model (``models/landmarks.onnx``, or ``GD_LANDMARK_MODEL``) the job
+succeeds; without it, it fails with ``model-missing``, which its page shows instead."""
+
+import os
+from pathlib import Path
+
+import pytest
+
+from tests.services.webhooks.receiver import Receiver
+from tests.workers.processes import KEYS, ROOT, Gateway, Valkey, Worker, service_env, wait_for_status
+
+CHROMIUM = Path("/usr/bin/chromium")
+MODEL = Path(os.environ.get("GD_LANDMARK_MODEL") or ROOT / "models" / "landmarks.onnx")
+SCREENSHOT = os.environ.get("DASHBOARD_SCREENSHOT")
+PHOTO = ROOT / "services" / "demo" / "photo.jpg"
+END = {"succeeded", "failed", "canceled"}
+pytestmark = pytest.mark.skipif(not CHROMIUM.exists(),
+                                reason="Debian's chromium is not installed (make setup installs it)")
+sync_api = pytest.importorskip("playwright.sync_api")
+
+
+@pytest.fixture(scope="module")
+def env(tmp_path_factory):
+    valkey = Valkey(tmp_path_factory.mktemp("valkey-dashboard")).start()
+    yield service_env(valkey.url(), tmp_path_factory.mktemp("artifacts"), GD_LANDMARK_MODEL=str(MODEL),
+                      GD_WEBHOOK_ALLOW_NETWORKS="127.0.0.0/8", GD_WEBHOOK_RETRY_BASE_S="0.5",
+                      GD_WEBHOOK_SCAN_INTERVAL_S="0.5")
+    valkey.stop()
+
+
+@pytest.fixture(scope="module")
+def gateway(env, tmp_path_factory):
+    server = Gateway(env, tmp_path_factory.mktemp("gateway") / "gateway.log").start()
+    yield server
+    server.stop()
+
+
+@pytest.fixture(scope="module")
+def worker(env, gateway, tmp_path_factory):
+    """Started only when a test asks for it, so that the table first shows a queued job."""
+    process = Worker(env, tmp_path_factory.mktemp("worker") / "worker.log", "digitize,webhooks", beat=True).start()
+    yield process
+    process.stop()
+
+
+@pytest.fixture(scope="module")
+def webhook_endpoint():
+    """Down for the first attempt, then up: the job's delivery log shows a retry."""
+    with Receiver() as endpoint:
+        endpoint.answers.append((503, {}))
+        yield endpoint
+
+
+@pytest.fixture(scope="module")
+def job(gateway, webhook_endpoint) -> dict:
+    """The demo photo, submitted by tenant acme before any worker runs."""
+    with gateway.client("acme") as client:
+        response = client.post("/v1/jobs", files={"image": ("photo.jpg", PHOTO.read_bytes(), "image/jpeg")},
+                               data={"garment": "auto", "webhook_url": webhook_endpoint.url(),
+                                     "metadata": '{"sku": "TS-1042"}'})
+    assert response.status_code == 202, response.text
+    return response.json()
+
+
+@pytest.fixture(scope="module")
+def browser():
+    with sync_api.sync_playwright() as playwright:
+        # SwiftShader: WebGL without a GPU, for model-viewer.
+        chromium = playwright.chromium.launch(executable_path=str(CHROMIUM),
+                                              args=["--use-angle=swiftshader", "--enable-unsafe-swiftshader"])
+        yield chromium
+        chromium.close()
+
+
+@pytest.fixture
+def page(browser):
+    """A fresh tab; ``page.problems`` collects console errors and uncaught exceptions."""
+    context = browser.new_context(viewport={"width": 1280, "height": 900})
+    tab = context.new_page()
+    tab.problems = []
+    tab.on("console", lambda message: message.type == "error" and tab.problems.append(message.text))
+    tab.on("pageerror", lambda error: tab.problems.append(str(error)))
+    yield tab
+    context.close()
+
+
+def log_in(page, gateway, key: str) -> None:
+    page.goto(gateway.base_url + "/admin")
+    page.fill("#login input[name=key]", key)
+    page.click("#login button[type=submit]")
+
+
+def row(page, job_id: str):
+    return page.locator(f'#jobs tr[data-job-id="{job_id}"]')
+
+
+def test_a_tenant_key_does_not_open_the_dashboard(page, gateway):
+    log_in(page, gateway, KEYS["acme"])
+    sync_api.expect(page.locator("#login-error")).to_have_text("This key is not an admin key.")
+    assert page.locator("#app").is_hidden()
+
+
+def test_the_table_follows_a_job_from_queued_to_its_end(page, gateway, job, request):
+    log_in(page, gateway, KEYS["ops"])
+    sync_api.expect(row(page, job["id"])).to_have_attribute("data-status", "queued", timeout=10_000)
+    sync_api.expect(page.locator("#workers")).to_contain_text("No worker heartbeat")
+    sync_api.expect(page.locator('#queues dd[data-name="digitize waiting"]')).to_have_text("1")
+
+    worker = request.getfixturevalue("worker")  # the table polls: no reload from here on
+    sync_api.expect(page.locator("#workers tr[data-worker]")).to_have_count(1, timeout=10_000)
+    expected = "succeeded" if MODEL.exists() else "failed"
+    sync_api.expect(row(page, job["id"])).to_have_attribute("data-status", expected, timeout=120_000)
+    if not MODEL.exists():
+        sync_api.expect(row(page, job["id"])).to_contain_text("model-missing")
+    assert worker.running()
+
+    page.select_option("#filters select[name=status]", "canceled")
+    sync_api.expect(row(page, job["id"])).to_have_count(0)
+    page.select_option("#filters select[name=status]", expected)
+    sync_api.expect(row(page, job["id"])).to_have_count(1)
+    assert page.problems == []
+
+
+@pytest.mark.skipif(not MODEL.exists(), reason=f"the landmark model {MODEL} does not exist yet")
+def test_the_job_page_shows_images_3d_view_and_webhooks(page, gateway, job, worker, tmp_path):
+    with gateway.client("acme") as client:
+        done = wait_for_status(client, job["id"], END, timeout=120)
+    assert done["status"] == "succeeded", done["error"]
+    log_in(page, gateway, KEYS["ops"])
+    row(page, job["id"]).locator("a").click()
+    page.wait_for_url(f"**/admin/jobs/{job['id']}")
+    sync_api.expect(page.locator("#app")).to_have_attribute("data-status", "succeeded")
+    garments = done["result"]["garments"]
+    models = page.locator("#models button")
+    sync_api.expect(models).to_have_count(len(garments) + 1)  # each garment, and the outfit
+    viewer = page.locator("#viewer")
+    first = models.first.get_attribute("value")
+    assert first == f"{garments[0]}_garment.glb"
+    sync_api.expect(viewer).to_have_attribute("data-loaded", first, timeout=30_000)
+    for name in ("input_image", "overlay.png", *(f"{garment}_atlas.png" for garment in garments)):
+        image = page.locator(f'#images img[data-artifact="{name}"]')
+        page.wait_for_function("img => img.complete && img.naturalWidth > 0", arg=image.element_handle())
+    assert page.locator("#timings tr").count() >= 6 and page.locator("#quality tr").count() >= 2
+    # The first attempt met the 503, the retry got through.
+    sync_api.expect(page.locator("#webhook-summary")).to_contain_text("delivered", timeout=30_000)
+    sync_api.expect(page.locator("#webhook tr[data-attempt]")).to_have_count(2)
+
+    page.click('#models button[value="outfit.glb"]')
+    sync_api.expect(viewer).to_have_attribute("data-loaded", "outfit.glb", timeout=30_000)
+    assert page.evaluate("() => document.getElementById('viewer').loaded") is True
+    assert page.problems == []
+    models.first.click()
+    sync_api.expect(viewer).to_have_attribute("data-loaded", first, timeout=30_000)
+    page.wait_for_timeout(1000)  # model-viewer's progress bar fades out
+    screenshot = Path(SCREENSHOT) if SCREENSHOT else tmp_path / "dashboard.png"
+    page.screenshot(path=str(screenshot), full_page=True)
+    assert screenshot.stat().st_size > 0
+
+
+@pytest.mark.skipif(MODEL.exists(), reason="with the landmark model the job succeeds")
+def test_the_job_page_shows_why_a_job_failed(page, gateway, job, worker):
+    with gateway.client("acme") as client:
+        wait_for_status(client, job["id"], END, timeout=60)
+    log_in(page, gateway, KEYS["ops"])
+    page.goto(f"{gateway.base_url}/admin/jobs/{job['id']}")  # the key stays in the tab's session
+    sync_api.expect(page.locator("#app")).to_have_attribute("data-status", "failed")
+    sync_api.expect(page.locator("#error-code")).to_have_text("model-missing")
+    sync_api.expect(page.locator('#images img[data-artifact="input_image"]')).to_have_count(1)
+    assert page.locator("#viewer-card").is_hidden()
+    sync_api.expect(page.locator("#webhook-summary")).to_contain_text("job.failed: delivered", timeout=30_000)
+    assert page.problems == []
+
+
+def test_a_stopped_worker_leaves_the_overview(gateway, worker):
+    with gateway.client("ops") as admin:
+        assert [w["queues"] for w in admin.get("/v1/admin/overview").json()["workers"]] == [["digitize", "webhooks"]]
+        worker.stop()  # a warm shutdown: the heartbeat says goodbye
+        assert admin.get("/v1/admin/overview").json()["workers"] == []
