@@ -3,11 +3,14 @@
 import json
 
 import cv2
+import pytest
 
 from services.pipeline.cli import main
+from services.pipeline.digitize import MODELS
 from tests.gltf_validator import validate
 
 
+@pytest.mark.skipif(not (MODELS / "landmarks.onnx").exists(), reason="models/landmarks.onnx is not built yet")
 def test_digitize_a_photo(photos, tmp_path):
     photo = tmp_path / "photo.jpg"
     cv2.imwrite(str(photo), photos[0]["image"][..., ::-1])
