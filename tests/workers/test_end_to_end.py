@@ -61,8 +61,10 @@ def test_photo_to_atlas_and_glb(stack, photo, tmp_path):
     assert all(report["numErrors"] == 0 for report in validate(*glbs.values()))
 
 
-def test_with_a_back_view(stack, photos, photo):
-    back = sample_paths(photos.dir, photos.records[1].index)["image"].read_bytes()
+def test_with_a_back_view(stack, photos):
+    # Photos of the fixture that show a T-shirt (the first one shows only trousers).
+    with_tshirt = [r.index for r in photos.records if "tshirt" in r.garments]
+    photo, back = (sample_paths(photos.dir, i)["image"].read_bytes() for i in with_tshirt[:2])
     with stack.gateway.client() as client:
         response = client.post("/v1/jobs", files={"image": ("front.jpg", photo), "back_image": ("back.jpg", back)},
                                data={"garment": "tshirt"})
