@@ -157,7 +157,28 @@ def write_card(model_path: Path, report: dict, card: Path, log: Path) -> None:
 
 NE per landmark ({first} split):
 
-""" + "\n".join(per_landmark) + "\n")
+""" + "\n".join(per_landmark) + "\n" + _inference_note() + _training_note(log))
+
+
+def _inference_note() -> str:
+    bench = ROOT / "reports" / "bench.json"
+    timing = json.loads(bench.read_text()).get("landmarks") if bench.exists() else None
+    if not timing:
+        return ""
+    return (f"\nInference (`make bench`, `services/pipeline/landmarks.py` with the flip test, pre- and post-processing\n"
+            f"included, {timing['photo']} photo): {timing['threads_2_ms']:.0f} ms with 2 threads, "
+            f"{timing['threads_1_ms']:.0f} ms with 1.\n")
+
+
+def _training_note(log: Path) -> str:
+    if not log.exists():
+        return ""
+    entries = [json.loads(line) for line in log.read_text().splitlines() if line.strip()]
+    ne = ", ".join(f"{e['val_ne']:.4f}" for e in entries)
+    minutes = [e["seconds"] / 60 for e in entries]
+    return (f"\nTraining log (`{log.relative_to(ROOT) if log.is_relative_to(ROOT) else log}`): validation NE by epoch (no flip test) {ne}; "
+            f"validation mIoU {entries[0]['val_miou']:.2f} -> {entries[-1]['val_miou']:.2f}; "
+            f"{min(minutes):.0f}-{max(minutes):.0f} minutes an epoch on this machine.\n")
 
 
 if __name__ == "__main__":

@@ -18,10 +18,9 @@ from api_schemas.garments import GarmentType, flip_permutation
 from services.factory.dataset import DatasetSplit
 from services.factory.landmark_net import INPUT_HW, LANDMARKS, STRIDE, LandmarkNet
 from services.factory.training import load_checkpoint, log_entry, save_checkpoint
-from services.pipeline.landmarks import CHANNELS
+from services.pipeline.landmarks import CHANNELS, SOFT_ARGMAX_BETA
 
 SIGMA = 1.5  # heatmap Gaussian, in heatmap cells
-BETA = 20.0  # soft-argmax sharpness on heatmaps in [0, 1]
 COORD_WEIGHT = 10.0
 
 
@@ -125,7 +124,7 @@ class Samples(torch.utils.data.Dataset):
 def soft_argmax(heat: torch.Tensor) -> torch.Tensor:
     """Expected peak ``(b, k, 2)`` x, y in heatmap cells (cell centres at +0.5)."""
     b, k, h, w = heat.shape
-    p = torch.softmax(BETA * heat.flatten(2), -1).view(b, k, h, w)
+    p = torch.softmax(SOFT_ARGMAX_BETA * heat.flatten(2), -1).view(b, k, h, w)
     xs = torch.arange(w, dtype=heat.dtype) + 0.5
     ys = torch.arange(h, dtype=heat.dtype) + 0.5
     return torch.stack([(p.sum(2) * xs).sum(-1), (p.sum(3) * ys).sum(-1)], -1)
@@ -149,7 +148,7 @@ def losses(model, batch):
 
 @torch.no_grad()
 def validate(model, loader) -> dict:
-    """Normalised error of visible landmarks (heatmap argmax, input pixels) and parse mIoU."""
+    """Normalised error of visible landmarks (decoded as in the pipeline, input pixels) and parse mIoU."""
     from services.pipeline.landmarks import decode_heatmaps
 
     model.eval()

@@ -23,7 +23,9 @@ def test_heatmap_targets_decode_back_to_their_points():
     pts = np.column_stack([rng.uniform(8, INPUT_HW[1] - 8, LANDMARKS), rng.uniform(8, INPUT_HW[0] - 8, LANDMARKS),
                            np.full(LANDMARKS, 2.0)])
     xy, peak = decode_heatmaps(heatmap_targets(pts), STRIDE)
-    assert np.abs(xy - pts[:, :2]).max() < 0.35  # sub-pixel, in input pixels
+    # Sub-pixel (input pixels); the sharp soft-argmax pulls a raw target peak a little towards
+    # its cell centre, which training absorbs, as it trains through the same soft-argmax.
+    assert np.abs(xy - pts[:, :2]).max() < 0.6
     assert np.allclose(flip_combined(flip_combined(pts, INPUT_HW[1]), INPUT_HW[1]), pts)
 
 
@@ -33,3 +35,10 @@ def test_soft_argmax_finds_the_target_peaks():
                            np.full(LANDMARKS, 2.0)])
     heat = torch.from_numpy(heatmap_targets(pts))[None]
     assert np.abs(soft_argmax(heat)[0].numpy() * STRIDE - pts[:, :2]).max() < 1.0  # input pixels
+
+
+def test_pipeline_decoding_is_the_training_soft_argmax():
+    rng = np.random.default_rng(3)
+    heat = rng.random((LANDMARKS, INPUT_HW[0] // STRIDE, INPUT_HW[1] // STRIDE)).astype(np.float32) ** 4
+    xy, _ = decode_heatmaps(heat, STRIDE)
+    assert np.allclose(xy, soft_argmax(torch.from_numpy(heat)[None])[0].numpy() * STRIDE, atol=1e-3)

@@ -1,7 +1,7 @@
 import numpy as np
 
 from api_schemas.garments import flip_permutation
-from services.pipeline.landmarks import CHANNELS, decode_heatmaps, flip_heatmaps, letterbox
+from services.pipeline.landmarks import SOFT_ARGMAX_BETA, CHANNELS, decode_heatmaps, flip_heatmaps, letterbox
 
 
 def gaussian(h: int, w: int, cx: float, cy: float, sigma: float = 1.5) -> np.ndarray:
@@ -10,12 +10,25 @@ def gaussian(h: int, w: int, cx: float, cy: float, sigma: float = 1.5) -> np.nda
     return np.exp(-((xx - cx) ** 2 + (yy - cy) ** 2) / (2 * sigma**2))
 
 
+def soft_peak(h: int, w: int, cx: float, cy: float, sigma: float = 1.0) -> np.ndarray:
+    """A heatmap whose soft-argmax weights are a Gaussian of ``sigma`` cells around (cx, cy)."""
+    yy, xx = np.mgrid[0:h, 0:w] + 0.5
+    return np.maximum(0.0, 1.0 - ((xx - cx) ** 2 + (yy - cy) ** 2) / (2 * SOFT_ARGMAX_BETA * sigma**2))
+
+
 def test_known_heatmap_decodes_to_its_subpixel_peak():
     peaks = [(10.3, 20.7), (5.5, 5.5), (30.9, 40.1)]
-    maps = np.stack([gaussian(64, 48, x, y) for x, y in peaks])
+    maps = np.stack([soft_peak(64, 48, x, y) for x, y in peaks])
     xy, value = decode_heatmaps(maps, stride=4)
-    assert np.allclose(xy / 4, peaks, atol=0.08)
-    assert np.all(value > 0.8)
+    assert np.allclose(xy / 4, peaks, atol=0.01)
+    assert np.all(value > 0.99)
+
+
+def test_an_unsure_map_decodes_between_its_candidates():
+    """Two equal peaks (a landmark on a plain straight edge): the expectation, not either."""
+    maps = (soft_peak(64, 48, 10.0, 30.0) + soft_peak(64, 48, 20.0, 30.0))[None]
+    xy, _ = decode_heatmaps(maps, stride=1)
+    assert np.allclose(xy, [[15.0, 30.0]], atol=0.01)
 
 
 def test_flip_of_heatmaps_maps_to_mirrored_swapped_points():
@@ -23,11 +36,12 @@ def test_flip_of_heatmaps_maps_to_mirrored_swapped_points():
     points = rng.uniform([3, 3], [45, 61], size=(22, 2))
     maps = np.stack([gaussian(64, 48, x, y) for x, y in points])
     xy, _ = decode_heatmaps(flip_heatmaps(maps), stride=1)
-    expected = points.copy()
+    expected, _ = decode_heatmaps(maps, stride=1)
     expected[:, 0] = 48 - expected[:, 0]
     for g, sl in CHANNELS.items():
         expected[sl] = expected[sl][flip_permutation(g)]
-    assert np.allclose(xy, expected, atol=0.08)
+    assert np.allclose(xy, expected, atol=1e-6)
+    assert np.allclose(xy, np.concatenate([points[sl][flip_permutation(g)] for g, sl in CHANNELS.items()]) * [-1, 1] + [48, 0], atol=0.15)
     assert np.allclose(flip_heatmaps(flip_heatmaps(maps)), maps)
 
 
