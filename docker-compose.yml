@@ -1,16 +1,19 @@
 # Production: Valkey (job store and broker), the gateway, the workers (scalable:
-# `docker compose up -d --scale worker=4`), one beat (webhook retries, artifact purge), MinIO.
+# `docker compose up -d --scale worker=4`), one beat (webhook retries, artifact purge), and
+# MinIO, which holds the artifacts (inputs and outputs, one key prefix per job).
 #
 #   docker compose up -d --build      with, in .env or the environment:
 #   GD_API_KEYS=acme:<sha256 of the key>[,...]   (python -m services.gateway.apikeys hash TOKEN;
 #                 an entry ending in ":admin" lists every tenant and opens the dashboard)
-#   MINIO_ROOT_USER=...  MINIO_ROOT_PASSWORD=...
+#   MINIO_ROOT_USER=...  MINIO_ROOT_PASSWORD=...          (MinIO's administrator: minio-init only)
+#   GD_S3_ACCESS_KEY_ID=...  GD_S3_SECRET_ACCESS_KEY=...  (the service's own MinIO user)
+#   GD_S3_BUCKET=garment-digitizer                        (optional)
 #
-# Artifacts live on the shared volume `artifacts`, mounted by the gateway and the workers, so
-# every container must run on one host for now. The S3-compatible artifact store (on the
-# `minio` service, which runs already but holds nothing yet) is the next step; the
-# ArtifactStore interface is ready for it.
-# Development needs only `docker compose up valkey` (127.0.0.1:6379) or `make run`.
+# `minio-init` runs once MinIO is healthy: it creates the bucket and the service's user with a
+# policy limited to that bucket, and the gateway and the workers start after it. No container
+# shares a volume with another but for beat's schedule, so workers may run on other hosts.
+# Development needs only `docker compose up valkey` (127.0.0.1:6379) or `make run` (artifacts
+# in a local folder, GD_STORAGE_DIR).
 
 x-service: &service
   build: .
@@ -20,14 +23,17 @@ x-service: &service
     GD_ENVIRONMENT: production
     GD_LOG_FORMAT: json
     GD_REDIS_URL: redis://valkey:6379/0
-    GD_STORAGE_DIR: /var/lib/garment-digitizer/artifacts
     GD_API_KEYS: ${GD_API_KEYS:?set GD_API_KEYS to tenant:sha256[:admin] entries, comma separated}
     GD_WEBHOOK_ALLOW_NETWORKS: ${GD_WEBHOOK_ALLOW_NETWORKS:-}
-  volumes:
-    - artifacts:/var/lib/garment-digitizer/artifacts
+    GD_S3_ENDPOINT_URL: http://minio:9000
+    GD_S3_BUCKET: ${GD_S3_BUCKET:-garment-digitizer}
+    GD_S3_ACCESS_KEY_ID: ${GD_S3_ACCESS_KEY_ID:?set GD_S3_ACCESS_KEY_ID (the service's MinIO user)}
+    GD_S3_SECRET_ACCESS_KEY: ${GD_S3_SECRET_ACCESS_KEY:?set GD_S3_SECRET_ACCESS_KEY (8 characters at least)}
   depends_on:
     valkey:
       condition: service_healthy
+    minio-init:
+      condition: service_completed_successfully
 
 services:
   valkey:
@@ -51,7 +57,7 @@ services:
               "--workers", "2"]
     ports: ["8000:8000"]
     healthcheck:
-      # /readyz: the job store answers and the artifact volume takes writes.
+      # /readyz: the job store answers and the bucket takes writes (a probe object).
       test: ["CMD", "python", "-c", "import urllib.request; urllib.request.urlopen('http://127.0.0.1:8000/readyz', timeout=3)"]
       interval: 10s
       timeout: 5s
@@ -107,8 +113,37 @@ services:
       timeout: 5s
       retries: 5
 
+  minio-init:
+    # The bucket, and the service's user with a policy limited to it (the gateway and the
+    # workers never hold the root credentials). Idempotent: every `up` runs it again.
+    image: minio/mc:latest
+    depends_on:
+      minio:
+        condition: service_healthy
+    environment:
+      MINIO_ROOT_USER: ${MINIO_ROOT_USER:?set MINIO_ROOT_USER}
+      MINIO_ROOT_PASSWORD: ${MINIO_ROOT_PASSWORD:?set MINIO_ROOT_PASSWORD}
+      GD_S3_BUCKET: ${GD_S3_BUCKET:-garment-digitizer}
+      GD_S3_ACCESS_KEY_ID: ${GD_S3_ACCESS_KEY_ID:?set GD_S3_ACCESS_KEY_ID}
+      GD_S3_SECRET_ACCESS_KEY: ${GD_S3_SECRET_ACCESS_KEY:?set GD_S3_SECRET_ACCESS_KEY}
+    entrypoint: ["/bin/sh", "-ec"]
+    command:
+      - |
+        mc alias set local http://minio:9000 "$$MINIO_ROOT_USER" "$$MINIO_ROOT_PASSWORD"
+        mc mb --ignore-existing "local/$$GD_S3_BUCKET"
+        cat > /tmp/policy.json <<EOF
+        {"Version": "2012-10-17", "Statement": [
+          {"Effect": "Allow", "Action": ["s3:ListBucket"], "Resource": ["arn:aws:s3:::$$GD_S3_BUCKET"]},
+          {"Effect": "Allow", "Action": ["s3:GetObject", "s3:PutObject", "s3:DeleteObject"],
+           "Resource": ["arn:aws:s3:::$$GD_S3_BUCKET/*"]}]}
+        EOF
+        mc admin policy create local garment-digitizer /tmp/policy.json
+        mc admin user add local "$$GD_S3_ACCESS_KEY_ID" "$$GD_S3_SECRET_ACCESS_KEY"
+        mc admin policy attach local garment-digitizer --user "$$GD_S3_ACCESS_KEY_ID" \
+          || mc admin user info local "$$GD_S3_ACCESS_KEY_ID" | grep -q garment-digitizer
+    restart: "no"
+
 volumes:
   valkey-data:
-  artifacts:
   beat:
   minio-data:

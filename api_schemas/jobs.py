@@ -1,13 +1,27 @@
 """Wire models of the Job API (v1): what clients send and what the gateway answers."""
 
 import json
+import re
 from datetime import datetime
 from enum import Enum
-from typing import Any
+from typing import Annotated, Any
 
-from pydantic import BaseModel, ConfigDict, Field, HttpUrl, field_validator
+from pydantic import BaseModel, BeforeValidator, ConfigDict, Field, HttpUrl, field_validator
 
 MAX_METADATA_BYTES = 16 * 1024
+_ISO_DATETIME = re.compile(r"\d{4}-\d{2}-\d{2}[Tt ]\d{2}:\d{2}")
+
+
+def _iso_8601(value: Any) -> Any:
+    """Text must be an ISO 8601 date and time: pydantic alone also takes a number of seconds
+    ("6") or a bare date, which the API does not promise."""
+    if isinstance(value, str) and not _ISO_DATETIME.match(value):
+        raise ValueError("expected an ISO 8601 date and time, such as 2026-01-31T12:00:00Z")
+    return value
+
+
+# A moment given as text (a query parameter): ISO 8601 date and time, with or without offset.
+IsoDateTime = Annotated[datetime, BeforeValidator(_iso_8601)]
 
 
 class JobStatus(str, Enum):

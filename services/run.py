@@ -261,6 +261,8 @@ class Stack:
         landmarks = Path(self.environ.get("GD_LANDMARK_MODEL") or ROOT / "models" / "landmarks.onnx")
         redis_line = (f"{self.redis_url} (GD_REDIS_URL / REDIS_URL)" if self.external_redis
                       else f"{self.redis_url} (embedded, data in {self.var / 'valkey'})")
+        artifacts_line = (f"bucket {self.env['GD_S3_BUCKET']} (GD_S3_BUCKET)" if self.env.get("GD_S3_BUCKET")
+                          else self.env["GD_STORAGE_DIR"])
         key_line = (f"{self.api_key}   (admin, development only; kept in {self.var / 'dev-api-key'})"
                     if self.api_key else "none outside GD_ENVIRONMENT=development: "
                                          "python -m services.gateway.apikeys add --tenant NAME")
@@ -272,7 +274,7 @@ class Stack:
             f"  Metrics:    {self.base_url}/metrics",
             f"  API key:    {key_line}",
             f"  Valkey:     {redis_line}",
-            f"  Artifacts:  {self.env['GD_STORAGE_DIR']}",
+            f"  Artifacts:  {artifacts_line}",
         ]
         if not landmarks.exists():
             lines.append(f"  Warning:    {landmarks} is missing: jobs fail with model-missing until it exists "

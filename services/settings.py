@@ -8,7 +8,7 @@ from functools import lru_cache
 from pathlib import Path
 from typing import Literal
 
-from pydantic import AliasChoices, Field, model_validator
+from pydantic import AliasChoices, Field, SecretStr, model_validator
 from pydantic_settings import BaseSettings, SettingsConfigDict
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -29,9 +29,23 @@ class Settings(BaseSettings):
     redis_url: str = Field("redis://127.0.0.1:6379/0", validation_alias=AliasChoices("GD_REDIS_URL", "REDIS_URL"))
     broker_url: str | None = None  # defaults to redis_url
     key_prefix: str = "gd:"  # every Redis key of the job store starts with it
+    redis_timeout_s: float = Field(5.0, gt=0)  # connecting to Redis, and each command's answer
+    # How long a worker's job store retries a Redis that cannot be reached (a restart) before
+    # the task gives up; the gateway answers 503 at once instead (services/store/connection.py).
+    worker_store_wait_s: float = Field(60.0, ge=0)
 
-    # Artifacts: a local folder (shared by gateway and workers on one machine).
+    # Artifacts: a local folder (shared by gateway and workers on one machine), or, when
+    # GD_S3_BUCKET is set, an S3-compatible bucket (MinIO, AWS S3, ...), one key prefix per job.
     storage_dir: Path = ROOT / "var" / "artifacts"
+    s3_bucket: str | None = None
+    s3_endpoint_url: str | None = None  # None: AWS S3 of s3_region
+    s3_region: str = "us-east-1"
+    # Both or neither; neither: boto3's own credential chain (AWS_* variables, an instance role).
+    s3_access_key_id: str | None = None
+    s3_secret_access_key: SecretStr | None = None
+    s3_prefix: str = ""  # before each job id, e.g. "artifacts/" to share a bucket
+    s3_addressing_style: Literal["path", "virtual", "auto"] = "path"  # MinIO serves path-style URLs
+    s3_timeout_s: float = Field(10.0, gt=0)  # connect and read, per request
 
     # Uploads.
     max_body_bytes: int = Field(20 * 1024 * 1024, gt=0)  # the whole multipart request
@@ -81,6 +95,12 @@ class Settings(BaseSettings):
         # A message whose worker is still busy must not be handed to a second worker.
         if self.visibility_timeout_s <= self.task_time_limit_s:
             raise ValueError("GD_VISIBILITY_TIMEOUT_S must exceed GD_TASK_TIME_LIMIT_S")
+        if (self.s3_access_key_id is None) != (self.s3_secret_access_key is None):
+            raise ValueError("GD_S3_ACCESS_KEY_ID and GD_S3_SECRET_ACCESS_KEY must be set together")
+        if self.s3_prefix and (not self.s3_prefix.endswith("/") or self.s3_prefix.startswith("/")):
+            raise ValueError(f"GD_S3_PREFIX must end with '/' and not start with one, not {self.s3_prefix!r}")
+        if self.s3_endpoint_url is not None and not self.s3_endpoint_url.startswith(("http://", "https://")):
+            raise ValueError(f"GD_S3_ENDPOINT_URL must be an http(s) URL, not {self.s3_endpoint_url!r}")
         return self
 
     @property

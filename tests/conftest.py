@@ -1,9 +1,13 @@
-"""Shared fixtures: a few real synthetic samples, rendered once per test session."""
+"""Shared fixtures: a few real synthetic samples, rendered once per test session, and an
+S3-compatible server (s3rver) for the tests that keep artifacts in a bucket."""
 
 import pytest
 
 from services.factory.dataset import DatasetSplit, write_dataset
 from tests.synthetic import dataset_args
+from tests.workers.processes import S3rver
+
+S3_BUCKET = "gd-artifacts"
 
 
 @pytest.fixture(scope="session")
@@ -12,3 +16,17 @@ def photos(tmp_path_factory) -> DatasetSplit:
     root = tmp_path_factory.mktemp("photos")
     write_dataset(dataset_args(root, "test", 4, seed=5, width=384, height=512))
     return DatasetSplit(root, "test")
+
+
+@pytest.fixture(scope="session")
+def s3_server(tmp_path_factory):
+    """s3rver on a free loopback port with the bucket ``S3_BUCKET``; each test takes a key
+    prefix of its own. Skips the test when the server cannot start (node_modules missing)."""
+    server = S3rver(tmp_path_factory.mktemp("s3rver"), S3_BUCKET)
+    try:
+        server.start()
+    except (RuntimeError, TimeoutError) as exc:
+        server.stop()
+        pytest.skip(f"the S3-compatible test server (s3rver) cannot start: {exc}")
+    yield server
+    server.stop()

@@ -29,7 +29,15 @@ def make_celery(settings: Settings) -> Celery:
         task_soft_time_limit=settings.task_soft_time_limit_s,
         task_time_limit=settings.task_time_limit_s,
         broker_transport_options={"visibility_timeout": settings.visibility_timeout_s},
+        # A worker outlives any outage of the broker: it reconnects by itself, however long
+        # it takes (Celery's default gives up after 100 tries and the worker exits), and a task
+        # running meanwhile goes on (its job store waits for Redis, services/store/connection.py)
+        # rather than being canceled; its message, which the lost connection can no longer
+        # acknowledge, is delivered again after the visibility timeout and finds the job ended.
         broker_connection_retry_on_startup=True,
+        broker_connection_retry=True,
+        broker_connection_max_retries=None,
+        worker_cancel_long_running_tasks_on_connection_loss=False,
         task_default_queue=DIGITIZE_QUEUE,
         task_routes={DIGITIZE_TASK: {"queue": DIGITIZE_QUEUE}, "webhooks.*": {"queue": WEBHOOK_QUEUE}},
         # Model loading in worker_process_init may take longer than Celery's 4 s default.

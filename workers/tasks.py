@@ -13,7 +13,7 @@ from celery.signals import task_postrun, task_prerun, worker_process_init
 from api_schemas.jobs import JobStatus
 from services.logs import current_job
 from services.settings import DIGITIZE_TASK, WEBHOOK_QUEUE, WEBHOOK_TASK, get_settings
-from services.store.artifacts import LocalArtifactStore
+from services.store.artifact_store import artifact_store
 from services.store.connection import redis_client
 from services.store.jobs import JobStore
 from services.store.metrics import MetricsStore
@@ -29,9 +29,9 @@ log = logging.getLogger(__name__)
 def runner() -> JobRunner:
     """This process's stores (created after the fork, so no connection is shared)."""
     settings = get_settings()
-    client = redis_client(settings)
+    client = redis_client(settings, patient=True)
     return JobRunner(settings, JobStore(client, settings.key_prefix, settings.job_retention_s),
-                     LocalArtifactStore(settings.storage_dir), MetricsStore(client, settings.key_prefix))
+                     artifact_store(settings), MetricsStore(client, settings.key_prefix))
 
 
 @lru_cache(maxsize=1)

@@ -69,13 +69,20 @@ class KeyRegistry:
         if settings.dev_api_key:
             self.configured[hash_key(settings.dev_api_key)] = Principal(tenant=DEV_TENANT, admin=True)
 
-    def lookup(self, token: str) -> Principal | None:
+    def lookup_configured(self, token: str) -> Principal | None:
+        """The principal of a configured key (no I/O: the gateway calls it on its event loop)."""
         digest = hash_key(token)
         # Constant-time comparison against configured keys; Redis is looked up by hash.
         for known, principal in self.configured.items():
             if hmac.compare_digest(known, digest):
                 return principal
-        stored = self.r.hget(self.key, digest)
+        return None
+
+    def lookup(self, token: str) -> Principal | None:
+        principal = self.lookup_configured(token)
+        if principal is not None:
+            return principal
+        stored = self.r.hget(self.key, hash_key(token))
         if stored is None:
             return None
         data = json.loads(stored)

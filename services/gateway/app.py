@@ -12,7 +12,7 @@ from services.gateway.queue import JobQueue
 from services.gateway.uploads import BodyLimitMiddleware
 from services.logs import configure_logging
 from services.settings import Settings, get_settings
-from services.store.artifacts import LocalArtifactStore
+from services.store.artifact_store import artifact_store
 from services.store.connection import redis_client
 from services.store.idempotency import IdempotencyStore
 from services.store.jobs import JobStore
@@ -40,7 +40,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     app.state.jobs = JobStore(client, settings.key_prefix, settings.job_retention_s)
     app.state.idempotency = IdempotencyStore(client, settings.key_prefix, settings.idempotency_ttl_s)
     app.state.keys = KeyRegistry(client, settings)
-    app.state.artifacts = LocalArtifactStore(settings.storage_dir)
+    app.state.artifacts = artifact_store(settings)
     app.state.metrics = MetricsStore(client, settings.key_prefix)
     app.state.workers = WorkerRegistry(client, settings.key_prefix)
     # The queues live on the broker, which may be another Redis than the job store.

@@ -6,12 +6,13 @@ import logging
 from datetime import UTC, datetime
 from typing import Annotated
 
-from fastapi import APIRouter, Depends, File, Form, Header, Query, Request, Response, UploadFile
+from fastapi import APIRouter, Depends, File, Form, Header, Path, Query, Request, Response, UploadFile
 from fastapi.responses import StreamingResponse
 from starlette.datastructures import State
 from pydantic import ValidationError
 
-from api_schemas.jobs import FieldError, JobCreate, JobGarment, JobList, JobPublic, JobStatus, Problem
+from api_schemas.jobs import (FieldError, IsoDateTime, JobCreate, JobGarment, JobList, JobPublic, JobStatus,
+                              Problem)
 from services.gateway.apikeys import Principal, check_tenant
 from services.gateway.auth import authenticate
 from services.gateway.problems import ProblemError, validation_problem
@@ -20,7 +21,7 @@ from services.gateway.uploads import inspect_image
 from services.logs import current_job
 from services.store.artifacts import ArtifactNotFound
 from services.store.idempotency import MAX_KEY_LENGTH
-from services.store.ids import is_job_id
+from services.store.ids import ID_PATTERN, is_job_id
 from services.store.jobs import JobRecord
 from services.store.public import public
 from services.webhooks.addresses import BlockedTarget, Network, UnresolvedTarget, check_target
@@ -37,6 +38,9 @@ async def job_context(request: Request) -> None:
 router = APIRouter(prefix="/v1/jobs", tags=["jobs"], dependencies=[Depends(authenticate), Depends(job_context)])
 Auth = Annotated[Principal, Depends(authenticate)]
 INPUTS = {"image": "input_image", "back_image": "input_back_image"}  # form field -> artifact name
+# The pattern is documented, not enforced: an id that cannot exist is a 404, like a missing one.
+JobId = Annotated[str, Path(description="The job's id (26 characters, Crockford base32).",
+                            json_schema_extra={"pattern": ID_PATTERN.pattern})]
 
 
 def _problems(*codes: int) -> dict:
@@ -164,8 +168,8 @@ def list_jobs(
     principal: Auth,
     status: JobStatus | None = None,
     garment: JobGarment | None = None,
-    created_after: Annotated[datetime | None, Query(description="Inclusive; ISO 8601 (UTC if no offset).")] = None,
-    created_before: Annotated[datetime | None, Query(description="Exclusive; ISO 8601 (UTC if no offset).")] = None,
+    created_after: Annotated[IsoDateTime | None, Query(description="Inclusive; ISO 8601 (UTC if no offset).")] = None,
+    created_before: Annotated[IsoDateTime | None, Query(description="Exclusive; ISO 8601 (UTC if no offset).")] = None,
     tenant: Annotated[str | None, Query(description="Admin keys only: one tenant's jobs.")] = None,
     cursor: Annotated[str | None, Query(description="`next_cursor` of the previous page.")] = None,
     limit: Annotated[int, Query(ge=1, le=100)] = 20,
@@ -197,17 +201,20 @@ def _ms(moment: datetime | None) -> int | None:
 
 @router.get("/{job_id}", response_model=JobPublic, operation_id="getJob", summary="Read a job",
             responses=_problems(401, 404))
-def get_job(request: Request, response: Response, job_id: str, principal: Auth) -> JobPublic:
+def get_job(request: Request, response: Response, job_id: JobId, principal: Auth) -> Response:
     """The job's status, stage and progress; its result and artifacts once it succeeded."""
     record = load_job(request, job_id, principal)
     _poll_headers(request, record, response)
-    return public(record)
+    # The endpoint clients poll: serialized here, once, rather than by FastAPI, which would
+    # validate the model again against ``response_model`` (in a second trip to the thread pool).
+    return Response(public(record).model_dump_json(), media_type="application/json",
+                    headers=dict(response.headers))
 
 
 @router.post("/{job_id}/cancel", response_model=JobPublic, operation_id="cancelJob", summary="Cancel a job",
              responses={202: {"model": JobPublic, "description": "A running job will stop at its next stage."},
                         **_problems(401, 404, 409)})
-def cancel_job(request: Request, response: Response, job_id: str, principal: Auth) -> JobPublic:
+def cancel_job(request: Request, response: Response, job_id: JobId, principal: Auth) -> JobPublic:
     """A queued job is canceled at once (200); a running one stops at its next stage (202).
     A job that already succeeded or failed answers 409."""
     record = load_job(request, job_id, principal)
@@ -225,7 +232,7 @@ def cancel_job(request: Request, response: Response, job_id: str, principal: Aut
             response_class=StreamingResponse,
             responses={200: {"content": {"application/octet-stream": {}, "image/png": {}, "model/gltf-binary": {}},
                              "description": "The file."}, **_problems(401, 404)})
-def get_artifact(request: Request, job_id: str, name: str, principal: Auth) -> StreamingResponse:
+def get_artifact(request: Request, job_id: JobId, name: str, principal: Auth) -> StreamingResponse:
     """`atlas.png`, `garment.glb`, `outfit.glb`, `landmarks.json`, `overlay.png`, ... once
     the job succeeded; the inputs (`input_image`, `input_back_image`) from the start."""
     record = load_job(request, job_id, principal)

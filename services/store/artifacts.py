@@ -2,7 +2,8 @@
 
 ``LocalArtifactStore`` keeps them in a folder (``./var/artifacts`` by default), one
 sub-folder per job; writes are atomic (temporary file, then rename) so a reader never sees a
-half-written file. An S3-compatible store would implement the same four methods.
+half-written file. ``services.store.s3_artifacts`` implements the same methods on an
+S3-compatible bucket; ``services.store.artifact_store`` picks one from the settings.
 """
 
 import os
@@ -31,6 +32,9 @@ def check_name(name: str) -> str:
 
 
 class ArtifactStore(ABC):
+    """A job's files by name. Every method raises ``ArtifactNotFound`` for a bad job id or name
+    and an ``OSError`` when the storage itself fails (a disk, a bucket out of reach)."""
+
     @abstractmethod
     def put(self, job_id: str, name: str, data: bytes) -> None:
         """Store ``data`` as ``name`` of ``job_id`` (replacing any earlier one)."""

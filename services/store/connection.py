@@ -1,11 +1,43 @@
-"""The Redis client of the job store."""
+"""The Redis clients of the job store: the gateway's fails fast, a worker's waits out a restart.
+
+A command that finds the server gone raises at once (a refused connection costs nothing), so
+the retry policy decides what an outage looks like:
+
+- the gateway retries a lost connection once (a connection that died with a restart of the
+  server is replaced without the client seeing it) and then lets the error through, which the
+  app answers as a 503 with ``Retry-After``: a request never waits for Redis to come back;
+- a worker (``patient``) retries for about ``GD_WORKER_STORE_WAIT_S``, so that a job running
+  across a restart of Redis carries on at its next stage instead of failing or being stranded
+  (the task's own retry would need the broker, which is often the same server).
+"""
 
 import redis
+from redis.backoff import ExponentialBackoff
+from redis.retry import Retry
 
 from services.settings import Settings
 
+BACKOFF_BASE_S = 0.05
+BACKOFF_CAP_S = 1.0
 
-def redis_client(settings: Settings) -> redis.Redis:
-    """A client with a connection pool (redis-py re-creates the pool after a fork)."""
-    return redis.Redis.from_url(settings.redis_url, socket_timeout=5, socket_connect_timeout=5,
-                                health_check_interval=30)
+
+def retries_within(seconds: float, base: float = BACKOFF_BASE_S, cap: float = BACKOFF_CAP_S) -> int:
+    """How many retries fill ``seconds`` of redis-py's exponential backoff, where the n-th
+    retry waits ``min(cap, base * 2**n)``."""
+    waited, retries = 0.0, 0
+    while waited < seconds:
+        retries += 1
+        waited += min(cap, base * 2 ** retries)
+    return retries
+
+
+def redis_client(settings: Settings, patient: bool = False) -> redis.Redis:
+    """A client with a connection pool (redis-py re-creates the pool after a fork); ``patient``
+    for the workers' stores, which retry through an outage of about ``worker_store_wait_s``."""
+    if patient:
+        retry = Retry(ExponentialBackoff(cap=BACKOFF_CAP_S, base=BACKOFF_BASE_S),
+                      retries_within(settings.worker_store_wait_s), (redis.ConnectionError, redis.TimeoutError))
+    else:
+        retry = Retry(ExponentialBackoff(cap=BACKOFF_BASE_S, base=BACKOFF_BASE_S), 1, (redis.ConnectionError,))
+    return redis.Redis.from_url(settings.redis_url, socket_timeout=settings.redis_timeout_s,
+                                socket_connect_timeout=settings.redis_timeout_s, health_check_interval=30, retry=retry)

@@ -3,12 +3,15 @@
 The schedule is data, not Celery countdowns: the sorted set ``<prefix>webhooks:due`` scores
 each job id by the time its next attempt is due, and the scheduler (``webhooks.scan``, run by
 Celery beat; one beat per deployment) queues the due ones. Every attempt is appended to the
-job record. Redirects are not followed; a 410 disables the URL for the tenant.
+job record. Redirects are not followed; a 410 disables the URL for the tenant. Each attempt
+checks the URL's addresses and connects to one of those (``pinning``), never to a second DNS
+answer.
 """
 
 import json
 import logging
 import random
+import ssl
 import time
 from datetime import UTC, datetime
 
@@ -20,7 +23,9 @@ from services.settings import Settings
 from services.store.jobs import JobRecord, JobStore, now_ms
 from services.store.metrics import MetricsStore
 from services.store.public import public
-from services.webhooks.addresses import BlockedTarget, UnresolvedTarget, check_target, parse_networks
+from services.webhooks.addresses import (BlockedTarget, Resolver, UnresolvedTarget, check_target, parse_networks,
+                                         system_resolver)
+from services.webhooks.pinning import pinned_client, post_pinned
 from services.webhooks.secrets import SecretStore
 from services.webhooks.signing import headers
 
@@ -30,7 +35,11 @@ EVENTS = {JobStatus.succeeded: "job.succeeded", JobStatus.failed: "job.failed"}
 
 
 class Webhooks:
-    def __init__(self, settings: Settings, client: redis.Redis, jobs: JobStore) -> None:
+    """Plans, schedules and delivers the jobs' events. ``resolve`` is the SSRF guard's resolver
+    and ``verify`` the TLS trust of the receivers (default: certifi's roots)."""
+
+    def __init__(self, settings: Settings, client: redis.Redis, jobs: JobStore,
+                 resolve: Resolver = system_resolver, verify: ssl.SSLContext | bool = True) -> None:
         self.settings = settings
         self.r = client
         self.jobs = jobs
@@ -38,7 +47,8 @@ class Webhooks:
         self.metrics = MetricsStore(client, settings.key_prefix)
         self.due_key = f"{settings.key_prefix}webhooks:due"
         self.allowed = parse_networks(settings.webhook_allow_networks)
-        self.http = httpx.Client(timeout=settings.webhook_timeout_s, follow_redirects=False, trust_env=False)
+        self.resolve = resolve
+        self.http = pinned_client(settings.webhook_timeout_s, verify)
 
     def disabled_key(self, tenant: str) -> str:
         return f"{self.settings.key_prefix}webhooks:disabled:{tenant}"
@@ -80,11 +90,11 @@ class Webhooks:
         started = time.perf_counter()
         status_code, error, permanent = None, None, False
         try:
-            check_target(url, self.allowed)
+            addresses = check_target(url, self.allowed, self.resolve)
             data = public(record).model_dump(mode="json", exclude={"webhook"})
             body = json.dumps({"type": event, "timestamp": datetime.now(UTC).isoformat(), "data": data}).encode()
             signed = headers(self.secrets.get(record.tenant), f"msg_{job_id}_{event}", int(time.time()), body)
-            status_code = self.http.post(url, content=body, headers=signed).status_code
+            status_code = post_pinned(self.http, url, addresses, body, signed).status_code
         except BlockedTarget as exc:
             error, permanent = str(exc), True
         except (UnresolvedTarget, httpx.HTTPError) as exc:

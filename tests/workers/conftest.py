@@ -18,9 +18,10 @@ class Stack:
     settings: Settings
 
 
-def start_stack(root: Path, queues: str = "digitize", beat: bool = False, **env: str):
-    """Valkey, then a gateway and a worker sharing its db 0 and one artifact folder."""
-    valkey = Valkey(root / "valkey").start()
+def start_stack(root: Path, queues: str = "digitize", beat: bool = False, persistent: bool = False, **env: str):
+    """Valkey (``persistent``: with an append-only file), then a gateway and a worker sharing
+    its db 0 and one artifact folder."""
+    valkey = Valkey(root / "valkey", persistent=persistent).start()
     environment = service_env(valkey.url(), root / "artifacts", **env)
     settings = settings_for(environment)
     gateway = Gateway(environment, root / "gateway.log").start()
@@ -39,8 +40,8 @@ def stack_factory(tmp_path_factory):
     """``stack_factory(**env)`` starts a stack that is stopped after the module."""
     started = []
 
-    def make(queues: str = "digitize", beat: bool = False, **env: str) -> Stack:
-        generator = start_stack(tmp_path_factory.mktemp("stack"), queues, beat, **env)
+    def make(queues: str = "digitize", beat: bool = False, persistent: bool = False, **env: str) -> Stack:
+        generator = start_stack(tmp_path_factory.mktemp("stack"), queues, beat, persistent, **env)
         started.append(generator)
         return next(generator)
 

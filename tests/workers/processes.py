@@ -64,6 +64,12 @@ class Process:
     def output(self) -> str:
         return self.log.read_text(errors="replace") if self.log.exists() else ""
 
+    def kill(self) -> None:
+        """SIGKILL, as a crash would end it."""
+        if self.running():
+            os.killpg(self.proc.pid, signal.SIGKILL)
+            self.proc.wait(5)
+
     def stop(self, timeout: float = 10) -> None:
         if not self.running():
             return
@@ -76,13 +82,16 @@ class Process:
 
 
 class Valkey(Process):
-    """A throw-away Valkey on 127.0.0.1, without persistence."""
+    """A Valkey on 127.0.0.1: throw-away, or with ``persistent`` an append-only file in
+    ``workdir`` written at every command, so that a restart (same port, same folder) brings
+    back every record and queued message."""
 
-    def __init__(self, workdir: Path, port: int | None = None) -> None:
+    def __init__(self, workdir: Path, port: int | None = None, persistent: bool = False) -> None:
         self.port = port or free_port()
         workdir.mkdir(parents=True, exist_ok=True)
+        aof = ["--appendonly", "yes", "--appendfsync", "always"] if persistent else ["--appendonly", "no"]
         super().__init__([str(get_binary_path()), "--port", str(self.port), "--bind", "127.0.0.1",
-                          "--save", "", "--appendonly", "no", "--dir", str(workdir)], workdir / "valkey.log")
+                          "--save", "", *aof, "--dir", str(workdir)], workdir / "valkey.log")
 
     def url(self, db: int = 0) -> str:
         return f"redis://127.0.0.1:{self.port}/{db}"
@@ -99,6 +108,48 @@ class Valkey(Process):
 
         wait_until(ready, 10, "valkey to answer")
         return self
+
+
+class S3rver(Process):
+    """A throw-away S3-compatible server on 127.0.0.1: s3rver (npm, installed by ``npm ci``),
+    which keeps its objects as files under ``workdir`` and knows one access key (its fixed
+    credentials). ``bucket`` exists from the start."""
+
+    BINARY = ROOT / "node_modules" / ".bin" / "s3rver"
+    ACCESS_KEY_ID = SECRET_ACCESS_KEY = "S3RVER"
+
+    def __init__(self, workdir: Path, bucket: str) -> None:
+        self.port, self.bucket = free_port(), bucket
+        self.url = f"http://127.0.0.1:{self.port}"
+        (workdir / "data").mkdir(parents=True, exist_ok=True)
+        # s3rver encrypts its listing continuation tokens with DES, which OpenSSL 3 keeps in its
+        # legacy provider: without it, the second page of a listing is a 500.
+        env = os.environ | {"NODE_OPTIONS": "--openssl-legacy-provider"}
+        super().__init__([str(self.BINARY), "--directory", str(workdir / "data"), "--address", "127.0.0.1",
+                          "--port", str(self.port), "--no-vhost-buckets", "--configure-bucket", bucket],
+                         workdir / "s3rver.log", env)
+
+    def start(self) -> "S3rver":
+        if not self.BINARY.exists():
+            raise RuntimeError(f"{self.BINARY} is missing (npm ci installs it)")
+        super().start()
+
+        def answers() -> bool:
+            if not self.running():
+                raise RuntimeError("s3rver exited:\n" + self.output())
+            try:
+                httpx.get(self.url, timeout=1)  # any answer (403 without a signature) means it is up
+                return True
+            except httpx.TransportError:
+                return False
+
+        wait_until(answers, 15, "s3rver to answer")
+        return self
+
+    def gd_env(self, prefix: str = "") -> dict[str, str]:
+        """The ``GD_S3_*`` variables of a gateway or worker that stores its artifacts here."""
+        return {"GD_S3_BUCKET": self.bucket, "GD_S3_ENDPOINT_URL": self.url, "GD_S3_PREFIX": prefix,
+                "GD_S3_ACCESS_KEY_ID": self.ACCESS_KEY_ID, "GD_S3_SECRET_ACCESS_KEY": self.SECRET_ACCESS_KEY}
 
 
 def service_env(redis_url: str, storage: Path, **extra: str) -> dict[str, str]:

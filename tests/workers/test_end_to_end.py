@@ -11,6 +11,7 @@ import pytest
 from PIL import Image
 
 from services.factory.dataset import sample_paths
+from services.store.artifact_store import artifact_store
 from tests.gltf_validator import validate
 from tests.workers.processes import ROOT, wait_for_status, wait_until
 
@@ -116,3 +117,20 @@ def test_cancel_a_running_job(stack, photo):
         done = wait_for_status(client, job["id"], {"succeeded", "failed", "canceled"}, timeout=120)
     assert done["status"] == "canceled" and done["finished_at"] is not None
     assert {a["name"] for a in done["artifacts"]} == {"input_image"}
+
+
+def test_artifacts_in_an_s3_bucket(stack_factory, s3_server, photo):
+    """Gateway and worker with GD_S3_*: the worker reads the photo from the bucket and writes
+    its outputs there, the gateway serves them from there."""
+    prefix = "e2e/"
+    s3 = stack_factory(GD_LANDMARK_MODEL=str(MODEL), **s3_server.gd_env(prefix))
+    with s3.gateway.client() as client:
+        job = submit(client, photo)
+        done = wait_for_status(client, job["id"], {"succeeded", "failed", "canceled"}, timeout=180)
+        assert done["status"] == "succeeded", done["error"]
+        glb = client.get(f"/v1/jobs/{job['id']}/artifacts/garment.glb")
+        assert glb.status_code == 200 and glb.content[:4] == b"glTF"
+    store = artifact_store(s3.settings)
+    listing = store.client.list_objects_v2(Bucket=store.bucket, Prefix=f"{prefix}{job['id']}/")
+    stored = {entry["Key"].rsplit("/", 1)[1] for entry in listing["Contents"]}
+    assert stored == {a["name"] for a in done["artifacts"]} and not Path(s3.env["GD_STORAGE_DIR"]).exists()

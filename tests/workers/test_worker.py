@@ -1,15 +1,18 @@
 """Real Celery workers without the landmark model: the reasons jobs fail, the attempt cap,
 cancel, and recovery after Redis restarts."""
 
+import time
+
 import pytest
+import redis
 
 from api_schemas.jobs import JobStatus
 from services.gateway.queue import JobQueue
 from services.store.artifacts import LocalArtifactStore
-from services.store.connection import redis_client
+from services.store.connection import redis_client, retries_within
 from services.store.jobs import JobRecord, JobStore
 from tests.services.gateway.images import encode
-from tests.workers.processes import wait_for_status, wait_until
+from tests.workers.processes import free_port, wait_for_status, wait_until
 from workers.celery_app import make_celery
 
 JPEG = encode("JPEG")
@@ -70,6 +73,22 @@ def test_celery_settings(stack):
     assert conf.broker_transport_options["visibility_timeout"] > conf.task_time_limit > conf.task_soft_time_limit
     assert conf.task_routes["digitize.run"] == {"queue": "digitize"}
     assert conf.task_routes["webhooks.*"] == {"queue": "webhooks"}
+    # A broker outage never ends the worker, nor the task it runs (see test_redis_outage.py).
+    assert conf.broker_connection_retry and conf.broker_connection_max_retries is None
+    assert conf.worker_cancel_long_running_tasks_on_connection_loss is False
+
+
+def test_a_workers_job_store_waits_for_redis_and_the_gateways_does_not(stack):
+    """Against a port where nothing listens: a worker's client retries for about
+    ``worker_store_wait_s``, the gateway's gives up at once."""
+    down = stack.settings.model_copy(update={"redis_url": f"redis://127.0.0.1:{free_port()}/0",
+                                             "worker_store_wait_s": 1.5})
+    for patient, low, high in ((True, 1.5, 3.0), (False, 0.0, 0.3)):
+        started = time.monotonic()
+        with pytest.raises(redis.ConnectionError):
+            redis_client(down, patient=patient).ping()
+        assert low <= time.monotonic() - started < high, patient
+    assert retries_within(0) == 0 and retries_within(0.1) == 1 and retries_within(60) == 63
 
 
 def test_service_recovers_after_redis_restarts(stack):

@@ -1,4 +1,5 @@
-"""The job store, idempotency keys and artifact storage against a real Valkey server."""
+"""The job store and idempotency keys against a real Valkey server (the artifact stores are
+tested in tests/services/store)."""
 
 import threading
 import time
@@ -8,7 +9,6 @@ import pytest
 import redis
 
 from api_schemas.jobs import JobStatus
-from services.store.artifacts import ArtifactNotFound, LocalArtifactStore
 from services.store.idempotency import IdempotencyStore
 from services.store.ids import id_time_ms, is_job_id, lowest_id, new_id
 from services.store.jobs import JobStore
@@ -121,23 +121,6 @@ def test_idempotency_claims(client):
     assert keys.claim("globex", "k", "fp1", "JOB4").new
     keys.release("acme", "k")
     assert keys.claim("acme", "k", "fp2", "JOB5").new
-
-
-def test_local_artifacts(tmp_path):
-    artifacts = LocalArtifactStore(tmp_path)
-    old, young = new_id(1_000_000), new_id()
-    artifacts.put(old, "atlas.png", b"x" * 600_000)
-    artifacts.put(young, "garment.glb", b"glTF")
-    size, chunks = artifacts.open(old, "atlas.png")
-    assert size == 600_000 and b"".join(chunks) == b"x" * 600_000
-    assert artifacts.read(young, "garment.glb") == b"glTF"
-    assert not list(tmp_path.rglob(".tmp-*"))  # writes are atomic renames
-    for job, name in ((young, "../../etc/passwd"), (young, "Atlas.PNG"), ("../x", "a.png"), (young, "missing.png")):
-        with pytest.raises(ArtifactNotFound):
-            artifacts.read(job, name)
-    assert artifacts.purge_before(id_time_ms(young) - 1) == 1
-    assert not (tmp_path / old).exists() and (tmp_path / young / "garment.glb").exists()
-    assert artifacts.writable()
 
 
 def test_ids_of_one_millisecond_keep_their_order():

@@ -26,6 +26,18 @@ def test_holes_fill_from_their_own_panel_and_known_texels_stay(method):
     assert (filled[:, 0] > 150).all() and (filled[:, 2] < 80).all()  # red, no blue leaking in
 
 
+@pytest.mark.parametrize("method", CLASSICAL)
+def test_holes_at_the_bottom_right_of_an_odd_sized_panel_fill_cleanly(method):
+    """FSR used to write garbage into its partial blocks at the right and bottom edges."""
+    panel = np.zeros((171, 133), np.int16)
+    atlas = np.full((171, 133, 3), (40, 120, 200), np.uint8)
+    holes = np.zeros(panel.shape, bool)
+    holes[100:, 90:] = True
+    atlas[holes] = 0
+    out = inpaint_classical(atlas, holes, panel, method)
+    assert np.abs(out[holes].astype(int) - (40, 120, 200)).max() <= 12  # Telea drifts a little
+
+
 def test_unknown_method_and_empty_panels():
     atlas, holes, panel = two_panels()
     with pytest.raises(ValueError, match="unknown inpainting method 'magic'"):

@@ -1,6 +1,8 @@
 """A webhook endpoint on 127.0.0.1 for the tests: records every request and answers the
-queued status codes (then 200)."""
+queued status codes (then 200); over https with ``tls`` (recording the server names that the
+clients asked for)."""
 
+import ssl
 import threading
 from collections import deque
 from dataclasses import dataclass
@@ -15,8 +17,9 @@ class Received:
 
 
 class Receiver:
-    def __init__(self) -> None:
+    def __init__(self, tls: ssl.SSLContext | None = None) -> None:
         self.requests: list[Received] = []
+        self.server_names: list[str | None] = []  # the SNI of each TLS handshake
         self.answers: deque[tuple[int, dict[str, str]]] = deque()
         receiver = self
 
@@ -35,10 +38,19 @@ class Receiver:
                 pass
 
         self.server = ThreadingHTTPServer(("127.0.0.1", 0), Handler)
+        self.scheme = "http"
+        if tls is not None:
+            tls.sni_callback = lambda _socket, name, _context: self.server_names.append(name)
+            self.server.socket = tls.wrap_socket(self.server.socket, server_side=True)
+            self.scheme = "https"
         self.thread = threading.Thread(target=self.server.serve_forever, daemon=True)
 
-    def url(self, path: str = "/hook") -> str:
-        return f"http://127.0.0.1:{self.server.server_address[1]}{path}"
+    @property
+    def port(self) -> int:
+        return self.server.server_address[1]
+
+    def url(self, path: str = "/hook", host: str = "127.0.0.1") -> str:
+        return f"{self.scheme}://{host}:{self.port}{path}"
 
     def __enter__(self) -> "Receiver":
         self.thread.start()

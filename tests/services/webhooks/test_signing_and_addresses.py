@@ -1,10 +1,11 @@
-"""Standard Webhooks signatures and the SSRF guard (address literals only: no DNS)."""
+"""Standard Webhooks signatures and the SSRF guard (address literals, or a resolver of the
+test's own: no DNS)."""
 
 import ipaddress
 
 import pytest
 
-from services.webhooks.addresses import BlockedTarget, check_target, parse_networks
+from services.webhooks.addresses import BlockedTarget, UnresolvedTarget, check_target, parse_networks
 from services.webhooks.signing import new_secret, sign
 
 
@@ -45,3 +46,20 @@ def test_allowed_targets():
     check_target("http://127.0.0.1:8080/hook", LOOPBACK)  # allowlisted: plain http too
     assert parse_networks(" 127.0.0.0/8, ::1/128 ") == [ipaddress.ip_network("127.0.0.0/8"),
                                                          ipaddress.ip_network("::1/128")]
+
+
+def test_the_checked_addresses_are_answered():
+    assert check_target("https://8.8.8.8/hook", []) == [ipaddress.ip_address("8.8.8.8")]
+    asked = []
+
+    def resolve(host: str, port: int) -> list[str]:
+        asked.append((host, port))
+        return ["8.8.4.4", "2001:4860:4860::8888", "8.8.4.4"]
+
+    assert check_target("https://hooks.example.test/hook", [], resolve) == [
+        ipaddress.ip_address("8.8.4.4"), ipaddress.ip_address("2001:4860:4860::8888")]  # in order, once each
+    assert asked == [("hooks.example.test", 443)]
+    check_target("https://[::1]:8443/hook", parse_networks("::1/128"), resolve)  # a literal: no lookup
+    assert len(asked) == 1
+    with pytest.raises(UnresolvedTarget, match="hooks.example.test resolves to no address"):
+        check_target("https://hooks.example.test/hook", [], lambda host, port: [])

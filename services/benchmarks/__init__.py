@@ -1,0 +1,1 @@
+"""Benchmarks of the running service (real processes on loopback), for ``make bench``."""
