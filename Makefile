@@ -111,12 +111,15 @@ train-inpaint: setup-factory
 	test -f $(LM_DATA)/train/samples.jsonl || $(LM_GEN) --out $(LM_DATA) --split train --count 7000 --seed 11 $(LM_TRAIN)
 	test -f $(LM_DATA)/val/samples.jsonl || $(LM_GEN) --out $(LM_DATA) --split val --count 400 --seed 11 $(LM_TRAIN)
 	$(PY) -m services.factory.train_inpaint --data $(LM_DATA) --steps $(INPAINT_STEPS) --out models/inpaint.onnx
+	$(TEX_GEN)
+	$(PY) -m services.factory.eval_texture --data $(TEX_DATA) --split test --count 60 --card models/inpaint.md
 
 # Texture transfer and inpainting: 60 photos at 768x1024 (generated once), atlas 512.
 TEX_DATA = $(if $(filter command line,$(origin DATA)),$(DATA),data/texture)
+TEX_GEN = test -f $(TEX_DATA)/test/samples.jsonl || $(PY) -m services.factory.dataset --out $(TEX_DATA) --split test \
+	--count 60 --seed 21 --width 768 --height 1024 --workers $(WORKERS) --no-progress $(LM_TRAIN)
 eval-texture: setup
-	test -f $(TEX_DATA)/test/samples.jsonl || $(PY) -m services.factory.dataset --out $(TEX_DATA) --split test \
-		--count 60 --seed 21 --width 768 --height 1024 --workers $(WORKERS) --no-progress $(LM_TRAIN)
+	$(TEX_GEN)
 	$(PY) -m services.factory.eval_texture --data $(TEX_DATA) --split test --count 60
 
 # Before/after pictures of the texture transfer (predicted landmarks, data of eval-texture).
@@ -125,6 +128,7 @@ texture-figure: setup-factory
 
 bench: setup
 	$(PY) -m services.factory.bench
+	$(PY) -m services.benchmarks.service
 
 clean:
 	rm -rf $(VENV) $(BVENV) .pytest_cache node_modules

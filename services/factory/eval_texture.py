@@ -151,6 +151,8 @@ def main() -> None:
     parser.add_argument("--count", type=int, default=100, help="photos per split")
     parser.add_argument("--model", default=str(MODEL), help="landmark model; skipped when missing")
     parser.add_argument("--inpaint-model", default=str(INPAINT_MODEL), help="skipped when missing")
+    parser.add_argument("--card", default="", help="also write the inpainting network's model card here")
+    parser.add_argument("--log", default=str(ROOT / "build" / "inpaint" / "log.jsonl"), help="training log, for the card")
     args = parser.parse_args()
     model = network = None
     if Path(args.model).exists():
@@ -167,6 +169,55 @@ def main() -> None:
     out = ROOT / "reports" / "eval-texture.json"
     out.parent.mkdir(exist_ok=True)
     out.write_text(json.dumps(report, indent=1) + "\n")
+    if args.card:
+        if network is None:
+            raise SystemExit(f"no inpainting network at {args.inpaint_model}: no card to write")
+        write_card(Path(args.inpaint_model), report, Path(args.card), Path(args.log), args.size)
+
+
+def write_card(model_path: Path, report: dict, card: Path, log: Path, size: int) -> None:
+    """The model card next to ``inpaint.onnx``: data, command, input, output, metrics, size."""
+    rows = []
+    for split, r in report.items():
+        for g, m in r.items():
+            for method in ("network", *CLASSICAL):
+                p = f"inpaint_{method}_"
+                if p + "psnr_hole" in m:
+                    rows.append(f"| {split} | {g} | {method} | {m[p + 'psnr_hole']:.2f} | {m[p + 'ssim_hole']:.3f} | "
+                                f"{m[p + 'psnr_panel']:.2f} | {m[p + 'ssim_panel']:.3f} | {m[p + 'hole_fraction']:.3f} | "
+                                f"{m[p + 'ms']:.0f} |")
+    training = ""
+    if log.exists():
+        entries = [json.loads(line) for line in log.read_text().splitlines() if line.strip()]
+        curve = ", ".join(f"{e['step']}: {e['val_hole_psnr']:.2f}" for e in entries)
+        minutes = sum(e["seconds"] for e in entries) / 60
+        training = (f"\nTraining log (`{log.relative_to(ROOT) if log.is_relative_to(ROOT) else log}`), hole PSNR of the "
+                    f"validation crops by step: {curve} (Navier-Stokes on the same crops: "
+                    f"{entries[-1]['val_hole_psnr_ns']:.2f}, Telea {entries[-1]['val_hole_psnr_telea']:.2f}); "
+                    f"{minutes:.0f} minutes of training on this machine.\n")
+    card.write_text(f"""# {model_path.name}: atlas inpainting
+
+- Network: `services/factory/inpaint_net.py`, a U-Net of gated convolutions (encoder to 1/8, dilated
+  context, light decoder), trained from scratch to correct the Navier-Stokes fill of the holes: its
+  output is a residual over that fill, zero at the start, and known texels are put back exactly.
+- Data: the atlases of the synthetic photos of `make train-landmarks` (their textures regenerated
+  at 512x512) with real hole shapes: the front-facing texels that other photos of the same garment
+  did not show (arms, hair, folds), from the generator's visibility maps; 128x128 crops inside
+  one panel, prepared as the pipeline prepares a panel.
+- Command: `make train-inpaint` (training, ONNX export, evaluation and this card); figures from
+  `make eval-texture` (holes of the test photos, never seen in training).
+- Input: `input (1, 4, h, w)` float, `h` and `w` multiples of 8: RGB in [0, 1] with the holes
+  pre-filled (`services.pipeline.inpaint.network_input`), then the hole mask (1 = hole). Output:
+  `output (1, 3, h, w)` RGB in [0, 1]. The pipeline runs it per panel at atlas {size}
+  (`services/pipeline/inpaint_net.py`; larger atlases at half size, the fill upsampled).
+- Size: {model_path.stat().st_size / 1e6:.2f} MB.
+
+Hole-only and whole-panel PSNR/SSIM against the true texture, atlas {size}, with the hole fraction
+of the front panels and the time per atlas:
+
+| split | garment | method | hole PSNR | hole SSIM | panel PSNR | panel SSIM | holes | ms |
+| --- | --- | --- | --- | --- | --- | --- | --- | --- |
+""" + "\n".join(rows) + "\n" + training)
 
 
 if __name__ == "__main__":

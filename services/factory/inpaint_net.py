@@ -5,8 +5,8 @@ holes do not leak their placeholder colour): encoder to 1/8 resolution, dilated 
 convolutions there for a wide view, a light decoder with skip connections. Most of the work
 happens at 1/4 and 1/8 resolution so that a 512x512 input runs in a few hundred ms.
 
-Input ``(b, 4, h, w)``: RGB in [0, 1] with each hole texel pre-filled by its nearest known
-texel's colour (``services.pipeline.inpaint.fill_from_nearest``), then the hole mask (1 = hole);
+Input ``(b, 4, h, w)``: RGB in [0, 1] with the holes pre-filled by Navier-Stokes
+(``services.pipeline.inpaint.network_input``), then the hole mask (1 = hole);
 ``h`` and ``w`` multiples of 8. Output ``(b, 3, h, w)`` RGB in [0, 1], the known pixels
 already put back.
 """
@@ -38,6 +38,9 @@ class InpaintNet(nn.Module):
         self.d2 = GatedConv(4 * w + 3 * w, 3 * w)  # 1/4
         self.d1 = GatedConv(3 * w + 2 * w, 2 * w)  # 1/2
         self.d0 = nn.Sequential(nn.Conv2d(2 * w + w, w, 1), nn.ELU(), nn.Conv2d(w, 3, 3, padding=1))  # 1
+        # The residual starts at zero: an untrained network returns the Navier-Stokes fill.
+        nn.init.zeros_(self.d0[-1].weight)
+        nn.init.zeros_(self.d0[-1].bias)
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
         image, hole = x[:, :3], x[:, 3:4]
@@ -48,6 +51,6 @@ class InpaintNet(nn.Module):
         u = self.d2(torch.cat([F.interpolate(f3, size=f2.shape[-2:], mode="nearest"), f2], 1))
         u = self.d1(torch.cat([F.interpolate(u, size=f1.shape[-2:], mode="nearest"), f1], 1))
         u = self.d0(torch.cat([F.interpolate(u, size=f0.shape[-2:], mode="bilinear", align_corners=False), f0], 1))
-        # A residual over the nearest-colour fill, then the known pixels put back exactly.
+        # A residual over the Navier-Stokes fill, then the known pixels put back exactly.
         out = torch.clamp(image + u, 0.0, 1.0)
         return out * hole + image * (1 - hole)

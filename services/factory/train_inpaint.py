@@ -24,7 +24,7 @@ from services.factory.dataset import DatasetSplit
 from services.factory.image_metrics import psnr
 from services.factory.inpaint_net import InpaintNet
 from services.factory.training import load_checkpoint, log_entry, save_checkpoint
-from services.pipeline.inpaint import fill_from_nearest, inpaint_classical
+from services.pipeline.inpaint import fill_from_nearest, inpaint_classical, network_input
 from services.pipeline.views import canonical_views
 
 ATLAS = 512
@@ -50,13 +50,12 @@ def hole_bank(split: DatasetSplit, count: int) -> dict[GarmentType, np.ndarray]:
 
 
 def prepare(atlas: np.ndarray, holes: np.ndarray, panel: np.ndarray, p: int) -> np.ndarray:
-    """The network input ``(h, w, 4) float32`` for panel ``p`` of a crop: RGB with holes and
-    everything outside the panel filled from the panel's nearest known texel, then the hole
-    mask."""
+    """The network input ``(h, w, 4) float32`` for panel ``p`` of a crop, as the pipeline
+    builds it: everything outside the panel and the holes filled from the panel's nearest
+    known texel, the holes then by Navier-Stokes, and the hole mask."""
     hole = holes & (panel == p)
     known = (panel == p) & ~hole
-    filled = fill_from_nearest(atlas, known)
-    return np.dstack([filled.astype(np.float32) / 255.0, hole.astype(np.float32)])
+    return network_input(fill_from_nearest(atlas, known), hole)
 
 
 class Crops(torch.utils.data.Dataset):
@@ -107,32 +106,41 @@ def collate(batch):
 
 
 def loss_fn(out: torch.Tensor, target: torch.Tensor, hole: torch.Tensor) -> torch.Tensor:
-    """L1 and L1 of the image gradients, on hole texels of the panel."""
-    n = hole.sum().clamp(min=1)
-    l1 = ((out - target).abs() * hole).sum() / n / 3
+    """Minus the mean PSNR of the crops' hole texels (natural log of the mean squared error
+    of the colours and, at half weight, of their gradients; floored where PSNR is capped):
+    the metric itself, so a crop the Navier-Stokes fill already gets right counts as much as
+    a striped one, and the network learns to leave it alone."""
+    n = hole.sum(dim=(1, 2, 3)).clamp(min=1)
+    se = ((out - target) ** 2 * hole).sum(dim=(1, 2, 3))
     dx = lambda t: t[..., :, 1:] - t[..., :, :-1]  # noqa: E731
     dy = lambda t: t[..., 1:, :] - t[..., :-1, :]  # noqa: E731
-    grad = (((dx(out) - dx(target)).abs() * hole[..., :, 1:]).sum() + ((dy(out) - dy(target)).abs() * hole[..., 1:, :]).sum()) / n / 3
-    return l1 + 0.5 * grad
+    grad = (((dx(out) - dx(target)) ** 2 * hole[..., :, 1:]).sum(dim=(1, 2, 3))
+            + ((dy(out) - dy(target)) ** 2 * hole[..., 1:, :]).sum(dim=(1, 2, 3)))
+    mse = (se + 0.5 * grad) / n / 3
+    has_holes = (hole.sum(dim=(1, 2, 3)) > 0).float()
+    return (torch.log(mse + 1e-6) * has_holes).sum() / has_holes.sum().clamp(min=1)
 
 
 @torch.no_grad()
 def validate(model: InpaintNet, batches: list) -> dict:
-    """Hole PSNR of the network and of Telea on fixed validation crops."""
+    """Hole PSNR of the network and of the classical Telea and Navier-Stokes fills on fixed
+    validation crops."""
     model.eval()
-    ours, telea = [], []
+    ours, classical = [], {"telea": [], "ns": []}
     for inputs, target, weight in batches:
         out = model(inputs).numpy()
         for b in range(len(inputs)):
             hole = (inputs[b, 3].numpy() > 0.5) & (weight[b, 0].numpy() > 0)
             gt = (target[b].numpy().transpose(1, 2, 0) * 255).round().astype(np.uint8)
             pred = (out[b].transpose(1, 2, 0) * 255).round().astype(np.uint8)
-            crop = (inputs[b, :3].numpy().transpose(1, 2, 0) * 255).round().astype(np.uint8)
-            classical = inpaint_classical(crop, hole, np.where(weight[b, 0].numpy() > 0, 0, -1).astype(np.int16))
+            crop = (inputs[b, :3].numpy().transpose(1, 2, 0) * 255).round().astype(np.uint8)  # NS-filled already
+            panel = np.where(weight[b, 0].numpy() > 0, 0, -1).astype(np.int16)
             ours.append(psnr(pred, gt, hole))
-            telea.append(psnr(classical, gt, hole))
+            for method, scores in classical.items():
+                scores.append(psnr(inpaint_classical(crop, hole, panel, method), gt, hole))
     model.train()
-    return {"val_hole_psnr": float(np.nanmean(ours)), "val_hole_psnr_telea": float(np.nanmean(telea))}
+    return {"val_hole_psnr": float(np.nanmean(ours)),
+            **{f"val_hole_psnr_{m}": float(np.nanmean(v)) for m, v in classical.items()}}
 
 
 def export_onnx(model: InpaintNet, path: Path) -> float:

@@ -36,6 +36,27 @@ def fill_from_nearest(image: np.ndarray, known: np.ndarray) -> np.ndarray:
     return image.reshape(-1, image.shape[-1])[lut[labels]].reshape(image.shape)
 
 
+def network_input(crop: np.ndarray, hole: np.ndarray) -> np.ndarray:
+    """The inpainting network's input ``(h, w, 4) float32`` for a crop ``(h, w, 3) uint8``
+    whose unknown texels are already nearest-filled: the holes pre-filled by Navier-Stokes
+    (the best classical fill, so the network learns only what diffusion gets wrong, such as
+    stripes and checks running through a hole), RGB in [0, 1], then the hole mask."""
+    coarse = cv2.inpaint(crop, hole.astype(np.uint8), 3, cv2.INPAINT_NS) if hole.any() else crop
+    return np.dstack([coarse.astype(np.float32) / 255.0, hole.astype(np.float32)])
+
+
+def _fsr(image: np.ndarray, known: np.ndarray, block: int = 16) -> np.ndarray:
+    """``cv2.xphoto`` FSR on ``image`` where ``known (h, w) uint8`` is 0. FSR writes garbage in
+    the partial blocks at the right and bottom edges, so the image gets a replicated border
+    of a block, grown to whole blocks, and loses it again."""
+    h, w = known.shape
+    pad = (block, block - h % block + block, block, block - w % block + block)
+    padded = cv2.copyMakeBorder(image, *pad, cv2.BORDER_REPLICATE)
+    out = np.zeros_like(padded)
+    cv2.xphoto.inpaint(padded, cv2.copyMakeBorder(known, *pad, cv2.BORDER_REPLICATE), out, cv2.xphoto.INPAINT_FSR_FAST)
+    return out[block : block + h, block : block + w]
+
+
 def _classical(crop: np.ndarray, hole: np.ndarray, method: str, radius: int) -> np.ndarray:
     if method == "telea":
         return cv2.inpaint(crop, hole.astype(np.uint8), radius, cv2.INPAINT_TELEA)
@@ -50,9 +71,7 @@ def _classical(crop: np.ndarray, hole: np.ndarray, method: str, radius: int) -> 
         small_known = cv2.resize((~hole).astype(np.uint8), small.shape[1::-1], interpolation=cv2.INTER_NEAREST)
         if factor > 1:
             small_known = cv2.erode(small_known, np.ones((2, 2), np.uint8))
-        out = np.zeros_like(small)
-        cv2.xphoto.inpaint(small, small_known, out, cv2.xphoto.INPAINT_FSR_FAST)
-        return cv2.resize(out, (w, h), interpolation=cv2.INTER_LINEAR)
+        return cv2.resize(_fsr(small, small_known), (w, h), interpolation=cv2.INTER_LINEAR)
     raise ValueError(f"unknown inpainting method {method!r}; choose from {CLASSICAL}")
 
 

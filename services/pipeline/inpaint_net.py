@@ -1,7 +1,8 @@
 """The learned inpainting with the ONNX network, panel by panel.
 
 Each panel's bounding box is prepared as in training (holes and everything outside the panel
-filled from the panel's nearest known texel, plus the hole mask), run through the network at
+filled from the panel's nearest known texel, the holes then by Navier-Stokes, plus the hole
+mask: ``inpaint.network_input``), run through the network at
 the working resolution it was trained for (atlases larger than 512 are processed at half
 size, the fill upsampled), and only the hole texels are written back.
 """
@@ -11,7 +12,7 @@ from pathlib import Path
 import cv2
 import numpy as np
 
-from services.pipeline.inpaint import fill_panels
+from services.pipeline.inpaint import fill_panels, network_input
 
 WORK_ATLAS = 512  # the atlas resolution the network was trained at
 
@@ -27,10 +28,10 @@ class InpaintModel:
         self.session = ort.InferenceSession(str(path), options, providers=["CPUExecutionProvider"])
 
     def run(self, rgb: np.ndarray, hole: np.ndarray) -> np.ndarray:
-        """The network on one prepared crop ``(h, w, 3) uint8`` -> ``(h, w, 3) uint8``."""
+        """The network on one nearest-filled crop ``(h, w, 3) uint8`` -> ``(h, w, 3) uint8``."""
         h, w = hole.shape
         ph, pw = -h % 8, -w % 8  # the network halves the size three times
-        x = np.dstack([rgb.astype(np.float32) / 255.0, hole.astype(np.float32)])
+        x = network_input(rgb, hole)
         x = np.pad(x, ((0, ph), (0, pw), (0, 0)), mode="edge").transpose(2, 0, 1)[None]
         out = self.session.run(None, {"input": np.ascontiguousarray(x)})[0][0, :, :h, :w]
         return np.clip(out.transpose(1, 2, 0) * 255.0 + 0.5, 0, 255).astype(np.uint8)
