@@ -106,7 +106,7 @@ eval-landmarks: setup
 
 # Inpainting network: atlases of the landmark data's textures, holes from its visibility maps
 # (run after the data step of train-landmarks; generates that data when missing).
-INPAINT_STEPS ?= 3000
+INPAINT_STEPS ?= 1500
 train-inpaint: setup-factory
 	test -f $(LM_DATA)/train/samples.jsonl || $(LM_GEN) --out $(LM_DATA) --split train --count 7000 --seed 11 $(LM_TRAIN)
 	test -f $(LM_DATA)/val/samples.jsonl || $(LM_GEN) --out $(LM_DATA) --split val --count 400 --seed 11 $(LM_TRAIN)

@@ -3,6 +3,8 @@ are not fork-safe), and again on the next job if they were missing at start."""
 
 import logging
 
+import cv2
+
 from services.pipeline.digitize import Digitizer
 from services.settings import Settings
 
@@ -15,6 +17,9 @@ def digitizer(settings: Settings) -> Digitizer:
     is missing."""
     global _digitizer
     if _digitizer is None:
+        # OpenCV's own thread pool would take every core in each worker process: with
+        # ``GD_MODEL_THREADS`` for it as for ONNX Runtime, N processes share N cores.
+        cv2.setNumThreads(settings.model_threads)
         _digitizer = Digitizer(landmark_model=settings.landmark_model, inpaint_model=settings.inpaint_model,
                                threads=settings.model_threads)
         log.info("models loaded: landmarks %s, inpainting %s", settings.landmark_model,

@@ -7,10 +7,12 @@
   ``cv2.ThinPlateSplineShapeTransformer.warpImage`` producing a 1024x1024 image from the same
   14 points.
 - ``landmarks``: the ONNX landmark network per photo (pre- and post-processing included).
+- ``inpaint``: the holes of that photo's T-shirt atlas (1024x1024) filled by the network and by
+  each classical method (bleeding excluded).
 - ``end_to_end``: decoded 1024x1365 photo -> landmarks -> transfer -> inpaint -> GLBs, model
   loading excluded.
 
-Usage: ``python -m services.factory.bench [--only tps,landmarks,end_to_end,dataset]``
+Usage: ``python -m services.factory.bench [--only tps,landmarks,inpaint,end_to_end,dataset]``
 """
 
 import argparse
@@ -103,6 +105,26 @@ def bench_landmarks(sample: dict, repeat: int = 20) -> dict:
     return out
 
 
+def bench_inpaint(sample: dict, repeat: int = 3) -> dict:
+    from services.pipeline import atlas as codes
+    from services.pipeline.digitize import Digitizer
+    from services.pipeline.inpaint import CLASSICAL, inpaint_classical
+    from services.pipeline.transfer import transfer
+
+    digitizer = Digitizer(MODEL, threads=2)
+    g = GarmentType.tshirt
+    prediction, _ = digitizer.predict(sample["image"], g)
+    views = canonical_views(g, 1024)
+    moved = transfer(views, sample["image"], prediction.landmarks[g], prediction.segmentation)
+    holes = moved.source == codes.HOLE
+    out = {"atlas": 1024, "hole_fraction": round(float(holes.sum() / max((views.panel >= 0).sum(), 1)), 3)}
+    if digitizer.inpainter is not None:
+        out["network_ms"] = best_ms(lambda: digitizer.inpainter.inpaint(moved.atlas, holes, views.panel), repeat)
+    for method in CLASSICAL:
+        out[f"{method}_ms"] = best_ms(lambda: inpaint_classical(moved.atlas, holes, views.panel, method), repeat)
+    return out
+
+
 def bench_end_to_end(sample: dict, repeat: int = 3) -> dict:
     from services.pipeline.digitize import Digitizer
     from services.pipeline.imageio import decode_image
@@ -132,16 +154,18 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__)
     parser.add_argument("--count", type=int, default=200, help="samples per dataset benchmark")
     parser.add_argument("--workers", type=int, default=2)
-    parser.add_argument("--only", default="tps,landmarks,end_to_end,dataset")
+    parser.add_argument("--only", default="tps,landmarks,inpaint,end_to_end,dataset")
     args = parser.parse_args()
     only = set(args.only.split(","))
     report: dict = {}
     with tempfile.TemporaryDirectory() as tmp:
-        sample = photo_sample(tmp) if only & {"tps", "landmarks", "end_to_end"} else None
+        sample = photo_sample(tmp) if only & {"tps", "landmarks", "inpaint", "end_to_end"} else None
         if "tps" in only:
             report["tps"] = bench_tps(sample)
         if "landmarks" in only and MODEL.exists():
             report["landmarks"] = bench_landmarks(sample)
+        if "inpaint" in only and MODEL.exists():
+            report["inpaint"] = bench_inpaint(sample)
         if "end_to_end" in only and MODEL.exists():
             report["end_to_end"] = bench_end_to_end(sample)
     if "dataset" in only:
@@ -161,6 +185,10 @@ def print_table(report: dict) -> None:
     if "landmarks" in report:
         r = report["landmarks"]
         print(f"landmark network on {r['photo']}: {r['threads_1_ms']} ms (1 thread), {r['threads_2_ms']} ms (2 threads)")
+    if "inpaint" in report:
+        r = report["inpaint"]
+        times = ", ".join(f"{k[:-3]} {v} ms" for k, v in r.items() if k.endswith("_ms"))
+        print(f"inpainting, {r['atlas']}^2 T-shirt atlas, {r['hole_fraction']:.1%} of the panels holes: {times}")
     if "end_to_end" in report:
         for g, r in report["end_to_end"].items():
             if g != "photo":

@@ -31,6 +31,7 @@ ATLAS = 512
 MASK_ATLAS = 256  # hole shapes are taken at this resolution (the photos are small)
 CROP = 128
 CROPS_PER_ATLAS = 4
+LOSS_FLOOR = 1e-4  # squared error at 40 dB PSNR
 
 
 def hole_bank(split: DatasetSplit, count: int) -> dict[GarmentType, np.ndarray]:
@@ -105,20 +106,25 @@ def collate(batch):
     return tuple(torch.cat(parts) for parts in zip(*batch))
 
 
-def loss_fn(out: torch.Tensor, target: torch.Tensor, hole: torch.Tensor) -> torch.Tensor:
-    """Minus the mean PSNR of the crops' hole texels (natural log of the mean squared error
-    of the colours and, at half weight, of their gradients; floored where PSNR is capped):
-    the metric itself, so a crop the Navier-Stokes fill already gets right counts as much as
-    a striped one, and the network learns to leave it alone."""
-    n = hole.sum(dim=(1, 2, 3)).clamp(min=1)
+def loss_fn(out: torch.Tensor, target: torch.Tensor, hole: torch.Tensor, psnr_loss: bool = False) -> torch.Tensor:
+    """The squared error of the colours and, at half weight, of their gradients on the hole
+    texels of each crop, averaged over the crops with holes; with ``psnr_loss``, of its log
+    instead: minus the crops' mean PSNR (floored at 40 dB), the metric itself, in which a crop
+    that the Navier-Stokes fill already gets right counts as much as a striped one.
+
+    Training starts on the squared error (which lets the correction grow) and ends on the
+    PSNR (which teaches it to leave near-perfect crops alone): from the start, the PSNR loss
+    of the solid-colour crops pinned the correction at zero everywhere."""
+    n = hole.sum(dim=(1, 2, 3))
     se = ((out - target) ** 2 * hole).sum(dim=(1, 2, 3))
     dx = lambda t: t[..., :, 1:] - t[..., :, :-1]  # noqa: E731
     dy = lambda t: t[..., 1:, :] - t[..., :-1, :]  # noqa: E731
     grad = (((dx(out) - dx(target)) ** 2 * hole[..., :, 1:]).sum(dim=(1, 2, 3))
             + ((dy(out) - dy(target)) ** 2 * hole[..., 1:, :]).sum(dim=(1, 2, 3)))
-    mse = (se + 0.5 * grad) / n / 3
-    has_holes = (hole.sum(dim=(1, 2, 3)) > 0).float()
-    return (torch.log(mse + 1e-6) * has_holes).sum() / has_holes.sum().clamp(min=1)
+    mse = (se + 0.5 * grad) / n.clamp(min=1) / 3
+    per_crop = torch.log(mse + LOSS_FLOOR) if psnr_loss else mse
+    has_holes = (n > 0).float()
+    return (per_crop * has_holes).sum() / has_holes.sum().clamp(min=1)
 
 
 @torch.no_grad()
@@ -165,8 +171,9 @@ def main() -> None:
     parser.add_argument("--data", required=True, help="dataset dir with train and val splits")
     parser.add_argument("--out", default="models/inpaint.onnx")
     parser.add_argument("--work", default="build/inpaint")
-    parser.add_argument("--steps", type=int, default=3000)
-    parser.add_argument("--round", type=int, default=250, help="steps between validation and checkpoint")
+    parser.add_argument("--steps", type=int, default=1500)
+    parser.add_argument("--round", type=int, default=150, help="steps between validation and checkpoint")
+    parser.add_argument("--psnr-from", type=float, default=0.6, help="fraction of the steps after which the loss is the PSNR")
     parser.add_argument("--batch", type=int, default=4, help="atlases per batch (4 crops each)")
     parser.add_argument("--lr", type=float, default=2e-3)
     parser.add_argument("--width", type=int, default=16)
@@ -209,7 +216,7 @@ def main() -> None:
             if step >= args.steps:
                 break
             hole = inputs[:, 3:4] * weight
-            loss = loss_fn(model(inputs), target, hole)
+            loss = loss_fn(model(inputs), target, hole, psnr_loss=step >= args.psnr_from * args.steps)
             opt.zero_grad()
             loss.backward()
             opt.step()

@@ -3,7 +3,7 @@ import pytest
 import torch
 
 from services.factory.inpaint_net import InpaintNet
-from services.factory.train_inpaint import export_onnx, loss_fn, prepare
+from services.factory.train_inpaint import LOSS_FLOOR, export_onnx, loss_fn, prepare
 from services.pipeline.inpaint_net import InpaintModel
 
 
@@ -48,7 +48,9 @@ def test_prepare_and_loss():
     t = torch.rand(1, 3, 16, 16)
     hole = torch.zeros(1, 1, 16, 16)
     hole[..., 4:8, 4:8] = 1
+    assert loss_fn(t, t, hole).item() == 0
+    assert loss_fn(t * 0, t, hole).item() > loss_fn(t * 0.9, t, hole).item() > 0
     # Minus the hole PSNR (natural log of the MSE): floored for a perfect fill, higher when worse.
-    assert loss_fn(t, t, hole).item() == pytest.approx(np.log(1e-6))
-    assert loss_fn(t * 0, t, hole).item() > loss_fn(t * 0.9, t, hole).item() > np.log(1e-6)
-    assert loss_fn(t * 0, t, torch.zeros_like(hole)).item() == 0  # no holes, nothing to learn
+    assert loss_fn(t, t, hole, psnr_loss=True).item() == pytest.approx(np.log(LOSS_FLOOR))
+    assert loss_fn(t * 0, t, hole, psnr_loss=True).item() > loss_fn(t * 0.9, t, hole, psnr_loss=True).item()
+    assert loss_fn(t * 0, t, torch.zeros_like(hole), psnr_loss=True).item() == 0  # no holes, nothing to learn
