@@ -68,7 +68,7 @@ class Settings(BaseSettings):
     inpaint_model: Path = ROOT / "models" / "inpaint.onnx"
     model_threads: int = Field(1, gt=0)
     max_attempts: int = Field(3, gt=0)  # deliveries that may die with their worker
-    task_soft_time_limit_s: int = Field(300, gt=0)
+    task_soft_time_limit_s: float = Field(300, gt=0)
     task_time_limit_s: int = Field(360, gt=0)
     visibility_timeout_s: int = Field(3600, gt=0)
 

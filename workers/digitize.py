@@ -63,7 +63,7 @@ class JobRunner:
         except JobFailed as exc:
             self._fail(job_id, exc.code, exc.detail)
         except SoftTimeLimitExceeded:
-            self._fail(job_id, "timeout", f"the job took longer than {self.settings.task_soft_time_limit_s} s")
+            self._fail(job_id, "timeout", f"the job took longer than {self.settings.task_soft_time_limit_s:g} s")
         except redis.RedisError:
             raise  # the job store is down: the task is retried, the job is not failed
         except Exception as exc:

@@ -77,10 +77,11 @@ def test_with_a_back_view(stack, photos):
 
 
 def test_the_soft_time_limit_fails_the_job(stack_factory, photo):
-    slow = stack_factory(GD_LANDMARK_MODEL=str(MODEL), GD_TASK_SOFT_TIME_LIMIT_S="1", GD_TASK_TIME_LIMIT_S="60")
+    # A limit far below the pipeline's time (about 0.5 s for this photo), so the job is stopped.
+    slow = stack_factory(GD_LANDMARK_MODEL=str(MODEL), GD_TASK_SOFT_TIME_LIMIT_S="0.2", GD_TASK_TIME_LIMIT_S="60")
     with slow.gateway.client() as client:
         done = wait_for_status(client, submit(client, photo)["id"], {"succeeded", "failed", "canceled"}, timeout=120)
-    assert done["status"] == "failed" and done["error"] == {"code": "timeout", "detail": "the job took longer than 1 s"}
+    assert done["status"] == "failed" and done["error"] == {"code": "timeout", "detail": "the job took longer than 0.2 s"}
 
 
 def test_a_worker_killed_mid_job_is_replaced_and_the_job_succeeds(stack, photo):
