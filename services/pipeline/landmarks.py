@@ -88,8 +88,10 @@ class LandmarkModel:
     """The ONNX landmark + parsing network with its pre- and post-processing."""
 
     def __init__(self, path, threads: int = 1, min_confidence: float = 0.2, min_area: float = 0.02,
-                 flip_test: bool = True) -> None:
-        """``flip_test``: also run the mirrored photo and average (twice the time, lower error)."""
+                 min_garment_confidence: float = 0.45, flip_test: bool = True) -> None:
+        """``flip_test``: also run the mirrored photo and average (twice the time, lower error).
+        ``auto`` finds a garment where at least ``min_area`` of the photo is parsed as it and
+        the median peak of its landmark heatmaps is at least ``min_garment_confidence``."""
         import onnxruntime as ort  # the gateway never imports this module
 
         options = ort.SessionOptions()
@@ -102,6 +104,7 @@ class LandmarkModel:
         self.input_hw = (int(shape[2]), int(shape[3]))
         self.min_confidence = min_confidence
         self.min_area = min_area
+        self.min_garment_confidence = min_garment_confidence
         self.flip_test = flip_test
 
     def run(self, image: np.ndarray) -> tuple[np.ndarray, np.ndarray, Letterbox]:
@@ -130,8 +133,13 @@ class LandmarkModel:
         x1, y1 = x0 + int(round(w * box.scale)), y0 + int(round(h * box.scale))
         segmentation = cv2.resize(seg_input[y0:y1, x0:x1], (w, h), interpolation=cv2.INTER_NEAREST)
         if garment == "auto":
+            # The parse alone calls a plain backdrop trousers (no training photo lacks a
+            # garment); the garment's landmarks are unsure there (median peak 0.36, against
+            # at least 0.50 on 300 validation photos), so they must agree.
             area = {g: float((labels == GARMENT_CLASS[g]).mean()) for g in GarmentType}
-            garments = [g for g in GarmentType if area[g] >= self.min_area]
+            sure = {g: float(np.median(heatmaps[CHANNELS[g]].reshape(CHANNELS[g].stop - CHANNELS[g].start, -1).max(axis=1)))
+                    for g in GarmentType}
+            garments = [g for g in GarmentType if area[g] >= self.min_area and sure[g] >= self.min_garment_confidence]
         else:
             garments = [GarmentType(garment)]
         landmarks = {}

@@ -7,6 +7,7 @@ import os
 import signal
 from pathlib import Path
 
+import numpy as np
 import pytest
 from PIL import Image
 
@@ -74,6 +75,19 @@ def test_with_a_back_view(stack, photos):
         done = wait_for_status(client, response.json()["id"], {"succeeded", "failed", "canceled"}, timeout=180)
     assert done["status"] == "succeeded", done["error"]
     assert done["result"]["garments"] == ["tshirt"]
+
+
+def test_a_photo_with_no_garment_fails_with_the_reason(stack):
+    """An empty studio backdrop: the job fails as ``no-garment`` and the worker goes on."""
+    rng = np.random.default_rng(0)
+    backdrop = np.clip(rng.normal(235, 4, (512, 384, 3)), 0, 255).astype(np.uint8)
+    buffer = io.BytesIO()
+    Image.fromarray(backdrop).save(buffer, "JPEG", quality=90)
+    with stack.gateway.client() as client:
+        done = wait_for_status(client, submit(client, buffer.getvalue())["id"], {"succeeded", "failed", "canceled"},
+                               timeout=120)
+    assert done["status"] == "failed" and done["error"]["code"] == "no-garment", done
+    assert done["error"]["detail"] == "no T-shirt or trousers found in the photo"
 
 
 def test_the_soft_time_limit_fails_the_job(stack_factory, photo):
