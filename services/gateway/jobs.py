@@ -110,6 +110,10 @@ def create_job(
         # Nothing was accepted: a retry with the same key must not replay this failure.
         if idempotency_key is not None:
             state.idempotency.release(principal.tenant, idempotency_key)
+        if isinstance(exc, OSError):  # the artifact store (a folder or a bucket) refused the photo
+            log.error("could not store the photos of job %s: %s", record.id, exc)
+            raise ProblemError(503, "storage-unavailable", "the artifact storage is unavailable; retry later",
+                               {"Retry-After": "5"}) from None
         if not isinstance(exc, QueueUnavailable):
             raise
         log.error("could not queue job %s: %s", record.id, exc)

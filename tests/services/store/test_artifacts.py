@@ -160,3 +160,22 @@ def test_a_gateway_keeps_uploads_in_the_bucket(s3_server, tmp_path):
     finally:
         gateway.stop()
         valkey.stop()
+
+
+def test_a_gateway_whose_bucket_is_down_answers_503(s3_server, tmp_path):
+    valkey = Valkey(tmp_path / "valkey").start()
+    env = service_env(valkey.url(), tmp_path / "unused-local-dir", **s3_server.gd_env("down/"))
+    env["GD_S3_ENDPOINT_URL"] = f"http://127.0.0.1:{free_port()}"  # nothing listens there
+    env["GD_S3_TIMEOUT_S"] = "1"
+    gateway = Gateway(env, tmp_path / "gateway.log").start()
+    try:
+        with gateway.client("acme") as client:
+            response = client.post("/v1/jobs", files={"image": ("a.jpg", encode("JPEG", quality=90))},
+                                   data={"garment": "tshirt"})
+            assert response.status_code == 503, response.text
+            assert response.headers["content-type"] == "application/problem+json"
+            assert response.json()["type"].endswith("storage-unavailable") and response.headers["retry-after"] == "5"
+            assert client.get("/v1/jobs").json()["items"] == []  # nothing half-made is left
+    finally:
+        gateway.stop()
+        valkey.stop()
