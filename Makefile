@@ -84,6 +84,7 @@ contact-sheet: setup
 # training for the "holdout" split), training (resumable), ONNX export, evaluation.
 LM_DATA ?= data/landmarks
 LM_EPOCHS ?= 8
+LM_RESTART_EPOCHS ?= 3  # then a warm restart: a cosine from 5e-4 down to zero
 LM_TRAIN := --texture-families solid,stripes,checks,plaid,dots,floral,noise,gradient,colorblock,chest_print \
 	--lighting softbox_front,key_left,key_right,high_key,dramatic \
 	--bodies default,female_slim,female_average,male_average,male_heavy
@@ -97,7 +98,7 @@ train-landmarks: setup-factory
 	$(LM_GEN) --out $(LM_DATA) --split test --count 500 --seed 11 $(LM_TRAIN)
 	$(LM_GEN) --out $(LM_DATA) --split holdout --count 500 --seed 11 $(LM_HOLD)
 	$(PY) -m services.factory.train_landmarks --data $(LM_DATA) --data $(LM_DATA)-product --val $(LM_DATA) \
-		--epochs $(LM_EPOCHS) --out models/landmarks.onnx
+		--epochs $(LM_EPOCHS) --restart-epochs $(LM_RESTART_EPOCHS) --out models/landmarks.onnx
 	$(PY) -m services.factory.eval_landmarks --data $(LM_DATA) --split test --split holdout --card models/landmarks.md \
 		--figure docs/images/landmark_predictions.jpg
 

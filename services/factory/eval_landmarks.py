@@ -139,7 +139,8 @@ def write_card(model_path: Path, report: dict, card: Path, log: Path) -> None:
     card.write_text(f"""# {model_path.name}: garment landmarks and parsing
 
 - Network: `services/factory/landmark_net.py` (JPPNet-style: shared encoder, parsing head, landmark
-  heatmaps, refinement fed with both), trained from scratch, {epochs} epochs.
+  heatmaps, refinement fed with both), trained from scratch, {epochs} epochs (a one-cycle schedule,
+  then a warm restart: `--restart-epochs`).
 - Data: `make train-landmarks` generates 7000 on-model and 1500 product-shot synthetic photos
   (192x256) with 10 texture families, 5 lighting presets and 5 body shapes; the `holdout` split uses
   the 2 other families (camouflage, text), the warm-window light and the other 2 bodies.

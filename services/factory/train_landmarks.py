@@ -195,6 +195,9 @@ def main() -> None:
     parser.add_argument("--epochs", type=int, default=12)
     parser.add_argument("--batch", type=int, default=16)
     parser.add_argument("--lr", type=float, default=2e-3)
+    parser.add_argument("--restart-epochs", type=int, default=0,
+                        help="epochs after the one-cycle schedule, on a cosine from --restart-lr down to zero")
+    parser.add_argument("--restart-lr", type=float, default=5e-4)
     parser.add_argument("--width", type=int, default=16)
     parser.add_argument("--threads", type=int, default=2)
     args = parser.parse_args()
@@ -219,15 +222,20 @@ def main() -> None:
         start_epoch = progress["epoch"] + 1
         print(f"resumed after epoch {progress['epoch']}")
     log = (work / "log.jsonl").open("a")
-    for epoch in range(start_epoch, args.epochs):
+    for epoch in range(start_epoch, args.epochs + args.restart_epochs):
         train.epoch = epoch
         t0, sums, n = time.perf_counter(), np.zeros(4), 0
-        for batch in loader:
+        for k, batch in enumerate(loader):
+            if epoch >= args.epochs:  # a warm restart: from the step alone, so resuming needs no state
+                done = ((epoch - args.epochs) * len(loader) + k) / (args.restart_epochs * len(loader))
+                for group in opt.param_groups:
+                    group["lr"] = args.restart_lr * 0.5 * (1 + np.cos(np.pi * done))
             loss, hm, ce, coord = losses(model, batch)
             opt.zero_grad()
             loss.backward()
             opt.step()
-            sched.step()
+            if epoch < args.epochs:
+                sched.step()
             sums += (loss.item(), hm, ce, coord)
             n += 1
         metrics = validate(model, val_loader)
