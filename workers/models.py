@@ -23,7 +23,7 @@ def digitizer(settings: Settings) -> Digitizer:
         _digitizer = Digitizer(landmark_model=settings.landmark_model, inpaint_model=settings.inpaint_model,
                                threads=settings.model_threads)
         log.info("models loaded: landmarks %s, inpainting %s", settings.landmark_model,
-                 "network" if _digitizer.inpainter is not None else "classical")
+                 "network" if _digitizer.inpainter is not None else "classical (offset)")
     return _digitizer
 
 

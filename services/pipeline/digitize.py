@@ -26,7 +26,7 @@ from services.pipeline.transfer import TransferOptions, transfer
 from services.pipeline.views import canonical_views
 
 MODELS = Path(__file__).resolve().parents[2] / "models"
-INPAINT_METHODS = ("auto", "network", *CLASSICAL)  # auto: the network when it is loaded, else ns (the best classical fill)
+INPAINT_METHODS = ("auto", "network", *CLASSICAL)  # auto: the network when it is loaded, else offset (the best classical fill)
 
 
 class DigitizeError(ValueError):
@@ -167,7 +167,7 @@ class Digitizer:
         if method not in INPAINT_METHODS:
             raise DigitizeError(f"unknown inpainting method {method!r}; choose from {INPAINT_METHODS}")
         if method == "auto":
-            method = "network" if self.inpainter is not None else "ns"
+            method = "network" if self.inpainter is not None else "offset"
         if method == "network" and self.inpainter is None:
             raise DigitizeError("inpainting method 'network' needs models/inpaint.onnx; run `make train-inpaint`")
         results: dict[GarmentType, GarmentResult] = {}

@@ -1,4 +1,5 @@
-"""Filling the atlas holes: classical OpenCV methods (the learned network is in
+"""Filling the atlas holes: classical methods (OpenCV's Telea, Navier-Stokes and FSR, and
+the copy from the texture's repeats of ``offset_fill``; the learned network is in
 ``inpaint_net``). Each panel is filled on its own, from its own texels only, so colours never
 leak across the gaps between panels; known texels are never altered.
 """
@@ -9,8 +10,10 @@ from typing import Literal
 import cv2
 import numpy as np
 
-ClassicalMethod = Literal["telea", "ns", "fsr"]
-CLASSICAL: tuple[str, ...] = ("telea", "ns", "fsr")
+from services.pipeline.offset_fill import offset_fill
+
+ClassicalMethod = Literal["telea", "ns", "fsr", "offset"]
+CLASSICAL: tuple[str, ...] = ("telea", "ns", "fsr", "offset")
 
 
 def panel_boxes(panel: np.ndarray) -> list[tuple[int, slice, slice]]:
@@ -57,7 +60,9 @@ def _fsr(image: np.ndarray, known: np.ndarray, block: int = 16) -> np.ndarray:
     return out[block : block + h, block : block + w]
 
 
-def _classical(crop: np.ndarray, hole: np.ndarray, method: str, radius: int) -> np.ndarray:
+def _classical(crop: np.ndarray, hole: np.ndarray, known: np.ndarray, method: str, radius: int) -> np.ndarray:
+    if method == "offset":
+        return offset_fill(crop, known, hole)
     if method == "telea":
         return cv2.inpaint(crop, hole.astype(np.uint8), radius, cv2.INPAINT_TELEA)
     if method == "ns":
@@ -76,11 +81,12 @@ def _classical(crop: np.ndarray, hole: np.ndarray, method: str, radius: int) -> 
 
 
 def fill_panels(atlas: np.ndarray, holes: np.ndarray, panel: np.ndarray,
-                fill: Callable[[np.ndarray, np.ndarray], np.ndarray]) -> np.ndarray:
-    """Fill ``holes`` of ``atlas`` panel by panel with ``fill(crop, hole) -> filled crop``.
+                fill: Callable[[np.ndarray, np.ndarray, np.ndarray], np.ndarray]) -> np.ndarray:
+    """Fill ``holes`` of ``atlas`` panel by panel with ``fill(crop, hole, known) -> filled crop``.
 
     Each panel's bounding box is handed over with the texels of other panels, the gaps and
-    the holes set to the panel's nearest known colours, so a fill sees only its own panel. A
+    the holes set to the panel's nearest known colours, so a fill sees only its own panel
+    (``known``: the panel's texels outside the holes, the ones to copy from). A
     panel with no known texel is left as it is; only hole texels are written back.
     """
     out = atlas.copy()
@@ -90,7 +96,7 @@ def fill_panels(atlas: np.ndarray, holes: np.ndarray, panel: np.ndarray,
         known = inside & ~hole
         if not hole.any() or not known.any():
             continue
-        filled = fill(fill_from_nearest(out[rows, cols], known), hole)
+        filled = fill(fill_from_nearest(out[rows, cols], known), hole, known)
         region = out[rows, cols]
         region[hole] = filled[hole]
     return out
@@ -105,4 +111,4 @@ def inpaint_classical(atlas: np.ndarray, holes: np.ndarray, panel: np.ndarray, m
     """
     if method not in CLASSICAL:
         raise ValueError(f"unknown inpainting method {method!r}; choose from {CLASSICAL}")
-    return fill_panels(atlas, holes, panel, lambda crop, hole: _classical(crop, hole, method, radius))
+    return fill_panels(atlas, holes, panel, lambda crop, hole, known: _classical(crop, hole, known, method, radius))

@@ -40,7 +40,7 @@ class InpaintModel:
         """Fill ``holes (s, s) bool`` of ``atlas (s, s, 3) uint8``; other texels unchanged."""
         factor = max(1, atlas.shape[0] // WORK_ATLAS)
 
-        def fill(crop: np.ndarray, hole: np.ndarray) -> np.ndarray:
+        def fill(crop: np.ndarray, hole: np.ndarray, known: np.ndarray) -> np.ndarray:
             if factor == 1:
                 return self.run(crop, hole)
             h, w = hole.shape

@@ -1,0 +1,97 @@
+import cv2
+import numpy as np
+import pytest
+
+from services.pipeline.offset_fill import best_offset, copy_along, match_errors, offset_fill
+
+
+def checks(shape=(150, 170), period=14, seed=0) -> np.ndarray:
+    """A two-colour check pattern with a little periodic texture inside each square."""
+    yy, xx = np.mgrid[: shape[0], : shape[1]]
+    on = ((yy // (period // 2)) + (xx // (period // 2))) % 2 == 1
+    image = np.where(on[..., None], (200, 40, 40), (30, 60, 170)).astype(np.int16)
+    image += (((yy % period) * 3 + (xx % period)) % 7)[..., None]  # repeats with the squares
+    return image.astype(np.uint8)
+
+
+def blob_hole(shape, center, radius) -> np.ndarray:
+    hole = np.zeros(shape, np.uint8)
+    cv2.circle(hole, center, radius, 1, -1)
+    return hole.astype(bool)
+
+
+def test_match_errors_equal_the_brute_force_sums():
+    rng = np.random.default_rng(0)
+    image = rng.integers(0, 256, (40, 30, 3)).astype(np.uint8)
+    known = rng.random((40, 30)) > 0.3
+    error, pairs, reach = match_errors(image, known, ~known)
+    colour = image / 255.0
+    for dy, dx in [(3, 4), (-5, 7), (10, -2), (0, -9)]:
+        a = (slice(max(0, -dy), 40 - max(0, dy)), slice(max(0, -dx), 30 - max(0, dx)))
+        b = (slice(max(0, dy), 40 - max(0, -dy)), slice(max(0, dx), 30 - max(0, -dx)))
+        both = known[a] & known[b]
+        assert pairs[dy, dx] == pytest.approx(both.sum(), abs=1e-2)
+        assert reach[dy, dx] == pytest.approx((~known[a] & known[b]).sum(), abs=1e-2)
+        assert error[dy, dx] == pytest.approx(((colour[a] - colour[b]) ** 2)[both].mean(), rel=1e-4)
+
+
+def test_the_period_of_checks_is_found_and_a_hole_refilled_exactly():
+    image = checks()
+    hole = blob_hole(image.shape[:2], (80, 70), 25)
+    damaged = image.copy()
+    damaged[hole] = 0
+    (dy, dx), ratio = best_offset(damaged, ~hole, hole)
+    assert ratio < 1e-3
+    h, w = hole.shape  # the pattern maps onto itself under the offset
+    assert np.array_equal(image[max(0, -dy) : h - max(0, dy), max(0, -dx) : w - max(0, dx)],
+                          image[max(0, dy) : h - max(0, -dy), max(0, dx) : w - max(0, -dx)]), (dy, dx)
+    out = offset_fill(damaged, ~hole, hole)
+    assert np.array_equal(out, image)
+    diffused = cv2.inpaint(damaged, hole.astype(np.uint8), 3, cv2.INPAINT_NS)
+    assert np.abs(diffused[hole].astype(int) - image[hole]).mean() > 30  # diffusion blurs the checks away
+
+
+def test_a_large_crop_is_searched_shrunk_and_still_copied_exactly():
+    image = checks((700, 640), period=18)
+    hole = blob_hole(image.shape[:2], (300, 350), 60)
+    damaged = image.copy()
+    damaged[hole] = 0
+    assert np.array_equal(offset_fill(damaged, ~hole, hole), image)
+
+
+def test_a_texture_that_does_not_repeat_is_left_to_navier_stokes():
+    rng = np.random.default_rng(1)
+    image = cv2.GaussianBlur(rng.integers(0, 256, (120, 120, 3)).astype(np.uint8), (0, 0), 3)
+    hole = blob_hole(image.shape[:2], (60, 60), 18)
+    damaged = image.copy()
+    damaged[hole] = 0
+    expected = cv2.inpaint(damaged, hole.astype(np.uint8), 3, cv2.INPAINT_NS)
+    assert np.array_equal(offset_fill(damaged, ~hole, hole), expected)
+
+
+def test_only_the_known_texels_are_copied_from():
+    """The placeholder colours around a panel (outside ``known``) never reach the hole."""
+    image = checks()
+    known = np.zeros(image.shape[:2], bool)
+    known[:, :100] = True
+    hole = blob_hole(image.shape[:2], (60, 75), 15) & known
+    known &= ~hole
+    damaged = image.copy()
+    damaged[~known] = (0, 255, 0)
+    out = offset_fill(damaged, known, hole)
+    assert not (out[hole] == (0, 255, 0)).all(axis=1).any()
+    assert np.array_equal(out[~hole], damaged[~hole])
+
+
+def test_copy_along_takes_the_nearest_repeat_and_reports_what_it_cannot_reach():
+    image = np.zeros((1, 12, 3), np.uint8)
+    image[0, :, 0] = np.arange(12) * 10
+    hole = np.zeros((1, 12), bool)
+    hole[0, [0, 5, 6]] = True
+    known = ~hole
+    known[0, 3] = False  # 0 can reach only 3 (unknown) and 6 (a hole), then 9
+    out, left = copy_along(image, known, hole, (0, 3))
+    assert out[0, [0, 5, 6], 0].tolist() == [90, 80, 90]  # 5 <- 8 (+3) before 2 (-3); 6 <- 9
+    assert not left.any()
+    out, left = copy_along(image, known, hole, (0, 20))
+    assert left[0, [0, 5, 6]].all()
