@@ -193,23 +193,28 @@ def write_card(model_path: Path, report: dict, card: Path, log: Path, size: int)
         minutes = sum(e["seconds"] for e in entries) / 60
         training = (f"\nTraining log (`{log.relative_to(ROOT) if log.is_relative_to(ROOT) else log}`), hole PSNR of the "
                     f"validation crops by step: {curve} (Navier-Stokes on the same crops: "
-                    f"{entries[-1]['val_hole_psnr_ns']:.2f}, Telea {entries[-1]['val_hole_psnr_telea']:.2f}); "
+                    f"{entries[-1]['val_hole_psnr_ns']:.2f}, offset {entries[-1]['val_hole_psnr_offset']:.2f}, each on the "
+                    f"crop alone); "
                     f"{minutes:.0f} minutes of training on this machine.\n")
     card.write_text(f"""# {model_path.name}: atlas inpainting
 
 - Network: `services/factory/inpaint_net.py`, a U-Net of gated convolutions (encoder to 1/8, dilated
-  context, light decoder), trained from scratch to correct the Navier-Stokes fill of the holes: its
-  output is a residual over that fill, zero at the start, and known texels are put back exactly.
+  context, light decoder), trained from scratch. It is given two complete fills of the holes, the
+  copy from where the panel's texture repeats and Navier-Stokes (`offset_fill.fill_candidates`),
+  and predicts per texel the weight of the copy (`alpha`) and a colour correction (`residual`);
+  known texels are put back exactly.
 - Data: the atlases of the synthetic photos of `make train-landmarks` (their textures regenerated
   at 512x512) with real hole shapes: the front-facing texels that other photos of the same garment
   did not show (arms, hair, folds), from the generator's visibility maps; 128x128 crops inside
   one panel, prepared as the pipeline prepares a panel.
 - Command: `make train-inpaint` (training, ONNX export, evaluation and this card); figures from
   `make eval-texture` (holes of the test photos, never seen in training).
-- Input: `input (1, 4, h, w)` float, `h` and `w` multiples of 8: RGB in [0, 1] with the holes
-  pre-filled (`services.pipeline.inpaint.network_input`), then the hole mask (1 = hole). Output:
-  `output (1, 3, h, w)` RGB in [0, 1]. The pipeline runs it per panel at atlas {size}
-  (`services/pipeline/inpaint_net.py`; larger atlases at half size, the fill upsampled).
+- Input: `input (1, 7, h, w)` float, `h` and `w` multiples of 8: the copy fill and the
+  Navier-Stokes fill, RGB in [0, 1] (`services.pipeline.inpaint.network_input`), then the hole
+  mask (1 = hole). Outputs: `alpha (1, 1, h, w)` in [0, 1] and `residual (1, 3, h, w)`; the fill
+  is `alpha * copy + (1 - alpha) * diffused + residual`. The pipeline runs it per panel at atlas
+  {size} (`services/pipeline/inpaint_net.py`; larger atlases at half size, the weights upsampled
+  and applied to the full-resolution fills).
 - Size: {model_path.stat().st_size / 1e6:.2f} MB.
 
 Hole-only and whole-panel PSNR/SSIM against the true texture, atlas {size}, with the hole fraction

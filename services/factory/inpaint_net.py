@@ -5,10 +5,16 @@ holes do not leak their placeholder colour): encoder to 1/8 resolution, dilated 
 convolutions there for a wide view, a light decoder with skip connections. Most of the work
 happens at 1/4 and 1/8 resolution so that a 512x512 input runs in a few hundred ms.
 
-Input ``(b, 4, h, w)``: RGB in [0, 1] with the holes pre-filled by Navier-Stokes
-(``services.pipeline.inpaint.network_input``), then the hole mask (1 = hole);
-``h`` and ``w`` multiples of 8. Output ``(b, 3, h, w)`` RGB in [0, 1], the known pixels
-already put back.
+It does not paint the holes from nothing: it is given two complete candidate fills
+(``services.pipeline.offset_fill.fill_candidates``: the copy from where the texture repeats,
+and Navier-Stokes) and learns, per texel, how much to trust each (the copy is right on
+stripes and checks and wrong where a print or a shading change gets copied; diffusion the
+other way round), plus a small colour correction.
+
+Input ``(b, 7, h, w)``: the copy fill and the Navier-Stokes fill, RGB in [0, 1]
+(``services.pipeline.inpaint.network_input``), then the hole mask (1 = hole); ``h`` and
+``w`` multiples of 8. Outputs ``alpha (b, 1, h, w)``, the weight of the copy in [0, 1], and
+``residual (b, 3, h, w)``; :func:`blend` makes the fill from them.
 """
 
 import torch
@@ -30,20 +36,19 @@ class InpaintNet(nn.Module):
     def __init__(self, width: int = 24) -> None:
         super().__init__()
         w = width
-        self.e0 = GatedConv(4, w)  # 1
+        self.e0 = GatedConv(7, w)  # 1
         self.e1 = GatedConv(w, 2 * w, stride=2)  # 1/2
         self.e2 = GatedConv(2 * w, 3 * w, stride=2)  # 1/4
         self.e3 = GatedConv(3 * w, 4 * w, stride=2)  # 1/8
         self.context = nn.Sequential(*[GatedConv(4 * w, 4 * w, dilation=d) for d in (2, 4, 8, 2)])
         self.d2 = GatedConv(4 * w + 3 * w, 3 * w)  # 1/4
         self.d1 = GatedConv(3 * w + 2 * w, 2 * w)  # 1/2
-        self.d0 = nn.Sequential(nn.Conv2d(2 * w + w, w, 1), nn.ELU(), nn.Conv2d(w, 3, 3, padding=1))  # 1
-        # The residual starts at zero: an untrained network returns the Navier-Stokes fill.
+        self.d0 = nn.Sequential(nn.Conv2d(2 * w + w, w, 1), nn.ELU(), nn.Conv2d(w, 4, 3, padding=1))  # 1
+        # An untrained network returns the mean of the two fills, without correction.
         nn.init.zeros_(self.d0[-1].weight)
         nn.init.zeros_(self.d0[-1].bias)
 
-    def forward(self, x: torch.Tensor) -> torch.Tensor:
-        image, hole = x[:, :3], x[:, 3:4]
+    def forward(self, x: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
         f0 = self.e0(x)
         f1 = self.e1(f0)
         f2 = self.e2(f1)
@@ -51,6 +56,12 @@ class InpaintNet(nn.Module):
         u = self.d2(torch.cat([F.interpolate(f3, size=f2.shape[-2:], mode="nearest"), f2], 1))
         u = self.d1(torch.cat([F.interpolate(u, size=f1.shape[-2:], mode="nearest"), f1], 1))
         u = self.d0(torch.cat([F.interpolate(u, size=f0.shape[-2:], mode="bilinear", align_corners=False), f0], 1))
-        # A residual over the Navier-Stokes fill, then the known pixels put back exactly.
-        out = torch.clamp(image + u, 0.0, 1.0)
-        return out * hole + image * (1 - hole)
+        return torch.sigmoid(u[:, :1]), u[:, 1:]
+
+
+def blend(x: torch.Tensor, alpha: torch.Tensor, residual: torch.Tensor) -> torch.Tensor:
+    """The fill ``(b, 3, h, w)`` in [0, 1] from the network's input and outputs; the known
+    texels (the same in both candidates) come back unchanged."""
+    copy, diffused, hole = x[:, :3], x[:, 3:6], x[:, 6:7]
+    out = torch.clamp(alpha * copy + (1 - alpha) * diffused + residual, 0.0, 1.0)
+    return out * hole + copy * (1 - hole)

@@ -3,8 +3,9 @@
 Ground truth: the atlases of the synthetic samples' textures (regenerated from their specs,
 512x512). Holes: the generator's own visibility maps, i.e. the front-facing texels a photo
 did not show (arms, hair, folds), taken from other samples of the same garment. Training
-works on 128x128 crops inside one panel, prepared exactly as the pipeline prepares a panel
-(other panels and gaps pre-filled from the panel's nearest known texels).
+works on 128x128 crops inside one panel, cut from the input prepared exactly as the pipeline
+prepares the whole panel (other panels and gaps pre-filled from the panel's nearest known
+texels, the candidate fills searched over the whole panel).
 
 Usage: ``python -m services.factory.train_inpaint --data DIR --out models/inpaint.onnx
 [--steps N] [--work build/inpaint]``; resumes from ``--work/checkpoint.pt``, logs one JSON line
@@ -22,7 +23,7 @@ import torch
 from api_schemas.garments import GarmentType
 from services.factory.dataset import DatasetSplit
 from services.factory.image_metrics import psnr
-from services.factory.inpaint_net import InpaintNet
+from services.factory.inpaint_net import InpaintNet, blend
 from services.factory.training import load_checkpoint, log_entry, save_checkpoint
 from services.pipeline.inpaint import fill_from_nearest, inpaint_classical, network_input
 from services.pipeline.views import canonical_views
@@ -50,13 +51,20 @@ def hole_bank(split: DatasetSplit, count: int) -> dict[GarmentType, np.ndarray]:
     return {g: np.array(v) for g, v in bank.items() if v}
 
 
-def prepare(atlas: np.ndarray, holes: np.ndarray, panel: np.ndarray, p: int) -> np.ndarray:
-    """The network input ``(h, w, 4) float32`` for panel ``p`` of a crop, as the pipeline
-    builds it: everything outside the panel and the holes filled from the panel's nearest
-    known texel, the holes then by Navier-Stokes, and the hole mask."""
-    hole = holes & (panel == p)
-    known = (panel == p) & ~hole
-    return network_input(fill_from_nearest(atlas, known), hole)
+def prepare(atlas: np.ndarray, holes: np.ndarray, panel: np.ndarray, p: int, window: tuple[int, int, int]) -> np.ndarray:
+    """The network input ``(CROP, CROP, 7) float32`` of the square ``window`` (y, x, side)
+    of panel ``p``, cut from the input of the box around the whole panel and the window, as
+    the pipeline builds it: everything outside the panel and the holes filled from the
+    panel's nearest known texel, the candidate fills, and the hole mask."""
+    y, x, side = window
+    ys, xs = np.nonzero(panel == p)
+    y0, y1 = min(ys.min(), y), max(ys.max() + 1, y + side)
+    x0, x1 = min(xs.min(), x), max(xs.max() + 1, x + side)
+    inside = panel[y0:y1, x0:x1] == p
+    hole = holes[y0:y1, x0:x1] & inside
+    known = inside & ~hole
+    full = network_input(fill_from_nearest(atlas[y0:y1, x0:x1], known), hole, known)
+    return full[y - y0 : y - y0 + side, x - x0 : x - x0 + side]
 
 
 class Crops(torch.utils.data.Dataset):
@@ -94,7 +102,7 @@ class Crops(torch.utils.data.Dataset):
                 hc = holes[y : y + CROP, x : x + CROP] & (pc == p)
                 if counts.max() > 0.4 * CROP * CROP and 0.03 < hc.mean() < 0.5:
                     break
-            inputs.append(prepare(truth[y : y + CROP, x : x + CROP], holes[y : y + CROP, x : x + CROP], pc, p))
+            inputs.append(prepare(truth, holes, panel, p, (y, x, CROP)))
             targets.append(truth[y : y + CROP, x : x + CROP].astype(np.float32) / 255.0)
             weights.append((pc == p).astype(np.float32))
         return (torch.from_numpy(np.stack(inputs).transpose(0, 3, 1, 2)),
@@ -129,17 +137,18 @@ def loss_fn(out: torch.Tensor, target: torch.Tensor, hole: torch.Tensor, psnr_lo
 
 @torch.no_grad()
 def validate(model: InpaintNet, batches: list) -> dict:
-    """Hole PSNR of the network and of the classical Telea and Navier-Stokes fills on fixed
-    validation crops."""
+    """Hole PSNR of the network and of the classical Navier-Stokes and offset fills on fixed
+    validation crops (the classical fills see the crop only, the network's candidates the
+    whole panel: a training monitor, ``eval_texture`` compares them fairly)."""
     model.eval()
-    ours, classical = [], {"telea": [], "ns": []}
+    ours, classical = [], {"ns": [], "offset": []}
     for inputs, target, weight in batches:
-        out = model(inputs).numpy()
+        out = blend(inputs, *model(inputs)).numpy()
         for b in range(len(inputs)):
-            hole = (inputs[b, 3].numpy() > 0.5) & (weight[b, 0].numpy() > 0)
+            hole = (inputs[b, 6].numpy() > 0.5) & (weight[b, 0].numpy() > 0)
             gt = (target[b].numpy().transpose(1, 2, 0) * 255).round().astype(np.uint8)
             pred = (out[b].transpose(1, 2, 0) * 255).round().astype(np.uint8)
-            crop = (inputs[b, :3].numpy().transpose(1, 2, 0) * 255).round().astype(np.uint8)  # NS-filled already
+            crop = (inputs[b, :3].numpy().transpose(1, 2, 0) * 255).round().astype(np.uint8)
             panel = np.where(weight[b, 0].numpy() > 0, 0, -1).astype(np.int16)
             ours.append(psnr(pred, gt, hole))
             for method, scores in classical.items():
@@ -155,15 +164,15 @@ def export_onnx(model: InpaintNet, path: Path) -> float:
     import onnxruntime as ort
 
     model.eval()
-    x = torch.rand(1, 4, 96, 136)
-    x[:, 3] = (x[:, 3] > 0.7).float()
-    torch.onnx.export(model, (x,), str(path), input_names=["input"], output_names=["output"], opset_version=17,
-                      dynamic_axes={"input": {2: "height", 3: "width"}, "output": {2: "height", 3: "width"}},
-                      dynamo=False)
+    x = torch.rand(1, 7, 96, 136)
+    x[:, 6] = (x[:, 6] > 0.7).float()
+    axes = {2: "height", 3: "width"}
+    torch.onnx.export(model, (x,), str(path), input_names=["input"], output_names=["alpha", "residual"],
+                      opset_version=17, dynamic_axes={"input": axes, "alpha": axes, "residual": axes}, dynamo=False)
     session = ort.InferenceSession(str(path), providers=["CPUExecutionProvider"])
     with torch.no_grad():
-        ref = model(x).numpy()
-    return float(np.abs(session.run(None, {"input": x.numpy()})[0] - ref).max())
+        ref = [t.numpy() for t in model(x)]
+    return float(max(np.abs(a - b).max() for a, b in zip(session.run(None, {"input": x.numpy()}), ref)))
 
 
 def main() -> None:
@@ -215,8 +224,8 @@ def main() -> None:
         for inputs, target, weight in loader:
             if step >= args.steps:
                 break
-            hole = inputs[:, 3:4] * weight
-            loss = loss_fn(model(inputs), target, hole, psnr_loss=step >= args.psnr_from * args.steps)
+            hole = inputs[:, 6:7] * weight
+            loss = loss_fn(blend(inputs, *model(inputs)), target, hole, psnr_loss=step >= args.psnr_from * args.steps)
             opt.zero_grad()
             loss.backward()
             opt.step()

@@ -10,7 +10,7 @@ from typing import Literal
 import cv2
 import numpy as np
 
-from services.pipeline.offset_fill import offset_fill
+from services.pipeline.offset_fill import fill_candidates, offset_fill
 
 ClassicalMethod = Literal["telea", "ns", "fsr", "offset"]
 CLASSICAL: tuple[str, ...] = ("telea", "ns", "fsr", "offset")
@@ -39,13 +39,14 @@ def fill_from_nearest(image: np.ndarray, known: np.ndarray) -> np.ndarray:
     return image.reshape(-1, image.shape[-1])[lut[labels]].reshape(image.shape)
 
 
-def network_input(crop: np.ndarray, hole: np.ndarray) -> np.ndarray:
-    """The inpainting network's input ``(h, w, 4) float32`` for a crop ``(h, w, 3) uint8``
-    whose unknown texels are already nearest-filled: the holes pre-filled by Navier-Stokes
-    (the best classical fill, so the network learns only what diffusion gets wrong, such as
-    stripes and checks running through a hole), RGB in [0, 1], then the hole mask."""
-    coarse = cv2.inpaint(crop, hole.astype(np.uint8), 3, cv2.INPAINT_NS) if hole.any() else crop
-    return np.dstack([coarse.astype(np.float32) / 255.0, hole.astype(np.float32)])
+def network_input(crop: np.ndarray, hole: np.ndarray, known: np.ndarray) -> np.ndarray:
+    """The inpainting network's input ``(h, w, 7) float32`` for a crop ``(h, w, 3) uint8``
+    whose unknown texels are already nearest-filled: the copy from the panel's repeats and
+    the Navier-Stokes fill (``offset_fill.fill_candidates``), RGB in [0, 1], then the hole
+    mask."""
+    copied, diffused = fill_candidates(crop, known, hole) if hole.any() else (crop, crop)
+    return np.dstack([copied.astype(np.float32) / 255.0, diffused.astype(np.float32) / 255.0,
+                      hole.astype(np.float32)])
 
 
 def _fsr(image: np.ndarray, known: np.ndarray, block: int = 16) -> np.ndarray:

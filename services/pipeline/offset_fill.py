@@ -139,15 +139,14 @@ def ring_errors(image: np.ndarray, known: np.ndarray, hole: np.ndarray, offset: 
             float(((diffused[scored] - truth) ** 2).mean()))
 
 
-def offset_fill(image: np.ndarray, known: np.ndarray, hole: np.ndarray, max_ratio: float = MAX_RATIO) -> np.ndarray:
-    """Fill ``hole (h, w) bool`` of ``image (h, w, 3) uint8`` from the texture's own repeats.
+def find_offset(image: np.ndarray, known: np.ndarray, hole: np.ndarray, max_ratio: float = MAX_RATIO,
+                check_ring: bool = True) -> tuple[int, int] | None:
+    """The offset to copy the hole from, or None where copying should not be trusted.
 
-    ``known (h, w) bool`` are the texels to copy from (the panel's, not the placeholder
-    colours around it). The offset is searched, and the copy checked against Navier-Stokes
-    on a ring of known texels, on the crop shrunk to at most ``ESTIMATE_SIDE``; the copy
-    itself is at full resolution. Where the texture does not repeat (best match worse than
-    ``max_ratio``) or diffusion does better on the ring, and for texels no copy reaches,
-    Navier-Stokes fills.
+    Searched (and, with ``check_ring``, the copy checked against Navier-Stokes on a ring of
+    known texels) on the crop shrunk to at most ``ESTIMATE_SIDE``, then refined at full
+    resolution. None where the texture does not repeat (best match worse than ``max_ratio``)
+    or diffusion does better on the ring.
     """
     h, w = hole.shape
     factor = max(1, int(np.ceil(max(h, w) / ESTIMATE_SIDE)))
@@ -159,14 +158,41 @@ def offset_fill(image: np.ndarray, known: np.ndarray, hole: np.ndarray, max_rati
         small_hole = cv2.resize(hole.astype(np.uint8), size, interpolation=cv2.INTER_AREA) > 0
     found = best_offset(small, small_known, small_hole)
     if found is None or found[1] > max_ratio:
-        return cv2.inpaint(image, hole.astype(np.uint8), 3, cv2.INPAINT_NS)
-    copy_error, diffusion_error = ring_errors(small, small_known, small_hole, found[0])
-    if copy_error >= diffusion_error:
-        return cv2.inpaint(image, hole.astype(np.uint8), 3, cv2.INPAINT_NS)
+        return None
+    if check_ring:
+        copy_error, diffusion_error = ring_errors(small, small_known, small_hole, found[0])
+        if copy_error >= diffusion_error:
+            return None
     offset = found[0]
     if factor > 1:
         offset = refine_offset(image, known, (offset[0] * factor, offset[1] * factor), factor - 1)
+    return offset
+
+
+def offset_fill(image: np.ndarray, known: np.ndarray, hole: np.ndarray, max_ratio: float = MAX_RATIO) -> np.ndarray:
+    """Fill ``hole (h, w) bool`` of ``image (h, w, 3) uint8`` from the texture's own repeats.
+
+    ``known (h, w) bool`` are the texels to copy from (the panel's, not the placeholder
+    colours around it). Where :func:`find_offset` finds no trustworthy offset, and for
+    texels no copy reaches, Navier-Stokes fills.
+    """
+    offset = find_offset(image, known, hole, max_ratio)
+    if offset is None:
+        return cv2.inpaint(image, hole.astype(np.uint8), 3, cv2.INPAINT_NS)
     out, left = copy_along(image, known, hole, offset)
     if left.any():
         out = cv2.inpaint(out, left.astype(np.uint8), 3, cv2.INPAINT_NS)
     return out
+
+
+def fill_candidates(image: np.ndarray, known: np.ndarray, hole: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The two fills the inpainting network blends, each ``(h, w, 3) uint8``: the copy along
+    the best offset however well it matches (Navier-Stokes where none exists or reaches),
+    and Navier-Stokes."""
+    diffused = cv2.inpaint(image, hole.astype(np.uint8), 3, cv2.INPAINT_NS)
+    offset = find_offset(image, known, hole, max_ratio=np.inf, check_ring=False)
+    if offset is None:
+        return diffused, diffused
+    copied, left = copy_along(image, known, hole, offset)
+    copied[left] = diffused[left]
+    return copied, diffused
