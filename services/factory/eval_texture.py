@@ -201,8 +201,7 @@ def write_card(model_path: Path, report: dict, card: Path, log: Path, size: int)
 - Network: `services/factory/inpaint_net.py`, a U-Net of gated convolutions (encoder to 1/8, dilated
   context, light decoder), trained from scratch. It is given two complete fills of the holes, the
   copy from where the panel's texture repeats and Navier-Stokes (`offset_fill.fill_candidates`),
-  and predicts per texel the weight of the copy (`alpha`) and a colour correction (`residual`);
-  known texels are put back exactly.
+  and predicts per texel the weight of the copy (`alpha`); known texels are put back exactly.
 - Data: the atlases of the synthetic photos of `make train-landmarks` (their textures regenerated
   at 512x512) with real hole shapes: the front-facing texels that other photos of the same garment
   did not show (arms, hair, folds), from the generator's visibility maps; 128x128 crops inside
@@ -211,8 +210,8 @@ def write_card(model_path: Path, report: dict, card: Path, log: Path, size: int)
   `make eval-texture` (holes of the test photos, never seen in training).
 - Input: `input (1, 7, h, w)` float, `h` and `w` multiples of 8: the copy fill and the
   Navier-Stokes fill, RGB in [0, 1] (`services.pipeline.inpaint.network_input`), then the hole
-  mask (1 = hole). Outputs: `alpha (1, 1, h, w)` in [0, 1] and `residual (1, 3, h, w)`; the fill
-  is `alpha * copy + (1 - alpha) * diffused + residual`. The pipeline runs it per panel at atlas
+  mask (1 = hole). Output: `alpha (1, 1, h, w)` in [0, 1]; the fill is
+  `alpha * copy + (1 - alpha) * diffused`. The pipeline runs it per panel at atlas
   {size} (`services/pipeline/inpaint_net.py`; larger atlases at half size, the weights upsampled
   and applied to the full-resolution fills).
 - Size: {model_path.stat().st_size / 1e6:.2f} MB.

@@ -9,12 +9,13 @@ It does not paint the holes from nothing: it is given two complete candidate fil
 (``services.pipeline.offset_fill.fill_candidates``: the copy from where the texture repeats,
 and Navier-Stokes) and learns, per texel, how much to trust each (the copy is right on
 stripes and checks and wrong where a print or a shading change gets copied; diffusion the
-other way round), plus a small colour correction.
+other way round). It only blends: where the copy is exact it can return it exactly (a
+correction term added noise to the many texels that one of the fills already gets right).
 
 Input ``(b, 7, h, w)``: the copy fill and the Navier-Stokes fill, RGB in [0, 1]
 (``services.pipeline.inpaint.network_input``), then the hole mask (1 = hole); ``h`` and
-``w`` multiples of 8. Outputs ``alpha (b, 1, h, w)``, the weight of the copy in [0, 1], and
-``residual (b, 3, h, w)``; :func:`blend` makes the fill from them.
+``w`` multiples of 8. Output ``alpha (b, 1, h, w)``, the weight of the copy in [0, 1];
+:func:`blend` makes the fill from it.
 """
 
 import torch
@@ -43,12 +44,12 @@ class InpaintNet(nn.Module):
         self.context = nn.Sequential(*[GatedConv(4 * w, 4 * w, dilation=d) for d in (2, 4, 8, 2)])
         self.d2 = GatedConv(4 * w + 3 * w, 3 * w)  # 1/4
         self.d1 = GatedConv(3 * w + 2 * w, 2 * w)  # 1/2
-        self.d0 = nn.Sequential(nn.Conv2d(2 * w + w, w, 1), nn.ELU(), nn.Conv2d(w, 4, 3, padding=1))  # 1
-        # An untrained network returns the mean of the two fills, without correction.
+        self.d0 = nn.Sequential(nn.Conv2d(2 * w + w, w, 1), nn.ELU(), nn.Conv2d(w, 1, 3, padding=1))  # 1
+        # An untrained network returns the mean of the two fills.
         nn.init.zeros_(self.d0[-1].weight)
         nn.init.zeros_(self.d0[-1].bias)
 
-    def forward(self, x: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
         f0 = self.e0(x)
         f1 = self.e1(f0)
         f2 = self.e2(f1)
@@ -56,12 +57,11 @@ class InpaintNet(nn.Module):
         u = self.d2(torch.cat([F.interpolate(f3, size=f2.shape[-2:], mode="nearest"), f2], 1))
         u = self.d1(torch.cat([F.interpolate(u, size=f1.shape[-2:], mode="nearest"), f1], 1))
         u = self.d0(torch.cat([F.interpolate(u, size=f0.shape[-2:], mode="bilinear", align_corners=False), f0], 1))
-        return torch.sigmoid(u[:, :1]), u[:, 1:]
+        return torch.sigmoid(u)
 
 
-def blend(x: torch.Tensor, alpha: torch.Tensor, residual: torch.Tensor) -> torch.Tensor:
-    """The fill ``(b, 3, h, w)`` in [0, 1] from the network's input and outputs; the known
+def blend(x: torch.Tensor, alpha: torch.Tensor) -> torch.Tensor:
+    """The fill ``(b, 3, h, w)`` in [0, 1] from the network's input and output; the known
     texels (the same in both candidates) come back unchanged."""
     copy, diffused, hole = x[:, :3], x[:, 3:6], x[:, 6:7]
-    out = torch.clamp(alpha * copy + (1 - alpha) * diffused + residual, 0.0, 1.0)
-    return out * hole + copy * (1 - hole)
+    return (alpha * copy + (1 - alpha) * diffused) * hole + copy * (1 - hole)

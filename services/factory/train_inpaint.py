@@ -19,6 +19,7 @@ from pathlib import Path
 import cv2
 import numpy as np
 import torch
+from torch.nn import functional as F
 
 from api_schemas.garments import GarmentType
 from services.factory.dataset import DatasetSplit
@@ -32,7 +33,6 @@ ATLAS = 512
 MASK_ATLAS = 256  # hole shapes are taken at this resolution (the photos are small)
 CROP = 128
 CROPS_PER_ATLAS = 4
-LOSS_FLOOR = 1e-4  # squared error at 40 dB PSNR
 
 
 def hole_bank(split: DatasetSplit, count: int) -> dict[GarmentType, np.ndarray]:
@@ -114,25 +114,22 @@ def collate(batch):
     return tuple(torch.cat(parts) for parts in zip(*batch))
 
 
-def loss_fn(out: torch.Tensor, target: torch.Tensor, hole: torch.Tensor, psnr_loss: bool = False) -> torch.Tensor:
-    """The squared error of the colours and, at half weight, of their gradients on the hole
-    texels of each crop, averaged over the crops with holes; with ``psnr_loss``, of its log
-    instead: minus the crops' mean PSNR (floored at 40 dB), the metric itself, in which a crop
-    that the Navier-Stokes fill already gets right counts as much as a striped one.
-
-    Training starts on the squared error (which lets the correction grow) and ends on the
-    PSNR (which teaches it to leave near-perfect crops alone): from the start, the PSNR loss
-    of the solid-colour crops pinned the correction at zero everywhere."""
-    n = hole.sum(dim=(1, 2, 3))
-    se = ((out - target) ** 2 * hole).sum(dim=(1, 2, 3))
-    dx = lambda t: t[..., :, 1:] - t[..., :, :-1]  # noqa: E731
-    dy = lambda t: t[..., 1:, :] - t[..., :-1, :]  # noqa: E731
-    grad = (((dx(out) - dx(target)) ** 2 * hole[..., :, 1:]).sum(dim=(1, 2, 3))
-            + ((dy(out) - dy(target)) ** 2 * hole[..., 1:, :]).sum(dim=(1, 2, 3)))
-    mse = (se + 0.5 * grad) / n.clamp(min=1) / 3
-    per_crop = torch.log(mse + LOSS_FLOOR) if psnr_loss else mse
-    has_holes = (n > 0).float()
-    return (per_crop * has_holes).sum() / has_holes.sum().clamp(min=1)
+def selection_loss(alpha: torch.Tensor, inputs: torch.Tensor, target: torch.Tensor, hole: torch.Tensor) -> torch.Tensor:
+    """Cross-entropy of ``alpha (b, 1, h, w)`` against which of the two fills is nearer the
+    truth at each hole texel, weighted by how much nearer (texels where they agree do not
+    count) and normalised per crop, so that a crop counts the same whatever its colours, as
+    in the mean PSNR. Trained through the blend instead (squared error, or its log), the
+    weight saturated at "copy" everywhere: the copy is exact on so many crops that the
+    sigmoid's vanishing slope then hid the texels where diffusion is better."""
+    copy, diffused = inputs[:, :3], inputs[:, 3:6]
+    gap = (((copy - target) ** 2).sum(1, keepdim=True) - ((diffused - target) ** 2).sum(1, keepdim=True)) * hole
+    weight = gap.abs()
+    total = weight.sum(dim=(1, 2, 3), keepdim=True)
+    label = (gap < 0).float()  # the copy is nearer
+    bce = F.binary_cross_entropy(alpha.clamp(1e-6, 1 - 1e-6), label, reduction="none")
+    per_crop = (bce * weight / total.clamp(min=1e-12)).sum(dim=(1, 2, 3))
+    counted = (total.flatten() > 1e-8).float()
+    return (per_crop * counted).sum() / counted.sum().clamp(min=1)
 
 
 @torch.no_grad()
@@ -143,7 +140,7 @@ def validate(model: InpaintNet, batches: list) -> dict:
     model.eval()
     ours, classical = [], {"ns": [], "offset": []}
     for inputs, target, weight in batches:
-        out = blend(inputs, *model(inputs)).numpy()
+        out = blend(inputs, model(inputs)).numpy()
         for b in range(len(inputs)):
             hole = (inputs[b, 6].numpy() > 0.5) & (weight[b, 0].numpy() > 0)
             gt = (target[b].numpy().transpose(1, 2, 0) * 255).round().astype(np.uint8)
@@ -167,12 +164,12 @@ def export_onnx(model: InpaintNet, path: Path) -> float:
     x = torch.rand(1, 7, 96, 136)
     x[:, 6] = (x[:, 6] > 0.7).float()
     axes = {2: "height", 3: "width"}
-    torch.onnx.export(model, (x,), str(path), input_names=["input"], output_names=["alpha", "residual"],
-                      opset_version=17, dynamic_axes={"input": axes, "alpha": axes, "residual": axes}, dynamo=False)
+    torch.onnx.export(model, (x,), str(path), input_names=["input"], output_names=["alpha"],
+                      opset_version=17, dynamic_axes={"input": axes, "alpha": axes}, dynamo=False)
     session = ort.InferenceSession(str(path), providers=["CPUExecutionProvider"])
     with torch.no_grad():
-        ref = [t.numpy() for t in model(x)]
-    return float(max(np.abs(a - b).max() for a, b in zip(session.run(None, {"input": x.numpy()}), ref)))
+        ref = model(x).numpy()
+    return float(np.abs(session.run(None, {"input": x.numpy()})[0] - ref).max())
 
 
 def main() -> None:
@@ -182,7 +179,6 @@ def main() -> None:
     parser.add_argument("--work", default="build/inpaint")
     parser.add_argument("--steps", type=int, default=1500)
     parser.add_argument("--round", type=int, default=150, help="steps between validation and checkpoint")
-    parser.add_argument("--psnr-from", type=float, default=0.6, help="fraction of the steps after which the loss is the PSNR")
     parser.add_argument("--batch", type=int, default=4, help="atlases per batch (4 crops each)")
     parser.add_argument("--lr", type=float, default=2e-3)
     parser.add_argument("--width", type=int, default=16)
@@ -224,8 +220,7 @@ def main() -> None:
         for inputs, target, weight in loader:
             if step >= args.steps:
                 break
-            hole = inputs[:, 6:7] * weight
-            loss = loss_fn(blend(inputs, *model(inputs)), target, hole, psnr_loss=step >= args.psnr_from * args.steps)
+            loss = selection_loss(model(inputs), inputs, target, inputs[:, 6:7] * weight)
             opt.zero_grad()
             loss.backward()
             opt.step()

@@ -3,7 +3,7 @@ import pytest
 import torch
 
 from services.factory.inpaint_net import InpaintNet, blend
-from services.factory.train_inpaint import LOSS_FLOOR, export_onnx, loss_fn, prepare
+from services.factory.train_inpaint import export_onnx, prepare, selection_loss
 from services.pipeline.inpaint_net import InpaintModel
 
 
@@ -15,10 +15,10 @@ def test_onnx_export_matches_torch_and_keeps_known_pixels(tmp_path):
     x = torch.rand(2, 7, 64, 48)
     x[:, 6] = (x[:, 6] > 0.6).float()
     with torch.no_grad():
-        alpha, residual = model(x)
-        out = blend(x, alpha, residual)
-    assert alpha.shape == (2, 1, 64, 48) and residual.shape == (2, 3, 64, 48)
-    assert torch.allclose(alpha, torch.full_like(alpha, 0.5)) and not residual.any()  # untrained: the mean
+        alpha = model(x)
+        out = blend(x, alpha)
+    assert alpha.shape == (2, 1, 64, 48)
+    assert torch.allclose(alpha, torch.full_like(alpha, 0.5))  # untrained: the mean
     hole = x[:, 6:7].expand(-1, 3, -1, -1) > 0
     assert torch.equal(out[~hole], x[:, :3][~hole])
     assert torch.allclose(out[hole], ((x[:, :3] + x[:, 3:6]) / 2)[hole])
@@ -44,7 +44,7 @@ def test_a_shrunk_network_still_blends_the_candidates_at_full_resolution(tmp_pat
     applied to the full-resolution candidates: a copied check pattern stays sharp."""
     torch.manual_seed(0)
     path = tmp_path / "inpaint.onnx"
-    export_onnx(InpaintNet(width=8), path)  # untrained: alpha 0.5 everywhere, no residual
+    export_onnx(InpaintNet(width=8), path)  # untrained: alpha 0.5 everywhere
     net = InpaintModel(path)
     yy, xx = np.mgrid[:300, :260]
     crop = np.where((((yy // 6) + (xx // 6)) % 2 == 1)[..., None], (200, 40, 40), (30, 60, 170)).astype(np.uint8)
@@ -54,7 +54,7 @@ def test_a_shrunk_network_still_blends_the_candidates_at_full_resolution(tmp_pat
     assert np.abs(full.astype(int) - shrunk).max() <= 1
 
 
-def test_prepare_and_loss():
+def test_prepare_cuts_the_whole_panel_input():
     atlas = np.zeros((16, 16, 3), np.uint8)
     atlas[:, :8] = 200
     panel = np.zeros((16, 16), np.int16)
@@ -65,12 +65,23 @@ def test_prepare_and_loss():
     assert x.shape == (16, 16, 7) and x[..., 6].sum() == 16
     assert np.allclose(x[:, 12:, :6], x[:, 11:12, :6])  # the other panel takes this one's nearest colours
     assert np.array_equal(prepare(atlas, holes, panel, 0, (4, 4, 8)), x[4:12, 4:12])  # a crop of the panel's input
-    t = torch.rand(1, 3, 16, 16)
-    hole = torch.zeros(1, 1, 16, 16)
-    hole[..., 4:8, 4:8] = 1
-    assert loss_fn(t, t, hole).item() == 0
-    assert loss_fn(t * 0, t, hole).item() > loss_fn(t * 0.9, t, hole).item() > 0
-    # Minus the hole PSNR (natural log of the MSE): floored for a perfect fill, higher when worse.
-    assert loss_fn(t, t, hole, psnr_loss=True).item() == pytest.approx(np.log(LOSS_FLOOR))
-    assert loss_fn(t * 0, t, hole, psnr_loss=True).item() > loss_fn(t * 0.9, t, hole, psnr_loss=True).item()
-    assert loss_fn(t * 0, t, torch.zeros_like(hole), psnr_loss=True).item() == 0  # no holes, nothing to learn
+
+
+def test_selection_loss_teaches_the_nearer_fill_and_ignores_agreement():
+    torch.manual_seed(0)
+    target = torch.rand(2, 3, 8, 8)
+    copy, diffused = target.clone(), target.clone()
+    copy[0, :, :4] += 0.3  # crop 0: the copy is wrong on the top half, diffusion right
+    diffused[0, :, 4:] += 0.3  # and the other way round below
+    diffused[1] += 0.01 * torch.rand(3, 8, 8)  # crop 1: a faint difference only, counted as much
+    hole = torch.ones(2, 1, 8, 8)
+    inputs = torch.cat([copy, diffused, hole], 1)
+    right = torch.ones(2, 1, 8, 8)
+    right[0, :, :4] = 0
+    wrong = 1 - right
+    assert selection_loss(right * 0.98 + 0.01, inputs, target, hole) < 0.05
+    assert selection_loss(wrong * 0.98 + 0.01, inputs, target, hole) > 3
+    half = selection_loss(torch.full_like(right, 0.5), inputs, target, hole)
+    assert half.item() == pytest.approx(np.log(2), rel=1e-4)
+    same = torch.cat([target, target, hole], 1)  # the fills agree: nothing to learn
+    assert selection_loss(wrong, same, target, hole).item() == 0
