@@ -179,7 +179,8 @@ def _training_note(log: Path) -> str:
     minutes = [e["seconds"] / 60 for e in entries]
     return (f"\nTraining log (`{log.relative_to(ROOT) if log.is_relative_to(ROOT) else log}`): validation NE by epoch (no flip test) {ne}; "
             f"validation mIoU {entries[0]['val_miou']:.2f} -> {entries[-1]['val_miou']:.2f}; "
-            f"{min(minutes):.0f}-{max(minutes):.0f} minutes an epoch on this machine.\n")
+            f"a median {np.median(minutes):.1f} minutes an epoch on this machine ({min(minutes):.0f}-{max(minutes):.0f}, "
+            f"the slower ones waiting on other jobs), {sum(minutes):.0f} in all.\n")
 
 
 if __name__ == "__main__":

@@ -6,8 +6,10 @@ He & Sun's "statistics of patch offsets" (ECCV 2012), reduced to the single best
 translation: the offset ``d`` under which the panel's known texels best match themselves
 (least mean squared difference over the pairs ``p``, ``p + d`` that are both known) is found
 with FFT correlations, and every hole texel takes the colour of the nearest known texel along
-``+d`` or ``-d``. Where the texture does not repeat (noise, gradients, a print) the match
-is poor and the hole is left to Navier-Stokes.
+``+d`` or ``-d``. Where the texture does not repeat (noise, a print) the match is poor, and
+where the copy, tried on a ring of known texels around the hole, does worse than diffusion
+(a gradient, shading), the hole is left to Navier-Stokes. ``fill_candidates`` gives the
+inpainting network both fills to choose from per texel.
 
 Offsets are ``(dy, dx)`` in texels of the crop, rows down and columns right.
 """
