@@ -192,29 +192,35 @@ def write_card(model_path: Path, report: dict, card: Path, log: Path, size: int)
         curve = ", ".join(f"{e['step']}: {e['val_hole_psnr']:.2f}" for e in entries)
         minutes = sum(e["seconds"] for e in entries) / 60
         training = (f"\nTraining log (`{log.relative_to(ROOT) if log.is_relative_to(ROOT) else log}`), hole PSNR of the "
-                    f"validation crops by step: {curve} (Navier-Stokes on the same crops: "
+                    f"validation crops by step (each texel its likeliest candidate): {curve} (Navier-Stokes on the same crops: "
                     f"{entries[-1]['val_hole_psnr_ns']:.2f}, offset {entries[-1]['val_hole_psnr_offset']:.2f}, each on the "
                     f"crop alone); "
                     f"{minutes:.0f} minutes of training on this machine.\n")
     card.write_text(f"""# {model_path.name}: atlas inpainting
 
 - Network: `services/factory/inpaint_net.py`, a U-Net of gated convolutions (encoder to 1/8, dilated
-  context, light decoder), trained from scratch. It is given two complete fills of the holes, the
-  copy from where the panel's texture repeats and Navier-Stokes (`offset_fill.fill_candidates`),
-  and predicts per texel the weight of the copy (`alpha`); known texels are put back exactly.
+  context, light decoder), trained from scratch. It is given complete fills of the holes,
+  the classical `offset` fill, Navier-Stokes and the copies along the offsets under which the
+  panel's texture repeats best (`offset_fill.fill_candidates`), each with the evidence of how it
+  does near every texel and how far its colours come from, and
+  predicts per texel a softmax over them (`weights`); known texels are put back exactly.
 - Data: the atlases of the synthetic photos of `make train-landmarks` (their textures regenerated
   at 512x512) with real hole shapes: the front-facing texels that other photos of the same garment
   did not show (arms, hair, folds), from the generator's visibility maps; 128x128 crops inside
   one panel, prepared as the pipeline prepares a panel.
 - Command: `make train-inpaint` (training, ONNX export, evaluation and this card); figures from
   `make eval-texture` (holes of the test photos, never seen in training).
-- Input: `input (1, 7, h, w)` float, `h` and `w` multiples of 8: the copy fill and the
-  Navier-Stokes fill, RGB in [0, 1] (`services.pipeline.inpaint.network_input`), then the hole
-  mask (1 = hole). Output: `alpha (1, 1, h, w)` in [0, 1]; the fill is
-  `alpha * copy + (1 - alpha) * diffused`. The pipeline runs it per panel at atlas
-  {size} (`services/pipeline/inpaint_net.py`; larger atlases at half size, the weights upsampled
-  and applied to the full-resolution fills).
+- Input: `input (1, 5n + 1, h, w)` float for `n` candidates, `h` and `w` multiples of 8: their RGB
+  in [0, 1], then their evidence (root mean squared error nearby, in [0, 1]), then how far their
+  colours come from (texels / 64, at most 1), then the hole mask (1 = hole) (`services.pipeline.inpaint.network_input`). Output: `weights (1, n, h, w)`, a
+  softmax over the candidates; the pipeline counts the `offset` fill (candidate 0) `PRIOR`
+  times, sharpens the weights (`inpaint_net.calibrate`) and blends the candidates with them.
+  It runs per panel at atlas {size} (`services/pipeline/inpaint_net.py`; larger atlases at half
+  size, the weights upsampled and applied to the full-resolution fills).
 - Size: {model_path.stat().st_size / 1e6:.2f} MB.
+- Use: `--inpaint network` (or `DigitizeOptions(inpaint="network")`). `auto` stays the classical
+  `offset` fill: the network is better but takes 3-4 times as long (about 1.4 s for a 1024²
+  atlas, `make bench`), over the speed targets.
 
 Hole-only and whole-panel PSNR/SSIM against the true texture, atlas {size}, with the hole fraction
 of the front panels and the time per atlas:

@@ -5,15 +5,22 @@ Ground truth: the atlases of the synthetic samples' textures (regenerated from t
 did not show (arms, hair, folds), taken from other samples of the same garment. Training
 works on 128x128 crops inside one panel, cut from the input prepared exactly as the pipeline
 prepares the whole panel (other panels and gaps pre-filled from the panel's nearest known
-texels, the candidate fills searched over the whole panel).
+texels, the candidate fills searched over the whole panel). The network learns, texel by texel,
+which candidate is nearest the truth (:func:`selection_loss`).
+
+Preparing a crop (searching the panel's offsets, making and scoring every candidate) costs
+about as much as a training step on it, so the crops are made once, by several processes, into
+``--work/crops-*.npz`` (uint8, resumable chunk by chunk), and training cycles through them
+under the eight flips and rotations of the square.
 
 Usage: ``python -m services.factory.train_inpaint --data DIR --out models/inpaint.onnx
-[--steps N] [--work build/inpaint]``; resumes from ``--work/checkpoint.pt``, logs one JSON line
-per round of steps to ``--work/log.jsonl``.
+[--steps N] [--crops N] [--work build/inpaint]``; resumes from ``--work/checkpoint.pt``, logs
+one JSON line per round of steps to ``--work/log.jsonl``.
 """
 
 import argparse
 import time
+from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 
 import cv2
@@ -27,6 +34,7 @@ from services.factory.image_metrics import psnr
 from services.factory.inpaint_net import InpaintNet, blend
 from services.factory.training import load_checkpoint, log_entry, save_checkpoint
 from services.pipeline.inpaint import fill_from_nearest, inpaint_classical, network_input
+from services.pipeline.offset_fill import COPIES
 from services.pipeline.views import canonical_views
 
 ATLAS = 512
@@ -52,10 +60,11 @@ def hole_bank(split: DatasetSplit, count: int) -> dict[GarmentType, np.ndarray]:
 
 
 def prepare(atlas: np.ndarray, holes: np.ndarray, panel: np.ndarray, p: int, window: tuple[int, int, int]) -> np.ndarray:
-    """The network input ``(CROP, CROP, 7) float32`` of the square ``window`` (y, x, side)
-    of panel ``p``, cut from the input of the box around the whole panel and the window, as
-    the pipeline builds it: everything outside the panel and the holes filled from the
-    panel's nearest known texel, the candidate fills, and the hole mask."""
+    """The network input ``(side, side, 5n + 1) float32`` of the square ``window`` (y, x,
+    side) of panel ``p``, cut from the input of the box around the whole panel and the
+    window, as the pipeline builds it: everything outside the panel and the holes filled from
+    the panel's nearest known texel, then the candidate fills, their evidence and source
+    distances, and the hole mask (``inpaint.network_input``)."""
     y, x, side = window
     ys, xs = np.nonzero(panel == p)
     y0, y1 = min(ys.min(), y), max(ys.max() + 1, y + side)
@@ -114,45 +123,113 @@ def collate(batch):
     return tuple(torch.cat(parts) for parts in zip(*batch))
 
 
-def selection_loss(alpha: torch.Tensor, inputs: torch.Tensor, target: torch.Tensor, hole: torch.Tensor) -> torch.Tensor:
-    """Cross-entropy of ``alpha (b, 1, h, w)`` against which of the two fills is nearer the
-    truth at each hole texel, weighted by how much nearer (texels where they agree do not
-    count) and normalised per crop, so that a crop counts the same whatever its colours, as
-    in the mean PSNR. Trained through the blend instead (squared error, or its log), the
-    weight saturated at "copy" everywhere: the copy is exact on so many crops that the
-    sigmoid's vanishing slope then hid the texels where diffusion is better."""
-    copy, diffused = inputs[:, :3], inputs[:, 3:6]
-    gap = (((copy - target) ** 2).sum(1, keepdim=True) - ((diffused - target) ** 2).sum(1, keepdim=True)) * hole
-    weight = gap.abs()
-    total = weight.sum(dim=(1, 2, 3), keepdim=True)
-    label = (gap < 0).float()  # the copy is nearer
-    bce = F.binary_cross_entropy(alpha.clamp(1e-6, 1 - 1e-6), label, reduction="none")
-    per_crop = (bce * weight / total.clamp(min=1e-12)).sum(dim=(1, 2, 3))
+CHUNK = 64  # atlases (of CROPS_PER_ATLAS crops) per cache file
+
+
+def load_bank(path: Path) -> dict[GarmentType, np.ndarray]:
+    with np.load(path) as a:
+        return {GarmentType(k): np.unpackbits(a[k], axis=-1)[..., :MASK_ATLAS].astype(bool) for k in a.files}
+
+
+def save_bank(path: Path, bank: dict[GarmentType, np.ndarray]) -> None:
+    np.savez_compressed(path, **{g.value: np.packbits(m, axis=-1) for g, m in bank.items()})
+
+
+def _make_chunk(args: tuple) -> None:
+    data, split, bank_path, seed, chunk, path = args
+    crops = Crops(DatasetSplit(Path(data), split), load_bank(bank_path), seed, epoch_size=(chunk + 1) * CHUNK)
+    inputs, targets, weights = collate([crops[k] for k in range(chunk * CHUNK, (chunk + 1) * CHUNK)])
+    tmp = path.with_suffix(".tmp.npz")
+    np.savez(tmp, inputs=quantize(inputs), targets=quantize(targets), weights=weights.bool().numpy())
+    tmp.rename(path)
+
+
+def quantize(x: torch.Tensor) -> np.ndarray:
+    """Fills, evidence, distances, masks and targets in [0, 1] as uint8 (the fills are uint8 already)."""
+    return (x.clamp(0, 1) * 255).round().to(torch.uint8).numpy()
+
+
+def cache_crops(data: Path, split: str, bank_path: Path, seed: int, count: int, work: Path, workers: int
+                ) -> dict[str, torch.Tensor]:
+    """``count`` training crops (rounded up to whole chunks) with holes from the bank at
+    ``bank_path``, made once by ``workers`` processes into ``work/crops-*.npz`` and loaded as
+    uint8 tensors."""
+    chunks = [(str(data), split, bank_path, seed, c, work / f"crops-{seed}-{c:04d}.npz")
+              for c in range(-(-count // (CHUNK * CROPS_PER_ATLAS)))]
+    todo = [c for c in chunks if not c[-1].exists()]
+    if todo:
+        t0 = time.perf_counter()
+        with ProcessPoolExecutor(workers) as pool:
+            for done, _ in enumerate(pool.map(_make_chunk, todo), 1):
+                print(f"crops: chunk {done}/{len(todo)} ({time.perf_counter() - t0:.0f} s)", flush=True)
+    parts: dict[str, list[np.ndarray]] = {"inputs": [], "targets": [], "weights": []}
+    for c in chunks:
+        with np.load(c[-1]) as a:
+            for k in parts:
+                parts[k].append(a[k])
+    return {k: torch.from_numpy(np.concatenate(v)) for k, v in parts.items()}
+
+
+def batch_of(cache: dict[str, torch.Tensor], index: np.ndarray, flips: np.ndarray) -> tuple[torch.Tensor, ...]:
+    """Float tensors for the cached crops ``index``, each turned by one of the square's eight
+    symmetries ``flips`` (0-7): the candidates, evidence and truth turn together."""
+    out = []
+    for key in ("inputs", "targets", "weights"):
+        x = cache[key][torch.from_numpy(index)].float()
+        if key != "weights":
+            x = x / 255.0
+        turned = []
+        for b, f in enumerate(flips):
+            t = torch.rot90(x[b], int(f) % 4, dims=(1, 2))
+            turned.append(t.flip(2) if f >= 4 else t)
+        out.append(torch.stack(turned).contiguous(memory_format=torch.channels_last))
+    return tuple(out)
+
+
+def selection_loss(weights: torch.Tensor, inputs: torch.Tensor, target: torch.Tensor, hole: torch.Tensor) -> torch.Tensor:
+    """Cross-entropy of the candidate ``weights (b, n, h, w)`` against which candidate is
+    nearest the truth at each hole texel, weighted by what choosing matters there (the mean
+    squared error of the candidates less the least; texels where they agree do not count)
+    and normalised per crop, so that a crop counts the same whatever its colours, as in the
+    mean PSNR. Trained through the blend instead (squared error, or its log), the weights
+    saturated at the most often right candidate: where the others are better, the softmax's
+    vanishing slope then hid them."""
+    n = weights.shape[1]
+    fills = inputs[:, : 3 * n].unflatten(1, (n, 3))
+    errors = ((fills - target.unsqueeze(1)) ** 2).sum(2)  # (b, n, h, w)
+    least, label = errors.min(dim=1)
+    weight = (errors.mean(dim=1) - least) * hole[:, 0]
+    total = weight.sum(dim=(1, 2), keepdim=True)
+    nll = -torch.log(weights.gather(1, label.unsqueeze(1)).squeeze(1).clamp(min=1e-6))
+    per_crop = (nll * weight / total.clamp(min=1e-12)).sum(dim=(1, 2))
     counted = (total.flatten() > 1e-8).float()
     return (per_crop * counted).sum() / counted.sum().clamp(min=1)
 
 
 @torch.no_grad()
 def validate(model: InpaintNet, batches: list) -> dict:
-    """Hole PSNR of the network and of the classical Navier-Stokes and offset fills on fixed
-    validation crops (the classical fills see the crop only, the network's candidates the
-    whole panel: a training monitor, ``eval_texture`` compares them fairly)."""
+    """Hole PSNR of the network (blending and choosing its likeliest candidate) and of the
+    classical Navier-Stokes and offset fills on fixed validation crops (the classical fills
+    see the crop only, the network's candidates the whole panel: a training monitor,
+    ``eval_texture`` compares them fairly)."""
     model.eval()
-    ours, classical = [], {"ns": [], "offset": []}
+    scores: dict[str, list[float]] = {"blend": [], "choice": [], "ns": [], "offset": []}
     for inputs, target, weight in batches:
-        out = blend(inputs, model(inputs)).numpy()
+        weights = model(inputs)
+        hard = F.one_hot(weights.argmax(1), weights.shape[1]).permute(0, 3, 1, 2).float()
+        outs = {"blend": blend(inputs, weights).numpy(), "choice": blend(inputs, hard).numpy()}
         for b in range(len(inputs)):
-            hole = (inputs[b, 6].numpy() > 0.5) & (weight[b, 0].numpy() > 0)
+            hole = (inputs[b, -1].numpy() > 0.5) & (weight[b, 0].numpy() > 0)
             gt = (target[b].numpy().transpose(1, 2, 0) * 255).round().astype(np.uint8)
-            pred = (out[b].transpose(1, 2, 0) * 255).round().astype(np.uint8)
-            crop = (inputs[b, :3].numpy().transpose(1, 2, 0) * 255).round().astype(np.uint8)
+            crop = (inputs[b, :3].numpy().transpose(1, 2, 0) * 255).round().astype(np.uint8)  # known texels as in all fills
             panel = np.where(weight[b, 0].numpy() > 0, 0, -1).astype(np.int16)
-            ours.append(psnr(pred, gt, hole))
-            for method, scores in classical.items():
-                scores.append(psnr(inpaint_classical(crop, hole, panel, method), gt, hole))
+            for name, out in outs.items():
+                scores[name].append(psnr((out[b].transpose(1, 2, 0) * 255).round().astype(np.uint8), gt, hole))
+            for method in ("ns", "offset"):
+                scores[method].append(psnr(inpaint_classical(crop, hole, panel, method), gt, hole))
     model.train()
-    return {"val_hole_psnr": float(np.nanmean(ours)),
-            **{f"val_hole_psnr_{m}": float(np.nanmean(v)) for m, v in classical.items()}}
+    return {"val_hole_psnr": float(np.nanmean(scores["choice"])),
+            **{f"val_hole_psnr_{m}": float(np.nanmean(v)) for m, v in scores.items() if m != "choice"}}
 
 
 def export_onnx(model: InpaintNet, path: Path) -> float:
@@ -161,11 +238,11 @@ def export_onnx(model: InpaintNet, path: Path) -> float:
     import onnxruntime as ort
 
     model.eval()
-    x = torch.rand(1, 7, 96, 136)
-    x[:, 6] = (x[:, 6] > 0.7).float()
+    x = torch.rand(1, model.e0.conv.in_channels, 96, 136)
+    x[:, -1] = (x[:, -1] > 0.7).float()
     axes = {2: "height", 3: "width"}
-    torch.onnx.export(model, (x,), str(path), input_names=["input"], output_names=["alpha"],
-                      opset_version=17, dynamic_axes={"input": axes, "alpha": axes}, dynamo=False)
+    torch.onnx.export(model, (x,), str(path), input_names=["input"], output_names=["weights"],
+                      opset_version=17, dynamic_axes={"input": axes, "weights": axes}, dynamo=False)
     session = ort.InferenceSession(str(path), providers=["CPUExecutionProvider"])
     with torch.no_grad():
         ref = model(x).numpy()
@@ -178,12 +255,13 @@ def main() -> None:
     parser.add_argument("--out", default="models/inpaint.onnx")
     parser.add_argument("--work", default="build/inpaint")
     parser.add_argument("--steps", type=int, default=1500)
+    parser.add_argument("--crops", type=int, default=6144, help="training crops to make once and cycle through")
     parser.add_argument("--round", type=int, default=150, help="steps between validation and checkpoint")
-    parser.add_argument("--batch", type=int, default=4, help="atlases per batch (4 crops each)")
+    parser.add_argument("--batch", type=int, default=16, help="crops per step")
     parser.add_argument("--lr", type=float, default=2e-3)
     parser.add_argument("--width", type=int, default=16)
     parser.add_argument("--masks", type=int, default=1500, help="photos to take hole shapes from")
-    parser.add_argument("--threads", type=int, default=2)
+    parser.add_argument("--threads", type=int, default=2, help="training threads, and processes making the crops")
     args = parser.parse_args()
     torch.set_num_threads(args.threads)
     torch.manual_seed(0)
@@ -191,17 +269,13 @@ def main() -> None:
     work.mkdir(parents=True, exist_ok=True)
     train_split, val_split = DatasetSplit(Path(args.data), "train"), DatasetSplit(Path(args.data), "val")
     bank_path = work / "holes.npz"
-    if bank_path.exists():
-        with np.load(bank_path) as a:
-            bank = {GarmentType(k): np.unpackbits(a[k], axis=-1)[..., :MASK_ATLAS].astype(bool) for k in a.files}
-    else:
-        bank = hole_bank(train_split, args.masks)
-        np.savez_compressed(bank_path, **{g.value: np.packbits(m, axis=-1) for g, m in bank.items()})
-    print({g.value: len(m) for g, m in bank.items()}, flush=True)
-    val_bank = hole_bank(val_split, 100)
-    val = Crops(val_split, val_bank, seed=1, epoch_size=16)
+    if not bank_path.exists():
+        save_bank(bank_path, hole_bank(train_split, args.masks))
+    print({g.value: len(m) for g, m in load_bank(bank_path).items()}, flush=True)
+    cache = cache_crops(Path(args.data), "train", bank_path, 0, args.crops, work, args.threads)
+    val = Crops(val_split, hole_bank(val_split, 100), seed=1, epoch_size=16)
     val_batches = [collate([val[k] for k in range(j, j + 4)]) for j in range(0, 16, 4)]
-    model = InpaintNet(args.width)
+    model = InpaintNet(args.width, candidates=2 + COPIES).to(memory_format=torch.channels_last)
     opt = torch.optim.AdamW(model.parameters(), lr=args.lr, weight_decay=1e-4)
     sched = torch.optim.lr_scheduler.OneCycleLR(opt, max_lr=args.lr, total_steps=args.steps, pct_start=0.05)
     step = 0
@@ -210,17 +284,15 @@ def main() -> None:
     if progress is not None:
         step = progress["step"]
         print(f"resumed at step {step}", flush=True)
-    train = Crops(train_split, bank, seed=0, epoch_size=args.round * args.batch)
     log = (work / "log.jsonl").open("a")
+    count = len(cache["inputs"])
     while step < args.steps:
-        train.epoch = step // args.round
-        loader = torch.utils.data.DataLoader(train, batch_size=args.batch, shuffle=False, num_workers=1,
-                                             collate_fn=collate)
         t0, total, n = time.perf_counter(), 0.0, 0
-        for inputs, target, weight in loader:
-            if step >= args.steps:
-                break
-            loss = selection_loss(model(inputs), inputs, target, inputs[:, 6:7] * weight)
+        for _ in range(min(args.round, args.steps - step)):
+            rng = np.random.default_rng([0, step])  # the batch of a step does not depend on resuming
+            inputs, target, weight = batch_of(cache, rng.choice(count, args.batch, replace=False),
+                                              rng.integers(0, 8, args.batch))
+            loss = selection_loss(model(inputs), inputs, target, inputs[:, -1:] * weight)
             opt.zero_grad()
             loss.backward()
             opt.step()

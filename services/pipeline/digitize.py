@@ -26,7 +26,9 @@ from services.pipeline.transfer import TransferOptions, transfer
 from services.pipeline.views import canonical_views
 
 MODELS = Path(__file__).resolve().parents[2] / "models"
-INPAINT_METHODS = ("auto", "network", *CLASSICAL)  # auto: the network when it is loaded, else offset (the best classical fill)
+# auto: offset, the best classical fill. The network fills better but takes 3-4 times as long, over
+# the speed targets: it is chosen by name until it is fast enough to be the default.
+INPAINT_METHODS = ("auto", "network", *CLASSICAL)
 
 
 class DigitizeError(ValueError):
@@ -167,7 +169,7 @@ class Digitizer:
         if method not in INPAINT_METHODS:
             raise DigitizeError(f"unknown inpainting method {method!r}; choose from {INPAINT_METHODS}")
         if method == "auto":
-            method = "network" if self.inpainter is not None else "offset"
+            method = "offset"
         if method == "network" and self.inpainter is None:
             raise DigitizeError("inpainting method 'network' needs models/inpaint.onnx; run `make train-inpaint`")
         results: dict[GarmentType, GarmentResult] = {}

@@ -39,14 +39,20 @@ def fill_from_nearest(image: np.ndarray, known: np.ndarray) -> np.ndarray:
     return image.reshape(-1, image.shape[-1])[lut[labels]].reshape(image.shape)
 
 
-def network_input(crop: np.ndarray, hole: np.ndarray, known: np.ndarray) -> np.ndarray:
-    """The inpainting network's input ``(h, w, 7) float32`` for a crop ``(h, w, 3) uint8``
-    whose unknown texels are already nearest-filled: the copy from the panel's repeats and
-    the Navier-Stokes fill (``offset_fill.fill_candidates``), RGB in [0, 1], then the hole
-    mask."""
-    copied, diffused = fill_candidates(crop, known, hole) if hole.any() else (crop, crop)
-    return np.dstack([copied.astype(np.float32) / 255.0, diffused.astype(np.float32) / 255.0,
-                      hole.astype(np.float32)])
+DISTANCE_SCALE = 64.0  # texels: the candidates' source distances are given to the network over this
+
+
+def network_input(crop: np.ndarray, hole: np.ndarray, known: np.ndarray,
+                  search: tuple[list[tuple[int, int]], bool] | None = None) -> np.ndarray:
+    """The inpainting network's input ``(h, w, 5n + 1) float32`` for a crop ``(h, w, 3)
+    uint8`` whose unknown texels are already nearest-filled: the ``n`` candidate fills of
+    ``offset_fill.fill_candidates`` (RGB in [0, 1]; ``search`` as there), their evidence,
+    their source distances (over ``DISTANCE_SCALE``, at most 1), then the hole mask."""
+    fills, evidence, distance = fill_candidates(crop, known, hole, search=search)
+    n = len(fills)
+    return np.concatenate([fills.transpose(1, 2, 0, 3).reshape(*hole.shape, 3 * n).astype(np.float32) / 255.0,
+                           evidence.transpose(1, 2, 0), np.minimum(distance / DISTANCE_SCALE, 1).transpose(1, 2, 0),
+                           hole[..., None].astype(np.float32)], axis=-1)
 
 
 def _fsr(image: np.ndarray, known: np.ndarray, block: int = 16) -> np.ndarray:

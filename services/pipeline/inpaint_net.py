@@ -1,11 +1,17 @@
 """The learned inpainting with the ONNX network, panel by panel.
 
 Each panel's bounding box is prepared as in training (holes and everything outside the panel
-filled from the panel's nearest known texel, then the two candidate fills and the hole mask:
-``inpaint.network_input``). The network says per texel how to blend the candidates
-(``alpha``, the weight of the copy); it runs at the working resolution it was trained
-for (atlases larger than 512 at half size), while the candidates and the blend stay at full
-resolution, so a copied pattern keeps its sharpness. Only the hole texels are written back.
+filled from the panel's nearest known texel, then the candidate fills, their evidence and source
+distances, and the hole mask: ``inpaint.network_input``). The network weighs the candidates per texel; it runs at
+the working resolution it was trained for (atlases larger than 512 at half size), while the
+candidates and the blend stay at full resolution, so a copied pattern keeps its sharpness.
+Only the hole texels are written back.
+
+The network's weights are calibrated before the blend: the first candidate, the classical
+``offset`` fill, counts ``PRIOR`` times more, and the weights are sharpened to the power
+``SHARPNESS`` (chosen on validation atlases, never on the test split): the network is trained
+to find the nearest candidate texel by texel, but a hole PSNR is lost most where a wrong
+copy lands on a smooth panel that the classical fill gets almost exactly right.
 """
 
 from pathlib import Path
@@ -14,8 +20,19 @@ import cv2
 import numpy as np
 
 from services.pipeline.inpaint import fill_panels, network_input
+from services.pipeline.offset_fill import COPIES, candidate_fills, refine_offset, search_offsets, shrink
 
 WORK_ATLAS = 512  # the atlas resolution the network was trained at
+PRIOR = 8.0  # weight of the classical offset fill (candidate 0) relative to the network's
+SHARPNESS = 2.0  # power the calibrated weights are raised to
+
+
+def calibrate(weights: np.ndarray) -> np.ndarray:
+    """``weights (..., n)`` with candidate 0 counted ``PRIOR`` times, sharpened, summing to 1."""
+    out = weights.astype(np.float32).copy()
+    out[..., 0] *= PRIOR
+    out = np.power(out / out.max(axis=-1, keepdims=True), SHARPNESS)
+    return out / out.sum(axis=-1, keepdims=True)
 
 
 class InpaintModel:
@@ -29,26 +46,34 @@ class InpaintModel:
         self.session = ort.InferenceSession(str(path), options, providers=["CPUExecutionProvider"])
 
     def weights(self, x: np.ndarray) -> np.ndarray:
-        """``alpha (h, w)`` for a network input ``(h, w, 7)``."""
+        """``weights (h, w, n)`` for a network input ``(h, w, 5n + 1)``."""
         h, w = x.shape[:2]
         padded = np.pad(x, ((0, -h % 8), (0, -w % 8), (0, 0)), mode="edge")  # the network halves the size 3 times
-        alpha = self.session.run(None, {"input": np.ascontiguousarray(padded.transpose(2, 0, 1)[None])})[0]
-        return alpha[0, 0, :h, :w]
+        out = self.session.run(None, {"input": np.ascontiguousarray(padded.transpose(2, 0, 1)[None])})[0]
+        return out[0, :, :h, :w].transpose(1, 2, 0)
 
     def fill(self, crop: np.ndarray, hole: np.ndarray, known: np.ndarray, factor: int = 1) -> np.ndarray:
-        """Fill one nearest-filled crop ``(h, w, 3) uint8``; the network sees it shrunk by ``factor``."""
-        x = network_input(crop, hole, known)
+        """Fill one nearest-filled crop ``(h, w, 3) uint8``. The network sees it shrunk by
+        ``factor``, with the candidates searched and scored there; the candidates it weighs
+        are made at full size along the same offsets, refined."""
         h, w = hole.shape
+        out = crop.copy()
         if factor == 1:
-            alpha = self.weights(x)
+            x = network_input(crop, hole, known)
+            n = (x.shape[-1] - 1) // 5
+            weights, fills = self.weights(x)[hole], x[hole][:, : 3 * n].reshape(-1, n, 3)
         else:
-            size = (max(1, w // factor), max(1, h // factor))
-            small = np.dstack([cv2.resize(x[..., c : c + 3], size, interpolation=cv2.INTER_AREA) for c in (0, 3)]
-                              + [cv2.resize(x[..., 6], size, interpolation=cv2.INTER_AREA) > 0])  # any hole: a hole
-            small = small.astype(np.float32)
-            alpha = cv2.resize(self.weights(small), (w, h), interpolation=cv2.INTER_LINEAR)
-        out = alpha[..., None] * x[..., :3] + (1 - alpha[..., None]) * x[..., 3:6]
-        return np.clip(out * 255.0 + 0.5, 0, 255).astype(np.uint8)
+            small, small_known, small_hole = shrink(crop, known, hole, factor)
+            small_known &= ~small_hole
+            offsets, trusted = search_offsets(small, small_known, small_hole, COPIES)
+            weights = self.weights(network_input(small, small_hole, small_known, (offsets, trusted)))
+            n = weights.shape[-1]
+            weights = cv2.resize(weights, (w, h), interpolation=cv2.INTER_LINEAR).reshape(h, w, n)[hole]
+            offsets = [refine_offset(crop, known, (a * factor, b * factor), factor - 1) for a, b in offsets]
+            fills = candidate_fills(crop, known, hole, offsets, trusted)[0][:, hole].transpose(1, 0, 2) / np.float32(255)
+        blended = (calibrate(weights)[..., None] * fills).sum(axis=1)  # hole texels only
+        out[hole] = np.clip(blended * 255.0 + 0.5, 0, 255).astype(np.uint8)
+        return out
 
     def inpaint(self, atlas: np.ndarray, holes: np.ndarray, panel: np.ndarray) -> np.ndarray:
         """Fill ``holes (s, s) bool`` of ``atlas (s, s, 3) uint8``; other texels unchanged."""

@@ -9,7 +9,8 @@ with FFT correlations, and every hole texel takes the colour of the nearest know
 ``+d`` or ``-d``. Where the texture does not repeat (noise, a print) the match is poor, and
 where the copy, tried on a ring of known texels around the hole, does worse than diffusion
 (a gradient, shading), the hole is left to Navier-Stokes. ``fill_candidates`` gives the
-inpainting network both fills to choose from per texel.
+inpainting network fills to choose from per texel: Navier-Stokes and the copies along several
+offsets, each with the evidence of how well it would do there.
 
 Offsets are ``(dy, dx)`` in texels of the crop, rows down and columns right.
 """
@@ -20,6 +21,7 @@ import numpy as np
 ESTIMATE_SIDE = 320  # offsets are searched on the crop shrunk to at most this side, then refined
 MIN_SHIFT = 6  # texels at the search resolution: shorter shifts match any smooth texture
 MAX_RATIO = 0.25  # best match error over that of unrelated texels above which we do not copy
+COPIES = 4  # copies along different offsets among the inpainting network's candidates
 
 
 def _correlate(fa: np.ndarray, fb: np.ndarray) -> np.ndarray:
@@ -70,14 +72,11 @@ def _shift_error(image: np.ndarray, known: np.ndarray, dy: int, dx: int, step: i
     return float((diff**2).mean() / 255.0**2)
 
 
-def best_offset(image: np.ndarray, known: np.ndarray, hole: np.ndarray, candidates: int = 8) -> tuple[tuple[int, int], float] | None:
-    """The offset ``(dy, dx)`` under which the known texels repeat best, and its match error
-    relative to that of unrelated texels (0 perfect, about 1 no repetition); None when no
-    offset overlaps enough of the known texels and reaches enough of the hole.
-
-    Of the offsets that match about as well as the best (a plain area matches under every
-    shift), the shortest wins: the nearest repeat is the likeliest to continue into the hole.
-    """
+def _offset_minima(image: np.ndarray, known: np.ndarray, hole: np.ndarray
+                   ) -> tuple[np.ndarray, np.ndarray, np.ndarray, float] | None:
+    """The local minima of the match error over usable offsets: ``offsets (n, 2) int``,
+    their ``errors (n,)`` and ``lengths (n,)``, and the error of unrelated texels; None when
+    no offset overlaps enough of the known texels and reaches enough of the hole."""
     if not known.any() or not hole.any():
         return None
     error, pairs, reach = match_errors(image, known, hole)
@@ -92,24 +91,59 @@ def best_offset(image: np.ndarray, known: np.ndarray, hole: np.ndarray, candidat
     score = np.where(usable, error, np.inf).astype(np.float32)
     minima = usable & (score <= cv2.erode(score, np.ones((5, 5), np.uint8)))
     ys, xs = np.nonzero(minima)
-    values, lengths = score[ys, xs], np.hypot(dy[ys], dx[xs])
+    return (np.column_stack([dy[ys], dx[xs]]), score[ys, xs].astype(np.float64),
+            np.hypot(dy[ys], dx[xs]), unrelated)
+
+
+def best_offset(image: np.ndarray, known: np.ndarray, hole: np.ndarray) -> tuple[tuple[int, int], float] | None:
+    """The offset ``(dy, dx)`` under which the known texels repeat best, and its match error
+    relative to that of unrelated texels (0 perfect, about 1 no repetition); None when no
+    offset overlaps enough of the known texels and reaches enough of the hole.
+
+    Of the offsets that match about as well as the best (a plain area matches under every
+    shift), the shortest wins: the nearest repeat is the likeliest to continue into the hole.
+    """
+    found = _offset_minima(image, known, hole)
+    if found is None:
+        return None
+    offsets, values, lengths, unrelated = found
+    j = _shortest_near_best(values, lengths, unrelated)
+    return (int(offsets[j, 0]), int(offsets[j, 1])), float(values[j]) / unrelated
+
+
+def _shortest_near_best(values: np.ndarray, lengths: np.ndarray, unrelated: float) -> int:
     near = values <= values.min() + 0.02 * unrelated + 1e-5
-    j = np.lexsort((np.where(near, lengths, values), ~near))[0]  # the shortest of the near-best
-    return (int(dy[ys[j]]), int(dx[xs[j]])), float(values[j]) / unrelated
+    return int(np.lexsort((np.where(near, lengths, values), ~near))[0])
+
+
+def shrink(image: np.ndarray, known: np.ndarray, hole: np.ndarray, factor: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The crop, its known texels and its hole, ``factor`` times smaller (a texel with any
+    hole in it is a hole)."""
+    if factor == 1:
+        return image, known, hole
+    h, w = hole.shape
+    size = (max(1, w // factor), max(1, h // factor))
+    return (cv2.resize(image, size, interpolation=cv2.INTER_AREA),
+            cv2.resize(known.astype(np.uint8), size, interpolation=cv2.INTER_NEAREST) > 0,
+            cv2.resize(hole.astype(np.uint8), size, interpolation=cv2.INTER_AREA) > 0)
 
 
 def refine_offset(image: np.ndarray, known: np.ndarray, offset: tuple[int, int], radius: int) -> tuple[int, int]:
     """The offset within ``radius`` texels of ``offset`` with the least match error."""
     shifts = [(offset[0] + a, offset[1] + b) for a in range(-radius, radius + 1) for b in range(-radius, radius + 1)]
-    return min(shifts, key=lambda d: _shift_error(image, known, *d))
+    # nearest the scaled offset among equals: the sparse sampling can tie a wrong shift (on
+    # squares of an even side, rows 2i and 2i + 1 always match)
+    return min(shifts, key=lambda d: (_shift_error(image, known, *d), abs(d[0] - offset[0]) + abs(d[1] - offset[1])))
 
 
-def copy_along(image: np.ndarray, known: np.ndarray, hole: np.ndarray, offset: tuple[int, int]) -> tuple[np.ndarray, np.ndarray]:
+def copy_along(image: np.ndarray, known: np.ndarray, hole: np.ndarray, offset: tuple[int, int]
+               ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Every hole texel ``p`` takes the colour of the nearest known texel ``p + k * offset``
-    (``k`` = 1, -1, 2, -2, ...) inside the crop. Returns the image and the hole texels that
-    no such texel reaches."""
+    (``k`` = 1, -1, 2, -2, ...) inside the crop. Returns the image, the hole texels that no
+    such texel reaches, and ``|k| (h, w) int32`` of the texels reached (0 elsewhere)."""
     out = image.copy()
     h, w = hole.shape
+    steps = np.zeros((h, w), np.int32)
     ys, xs = np.nonzero(hole & ~known)
     dy, dx = offset
     k = 1
@@ -119,11 +153,12 @@ def copy_along(image: np.ndarray, known: np.ndarray, hole: np.ndarray, offset: t
             ok = (sy >= 0) & (sy < h) & (sx >= 0) & (sx < w)
             ok[ok] = known[sy[ok], sx[ok]]
             out[ys[ok], xs[ok]] = image[sy[ok], sx[ok]]
+            steps[ys[ok], xs[ok]] = k
             ys, xs = ys[~ok], xs[~ok]
         k += 1
     left = np.zeros_like(hole)
     left[ys, xs] = True
-    return out, left
+    return out, left, steps
 
 
 def ring_errors(image: np.ndarray, known: np.ndarray, hole: np.ndarray, offset: tuple[int, int],
@@ -131,7 +166,7 @@ def ring_errors(image: np.ndarray, known: np.ndarray, hole: np.ndarray, offset: 
     """Mean squared error of the copy and of Navier-Stokes on a ring of known texels around
     the hole, each filled as if it were part of the hole: which fill to trust here."""
     band = cv2.dilate(hole.astype(np.uint8), np.ones((2 * ring + 1, 2 * ring + 1), np.uint8)).astype(bool) & known
-    copied, missed = copy_along(image, known & ~band, hole | band, offset)
+    copied, missed, _ = copy_along(image, known & ~band, hole | band, offset)
     diffused = cv2.inpaint(image, (hole | band).astype(np.uint8), 3, cv2.INPAINT_NS)
     scored = band & ~missed
     if scored.sum() < 0.5 * band.sum():
@@ -141,34 +176,47 @@ def ring_errors(image: np.ndarray, known: np.ndarray, hole: np.ndarray, offset: 
             float(((diffused[scored] - truth) ** 2).mean()))
 
 
-def find_offset(image: np.ndarray, known: np.ndarray, hole: np.ndarray, max_ratio: float = MAX_RATIO,
-                check_ring: bool = True) -> tuple[int, int] | None:
-    """The offset to copy the hole from, or None where copying should not be trusted.
+def search_offsets(image: np.ndarray, known: np.ndarray, hole: np.ndarray, count: int = 1,
+                   max_ratio: float = MAX_RATIO) -> tuple[list[tuple[int, int]], bool]:
+    """Up to ``count`` offsets to copy the hole from, and whether the first can be trusted.
 
-    Searched (and, with ``check_ring``, the copy checked against Navier-Stokes on a ring of
-    known texels) on the crop shrunk to at most ``ESTIMATE_SIDE``, then refined at full
-    resolution. None where the texture does not repeat (best match worse than ``max_ratio``)
-    or diffusion does better on the ring.
+    The first is that of :func:`best_offset`, the others follow by match error (shorter
+    first among equal ones), one of each ``d`` / ``-d`` pair (the copy goes both ways).
+    Searched (and the first copy checked against Navier-Stokes on a ring of known texels) on
+    the crop shrunk to at most ``ESTIMATE_SIDE``, then refined at full resolution. The first
+    is not trusted where the texture does not repeat (its match worse than ``max_ratio``) or
+    diffusion does better on the ring.
     """
     h, w = hole.shape
     factor = max(1, int(np.ceil(max(h, w) / ESTIMATE_SIDE)))
-    small, small_known, small_hole = image, known, hole
+    small, small_known, small_hole = shrink(image, known, hole, factor)
+    found = _offset_minima(small, small_known, small_hole)
+    if found is None:
+        return [], False
+    offsets, values, lengths, unrelated = found
+    first = _shortest_near_best(values, lengths, unrelated)
+    out: list[tuple[int, int]] = []
+    for j in np.concatenate([[first], np.lexsort((lengths, np.round(values, 5)))]):
+        d = (int(offsets[j, 0]), int(offsets[j, 1]))
+        if d not in out and (-d[0], -d[1]) not in out:
+            out.append(d)
+        if len(out) == count:
+            break
+    trusted = values[first] / unrelated <= max_ratio
+    if trusted:
+        copy_error, diffusion_error = ring_errors(small, small_known, small_hole, out[0])
+        trusted = copy_error < diffusion_error
     if factor > 1:
-        size = (max(1, w // factor), max(1, h // factor))
-        small = cv2.resize(image, size, interpolation=cv2.INTER_AREA)
-        small_known = cv2.resize(known.astype(np.uint8), size, interpolation=cv2.INTER_NEAREST) > 0
-        small_hole = cv2.resize(hole.astype(np.uint8), size, interpolation=cv2.INTER_AREA) > 0
-    found = best_offset(small, small_known, small_hole)
-    if found is None or found[1] > max_ratio:
-        return None
-    if check_ring:
-        copy_error, diffusion_error = ring_errors(small, small_known, small_hole, found[0])
-        if copy_error >= diffusion_error:
-            return None
-    offset = found[0]
-    if factor > 1:
-        offset = refine_offset(image, known, (offset[0] * factor, offset[1] * factor), factor - 1)
-    return offset
+        out = [refine_offset(image, known, (a * factor, b * factor), factor - 1) for a, b in out]
+    return out, bool(trusted)
+
+
+def find_offset(image: np.ndarray, known: np.ndarray, hole: np.ndarray, max_ratio: float = MAX_RATIO
+                ) -> tuple[int, int] | None:
+    """The offset to copy the hole from, or None where copying should not be trusted
+    (:func:`search_offsets`)."""
+    offsets, trusted = search_offsets(image, known, hole, 1, max_ratio)
+    return offsets[0] if trusted else None
 
 
 def offset_fill(image: np.ndarray, known: np.ndarray, hole: np.ndarray, max_ratio: float = MAX_RATIO) -> np.ndarray:
@@ -178,23 +226,113 @@ def offset_fill(image: np.ndarray, known: np.ndarray, hole: np.ndarray, max_rati
     colours around it). Where :func:`find_offset` finds no trustworthy offset, and for
     texels no copy reaches, Navier-Stokes fills.
     """
-    offset = find_offset(image, known, hole, max_ratio)
+    return _fill_along(image, known, hole, find_offset(image, known, hole, max_ratio))[0]
+
+
+def _fill_along(image: np.ndarray, known: np.ndarray, hole: np.ndarray, offset: tuple[int, int] | None
+                ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The copy along ``offset`` with Navier-Stokes where it does not reach (everywhere for
+    None), the texels diffused and the copy's steps (:func:`copy_along`)."""
     if offset is None:
-        return cv2.inpaint(image, hole.astype(np.uint8), 3, cv2.INPAINT_NS)
-    out, left = copy_along(image, known, hole, offset)
+        return cv2.inpaint(image, hole.astype(np.uint8), 3, cv2.INPAINT_NS), hole, np.zeros(hole.shape, np.int32)
+    out, left, steps = copy_along(image, known, hole, offset)
     if left.any():
         out = cv2.inpaint(out, left.astype(np.uint8), 3, cv2.INPAINT_NS)
+    return out, left, steps
+
+
+def _distance(depth: np.ndarray, left: np.ndarray, steps: np.ndarray, offset: tuple[int, int] | None) -> np.ndarray:
+    """How far each hole texel's colour comes from in texels: ``steps`` times the offset's
+    length where copied, the ``depth`` into the hole where diffused."""
+    if offset is None:
+        return depth
+    return np.where(left, depth, steps * float(np.hypot(*offset))).astype(np.float32)
+
+
+def spread(values: np.ndarray, mask: np.ndarray, sigma: float = 3.0) -> np.ndarray:
+    """``values (h, w)`` known where ``mask``, averaged around every texel with a Gaussian of
+    ``sigma`` (normalised convolution), then 4 and 16 times wider where nothing is that near:
+    the nearest evidence, everywhere ``(h, w) float32``. The wide blurs run shrunk (a wide
+    Gaussian is smooth, and at full size it costs milliseconds a panel)."""
+    h, w = values.shape
+    out = np.full(values.shape, np.nan, np.float32)
+    weight = mask.astype(np.float32)
+    weighted = values.astype(np.float32) * weight
+    for scale in (1, 4, 16):
+        size = (max(1, w // scale), max(1, h // scale))
+        num, den = (cv2.GaussianBlur(cv2.resize(a, size, interpolation=cv2.INTER_AREA), (0, 0), sigma)
+                    for a in (weighted, weight))
+        if scale > 1:
+            num, den = (cv2.resize(a, (w, h), interpolation=cv2.INTER_LINEAR) for a in (num, den))
+        ok = np.isnan(out) & (den > 1e-3)
+        out[ok] = num[ok] / den[ok]
+    rest = np.isnan(out)
+    out[rest] = out[~rest].max() if (~rest).any() else 1.0
     return out
 
 
-def fill_candidates(image: np.ndarray, known: np.ndarray, hole: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """The two fills the inpainting network blends, each ``(h, w, 3) uint8``: the copy along
-    the best offset however well it matches (Navier-Stokes where none exists or reaches),
-    and Navier-Stokes."""
-    diffused = cv2.inpaint(image, hole.astype(np.uint8), 3, cv2.INPAINT_NS)
-    offset = find_offset(image, known, hole, max_ratio=np.inf, check_ring=False)
-    if offset is None:
-        return diffused, diffused
-    copied, left = copy_along(image, known, hole, offset)
-    copied[left] = diffused[left]
-    return copied, diffused
+def shift_errors(image: np.ndarray, known: np.ndarray, offset: tuple[int, int]) -> tuple[np.ndarray, np.ndarray]:
+    """Root mean squared colour difference in [0, 1] between each known texel ``p`` and the
+    known texels ``p + offset`` and ``p - offset`` ``(h, w) float32``, and where it is
+    defined ``(h, w) bool``: where the texture repeats under this offset."""
+    h, w = known.shape
+    colour = image.astype(np.float32) / 255.0
+    total, count = np.zeros((h, w), np.float32), np.zeros((h, w), np.float32)
+    for sign in (1, -1):
+        dy, dx = sign * offset[0], sign * offset[1]
+        shift = np.float32([[1, 0, -dx], [0, 1, -dy]])  # out(p) = in(p + offset)
+        moved = cv2.warpAffine(colour, shift, (w, h), flags=cv2.INTER_NEAREST)
+        both = known & (cv2.warpAffine(known.astype(np.uint8), shift, (w, h), flags=cv2.INTER_NEAREST) > 0)
+        total += ((colour - moved) ** 2).mean(axis=-1) * both
+        count += both
+    return np.sqrt(total / np.maximum(count, 1)), count > 0
+
+
+def diffusion_errors(image: np.ndarray, known: np.ndarray, hole: np.ndarray, ring: int = 4) -> tuple[np.ndarray, np.ndarray]:
+    """Root mean squared error in [0, 1] of Navier-Stokes on a ring of known texels around the
+    hole, filled as if it were part of it ``(h, w) float32``, and the ring ``(h, w) bool``."""
+    band = cv2.dilate(hole.astype(np.uint8), np.ones((2 * ring + 1, 2 * ring + 1), np.uint8)).astype(bool) & known
+    diffused = cv2.inpaint(image, (hole | band).astype(np.uint8), 3, cv2.INPAINT_NS)
+    error = ((diffused.astype(np.float32) - image.astype(np.float32)) ** 2).mean(axis=-1)
+    return np.sqrt(error) / 255.0, band
+
+
+def candidate_fills(image: np.ndarray, known: np.ndarray, hole: np.ndarray, offsets: list[tuple[int, int]],
+                    trusted: bool, copies: int = COPIES) -> tuple[np.ndarray, np.ndarray]:
+    """The fills of :func:`fill_candidates` for the ``offsets`` and ``trusted`` of
+    :func:`search_offsets`, and their source distances."""
+    depth = cv2.distanceTransform(hole.astype(np.uint8), cv2.DIST_L2, 3)
+    diffused = _fill_along(image, known, hole, None)[0]
+    fills, distance = [diffused], [depth]
+    for d in offsets[:copies]:
+        copied, left, steps = copy_along(image, known, hole, d)
+        copied[left] = diffused[left]
+        fills.append(copied)
+        distance.append(_distance(depth, left, steps, d))
+    fills += fills[-1:] * (1 + copies - len(fills))
+    distance += distance[-1:] * (1 + copies - len(distance))
+    chosen = offsets[0] if trusted else None
+    first, left, steps = _fill_along(image, known, hole, chosen)
+    return np.stack([first, *fills]), np.stack([_distance(depth, left, steps, chosen), *distance])
+
+
+def fill_candidates(image: np.ndarray, known: np.ndarray, hole: np.ndarray, copies: int = COPIES,
+                    search: tuple[list[tuple[int, int]], bool] | None = None
+                    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The fills the inpainting network chooses from, with the evidence for each.
+
+    ``fills (2 + copies, h, w, 3) uint8``: :func:`offset_fill`'s, Navier-Stokes, then the
+    copies along the offsets of :func:`search_offsets` (or of ``search``, its result when
+    already known; Navier-Stokes where a copy does not reach; the last fill repeated when
+    fewer offsets exist). ``evidence (2 + copies, h, w) float32``: how badly each would have
+    done near each texel, spread from where it can be measured (:func:`diffusion_errors`,
+    :func:`shift_errors`). ``distance (2 + copies, h, w) float32``: how far in texels each
+    hole texel's colour comes from (a copy from a far repeat drifts when the period is not a
+    whole number of texels; diffusion blurs deep in a hole).
+    """
+    offsets, trusted = search if search is not None else search_offsets(image, known, hole, copies)
+    fills, distance = candidate_fills(image, known, hole, offsets, trusted, copies)
+    diffusion = spread(*diffusion_errors(image, known, hole))
+    evidence = [diffusion] + [spread(*shift_errors(image, known, d)) for d in offsets[:copies]]
+    evidence += evidence[-1:] * (1 + copies - len(evidence))
+    return fills, np.stack([evidence[1] if trusted else diffusion, *evidence]), distance

@@ -59,3 +59,29 @@ def test_without_a_landmark_model_or_with_a_bad_method(photos, digitizer):
         lm[:, 3] = 0
     with pytest.raises(DigitizeError, match="usable landmarks"):
         digitizer.from_prediction(sample["image"], pred, options=DigitizeOptions(atlas_size=256))
+
+
+def test_the_network_fills_when_asked_for_and_auto_stays_offset(photos, tmp_path):
+    """With an inpainting network loaded, ``auto`` is still the classical offset fill; asked
+    for by name, the network fills the same holes and keeps every seen texel."""
+    import torch
+
+    from services.factory.inpaint_net import InpaintNet
+    from services.factory.train_inpaint import export_onnx
+
+    torch.manual_seed(0)
+    export_onnx(InpaintNet(width=8), tmp_path / "inpaint.onnx")
+    with_network = Digitizer(landmark_model=None, inpaint_model=tmp_path / "inpaint.onnx")
+    classical = Digitizer(landmark_model=None, inpaint_model=None)
+    sample = photos[0]
+    runs = {name: d.from_prediction(sample["image"], truth(sample), options=DigitizeOptions(atlas_size=512, inpaint=m))
+            for name, d, m in (("auto", with_network, "auto"), ("offset", classical, "offset"),
+                               ("network", with_network, "network"))}
+    for g, r in runs["network"].garments.items():
+        assert np.array_equal(runs["auto"].garments[g].atlas, runs["offset"].garments[g].atlas)
+        assert np.array_equal(r.source, runs["offset"].garments[g].source)
+        seen = r.source == codes.SEEN
+        assert np.array_equal(r.atlas[seen], r.raw_atlas[seen])
+        assert not np.array_equal(r.atlas, runs["offset"].garments[g].atlas)  # an untrained network blends
+    with pytest.raises(DigitizeError, match="needs models/inpaint.onnx"):
+        classical.from_prediction(sample["image"], truth(sample), options=DigitizeOptions(inpaint="network"))

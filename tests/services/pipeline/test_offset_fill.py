@@ -2,7 +2,16 @@ import cv2
 import numpy as np
 import pytest
 
-from services.pipeline.offset_fill import best_offset, copy_along, match_errors, offset_fill
+from services.pipeline.offset_fill import (
+    best_offset,
+    copy_along,
+    fill_candidates,
+    match_errors,
+    offset_fill,
+    search_offsets,
+    shift_errors,
+    spread,
+)
 
 
 def checks(shape=(150, 170), period=14, seed=0) -> np.ndarray:
@@ -90,8 +99,60 @@ def test_copy_along_takes_the_nearest_repeat_and_reports_what_it_cannot_reach():
     hole[0, [0, 5, 6]] = True
     known = ~hole
     known[0, 3] = False  # 0 can reach only 3 (unknown) and 6 (a hole), then 9
-    out, left = copy_along(image, known, hole, (0, 3))
+    out, left, steps = copy_along(image, known, hole, (0, 3))
     assert out[0, [0, 5, 6], 0].tolist() == [90, 80, 90]  # 5 <- 8 (+3) before 2 (-3); 6 <- 9
+    assert steps[0, [0, 5, 6]].tolist() == [3, 1, 1] and steps[~hole].max() == 0
     assert not left.any()
-    out, left = copy_along(image, known, hole, (0, 20))
+    out, left, _ = copy_along(image, known, hole, (0, 20))
     assert left[0, [0, 5, 6]].all()
+
+
+def test_searched_offsets_start_with_the_best_and_hold_one_of_each_opposite_pair():
+    image = checks()
+    hole = blob_hole(image.shape[:2], (80, 70), 25)
+    offsets, trusted = search_offsets(image, ~hole, hole, 5)
+    assert len(offsets) == 5 and trusted
+    assert offsets[0] == best_offset(image, ~hole, hole)[0]
+    assert len(set(offsets) | {(-a, -b) for a, b in offsets}) == 10
+
+
+def test_shift_errors_are_zero_where_the_texture_repeats_under_the_offset():
+    image = checks(period=14)
+    known = np.ones(image.shape[:2], bool)
+    known[:, 120:] = False  # no partner texel: undefined, not zero
+    right, defined = shift_errors(image, known, (0, 14))
+    wrong, _ = shift_errors(image, known, (0, 7))
+    assert defined[:, :120].all() and not defined[:, 120:].any()
+    assert right[defined].max() == 0
+    assert wrong[defined].mean() > 0.3
+
+
+def test_spread_takes_the_nearest_evidence_and_keeps_a_constant():
+    values = np.zeros((60, 200), np.float32)
+    mask = np.zeros((60, 200), bool)
+    mask[:, :20], mask[:, 180:] = True, True
+    values[:, :20], values[:, 180:] = 0.1, 0.5
+    out = spread(values, mask)
+    assert out.shape == values.shape and np.isfinite(out).all()
+    assert np.allclose(out[:, :15], 0.1, atol=1e-5) and np.allclose(out[:, 185:], 0.5, atol=1e-5)
+    assert out[:, 40].mean() < out[:, 160].mean()  # each side nearer its own evidence
+    assert np.allclose(spread(np.full((30, 30), 0.2, np.float32), np.ones((30, 30), bool)), 0.2)
+
+
+def test_fill_candidates_are_offset_diffusion_then_copies_with_their_evidence():
+    image = checks()
+    hole = blob_hole(image.shape[:2], (80, 70), 25)
+    damaged = image.copy()
+    damaged[hole] = 0
+    fills, evidence, distance = fill_candidates(damaged, ~hole, hole, copies=3)
+    assert fills.shape == (5, *image.shape) and fills.dtype == np.uint8
+    assert evidence.shape == distance.shape == (5, *hole.shape) and evidence.dtype == np.float32
+    assert np.array_equal(fills[0], offset_fill(damaged, ~hole, hole))
+    assert np.array_equal(fills[1], cv2.inpaint(damaged, hole.astype(np.uint8), 3, cv2.INPAINT_NS))
+    assert np.array_equal(fills[2], image)  # the copy along the period is exact
+    for f in fills:
+        assert np.array_equal(f[~hole], damaged[~hole])
+    assert evidence[2][hole].max() < 1e-6 < evidence[1][hole].mean()  # and its evidence says so
+    depth = cv2.distanceTransform(hole.astype(np.uint8), cv2.DIST_L2, 3)
+    assert np.array_equal(distance[1], depth) and distance[1].max() > 20  # the centre is far from any known texel
+    assert (distance[2][hole] > 0).all() and (distance[2][~hole] == 0).all()
