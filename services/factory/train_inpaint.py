@@ -124,6 +124,7 @@ def collate(batch):
 
 
 CHUNK = 64  # atlases (of CROPS_PER_ATLAS crops) per cache file
+CROP_FORMAT = 1  # bumped whenever network_input changes: cached crops of another format are not reused
 
 
 def load_bank(path: Path) -> dict[GarmentType, np.ndarray]:
@@ -154,7 +155,7 @@ def cache_crops(data: Path, split: str, bank_path: Path, seed: int, count: int, 
     """``count`` training crops (rounded up to whole chunks) with holes from the bank at
     ``bank_path``, made once by ``workers`` processes into ``work/crops-*.npz`` and loaded as
     uint8 tensors."""
-    chunks = [(str(data), split, bank_path, seed, c, work / f"crops-{seed}-{c:04d}.npz")
+    chunks = [(str(data), split, bank_path, seed, c, work / f"crops-v{CROP_FORMAT}-{seed}-{c:04d}.npz")
               for c in range(-(-count // (CHUNK * CROPS_PER_ATLAS)))]
     todo = [c for c in chunks if not c[-1].exists()]
     if todo:
