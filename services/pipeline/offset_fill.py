@@ -9,8 +9,8 @@ with FFT correlations, and every hole texel takes the colour of the nearest know
 ``+d`` or ``-d``. Where the texture does not repeat (noise, a print) the match is poor, and
 where the copy, tried on a ring of known texels around the hole, does worse than diffusion
 (a gradient, shading), the hole is left to Navier-Stokes. ``fill_candidates`` gives the
-inpainting network fills to choose from per texel: Navier-Stokes and the copies along several
-offsets, each with the evidence of how well it would do there.
+inpainting network fills to choose from per texel: this module's own fill, Navier-Stokes and
+the copies along several offsets, each with the evidence of how well it would do there.
 
 Offsets are ``(dy, dx)`` in texels of the crop, rows down and columns right.
 """
