@@ -226,26 +226,20 @@ def offset_fill(image: np.ndarray, known: np.ndarray, hole: np.ndarray, max_rati
     colours around it). Where :func:`find_offset` finds no trustworthy offset, and for
     texels no copy reaches, Navier-Stokes fills.
     """
-    return _fill_along(image, known, hole, find_offset(image, known, hole, max_ratio))[0]
-
-
-def _fill_along(image: np.ndarray, known: np.ndarray, hole: np.ndarray, offset: tuple[int, int] | None
-                ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """The copy along ``offset`` with Navier-Stokes where it does not reach (everywhere for
-    None), the texels diffused and the copy's steps (:func:`copy_along`)."""
+    offset = find_offset(image, known, hole, max_ratio)
     if offset is None:
-        return cv2.inpaint(image, hole.astype(np.uint8), 3, cv2.INPAINT_NS), hole, np.zeros(hole.shape, np.int32)
-    out, left, steps = copy_along(image, known, hole, offset)
-    if left.any():
-        out = cv2.inpaint(out, left.astype(np.uint8), 3, cv2.INPAINT_NS)
-    return out, left, steps
+        return cv2.inpaint(image, hole.astype(np.uint8), 3, cv2.INPAINT_NS)
+    return _diffuse_rest(*copy_along(image, known, hole, offset)[:2])
 
 
-def _distance(depth: np.ndarray, left: np.ndarray, steps: np.ndarray, offset: tuple[int, int] | None) -> np.ndarray:
+def _diffuse_rest(copied: np.ndarray, left: np.ndarray) -> np.ndarray:
+    """A copy with Navier-Stokes on the texels ``left`` that it did not reach."""
+    return cv2.inpaint(copied, left.astype(np.uint8), 3, cv2.INPAINT_NS) if left.any() else copied
+
+
+def _distance(depth: np.ndarray, left: np.ndarray, steps: np.ndarray, offset: tuple[int, int]) -> np.ndarray:
     """How far each hole texel's colour comes from in texels: ``steps`` times the offset's
     length where copied, the ``depth`` into the hole where diffused."""
-    if offset is None:
-        return depth
     return np.where(left, depth, steps * float(np.hypot(*offset))).astype(np.float32)
 
 
@@ -302,18 +296,19 @@ def candidate_fills(image: np.ndarray, known: np.ndarray, hole: np.ndarray, offs
     """The fills of :func:`fill_candidates` for the ``offsets`` and ``trusted`` of
     :func:`search_offsets`, and their source distances."""
     depth = cv2.distanceTransform(hole.astype(np.uint8), cv2.DIST_L2, 3)
-    diffused = _fill_along(image, known, hole, None)[0]
+    diffused = cv2.inpaint(image, hole.astype(np.uint8), 3, cv2.INPAINT_NS)
+    first, far = diffused, depth  # the offset fill: Navier-Stokes unless the first copy is trusted
     fills, distance = [diffused], [depth]
     for d in offsets[:copies]:
         copied, left, steps = copy_along(image, known, hole, d)
+        distance.append(_distance(depth, left, steps, d))
+        if trusted and len(fills) == 1:
+            first, far = _diffuse_rest(copied.copy(), left), distance[-1]
         copied[left] = diffused[left]
         fills.append(copied)
-        distance.append(_distance(depth, left, steps, d))
     fills += fills[-1:] * (1 + copies - len(fills))
     distance += distance[-1:] * (1 + copies - len(distance))
-    chosen = offsets[0] if trusted else None
-    first, left, steps = _fill_along(image, known, hole, chosen)
-    return np.stack([first, *fills]), np.stack([_distance(depth, left, steps, chosen), *distance])
+    return np.stack([first, *fills]), np.stack([far, *distance])
 
 
 def fill_candidates(image: np.ndarray, known: np.ndarray, hole: np.ndarray, copies: int = COPIES,
