@@ -5,6 +5,7 @@ leak across the gaps between panels; known texels are never altered.
 """
 
 from collections.abc import Callable
+from concurrent.futures import ThreadPoolExecutor
 from typing import Literal
 
 import cv2
@@ -88,24 +89,35 @@ def _classical(crop: np.ndarray, hole: np.ndarray, known: np.ndarray, method: st
 
 
 def fill_panels(atlas: np.ndarray, holes: np.ndarray, panel: np.ndarray,
-                fill: Callable[[np.ndarray, np.ndarray, np.ndarray], np.ndarray]) -> np.ndarray:
+                fill: Callable[[np.ndarray, np.ndarray, np.ndarray], np.ndarray], threads: int = 1) -> np.ndarray:
     """Fill ``holes`` of ``atlas`` panel by panel with ``fill(crop, hole, known) -> filled crop``.
 
     Each panel's bounding box is handed over with the texels of other panels, the gaps and
     the holes set to the panel's nearest known colours, so a fill sees only its own panel
-    (``known``: the panel's texels outside the holes, the ones to copy from). A
-    panel with no known texel is left as it is; only hole texels are written back.
+    (``known``: the panel's texels outside the holes, the ones to copy from), and panels can
+    be filled in any order: on ``threads`` threads at once (OpenCV and ONNX Runtime release
+    the GIL). A panel with no known texel is left as it is; only hole texels are written back.
     """
-    out = atlas.copy()
+    jobs = []
     for p, rows, cols in panel_boxes(panel):
         inside = panel[rows, cols] == p
         hole = holes[rows, cols] & inside
         known = inside & ~hole
-        if not hole.any() or not known.any():
-            continue
-        filled = fill(fill_from_nearest(out[rows, cols], known), hole, known)
-        region = out[rows, cols]
-        region[hole] = filled[hole]
+        if hole.any() and known.any():
+            jobs.append((rows, cols, hole, known))
+
+    def run(job: tuple[slice, slice, np.ndarray, np.ndarray]) -> np.ndarray:
+        rows, cols, hole, known = job
+        return fill(fill_from_nearest(atlas[rows, cols], known), hole, known)
+
+    out = atlas.copy()
+    if threads > 1 and len(jobs) > 1:
+        with ThreadPoolExecutor(min(threads, len(jobs))) as pool:
+            filled = list(pool.map(run, jobs))
+    else:
+        filled = [run(job) for job in jobs]
+    for (rows, cols, hole, _), crop in zip(jobs, filled):
+        out[rows, cols][hole] = crop[hole]
     return out
 
 

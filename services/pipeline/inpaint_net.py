@@ -20,11 +20,13 @@ import cv2
 import numpy as np
 
 from services.pipeline.inpaint import fill_panels, network_input
-from services.pipeline.offset_fill import COPIES, candidate_fills, refine_offset, search_offsets, shrink
+from services.pipeline.offset_fill import (COPIES, candidate_fills, candidate_sources, refine_offsets, search_offsets,
+                                          shrink)
 
 WORK_ATLAS = 512  # the atlas resolution the network was trained at
 PRIOR = 8.0  # weight of the classical offset fill (candidate 0) relative to the network's
 SHARPNESS = 2.0  # power the calibrated weights are raised to
+MIN_WEIGHT = 0.02  # calibrated weight under which a candidate is not made at full size
 
 
 def calibrate(weights: np.ndarray) -> np.ndarray:
@@ -40,42 +42,54 @@ class InpaintModel:
         import onnxruntime as ort  # the gateway never imports this module
 
         options = ort.SessionOptions()
-        options.intra_op_num_threads = threads
+        options.intra_op_num_threads = 1  # the panels run on the threads instead: faster on 2 cores
         options.inter_op_num_threads = 1
         options.execution_mode = ort.ExecutionMode.ORT_SEQUENTIAL
         self.session = ort.InferenceSession(str(path), options, providers=["CPUExecutionProvider"])
+        self.threads = threads
 
     def weights(self, x: np.ndarray) -> np.ndarray:
         """``weights (h, w, n)`` for a network input ``(h, w, 5n + 1)``."""
-        h, w = x.shape[:2]
-        padded = np.pad(x, ((0, -h % 8), (0, -w % 8), (0, 0)), mode="edge")  # the network halves the size 3 times
-        out = self.session.run(None, {"input": np.ascontiguousarray(padded.transpose(2, 0, 1)[None])})[0]
+        h, w, c = x.shape
+        padded = np.empty((1, c, h + -h % 8, w + -w % 8), np.float32)  # the network halves the size 3 times
+        padded[0, :, :h, :w] = x.transpose(2, 0, 1)
+        padded[0, :, h:, :w] = padded[0, :, h - 1 : h, :w]  # edge padding
+        padded[0, :, :, w:] = padded[0, :, :, w - 1 : w]
+        out = self.session.run(None, {"input": padded})[0]
         return out[0, :, :h, :w].transpose(1, 2, 0)
 
     def fill(self, crop: np.ndarray, hole: np.ndarray, known: np.ndarray, factor: int = 1) -> np.ndarray:
         """Fill one nearest-filled crop ``(h, w, 3) uint8``. The network sees it shrunk by
         ``factor``, with the candidates searched and scored there; the candidates it weighs
-        are made at full size along the same offsets, refined."""
+        are made at full size along the same offsets, refined, but only those it gives at
+        least ``MIN_WEIGHT`` somewhere in the hole."""
         h, w = hole.shape
         out = crop.copy()
         if factor == 1:
             x = network_input(crop, hole, known)
             n = (x.shape[-1] - 1) // 5
-            weights, fills = self.weights(x)[hole], x[hole][:, : 3 * n].reshape(-1, n, 3)
+            weights = calibrate(self.weights(x)[hole])
+            fills = x[hole][:, : 3 * n].reshape(-1, n, 3)
         else:
             small, small_known, small_hole = shrink(crop, known, hole, factor)
             small_known &= ~small_hole
             offsets, trusted = search_offsets(small, small_known, small_hole, COPIES)
             weights = self.weights(network_input(small, small_hole, small_known, (offsets, trusted)))
             n = weights.shape[-1]
-            weights = cv2.resize(weights, (w, h), interpolation=cv2.INTER_LINEAR).reshape(h, w, n)[hole]
-            offsets = [refine_offset(crop, known, (a * factor, b * factor), factor - 1) for a, b in offsets]
-            fills = candidate_fills(crop, known, hole, offsets, trusted)[0][:, hole].transpose(1, 0, 2) / np.float32(255)
-        blended = (calibrate(weights)[..., None] * fills).sum(axis=1)  # hole texels only
+            weights = calibrate(cv2.resize(weights, (w, h), interpolation=cv2.INTER_LINEAR).reshape(h, w, n)[hole])
+            keep = weights.max(axis=0) >= MIN_WEIGHT
+            weights = weights * keep
+            weights /= weights.sum(axis=-1, keepdims=True)
+            used = [d for d, k in zip(candidate_sources(offsets, trusted), keep) if k and d is not None]
+            scaled = {d: (d[0] * factor, d[1] * factor) for d in offsets}
+            refined = dict(zip(used, refine_offsets(crop, known, [scaled[d] for d in used], factor - 1)))
+            offsets = [refined.get(d, scaled[d]) for d in offsets]
+            fills = candidate_fills(crop, known, hole, offsets, trusted, keep=keep)[0][:, hole].transpose(1, 0, 2) / np.float32(255)
+        blended = (weights[..., None] * fills).sum(axis=1)  # hole texels only
         out[hole] = np.clip(blended * 255.0 + 0.5, 0, 255).astype(np.uint8)
         return out
 
     def inpaint(self, atlas: np.ndarray, holes: np.ndarray, panel: np.ndarray) -> np.ndarray:
         """Fill ``holes (s, s) bool`` of ``atlas (s, s, 3) uint8``; other texels unchanged."""
         factor = max(1, atlas.shape[0] // WORK_ATLAS)
-        return fill_panels(atlas, holes, panel, lambda crop, hole, known: self.fill(crop, hole, known, factor))
+        return fill_panels(atlas, holes, panel, lambda crop, hole, known: self.fill(crop, hole, known, factor), self.threads)

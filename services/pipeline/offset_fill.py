@@ -22,6 +22,7 @@ ESTIMATE_SIDE = 320  # offsets are searched on the crop shrunk to at most this s
 MIN_SHIFT = 6  # texels at the search resolution: shorter shifts match any smooth texture
 MAX_RATIO = 0.25  # best match error over that of unrelated texels above which we do not copy
 COPIES = 4  # copies along different offsets among the inpainting network's candidates
+REFINE_SAMPLES = 16384  # known texels an offset's refinement compares
 
 
 def _correlate(fa: np.ndarray, fb: np.ndarray) -> np.ndarray:
@@ -57,19 +58,6 @@ def match_errors(image: np.ndarray, known: np.ndarray, hole: np.ndarray) -> tupl
         total -= 2 * _correlate(fc, fc)
     reach = _correlate(spectrum(hole.astype(np.float32)), fk)
     return np.maximum(total, 0) / np.maximum(pairs, 1.0) / 3, pairs, reach
-
-
-def _shift_error(image: np.ndarray, known: np.ndarray, dy: int, dx: int, step: int = 2) -> float:
-    """Mean squared difference between known texels ``p`` and ``p + (dy, dx)`` (every
-    ``step``-th row and column)."""
-    h, w = known.shape
-    a = (slice(max(0, -dy), h - max(0, dy), step), slice(max(0, -dx), w - max(0, dx), step))
-    b = (slice(max(0, dy), h - max(0, -dy), step), slice(max(0, dx), w - max(0, -dx), step))
-    both = known[a] & known[b]
-    if both.sum() < 16:
-        return np.inf
-    diff = image[a][both].astype(np.float32) - image[b][both].astype(np.float32)
-    return float((diff**2).mean() / 255.0**2)
 
 
 def _offset_minima(image: np.ndarray, known: np.ndarray, hole: np.ndarray
@@ -128,12 +116,31 @@ def shrink(image: np.ndarray, known: np.ndarray, hole: np.ndarray, factor: int) 
             cv2.resize(hole.astype(np.uint8), size, interpolation=cv2.INTER_AREA) > 0)
 
 
-def refine_offset(image: np.ndarray, known: np.ndarray, offset: tuple[int, int], radius: int) -> tuple[int, int]:
-    """The offset within ``radius`` texels of ``offset`` with the least match error."""
-    shifts = [(offset[0] + a, offset[1] + b) for a in range(-radius, radius + 1) for b in range(-radius, radius + 1)]
-    # nearest the scaled offset among equals: the sparse sampling can tie a wrong shift (on
-    # squares of an even side, rows 2i and 2i + 1 always match)
-    return min(shifts, key=lambda d: (_shift_error(image, known, *d), abs(d[0] - offset[0]) + abs(d[1] - offset[1])))
+def refine_offsets(image: np.ndarray, known: np.ndarray, offsets: list[tuple[int, int]], radius: int,
+                   samples: int = REFINE_SAMPLES) -> list[tuple[int, int]]:
+    """Each of ``offsets`` moved to the offset within ``radius`` texels of it under which
+    known texels best match (least mean squared difference over ``samples`` random known
+    texels ``p`` whose ``p + d`` is known too; the nearest to the given offset among equals)."""
+    h, w = known.shape
+    ys, xs = np.nonzero(known)
+    if len(ys) > samples:  # random, not every k-th: a regular sampling ties shifts on regular patterns
+        pick = np.random.default_rng(0).integers(0, len(ys), samples)
+        ys, xs = ys[pick], xs[pick]
+    flat_known, flat_colour = known.ravel(), image.reshape(-1, image.shape[-1]).astype(np.float32)
+    colour = flat_colour[ys * w + xs]
+    steps = np.arange(-radius, radius + 1)
+    ay, ax = (a.ravel() for a in np.meshgrid(steps, steps, indexing="ij"))
+    out = []
+    for dy, dx in offsets:
+        sy, sx = ys[None] + (dy + ay)[:, None], xs[None] + (dx + ax)[:, None]  # (shifts, samples)
+        index = np.clip(sy, 0, h - 1) * w + np.clip(sx, 0, w - 1)
+        ok = (sy >= 0) & (sy < h) & (sx >= 0) & (sx < w) & flat_known[index]
+        squared = ((flat_colour[index] - colour[None]) ** 2).sum(axis=-1)
+        count = ok.sum(axis=1)
+        error = np.where(count >= 16, (squared * ok).sum(axis=1) / np.maximum(count, 1), np.inf)
+        best = np.lexsort((np.abs(ay) + np.abs(ax), error))[0]
+        out.append((int(dy + ay[best]), int(dx + ax[best])))
+    return out
 
 
 def copy_along(image: np.ndarray, known: np.ndarray, hole: np.ndarray, offset: tuple[int, int]
@@ -207,7 +214,7 @@ def search_offsets(image: np.ndarray, known: np.ndarray, hole: np.ndarray, count
         copy_error, diffusion_error = ring_errors(small, small_known, small_hole, out[0])
         trusted = copy_error < diffusion_error
     if factor > 1:
-        out = [refine_offset(image, known, (a * factor, b * factor), factor - 1) for a, b in out]
+        out = refine_offsets(image, known, [(a * factor, b * factor) for a, b in out], factor - 1)
     return out, bool(trusted)
 
 
@@ -291,24 +298,47 @@ def diffusion_errors(image: np.ndarray, known: np.ndarray, hole: np.ndarray, rin
     return np.sqrt(error) / 255.0, band
 
 
+def candidate_sources(offsets: list[tuple[int, int]], trusted: bool, copies: int = COPIES) -> list[tuple[int, int] | None]:
+    """What each fill of :func:`fill_candidates` copies along, for the ``offsets`` and
+    ``trusted`` of :func:`search_offsets`: an offset, or None for Navier-Stokes."""
+    copied: list[tuple[int, int] | None] = list(offsets[:copies]) or [None]
+    copied += copied[-1:] * (copies - len(copied))
+    return [offsets[0] if trusted and offsets else None, None, *copied]
+
+
 def candidate_fills(image: np.ndarray, known: np.ndarray, hole: np.ndarray, offsets: list[tuple[int, int]],
-                    trusted: bool, copies: int = COPIES) -> tuple[np.ndarray, np.ndarray]:
+                    trusted: bool, copies: int = COPIES, keep: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
     """The fills of :func:`fill_candidates` for the ``offsets`` and ``trusted`` of
-    :func:`search_offsets`, and their source distances."""
+    :func:`search_offsets`, and their source distances; only those where ``keep (2 + copies,)
+    bool`` (the others stay zero), and Navier-Stokes only when one of them needs it."""
+    h, w = hole.shape
+    sources = candidate_sources(offsets, trusted, copies)
+    keep = np.ones(len(sources), bool) if keep is None else keep
     depth = cv2.distanceTransform(hole.astype(np.uint8), cv2.DIST_L2, 3)
-    diffused = cv2.inpaint(image, hole.astype(np.uint8), 3, cv2.INPAINT_NS)
-    first, far = diffused, depth  # the offset fill: Navier-Stokes unless the first copy is trusted
-    fills, distance = [diffused], [depth]
-    for d in offsets[:copies]:
-        copied, left, steps = copy_along(image, known, hole, d)
-        distance.append(_distance(depth, left, steps, d))
-        if trusted and len(fills) == 1:
-            first, far = _diffuse_rest(copied.copy(), left), distance[-1]
-        copied[left] = diffused[left]
-        fills.append(copied)
-    fills += fills[-1:] * (1 + copies - len(fills))
-    distance += distance[-1:] * (1 + copies - len(distance))
-    return np.stack([first, *fills]), np.stack([far, *distance])
+    fills, distance = np.zeros((len(sources), h, w, 3), np.uint8), np.zeros((len(sources), h, w), np.float32)
+    made: dict[tuple[int, int], tuple[np.ndarray, np.ndarray, np.ndarray]] = {}
+    diffused: list[np.ndarray] = []
+
+    def diffusion() -> np.ndarray:
+        if not diffused:
+            diffused.append(cv2.inpaint(image, hole.astype(np.uint8), 3, cv2.INPAINT_NS))
+        return diffused[0]
+
+    for j in np.flatnonzero(keep):
+        d = sources[j]
+        if d is None:
+            fills[j], distance[j] = diffusion(), depth
+            continue
+        if d not in made:
+            made[d] = copy_along(image, known, hole, d)
+        copied, left, steps = made[d]
+        distance[j] = _distance(depth, left, steps, d)
+        # the offset fill diffuses what its copy misses from the copy (as offset_fill does); the
+        # other copies take Navier-Stokes from the hole's border there: one diffusion a crop
+        fills[j] = _diffuse_rest(copied.copy(), left) if j == 0 else copied
+        if j > 0 and left.any():
+            fills[j][left] = diffusion()[left]
+    return fills, distance
 
 
 def fill_candidates(image: np.ndarray, known: np.ndarray, hole: np.ndarray, copies: int = COPIES,
@@ -327,7 +357,8 @@ def fill_candidates(image: np.ndarray, known: np.ndarray, hole: np.ndarray, copi
     """
     offsets, trusted = search if search is not None else search_offsets(image, known, hole, copies)
     fills, distance = candidate_fills(image, known, hole, offsets, trusted, copies)
-    diffusion = spread(*diffusion_errors(image, known, hole))
-    evidence = [diffusion] + [spread(*shift_errors(image, known, d)) for d in offsets[:copies]]
-    evidence += evidence[-1:] * (1 + copies - len(evidence))
-    return fills, np.stack([evidence[1] if trusted else diffusion, *evidence]), distance
+    evidence: dict[tuple[int, int] | None, np.ndarray] = {}
+    for d in candidate_sources(offsets, trusted, copies):
+        if d not in evidence:
+            evidence[d] = spread(*(diffusion_errors(image, known, hole) if d is None else shift_errors(image, known, d)))
+    return fills, np.stack([evidence[d] for d in candidate_sources(offsets, trusted, copies)]), distance

@@ -1,7 +1,8 @@
+import cv2
 import numpy as np
 import pytest
 
-from services.pipeline.inpaint import CLASSICAL, fill_from_nearest, inpaint_classical
+from services.pipeline.inpaint import CLASSICAL, fill_from_nearest, fill_panels, inpaint_classical
 
 
 def two_panels(size: int = 160):
@@ -53,3 +54,16 @@ def test_fill_from_nearest():
     known = np.array([[True, False, False, False, True]])
     out = fill_from_nearest(image, known)
     assert out[0, :, 0].tolist() == [10, 10, 10, 90, 90] or out[0, :, 0].tolist() == [10, 10, 90, 90, 90]
+
+
+def test_panels_filled_on_threads_give_the_same_atlas():
+    atlas, holes, panel = two_panels()
+    holes[40:90, 100:130] = True  # a hole in each panel
+    atlas[holes] = 0
+
+    def fill(crop, hole, known):
+        return cv2.inpaint(crop, hole.astype(np.uint8), 3, cv2.INPAINT_NS)
+
+    one = fill_panels(atlas, holes, panel, fill)
+    assert np.array_equal(fill_panels(atlas, holes, panel, fill, threads=2), one)
+    assert np.array_equal(one, inpaint_classical(atlas, holes, panel, "ns"))

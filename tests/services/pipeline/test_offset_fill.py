@@ -4,10 +4,13 @@ import pytest
 
 from services.pipeline.offset_fill import (
     best_offset,
+    candidate_fills,
+    candidate_sources,
     copy_along,
     fill_candidates,
     match_errors,
     offset_fill,
+    refine_offsets,
     search_offsets,
     shift_errors,
     spread,
@@ -156,3 +159,31 @@ def test_fill_candidates_are_offset_diffusion_then_copies_with_their_evidence():
     depth = cv2.distanceTransform(hole.astype(np.uint8), cv2.DIST_L2, 3)
     assert np.array_equal(distance[1], depth) and distance[1].max() > 20  # the centre is far from any known texel
     assert (distance[2][hole] > 0).all() and (distance[2][~hole] == 0).all()
+
+
+def test_refine_offsets_moves_each_rough_offset_to_the_nearby_period():
+    image = checks((300, 320), period=18)
+    known = np.ones(image.shape[:2], bool)
+    known[100:160, 120:200] = False
+    assert refine_offsets(image, known, [(0, 16), (17, 1), (0, 18)], 2) == [(0, 18), (18, 0), (0, 18)]
+    # where shifts match equally (a plain colour), the given offset stays
+    assert refine_offsets(np.full((80, 80, 3), 90, np.uint8), known[:80, :80], [(3, 5)], 1) == [(3, 5)]
+
+
+def test_candidate_sources_follow_trust_and_repeat_the_last_offset():
+    assert candidate_sources([(0, 7), (7, 0)], True, 3) == [(0, 7), None, (0, 7), (7, 0), (7, 0)]
+    assert candidate_sources([(0, 7)], False, 2) == [None, None, (0, 7), (0, 7)]
+    assert candidate_sources([], False, 2) == [None] * 4
+
+
+def test_candidate_fills_make_only_the_kept_fills_and_the_same_ones():
+    image = checks()
+    hole = blob_hole(image.shape[:2], (80, 70), 25)
+    damaged = image.copy()
+    damaged[hole] = 0
+    offsets, trusted = search_offsets(damaged, ~hole, hole, 3)
+    fills, distance = candidate_fills(damaged, ~hole, hole, offsets, trusted, 3)
+    keep = np.array([True, False, False, True, False])
+    some, some_distance = candidate_fills(damaged, ~hole, hole, offsets, trusted, 3, keep=keep)
+    assert np.array_equal(some[keep], fills[keep]) and np.array_equal(some_distance[keep], distance[keep])
+    assert not some[~keep].any() and not some_distance[~keep].any()
