@@ -15,7 +15,9 @@ under the eight flips and rotations of the square.
 
 Usage: ``python -m services.factory.train_inpaint --data DIR --out models/inpaint.onnx
 [--steps N] [--crops N] [--work build/inpaint]``; resumes from ``--work/checkpoint.pt``, logs
-one JSON line per round of steps to ``--work/log.jsonl``.
+one JSON line per round of steps to ``--work/log.jsonl``. The network is exported as float
+ONNX into ``--work`` and shipped quantized to int8 (``quantize``), calibrated on the validation
+crops.
 """
 
 import argparse
@@ -32,6 +34,7 @@ from api_schemas.garments import GarmentType
 from services.factory.dataset import DatasetSplit
 from services.factory.image_metrics import psnr
 from services.factory.inpaint_net import InpaintNet, blend
+from services.factory.quantize import quantize_onnx
 from services.factory.training import load_checkpoint, log_entry, save_checkpoint
 from services.pipeline.inpaint import fill_from_nearest, inpaint_classical, network_input
 from services.pipeline.offset_fill import COPIES
@@ -250,6 +253,23 @@ def export_onnx(model: InpaintNet, path: Path) -> float:
     return float(np.abs(session.run(None, {"input": x.numpy()})[0] - ref).max())
 
 
+def quantized_psnr(path: Path, batches: list) -> float:
+    """Hole PSNR of the validation crops blended with the weights of the ONNX file at ``path``
+    (the int8 model is checked against the float one with it)."""
+    import onnxruntime as ort
+
+    session = ort.InferenceSession(str(path), providers=["CPUExecutionProvider"])
+    scores = []
+    for inputs, target, weight in batches:
+        for b in range(len(inputs)):
+            x = inputs[b : b + 1]
+            weights = torch.from_numpy(session.run(None, {"input": np.ascontiguousarray(x.numpy())})[0])
+            out = (blend(x, weights)[0].numpy().transpose(1, 2, 0) * 255).round().astype(np.uint8)
+            gt = (target[b].numpy().transpose(1, 2, 0) * 255).round().astype(np.uint8)
+            scores.append(psnr(out, gt, (x[0, -1].numpy() > 0.5) & (weight[b, 0].numpy() > 0)))
+    return float(np.nanmean(scores))
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__)
     parser.add_argument("--data", required=True, help="dataset dir with train and val splits")
@@ -304,8 +324,13 @@ def main() -> None:
                  "seconds": round(time.perf_counter() - t0, 1)}
         log_entry(log, entry)
         save_checkpoint(ckpt, model, opt, sched, step=step)
-    diff = export_onnx(model, Path(args.out))
-    print(f"exported {args.out}; ONNX vs torch max difference {diff:.2e}")
+    float_path = work / "inpaint-float.onnx"
+    diff = export_onnx(model, float_path)
+    calibration = [{"input": np.ascontiguousarray(x[None].numpy())} for inputs, _, _ in val_batches for x in inputs]
+    quantize_onnx(float_path, Path(args.out), calibration)
+    print(f"exported {args.out} (int8; float in {float_path}, ONNX vs torch max difference {diff:.2e}); "
+          f"hole PSNR of the validation crops, float {quantized_psnr(float_path, val_batches):.2f} dB, "
+          f"int8 {quantized_psnr(Path(args.out), val_batches):.2f} dB")
 
 
 if __name__ == "__main__":

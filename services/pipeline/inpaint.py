@@ -11,7 +11,7 @@ from typing import Literal
 import cv2
 import numpy as np
 
-from services.pipeline.offset_fill import fill_candidates, offset_fill
+from services.pipeline.offset_fill import Search, fill_candidates, offset_fill
 
 ClassicalMethod = Literal["telea", "ns", "fsr", "offset"]
 CLASSICAL: tuple[str, ...] = ("telea", "ns", "fsr", "offset")
@@ -44,7 +44,7 @@ DISTANCE_SCALE = 64.0  # texels: the candidates' source distances are given to t
 
 
 def network_input(crop: np.ndarray, hole: np.ndarray, known: np.ndarray,
-                  search: tuple[list[tuple[int, int]], bool] | None = None) -> np.ndarray:
+                  search: Search | None = None) -> np.ndarray:
     """The inpainting network's input ``(h, w, 5n + 1) float32`` for a crop ``(h, w, 3)
     uint8`` whose unknown texels are already nearest-filled: the ``n`` candidate fills of
     ``offset_fill.fill_candidates`` (RGB in [0, 1]; ``search`` as there), their evidence,

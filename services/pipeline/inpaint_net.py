@@ -73,8 +73,9 @@ class InpaintModel:
         else:
             small, small_known, small_hole = shrink(crop, known, hole, factor)
             small_known &= ~small_hole
-            offsets, trusted = search_offsets(small, small_known, small_hole, COPIES)
-            weights = self.weights(network_input(small, small_hole, small_known, (offsets, trusted)))
+            search = search_offsets(small, small_known, small_hole, COPIES)
+            offsets, trusted, _ = search
+            weights = self.weights(network_input(small, small_hole, small_known, search))
             n = weights.shape[-1]
             weights = calibrate(cv2.resize(weights, (w, h), interpolation=cv2.INTER_LINEAR).reshape(h, w, n)[hole])
             keep = weights.max(axis=0) >= MIN_WEIGHT

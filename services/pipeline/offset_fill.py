@@ -15,6 +15,8 @@ the copies along several offsets, each with the evidence of how well it would do
 Offsets are ``(dy, dx)`` in texels of the crop, rows down and columns right.
 """
 
+from typing import NamedTuple
+
 import cv2
 import numpy as np
 
@@ -168,13 +170,22 @@ def copy_along(image: np.ndarray, known: np.ndarray, hole: np.ndarray, offset: t
     return out, left, steps
 
 
+RING = 4  # texels: the ring of known texels around a hole on which fills are tried
+
+
+def ring_diffusion(image: np.ndarray, known: np.ndarray, hole: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The ring ``(h, w) bool`` of known texels within ``RING`` of the hole, and Navier-Stokes
+    over the hole and the ring ``(h, w, 3) uint8``, as if the ring were part of the hole."""
+    band = cv2.dilate(hole.astype(np.uint8), np.ones((2 * RING + 1, 2 * RING + 1), np.uint8)).astype(bool) & known
+    return band, cv2.inpaint(image, (hole | band).astype(np.uint8), 3, cv2.INPAINT_NS)
+
+
 def ring_errors(image: np.ndarray, known: np.ndarray, hole: np.ndarray, offset: tuple[int, int],
-                ring: int = 4) -> tuple[float, float]:
-    """Mean squared error of the copy and of Navier-Stokes on a ring of known texels around
-    the hole, each filled as if it were part of the hole: which fill to trust here."""
-    band = cv2.dilate(hole.astype(np.uint8), np.ones((2 * ring + 1, 2 * ring + 1), np.uint8)).astype(bool) & known
+                ring: tuple[np.ndarray, np.ndarray]) -> tuple[float, float]:
+    """Mean squared error of the copy and of Navier-Stokes on the ``ring`` of
+    :func:`ring_diffusion`, each filled as if it were part of the hole: which fill to trust here."""
+    band, diffused = ring
     copied, missed, _ = copy_along(image, known & ~band, hole | band, offset)
-    diffused = cv2.inpaint(image, (hole | band).astype(np.uint8), 3, cv2.INPAINT_NS)
     scored = band & ~missed
     if scored.sum() < 0.5 * band.sum():
         return np.inf, 0.0
@@ -183,8 +194,18 @@ def ring_errors(image: np.ndarray, known: np.ndarray, hole: np.ndarray, offset: 
             float(((diffused[scored] - truth) ** 2).mean()))
 
 
+class Search(NamedTuple):
+    """What :func:`search_offsets` found: the ``offsets`` to copy along, whether the first is
+    ``trusted``, and the ring of :func:`ring_diffusion` when it was made at the crop's own
+    resolution (None otherwise): the inpainting network's evidence reuses it."""
+
+    offsets: list[tuple[int, int]]
+    trusted: bool
+    ring: tuple[np.ndarray, np.ndarray] | None = None
+
+
 def search_offsets(image: np.ndarray, known: np.ndarray, hole: np.ndarray, count: int = 1,
-                   max_ratio: float = MAX_RATIO) -> tuple[list[tuple[int, int]], bool]:
+                   max_ratio: float = MAX_RATIO) -> Search:
     """Up to ``count`` offsets to copy the hole from, and whether the first can be trusted.
 
     The first is that of :func:`best_offset`, the others follow by match error (shorter
@@ -199,7 +220,7 @@ def search_offsets(image: np.ndarray, known: np.ndarray, hole: np.ndarray, count
     small, small_known, small_hole = shrink(image, known, hole, factor)
     found = _offset_minima(small, small_known, small_hole)
     if found is None:
-        return [], False
+        return Search([], False)
     offsets, values, lengths, unrelated = found
     first = _shortest_near_best(values, lengths, unrelated)
     out: list[tuple[int, int]] = []
@@ -209,21 +230,22 @@ def search_offsets(image: np.ndarray, known: np.ndarray, hole: np.ndarray, count
             out.append(d)
         if len(out) == count:
             break
-    trusted = values[first] / unrelated <= max_ratio
+    trusted, ring = values[first] / unrelated <= max_ratio, None
     if trusted:
-        copy_error, diffusion_error = ring_errors(small, small_known, small_hole, out[0])
+        ring = ring_diffusion(small, small_known, small_hole)
+        copy_error, diffusion_error = ring_errors(small, small_known, small_hole, out[0], ring)
         trusted = copy_error < diffusion_error
     if factor > 1:
-        out = refine_offsets(image, known, [(a * factor, b * factor) for a, b in out], factor - 1)
-    return out, bool(trusted)
+        return Search(refine_offsets(image, known, [(a * factor, b * factor) for a, b in out], factor - 1), bool(trusted))
+    return Search(out, bool(trusted), ring)
 
 
 def find_offset(image: np.ndarray, known: np.ndarray, hole: np.ndarray, max_ratio: float = MAX_RATIO
                 ) -> tuple[int, int] | None:
     """The offset to copy the hole from, or None where copying should not be trusted
     (:func:`search_offsets`)."""
-    offsets, trusted = search_offsets(image, known, hole, 1, max_ratio)
-    return offsets[0] if trusted else None
+    found = search_offsets(image, known, hole, 1, max_ratio)
+    return found.offsets[0] if found.trusted else None
 
 
 def offset_fill(image: np.ndarray, known: np.ndarray, hole: np.ndarray, max_ratio: float = MAX_RATIO) -> np.ndarray:
@@ -289,11 +311,10 @@ def shift_errors(image: np.ndarray, known: np.ndarray, offset: tuple[int, int]) 
     return np.sqrt(total / np.maximum(count, 1)), count > 0
 
 
-def diffusion_errors(image: np.ndarray, known: np.ndarray, hole: np.ndarray, ring: int = 4) -> tuple[np.ndarray, np.ndarray]:
-    """Root mean squared error in [0, 1] of Navier-Stokes on a ring of known texels around the
-    hole, filled as if it were part of it ``(h, w) float32``, and the ring ``(h, w) bool``."""
-    band = cv2.dilate(hole.astype(np.uint8), np.ones((2 * ring + 1, 2 * ring + 1), np.uint8)).astype(bool) & known
-    diffused = cv2.inpaint(image, (hole | band).astype(np.uint8), 3, cv2.INPAINT_NS)
+def diffusion_errors(image: np.ndarray, ring: tuple[np.ndarray, np.ndarray]) -> tuple[np.ndarray, np.ndarray]:
+    """Root mean squared error in [0, 1] of Navier-Stokes on the ``ring`` of
+    :func:`ring_diffusion` ``(h, w) float32``, and the ring ``(h, w) bool``."""
+    band, diffused = ring
     error = ((diffused.astype(np.float32) - image.astype(np.float32)) ** 2).mean(axis=-1)
     return np.sqrt(error) / 255.0, band
 
@@ -342,8 +363,7 @@ def candidate_fills(image: np.ndarray, known: np.ndarray, hole: np.ndarray, offs
 
 
 def fill_candidates(image: np.ndarray, known: np.ndarray, hole: np.ndarray, copies: int = COPIES,
-                    search: tuple[list[tuple[int, int]], bool] | None = None
-                    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+                    search: Search | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """The fills the inpainting network chooses from, with the evidence for each.
 
     ``fills (2 + copies, h, w, 3) uint8``: :func:`offset_fill`'s, Navier-Stokes, then the
@@ -355,10 +375,13 @@ def fill_candidates(image: np.ndarray, known: np.ndarray, hole: np.ndarray, copi
     hole texel's colour comes from (a copy from a far repeat drifts when the period is not a
     whole number of texels; diffusion blurs deep in a hole).
     """
-    offsets, trusted = search if search is not None else search_offsets(image, known, hole, copies)
+    offsets, trusted, ring = search if search is not None else search_offsets(image, known, hole, copies)
     fills, distance = candidate_fills(image, known, hole, offsets, trusted, copies)
     evidence: dict[tuple[int, int] | None, np.ndarray] = {}
     for d in candidate_sources(offsets, trusted, copies):
         if d not in evidence:
-            evidence[d] = spread(*(diffusion_errors(image, known, hole) if d is None else shift_errors(image, known, d)))
+            if d is None:
+                evidence[d] = spread(*diffusion_errors(image, ring or ring_diffusion(image, known, hole)))
+            else:
+                evidence[d] = spread(*shift_errors(image, known, d))
     return fills, np.stack([evidence[d] for d in candidate_sources(offsets, trusted, copies)]), distance

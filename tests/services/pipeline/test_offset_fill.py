@@ -113,7 +113,7 @@ def test_copy_along_takes_the_nearest_repeat_and_reports_what_it_cannot_reach():
 def test_searched_offsets_start_with_the_best_and_hold_one_of_each_opposite_pair():
     image = checks()
     hole = blob_hole(image.shape[:2], (80, 70), 25)
-    offsets, trusted = search_offsets(image, ~hole, hole, 5)
+    offsets, trusted, _ = search_offsets(image, ~hole, hole, 5)
     assert len(offsets) == 5 and trusted
     assert offsets[0] == best_offset(image, ~hole, hole)[0]
     assert len(set(offsets) | {(-a, -b) for a, b in offsets}) == 10
@@ -181,7 +181,7 @@ def test_candidate_fills_make_only_the_kept_fills_and_the_same_ones():
     hole = blob_hole(image.shape[:2], (80, 70), 25)
     damaged = image.copy()
     damaged[hole] = 0
-    offsets, trusted = search_offsets(damaged, ~hole, hole, 3)
+    offsets, trusted, _ = search_offsets(damaged, ~hole, hole, 3)
     fills, distance = candidate_fills(damaged, ~hole, hole, offsets, trusted, 3)
     keep = np.array([True, False, False, True, False])
     some, some_distance = candidate_fills(damaged, ~hole, hole, offsets, trusted, 3, keep=keep)
