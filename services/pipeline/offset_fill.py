@@ -24,7 +24,13 @@ ESTIMATE_SIDE = 320  # offsets are searched on the crop shrunk to at most this s
 MIN_SHIFT = 6  # texels at the search resolution: shorter shifts match any smooth texture
 MAX_RATIO = 0.25  # best match error over that of unrelated texels above which we do not copy
 COPIES = 4  # copies along different offsets among the inpainting network's candidates
-REFINE_SAMPLES = 16384  # known texels an offset's refinement compares
+REFINE_SAMPLES = 4096  # known texels an offset's refinement compares (16384 gave the same fills)
+
+
+def _colour_sum(a: np.ndarray) -> np.ndarray:
+    """``a (..., 3)`` summed over its colours (added by hand: numpy's reduction over a short
+    last axis is ten times slower)."""
+    return a[..., 0] + a[..., 1] + a[..., 2]
 
 
 def _correlate(fa: np.ndarray, fb: np.ndarray) -> np.ndarray:
@@ -52,7 +58,7 @@ def match_errors(image: np.ndarray, known: np.ndarray, hole: np.ndarray) -> tupl
     k = known.astype(np.float32)
     fk = spectrum(k)
     pairs = _correlate(fk, fk)
-    squares = _correlate(spectrum((colour**2).sum(axis=-1) * k), fk)
+    squares = _correlate(spectrum(_colour_sum(colour**2) * k), fk)
     # sum over pairs of |a|^2 + |b|^2 - 2 a.b; the |b|^2 term is the |a|^2 one at -d
     total = squares + np.roll(squares[::-1, ::-1], 1, axis=(0, 1))
     for c in range(3):
@@ -137,7 +143,7 @@ def refine_offsets(image: np.ndarray, known: np.ndarray, offsets: list[tuple[int
         sy, sx = ys[None] + (dy + ay)[:, None], xs[None] + (dx + ax)[:, None]  # (shifts, samples)
         index = np.clip(sy, 0, h - 1) * w + np.clip(sx, 0, w - 1)
         ok = (sy >= 0) & (sy < h) & (sx >= 0) & (sx < w) & flat_known[index]
-        squared = ((flat_colour[index] - colour[None]) ** 2).sum(axis=-1)
+        squared = _colour_sum((flat_colour[index] - colour[None]) ** 2)
         count = ok.sum(axis=1)
         error = np.where(count >= 16, (squared * ok).sum(axis=1) / np.maximum(count, 1), np.inf)
         best = np.lexsort((np.abs(ay) + np.abs(ax), error))[0]
@@ -306,7 +312,7 @@ def shift_errors(image: np.ndarray, known: np.ndarray, offset: tuple[int, int]) 
         shift = np.float32([[1, 0, -dx], [0, 1, -dy]])  # out(p) = in(p + offset)
         moved = cv2.warpAffine(colour, shift, (w, h), flags=cv2.INTER_NEAREST)
         both = known & (cv2.warpAffine(known.astype(np.uint8), shift, (w, h), flags=cv2.INTER_NEAREST) > 0)
-        total += ((colour - moved) ** 2).mean(axis=-1) * both
+        total += _colour_sum((colour - moved) ** 2) / 3 * both
         count += both
     return np.sqrt(total / np.maximum(count, 1)), count > 0
 
@@ -315,7 +321,7 @@ def diffusion_errors(image: np.ndarray, ring: tuple[np.ndarray, np.ndarray]) -> 
     """Root mean squared error in [0, 1] of Navier-Stokes on the ``ring`` of
     :func:`ring_diffusion` ``(h, w) float32``, and the ring ``(h, w) bool``."""
     band, diffused = ring
-    error = ((diffused.astype(np.float32) - image.astype(np.float32)) ** 2).mean(axis=-1)
+    error = _colour_sum((diffused.astype(np.float32) - image.astype(np.float32)) ** 2) / 3
     return np.sqrt(error) / 255.0, band
 
 
