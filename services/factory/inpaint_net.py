@@ -59,7 +59,9 @@ class InpaintNet(nn.Module):
         u = self.d2(torch.cat([F.interpolate(f3, size=f2.shape[-2:], mode="nearest"), f2], 1))
         u = self.d1(torch.cat([F.interpolate(u, size=f1.shape[-2:], mode="nearest"), f1], 1))
         u = self.d0(torch.cat([F.interpolate(u, size=f0.shape[-2:], mode="bilinear", align_corners=False), f0], 1))
-        return torch.softmax(u, dim=1)
+        # the softmax by hand: ONNX Runtime's Softmax over the channel axis costs a seventh of the network
+        e = torch.exp(u - u.amax(dim=1, keepdim=True))
+        return e / e.sum(dim=1, keepdim=True)
 
 
 def blend(x: torch.Tensor, weights: torch.Tensor) -> torch.Tensor:

@@ -15,11 +15,12 @@ import onnx
 
 
 def quantize_onnx(src: Path, dst: Path, inputs: Iterable[dict[str, np.ndarray]],
-                  keep_float: tuple[str, ...] = ("Softmax",)) -> None:
+                  keep_float: tuple[str, ...] = ("Softmax", "ReduceMax", "Sub", "Exp", "ReduceSum", "Div")) -> None:
     """Write ``dst``, the int8 version of the float model ``src``, calibrated on ``inputs``
     (feeds of the model, e.g. ``{"input": (1, c, h, w) float32}``); nodes of the operator
-    types ``keep_float`` stay float (a softmax in steps of 1/255 leaks weight from a candidate
-    that is exact into the others: 3.5 dB lost on the inpainting's validation crops)."""
+    types ``keep_float`` stay float: by default those of a softmax, built-in or written out
+    (in steps of 1/255 it leaks weight from a candidate that is exact into the others: 3.5 dB
+    lost on the inpainting's validation crops)."""
     from onnxruntime.quantization import CalibrationDataReader, QuantFormat, QuantType, quantize_static
     from onnxruntime.quantization.shape_inference import quant_pre_process
 

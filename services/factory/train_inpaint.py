@@ -63,7 +63,7 @@ def hole_bank(split: DatasetSplit, count: int) -> dict[GarmentType, np.ndarray]:
 
 
 def prepare(atlas: np.ndarray, holes: np.ndarray, panel: np.ndarray, p: int, window: tuple[int, int, int]) -> np.ndarray:
-    """The network input ``(side, side, 5n + 1) float32`` of the square ``window`` (y, x,
+    """The network input ``(5n + 1, side, side) float32`` of the square ``window`` (y, x,
     side) of panel ``p``, cut from the input of the box around the whole panel and the
     window, as the pipeline builds it: everything outside the panel and the holes filled from
     the panel's nearest known texel, then the candidate fills, their evidence and source
@@ -76,7 +76,7 @@ def prepare(atlas: np.ndarray, holes: np.ndarray, panel: np.ndarray, p: int, win
     hole = holes[y0:y1, x0:x1] & inside
     known = inside & ~hole
     full = network_input(fill_from_nearest(atlas[y0:y1, x0:x1], known), hole, known)
-    return full[y - y0 : y - y0 + side, x - x0 : x - x0 + side]
+    return full[:, y - y0 : y - y0 + side, x - x0 : x - x0 + side]
 
 
 class Crops(torch.utils.data.Dataset):
@@ -117,7 +117,7 @@ class Crops(torch.utils.data.Dataset):
             inputs.append(prepare(truth, holes, panel, p, (y, x, CROP)))
             targets.append(truth[y : y + CROP, x : x + CROP].astype(np.float32) / 255.0)
             weights.append((pc == p).astype(np.float32))
-        return (torch.from_numpy(np.stack(inputs).transpose(0, 3, 1, 2)),
+        return (torch.from_numpy(np.stack(inputs)),
                 torch.from_numpy(np.stack(targets).transpose(0, 3, 1, 2)),
                 torch.from_numpy(np.stack(weights)[:, None]))
 

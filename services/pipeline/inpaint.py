@@ -43,17 +43,21 @@ def fill_from_nearest(image: np.ndarray, known: np.ndarray) -> np.ndarray:
 DISTANCE_SCALE = 64.0  # texels: the candidates' source distances are given to the network over this
 
 
-def network_input(crop: np.ndarray, hole: np.ndarray, known: np.ndarray,
-                  search: Search | None = None) -> np.ndarray:
-    """The inpainting network's input ``(h, w, 5n + 1) float32`` for a crop ``(h, w, 3)
-    uint8`` whose unknown texels are already nearest-filled: the ``n`` candidate fills of
-    ``offset_fill.fill_candidates`` (RGB in [0, 1]; ``search`` as there), their evidence,
-    their source distances (over ``DISTANCE_SCALE``, at most 1), then the hole mask."""
+def network_input(crop: np.ndarray, hole: np.ndarray, known: np.ndarray, search: Search | None = None) -> np.ndarray:
+    """The inpainting network's input ``(5n + 1, h, w) float32`` (channels first, as the
+    network takes it) for a crop ``(h, w, 3) uint8`` whose unknown texels are already
+    nearest-filled: the ``n`` candidate fills of ``offset_fill.fill_candidates`` (RGB in [0, 1];
+    ``search`` as there), their evidence, their source distances (over ``DISTANCE_SCALE``, at
+    most 1), then the hole mask."""
     fills, evidence, distance = fill_candidates(crop, known, hole, search=search)
-    n = len(fills)
-    return np.concatenate([fills.transpose(1, 2, 0, 3).reshape(*hole.shape, 3 * n).astype(np.float32) / 255.0,
-                           evidence.transpose(1, 2, 0), np.minimum(distance / DISTANCE_SCALE, 1).transpose(1, 2, 0),
-                           hole[..., None].astype(np.float32)], axis=-1)
+    n, (h, w) = len(fills), hole.shape
+    out = np.empty((5 * n + 1, h, w), np.float32)
+    out[: 3 * n] = fills.transpose(0, 3, 1, 2).reshape(3 * n, h, w)
+    out[: 3 * n] /= 255.0
+    out[3 * n : 4 * n] = evidence
+    np.minimum(distance / DISTANCE_SCALE, 1, out=out[4 * n : 5 * n])
+    out[5 * n] = hole
+    return out
 
 
 def _fsr(image: np.ndarray, known: np.ndarray, block: int = 16) -> np.ndarray:

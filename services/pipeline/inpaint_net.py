@@ -49,10 +49,10 @@ class InpaintModel:
         self.threads = threads
 
     def weights(self, x: np.ndarray) -> np.ndarray:
-        """``weights (h, w, n)`` for a network input ``(h, w, 5n + 1)``."""
-        h, w, c = x.shape
+        """``weights (h, w, n)`` for a network input ``(5n + 1, h, w)``."""
+        c, h, w = x.shape
         padded = np.empty((1, c, h + -h % 8, w + -w % 8), np.float32)  # the network halves the size 3 times
-        padded[0, :, :h, :w] = x.transpose(2, 0, 1)
+        padded[0, :, :h, :w] = x
         padded[0, :, h:, :w] = padded[0, :, h - 1 : h, :w]  # edge padding
         padded[0, :, :, w:] = padded[0, :, :, w - 1 : w]
         out = self.session.run(None, {"input": padded})[0]
@@ -67,9 +67,9 @@ class InpaintModel:
         out = crop.copy()
         if factor == 1:
             x = network_input(crop, hole, known)
-            n = (x.shape[-1] - 1) // 5
+            n = (len(x) - 1) // 5
             weights = calibrate(self.weights(x)[hole])
-            fills = x[hole][:, : 3 * n].reshape(-1, n, 3)
+            fills = x[: 3 * n, hole].T.reshape(-1, n, 3)
         else:
             small, small_known, small_hole = shrink(crop, known, hole, factor)
             small_known &= ~small_hole

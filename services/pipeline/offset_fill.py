@@ -156,23 +156,31 @@ def copy_along(image: np.ndarray, known: np.ndarray, hole: np.ndarray, offset: t
     """Every hole texel ``p`` takes the colour of the nearest known texel ``p + k * offset``
     (``k`` = 1, -1, 2, -2, ...) inside the crop. Returns the image, the hole texels that no
     such texel reaches, and ``|k| (h, w) int32`` of the texels reached (0 elsewhere)."""
-    out = image.copy()
     h, w = hole.shape
-    steps = np.zeros((h, w), np.int32)
+    out = image.copy()
+    flat_image, flat_out, flat_known = image.reshape(h * w, -1), out.reshape(h * w, -1), known.ravel()
+    steps, left = np.zeros(h * w, np.int32), np.zeros(h * w, bool)
     ys, xs = np.nonzero(hole & ~known)
     dy, dx = offset
     k = 1
     while len(ys) and k * max(abs(dy), abs(dx)) < max(h, w):
-        for step in (k, -k):
+        found, alive = np.zeros(len(ys), bool), np.zeros(len(ys), bool)
+        source = np.zeros(len(ys), np.int64)
+        for step in (k, -k):  # +k first among equally near repeats
             sy, sx = ys + step * dy, xs + step * dx
-            ok = (sy >= 0) & (sy < h) & (sx >= 0) & (sx < w)
-            ok[ok] = known[sy[ok], sx[ok]]
-            out[ys[ok], xs[ok]] = image[sy[ok], sx[ok]]
-            steps[ys[ok], xs[ok]] = k
-            ys, xs = ys[~ok], xs[~ok]
+            inside = (sy >= 0) & (sy < h) & (sx >= 0) & (sx < w)
+            alive |= inside
+            at = np.where(inside, sy * w + sx, 0)
+            new = ~found & inside & flat_known[at]
+            source[new], found = at[new], found | new
+        target = ys[found] * w + xs[found]
+        flat_out[target], steps[target] = flat_image[source[found]], k
+        left[ys[~alive] * w + xs[~alive]] = True  # both rays have left the crop: they never come back
+        keep = alive & ~found
+        ys, xs = ys[keep], xs[keep]
         k += 1
-    left = np.zeros_like(hole)
-    left[ys, xs] = True
+    left[ys * w + xs] = True
+    left, steps = left.reshape(h, w), steps.reshape(h, w)
     return out, left, steps
 
 

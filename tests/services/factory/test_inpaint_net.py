@@ -67,10 +67,10 @@ def test_prepare_cuts_the_whole_panel_input():
     holes = np.zeros((16, 16), bool)
     holes[4:8, 4:8] = True
     x = prepare(atlas, holes, panel, 0, (0, 0, 16))
-    n = (x.shape[-1] - 1) // 5
-    assert x.shape == (16, 16, 5 * n + 1) and n > 1 and x[..., -1].sum() == 16
-    assert np.allclose(x[:, 12:, : 3 * n], x[:, 11:12, : 3 * n])  # the other panel takes this one's nearest colours
-    assert np.array_equal(prepare(atlas, holes, panel, 0, (4, 4, 12)), x[4:, 4:])  # a crop of the same box's input
+    n = (len(x) - 1) // 5
+    assert x.shape == (5 * n + 1, 16, 16) and n > 1 and x[-1].sum() == 16
+    assert np.allclose(x[: 3 * n, :, 12:], x[: 3 * n, :, 11:12])  # the other panel takes this one's nearest colours
+    assert np.array_equal(prepare(atlas, holes, panel, 0, (4, 4, 12)), x[:, 4:, 4:])  # a crop of the same box's input
 
 
 def test_selection_loss_teaches_the_nearest_fill_and_ignores_agreement():

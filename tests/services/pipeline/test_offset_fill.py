@@ -187,3 +187,23 @@ def test_candidate_fills_make_only_the_kept_fills_and_the_same_ones():
     some, some_distance = candidate_fills(damaged, ~hole, hole, offsets, trusted, 3, keep=keep)
     assert np.array_equal(some[keep], fills[keep]) and np.array_equal(some_distance[keep], distance[keep])
     assert not some[~keep].any() and not some_distance[~keep].any()
+
+
+def test_copy_along_matches_a_walk_texel_by_texel():
+    rng = np.random.default_rng(3)
+    image = rng.integers(0, 256, (37, 53, 3)).astype(np.uint8)
+    known = rng.random((37, 53)) > 0.6
+    hole = ~known & (rng.random((37, 53)) > 0.3)
+    for offset in [(0, 5), (3, -4), (-7, 2), (11, 0)]:
+        out, left, steps = copy_along(image, known, hole, offset)
+        for y, x in zip(*np.nonzero(hole)):
+            walk = [(k, s) for k in range(1, 60) for s in (k, -k)
+                    if 0 <= y + s * offset[0] < 37 and 0 <= x + s * offset[1] < 53
+                    and known[y + s * offset[0], x + s * offset[1]]]
+            if not walk:
+                assert left[y, x] and steps[y, x] == 0
+                continue
+            k, s = walk[0]
+            assert not left[y, x] and steps[y, x] == k
+            assert np.array_equal(out[y, x], image[y + s * offset[0], x + s * offset[1]])
+        assert np.array_equal(out[~hole], image[~hole])
