@@ -204,6 +204,9 @@ def write_card(model_path: Path, report: dict, card: Path, log: Path, size: int)
   panel's texture repeats best (`offset_fill.fill_candidates`), each with the evidence of how it
   does near every texel and how far its colours come from, and
   predicts per texel a softmax over them (`weights`); known texels are put back exactly.
+  Exported as float ONNX, then quantized to int8 (`services/factory/quantize.py`: weights per
+  channel, activations calibrated on the validation crops, the softmax kept float): 1.5 times
+  as fast, validation hole PSNR within 0.05 dB of the float network.
 - Data: the atlases of the synthetic photos of `make train-landmarks` (their textures regenerated
   at 512x512) with real hole shapes: the front-facing texels that other photos of the same garment
   did not show (arms, hair, folds), from the generator's visibility maps; 128x128 crops inside
@@ -218,9 +221,9 @@ def write_card(model_path: Path, report: dict, card: Path, log: Path, size: int)
   It runs per panel at atlas {size} (`services/pipeline/inpaint_net.py`; larger atlases at half
   size, the weights upsampled and applied to the full-resolution fills).
 - Size: {model_path.stat().st_size / 1e6:.2f} MB.
-- Use: `--inpaint network` (or `DigitizeOptions(inpaint="network")`). `auto` stays the classical
-  `offset` fill: the network is better but takes 3-4 times as long (about 1.4 s for a 1024²
-  atlas, `make bench`), over the speed targets.
+- Use: the default inpainting (`auto`) whenever this file is there (`--inpaint offset` and the
+  other classical fills by name). A 1024² T-shirt atlas takes about 0.4 s with the panels on
+  2 threads (`make bench`; `GD_MODEL_THREADS` in the workers).
 
 Hole-only and whole-panel PSNR/SSIM against the true texture, atlas {size}, with the hole fraction
 of the front panels and the time per atlas:

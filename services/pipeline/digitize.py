@@ -26,8 +26,7 @@ from services.pipeline.transfer import TransferOptions, transfer
 from services.pipeline.views import canonical_views
 
 MODELS = Path(__file__).resolve().parents[2] / "models"
-# auto: offset, the best classical fill. The network fills better but takes 3-4 times as long, over
-# the speed targets: it is chosen by name until it is fast enough to be the default.
+# auto: the network when models/inpaint.onnx is there, else offset, the best classical fill.
 INPAINT_METHODS = ("auto", "network", *CLASSICAL)
 
 
@@ -169,7 +168,7 @@ class Digitizer:
         if method not in INPAINT_METHODS:
             raise DigitizeError(f"unknown inpainting method {method!r}; choose from {INPAINT_METHODS}")
         if method == "auto":
-            method = "offset"
+            method = "network" if self.inpainter is not None else "offset"
         if method == "network" and self.inpainter is None:
             raise DigitizeError("inpainting method 'network' needs models/inpaint.onnx; run `make train-inpaint`")
         results: dict[GarmentType, GarmentResult] = {}

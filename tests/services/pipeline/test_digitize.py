@@ -61,9 +61,10 @@ def test_without_a_landmark_model_or_with_a_bad_method(photos, digitizer):
         digitizer.from_prediction(sample["image"], pred, options=DigitizeOptions(atlas_size=256))
 
 
-def test_the_network_fills_when_asked_for_and_auto_stays_offset(photos, tmp_path):
-    """With an inpainting network loaded, ``auto`` is still the classical offset fill; asked
-    for by name, the network fills the same holes and keeps every seen texel."""
+def test_auto_is_the_network_when_loaded_else_the_offset_fill(photos, tmp_path):
+    """With an inpainting network loaded, ``auto`` is the network: it fills the same holes as
+    the classical offset fill and keeps every seen texel; without one, ``auto`` is ``offset``
+    and asking for the network is an error."""
     import torch
 
     from services.factory.inpaint_net import InpaintNet
@@ -76,9 +77,10 @@ def test_the_network_fills_when_asked_for_and_auto_stays_offset(photos, tmp_path
     sample = photos[0]
     runs = {name: d.from_prediction(sample["image"], truth(sample), options=DigitizeOptions(atlas_size=512, inpaint=m))
             for name, d, m in (("auto", with_network, "auto"), ("offset", classical, "offset"),
-                               ("network", with_network, "network"))}
+                               ("network", with_network, "network"), ("classical auto", classical, "auto"))}
     for g, r in runs["network"].garments.items():
-        assert np.array_equal(runs["auto"].garments[g].atlas, runs["offset"].garments[g].atlas)
+        assert np.array_equal(runs["auto"].garments[g].atlas, r.atlas)
+        assert np.array_equal(runs["classical auto"].garments[g].atlas, runs["offset"].garments[g].atlas)
         assert np.array_equal(r.source, runs["offset"].garments[g].source)
         seen = r.source == codes.SEEN
         assert np.array_equal(r.atlas[seen], r.raw_atlas[seen])
