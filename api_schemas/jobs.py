@@ -93,6 +93,8 @@ class JobResult(BaseModel):
     """What the pipeline reports: detected garments, stage timings and quality figures."""
 
     garments: list[str] = Field(default_factory=list)
+    inpainting: str | None = Field(None, examples=["network"],
+                                   description="The hole fill that ran: `network`, or a classical one (`offset`, ...).")
     timings_ms: dict[str, float] = Field(default_factory=dict)
     quality: dict[str, dict[str, float]] = Field(default_factory=dict)
 

@@ -60,6 +60,7 @@ class Digitization:
     overlay: np.ndarray  # (h, w, 3) uint8
     outfit_glb: bytes
     timings_ms: dict[str, float]
+    inpainting: str  # the hole fill that ran (``auto`` resolved)
 
     def landmarks_json(self) -> dict:
         """``{garment: {names, points}}``, points ``[x, y, visibility, confidence]``."""
@@ -67,7 +68,7 @@ class Digitization:
                 for g, r in self.garments.items()}
 
     def result_json(self) -> dict:
-        return {"garments": [g.value for g in self.garments], "timings_ms": self.timings_ms,
+        return {"garments": [g.value for g in self.garments], "inpainting": self.inpainting, "timings_ms": self.timings_ms,
                 "quality": {g.value: r.quality for g, r in self.garments.items()}}
 
     def artifacts(self) -> dict[str, bytes]:
@@ -211,7 +212,7 @@ class Digitizer:
         timings = {k: round(v, 1) for k, v in timings.items()}
         timings["total"] = round(sum(timings.values()), 1)
         return Digitization(garments=results, segmentation=prediction.segmentation, overlay=overlay,
-                            outfit_glb=outfit, timings_ms=timings)
+                            outfit_glb=outfit, timings_ms=timings, inpainting=method)
 
 
 @lru_cache(maxsize=4)

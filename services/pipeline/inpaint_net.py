@@ -20,18 +20,25 @@ import cv2
 import numpy as np
 
 from services.pipeline.inpaint import fill_panels, network_input
-from services.pipeline.offset_fill import (COPIES, candidate_fills, candidate_sources, refine_offsets, search_offsets,
-                                          shrink)
+from services.pipeline.offset_fill import (COPIES, candidate_fills, candidate_sources, refine_offsets, ring_diffusion,
+                                          ring_scores, search_offsets, shrink)
 
 WORK_ATLAS = 512  # the atlas resolution the network was trained at
 PRIOR = 8.0  # weight of the classical offset fill (candidate 0) relative to the network's
 SHARPNESS = 2.0  # power the calibrated weights are raised to
+RING_POWER = 4.0  # how strongly a candidate's error on the panel's ring lowers its weight
+RING_EPS = 1.0  # squared error (0-255 scale) added to the ring errors: below it, fills are alike
 MIN_WEIGHT = 0.02  # calibrated weight under which a candidate is not made at full size
 
 
-def calibrate(weights: np.ndarray) -> np.ndarray:
-    """``weights (..., n)`` with candidate 0 counted ``PRIOR`` times, sharpened, summing to 1."""
+def calibrate(weights: np.ndarray, ring: np.ndarray | None = None) -> np.ndarray:
+    """``weights (..., n)`` scaled by how each candidate does on the panel's ring (``ring (n,)``
+    mean squared errors of ``offset_fill.ring_scores``: the best counts 1, the others
+    ``((best + RING_EPS) / (own + RING_EPS)) ** RING_POWER``), candidate 0 counted ``PRIOR``
+    times, sharpened, summing to 1."""
     out = weights.astype(np.float32).copy()
+    if ring is not None:
+        out *= (((ring.min() + RING_EPS) / (ring + RING_EPS)) ** RING_POWER).astype(np.float32)
     out[..., 0] *= PRIOR
     out = np.power(out / out.max(axis=-1, keepdims=True), SHARPNESS)
     return out / out.sum(axis=-1, keepdims=True)
@@ -65,19 +72,21 @@ class InpaintModel:
         least ``MIN_WEIGHT`` somewhere in the hole."""
         h, w = hole.shape
         out = crop.copy()
+        small, small_known, small_hole = shrink(crop, known, hole, factor)
+        small_known = small_known & ~small_hole
+        search = search_offsets(small, small_known, small_hole, COPIES)
+        if search.ring is None:  # made here, at the network's resolution, for the evidence and the ring scores
+            search = search._replace(ring=ring_diffusion(small, small_known, small_hole))
+        ring = ring_scores(small, small_known, search)
+        x = network_input(small, small_hole, small_known, search)
+        n = (len(x) - 1) // 5
         if factor == 1:
-            x = network_input(crop, hole, known)
-            n = (len(x) - 1) // 5
-            weights = calibrate(self.weights(x)[hole])
+            weights = calibrate(self.weights(x)[hole], ring)
             fills = x[: 3 * n, hole].T.reshape(-1, n, 3)
         else:
-            small, small_known, small_hole = shrink(crop, known, hole, factor)
-            small_known &= ~small_hole
-            search = search_offsets(small, small_known, small_hole, COPIES)
             offsets, trusted, _ = search
-            weights = self.weights(network_input(small, small_hole, small_known, search))
-            n = weights.shape[-1]
-            weights = calibrate(cv2.resize(weights, (w, h), interpolation=cv2.INTER_LINEAR).reshape(h, w, n)[hole])
+            weights = cv2.resize(self.weights(x), (w, h), interpolation=cv2.INTER_LINEAR).reshape(h, w, n)
+            weights = calibrate(weights[hole], ring)
             keep = weights.max(axis=0) >= MIN_WEIGHT
             weights = weights * keep
             weights /= weights.sum(axis=-1, keepdims=True)

@@ -376,6 +376,28 @@ def candidate_fills(image: np.ndarray, known: np.ndarray, hole: np.ndarray, offs
     return fills, distance
 
 
+def ring_scores(image: np.ndarray, known: np.ndarray, search: Search, copies: int = COPIES) -> np.ndarray:
+    """How each fill of :func:`fill_candidates` does on the panel as a whole: the mean squared
+    colour error ``(2 + copies,) float64`` (0-255 scale) on the ring of ``search.ring`` (which
+    must be set), the ring filled as if it were part of the hole (the copies from beyond it,
+    Navier-Stokes where they do not reach)."""
+    band, diffused = search.ring
+    sources = candidate_sources(search.offsets, search.trusted, copies)
+    if not band.any():
+        return np.zeros(len(sources))
+    truth = image[band].astype(np.float32)
+    scores: dict[tuple[int, int] | None, float] = {}
+    for d in sources:
+        if d in scores:
+            continue
+        filled = diffused[band]
+        if d is not None:  # the walk passes through the hole: only the ring texels are targets
+            copied, missed, _ = copy_along(image, known & ~band, band, d)
+            filled = np.where(missed[band][:, None], filled, copied[band])
+        scores[d] = float(_colour_sum((filled.astype(np.float32) - truth) ** 2).mean() / 3)
+    return np.array([scores[d] for d in sources])
+
+
 def fill_candidates(image: np.ndarray, known: np.ndarray, hole: np.ndarray, copies: int = COPIES,
                     search: Search | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """The fills the inpainting network chooses from, with the evidence for each.

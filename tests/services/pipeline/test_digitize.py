@@ -84,6 +84,7 @@ def test_auto_is_the_network_when_loaded_else_the_offset_fill(photos, tmp_path):
         assert np.array_equal(r.source, runs["offset"].garments[g].source)
         seen = r.source == codes.SEEN
         assert np.array_equal(r.atlas[seen], r.raw_atlas[seen])
-        assert not np.array_equal(r.atlas, runs["offset"].garments[g].atlas)  # an untrained network blends
+    assert [runs[k].inpainting for k in ("auto", "network", "classical auto")] == ["network", "network", "offset"]
+    assert runs["auto"].result_json()["inpainting"] == "network"
     with pytest.raises(DigitizeError, match="needs models/inpaint.onnx"):
         classical.from_prediction(sample["image"], truth(sample), options=DigitizeOptions(inpaint="network"))

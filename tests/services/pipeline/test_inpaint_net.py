@@ -35,3 +35,11 @@ def test_a_large_crop_makes_only_the_weighted_candidates_and_copies_exactly(tmp_
     monkeypatch.setattr(inpaint_net, "MIN_WEIGHT", 0.0)  # all six made and blended: nearly the same
     blended = model.fill(damaged, hole, ~hole, factor=2)
     assert made[1].all() and np.abs(blended.astype(int) - image).mean() < 1.0
+
+
+def test_calibration_lowers_the_candidates_that_fail_on_the_ring():
+    weights = np.full((2, 3), 1 / 3, np.float32)
+    ring = np.array([50.0, 0.0, 400.0])  # candidate 1 exact on the ring, 2 far off
+    out = calibrate(weights, ring)
+    assert np.allclose(out.sum(axis=-1), 1) and (out[:, 1] > out[:, 0]).all() and (out[:, 2] < 1e-6).all()
+    assert np.allclose(calibrate(weights, np.zeros(3)), calibrate(weights))  # alike on the ring: no change

@@ -11,6 +11,8 @@ from services.pipeline.offset_fill import (
     match_errors,
     offset_fill,
     refine_offsets,
+    ring_diffusion,
+    ring_scores,
     search_offsets,
     shift_errors,
     spread,
@@ -207,3 +209,17 @@ def test_copy_along_matches_a_walk_texel_by_texel():
             assert not left[y, x] and steps[y, x] == k
             assert np.array_equal(out[y, x], image[y + s * offset[0], x + s * offset[1]])
         assert np.array_equal(out[~hole], image[~hole])
+
+
+def test_ring_scores_rank_the_copy_along_the_period_first():
+    image = checks()
+    hole = blob_hole(image.shape[:2], (80, 70), 25)
+    damaged = image.copy()
+    damaged[hole] = 0
+    search = search_offsets(damaged, ~hole, hole, 3)
+    if search.ring is None:
+        search = search._replace(ring=ring_diffusion(damaged, ~hole, hole))
+    scores = ring_scores(damaged, ~hole, search, 3)
+    assert scores.shape == (5,) and search.trusted
+    assert scores[0] == scores[2] == 0  # the offset fill and the first copy repeat the checks exactly
+    assert scores[1] > 100  # Navier-Stokes blurs them
