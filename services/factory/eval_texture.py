@@ -216,13 +216,15 @@ def write_card(model_path: Path, report: dict, card: Path, log: Path, size: int)
 - Input: `input (1, 5n + 1, h, w)` float for `n` candidates, `h` and `w` multiples of 8: their RGB
   in [0, 1], then their evidence (root mean squared error nearby, in [0, 1]), then how far their
   colours come from (texels / 64, at most 1), then the hole mask (1 = hole) (`services.pipeline.inpaint.network_input`). Output: `weights (1, n, h, w)`, a
-  softmax over the candidates; the pipeline counts the `offset` fill (candidate 0) `PRIOR`
-  times, sharpens the weights (`inpaint_net.calibrate`) and blends the candidates with them.
+  softmax over the candidates; the pipeline scales each candidate's weights by how it does on a
+  ring of known texels around the panel's holes (`offset_fill.ring_scores`), counts the `offset`
+  fill (candidate 0) `PRIOR` times, sharpens the weights (`inpaint_net.calibrate`) and blends
+  the candidates with them.
   It runs per panel at atlas {size} (`services/pipeline/inpaint_net.py`; larger atlases at half
   size, the weights upsampled and applied to the full-resolution fills).
 - Size: {model_path.stat().st_size / 1e6:.2f} MB.
 - Use: the default inpainting (`auto`) whenever this file is there (`--inpaint offset` and the
-  other classical fills by name). A 1024² T-shirt atlas takes about 0.4 s with the panels on
+  other classical fills by name). A 1024² T-shirt atlas takes 0.3-0.4 s with the panels on
   2 threads (`make bench`; `GD_MODEL_THREADS` in the workers).
 
 Hole-only and whole-panel PSNR/SSIM against the true texture, atlas {size}, with the hole fraction

@@ -1,17 +1,21 @@
 """The learned inpainting with the ONNX network, panel by panel.
 
 Each panel's bounding box is prepared as in training (holes and everything outside the panel
-filled from the panel's nearest known texel, then the candidate fills, their evidence and source
-distances, and the hole mask: ``inpaint.network_input``). The network weighs the candidates per texel; it runs at
-the working resolution it was trained for (atlases larger than 512 at half size), while the
-candidates and the blend stay at full resolution, so a copied pattern keeps its sharpness.
-Only the hole texels are written back.
+filled from the panel's nearest known texel, then the candidate fills, their evidence and
+source distances, and the hole mask: ``inpaint.network_input``). The network weighs the
+candidates per texel; it runs at the working resolution it was trained for (atlases larger
+than 512 at half size, and then only the candidates it gives weight to are made at full
+size, so a copied pattern keeps its sharpness). Only the hole texels are written back.
+Panels run on ``threads`` threads, the network on one thread each.
 
-The network's weights are calibrated before the blend: the first candidate, the classical
-``offset`` fill, counts ``PRIOR`` times more, and the weights are sharpened to the power
-``SHARPNESS`` (chosen on validation atlases, never on the test split): the network is trained
-to find the nearest candidate texel by texel, but a hole PSNR is lost most where a wrong
-copy lands on a smooth panel that the classical fill gets almost exactly right.
+The network's weights are calibrated before the blend (all chosen on validation atlases,
+never on the test split). Trained on 128² crops, the network never sees a whole panel: each
+candidate is also tried on a ring of known texels around the panel's holes
+(``offset_fill.ring_scores``) and its weights fall with its error there (``RING_POWER``,
+``RING_EPS``): +0.7 to +1.9 dB on the validation atlases. Then the classical ``offset`` fill
+counts ``PRIOR`` times more and the weights are sharpened to the power ``SHARPNESS``: the
+network is trained to find the nearest candidate texel by texel, but a hole PSNR is lost most
+where a wrong copy lands on a smooth panel that the classical fill gets almost exactly right.
 """
 
 from pathlib import Path
