@@ -94,7 +94,7 @@ class InpaintModel:
             keep = weights.max(axis=0) >= MIN_WEIGHT
             weights = weights * keep
             weights /= weights.sum(axis=-1, keepdims=True)
-            used = [d for d, k in zip(candidate_sources(offsets, trusted), keep) if k and d is not None]
+            used = list(dict.fromkeys(d for d, k in zip(candidate_sources(offsets, trusted), keep) if k and d is not None))
             scaled = {d: (d[0] * factor, d[1] * factor) for d in offsets}
             refined = dict(zip(used, refine_offsets(crop, known, [scaled[d] for d in used], factor - 1)))
             offsets = [refined.get(d, scaled[d]) for d in offsets]
