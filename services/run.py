@@ -150,6 +150,8 @@ class Stack:
         env.setdefault("GD_ENVIRONMENT", "development")
         env.setdefault("GD_STORAGE_DIR", str(self.var / "artifacts"))
         env.setdefault("GD_WEBHOOK_ALLOW_NETWORKS", LOCAL_NETWORKS)
+        # the worker processes share the cores: each fills its panels on its share
+        env.setdefault("GD_MODEL_THREADS", str(max(1, (os.cpu_count() or 1) // self.options.concurrency)))
         if self.api_key is not None:
             env["GD_DEV_API_KEY"] = self.api_key
         return env

@@ -82,3 +82,14 @@ def test_run_exits_non_zero_when_a_child_dies_at_start_up(tmp_path):
     assert re.search(r"make run: the gateway exited with status [1-9]\d* while the service was starting", text), text
     assert "Garment digitizer is running." not in text
     assert leftovers(tmp_path / "var") == []
+
+
+def test_the_worker_processes_share_the_cores_for_their_model_threads(tmp_path):
+    from services.run import Options, Stack
+
+    cores = os.cpu_count() or 1
+    environ = {"GD_DEV_API_KEY": "k"}
+    for concurrency in (1, 2, cores + 1):
+        stack = Stack(Options(var=tmp_path, concurrency=concurrency), environ=dict(environ))
+        assert stack.env["GD_MODEL_THREADS"] == str(max(1, cores // concurrency))
+    assert Stack(Options(var=tmp_path), environ=environ | {"GD_MODEL_THREADS": "3"}).env["GD_MODEL_THREADS"] == "3"
