@@ -35,7 +35,9 @@ MODEL = ROOT / "models" / "landmarks.onnx"
 
 
 def best_ms(fn, repeat: int) -> float:
-    """Best-of-``repeat`` wall time in milliseconds (the machine's noise is one-sided)."""
+    """Best-of-``repeat`` wall time in milliseconds after one untimed call (first-call
+    allocations and thread pools are part of loading; the machine's noise is one-sided)."""
+    fn()
     times = []
     for _ in range(repeat):
         t = time.perf_counter()
