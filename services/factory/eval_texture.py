@@ -224,8 +224,8 @@ def write_card(model_path: Path, report: dict, card: Path, log: Path, size: int)
   size, the weights upsampled and applied to the full-resolution fills).
 - Size: {model_path.stat().st_size / 1e6:.2f} MB.
 - Use: the default inpainting (`auto`) whenever this file is there (`--inpaint offset` and the
-  other classical fills by name). A 1024² T-shirt atlas takes 0.3-0.4 s with the panels on
-  2 threads (`make bench`; `GD_MODEL_THREADS` in the workers).
+  other classical fills by name). A 1024² T-shirt atlas takes 0.3-0.5 s, as the machine's load
+  varies, with the panels on 2 threads (`make bench`; `GD_MODEL_THREADS` in the workers).
 
 Hole-only and whole-panel PSNR/SSIM against the true texture, atlas {size}, with the hole fraction
 of the front panels and the time per atlas:
