@@ -16,8 +16,8 @@ under the eight flips and rotations of the square.
 Usage: ``python -m services.factory.train_inpaint --data DIR --out models/inpaint.onnx
 [--steps N] [--crops N] [--work build/inpaint]``; resumes from ``--work/checkpoint.pt``, logs
 one JSON line per round of steps to ``--work/log.jsonl``. The network is exported as float
-ONNX into ``--work`` and shipped quantized to int8 (``quantize``), calibrated on the validation
-crops.
+ONNX into ``--work`` and shipped quantized to int8 (``services.factory.quantize``), calibrated
+on the validation crops.
 """
 
 import argparse
@@ -144,11 +144,11 @@ def _make_chunk(args: tuple) -> None:
     crops = Crops(DatasetSplit(Path(data), split), load_bank(bank_path), seed, epoch_size=(chunk + 1) * CHUNK)
     inputs, targets, weights = collate([crops[k] for k in range(chunk * CHUNK, (chunk + 1) * CHUNK)])
     tmp = path.with_suffix(".tmp.npz")
-    np.savez(tmp, inputs=quantize(inputs), targets=quantize(targets), weights=weights.bool().numpy())
+    np.savez(tmp, inputs=as_uint8(inputs), targets=as_uint8(targets), weights=weights.bool().numpy())
     tmp.rename(path)
 
 
-def quantize(x: torch.Tensor) -> np.ndarray:
+def as_uint8(x: torch.Tensor) -> np.ndarray:
     """Fills, evidence, distances, masks and targets in [0, 1] as uint8 (the fills are uint8 already)."""
     return (x.clamp(0, 1) * 255).round().to(torch.uint8).numpy()
 
@@ -210,6 +210,16 @@ def selection_loss(weights: torch.Tensor, inputs: torch.Tensor, target: torch.Te
     return (per_crop * counted).sum() / counted.sum().clamp(min=1)
 
 
+def _image(x: torch.Tensor | np.ndarray) -> np.ndarray:
+    """A crop ``(3, h, w)`` in [0, 1] as ``(h, w, 3) uint8``."""
+    return (np.asarray(x).transpose(1, 2, 0) * 255).round().astype(np.uint8)
+
+
+def _crop_hole(inputs: torch.Tensor, weight: torch.Tensor) -> np.ndarray:
+    """The hole texels of one crop's panel ``(h, w) bool``, from its input and panel mask."""
+    return (inputs[-1].numpy() > 0.5) & (weight[0].numpy() > 0)
+
+
 @torch.no_grad()
 def validate(model: InpaintNet, batches: list) -> dict:
     """Hole PSNR of the network (blending and choosing its likeliest candidate) and of the
@@ -223,14 +233,13 @@ def validate(model: InpaintNet, batches: list) -> dict:
         hard = F.one_hot(weights.argmax(1), weights.shape[1]).permute(0, 3, 1, 2).float()
         outs = {"blend": blend(inputs, weights).numpy(), "choice": blend(inputs, hard).numpy()}
         for b in range(len(inputs)):
-            hole = (inputs[b, -1].numpy() > 0.5) & (weight[b, 0].numpy() > 0)
-            gt = (target[b].numpy().transpose(1, 2, 0) * 255).round().astype(np.uint8)
-            crop = (inputs[b, :3].numpy().transpose(1, 2, 0) * 255).round().astype(np.uint8)  # known texels as in all fills
+            hole = _crop_hole(inputs[b], weight[b])
+            crop = _image(inputs[b, :3])  # known texels as in all fills
             panel = np.where(weight[b, 0].numpy() > 0, 0, -1).astype(np.int16)
             for name, out in outs.items():
-                scores[name].append(psnr((out[b].transpose(1, 2, 0) * 255).round().astype(np.uint8), gt, hole))
+                scores[name].append(psnr(_image(out[b]), _image(target[b]), hole))
             for method in ("ns", "offset"):
-                scores[method].append(psnr(inpaint_classical(crop, hole, panel, method), gt, hole))
+                scores[method].append(psnr(inpaint_classical(crop, hole, panel, method), _image(target[b]), hole))
     model.train()
     return {"val_hole_psnr": float(np.nanmean(scores["choice"])),
             **{f"val_hole_psnr_{m}": float(np.nanmean(v)) for m, v in scores.items() if m != "choice"}}
@@ -264,9 +273,7 @@ def quantized_psnr(path: Path, batches: list) -> float:
         for b in range(len(inputs)):
             x = inputs[b : b + 1]
             weights = torch.from_numpy(session.run(None, {"input": np.ascontiguousarray(x.numpy())})[0])
-            out = (blend(x, weights)[0].numpy().transpose(1, 2, 0) * 255).round().astype(np.uint8)
-            gt = (target[b].numpy().transpose(1, 2, 0) * 255).round().astype(np.uint8)
-            scores.append(psnr(out, gt, (x[0, -1].numpy() > 0.5) & (weight[b, 0].numpy() > 0)))
+            scores.append(psnr(_image(blend(x, weights)[0]), _image(target[b]), _crop_hole(inputs[b], weight[b])))
     return float(np.nanmean(scores))
 
 
