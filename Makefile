@@ -70,15 +70,15 @@ assets: setup-factory
 	$(PY) -m services.factory.assets --garment $(GARMENT)
 
 dataset: setup
-	$(PY) -m services.factory.dataset --out $(OUT) --count $(COUNT) --seed $(SEED) --split $(SPLIT) \
+	$(PY) -m services.factory.synth.dataset --out $(OUT) --count $(COUNT) --seed $(SEED) --split $(SPLIT) \
 		--garment $(GARMENT) --mode $(MODE) --width $(WIDTH) --height $(HEIGHT) --workers $(WORKERS)
 
 # Contact sheets for docs/images: one on-model and one product-shot split.
 contact-sheet: setup
-	$(PY) -m services.factory.dataset --out build/sheet --count 16 --seed 7 --split test --no-progress
-	$(PY) -m services.factory.contact_sheet build/sheet --split test --count 16 --out docs/images/contact_sheet_model.jpg
-	$(PY) -m services.factory.dataset --out build/sheet-product --count 8 --seed 7 --split test --mode product --no-progress
-	$(PY) -m services.factory.contact_sheet build/sheet-product --split test --count 8 --out docs/images/contact_sheet_product.jpg
+	$(PY) -m services.factory.synth.dataset --out build/sheet --count 16 --seed 7 --split test --no-progress
+	$(PY) -m services.factory.synth.contact_sheet build/sheet --split test --count 16 --out docs/images/contact_sheet_model.jpg
+	$(PY) -m services.factory.synth.dataset --out build/sheet-product --count 8 --seed 7 --split test --mode product --no-progress
+	$(PY) -m services.factory.synth.contact_sheet build/sheet-product --split test --count 8 --out docs/images/contact_sheet_product.jpg
 
 # Landmark network: synthetic data (held-out texture families, light and bodies kept out of
 # training for the "holdout" split), training (resumable), ONNX export, evaluation.
@@ -89,7 +89,7 @@ LM_TRAIN := --texture-families solid,stripes,checks,plaid,dots,floral,noise,grad
 	--lighting softbox_front,key_left,key_right,high_key,dramatic \
 	--bodies default,female_slim,female_average,male_average,male_heavy
 LM_HOLD := --texture-families camouflage,text --lighting warm_window --bodies female_heavy,male_slim
-LM_GEN = $(PY) -m services.factory.dataset --width 192 --height 256 --workers $(WORKERS) --no-progress
+LM_GEN = $(PY) -m services.factory.synth.dataset --width 192 --height 256 --workers $(WORKERS) --no-progress
 
 train-landmarks: setup-factory
 	$(LM_GEN) --out $(LM_DATA) --split train --count 7000 --seed 11 $(LM_TRAIN)
@@ -97,13 +97,13 @@ train-landmarks: setup-factory
 	$(LM_GEN) --out $(LM_DATA) --split val --count 400 --seed 11 $(LM_TRAIN)
 	$(LM_GEN) --out $(LM_DATA) --split test --count 500 --seed 11 $(LM_TRAIN)
 	$(LM_GEN) --out $(LM_DATA) --split holdout --count 500 --seed 11 $(LM_HOLD)
-	$(PY) -m services.factory.train_landmarks --data $(LM_DATA) --data $(LM_DATA)-product --val $(LM_DATA) \
+	$(PY) -m services.factory.training.train_landmarks --data $(LM_DATA) --data $(LM_DATA)-product --val $(LM_DATA) \
 		--epochs $(LM_EPOCHS) --restart-epochs $(LM_RESTART_EPOCHS) --out models/landmarks.onnx
-	$(PY) -m services.factory.eval_landmarks --data $(LM_DATA) --split test --split holdout --card models/landmarks.md \
+	$(PY) -m services.factory.evaluation.eval_landmarks --data $(LM_DATA) --split test --split holdout --card models/landmarks.md \
 		--figure docs/images/landmark_predictions.jpg
 
 eval-landmarks: setup
-	$(PY) -m services.factory.eval_landmarks --data $(DATA) --split test --split holdout
+	$(PY) -m services.factory.evaluation.eval_landmarks --data $(DATA) --split test --split holdout
 
 # Inpainting network: atlases of the landmark data's textures, holes from its visibility maps
 # (run after the data step of train-landmarks; generates that data when missing).
@@ -111,24 +111,24 @@ INPAINT_STEPS ?= 1500
 train-inpaint: setup-factory
 	test -f $(LM_DATA)/train/samples.jsonl || $(LM_GEN) --out $(LM_DATA) --split train --count 7000 --seed 11 $(LM_TRAIN)
 	test -f $(LM_DATA)/val/samples.jsonl || $(LM_GEN) --out $(LM_DATA) --split val --count 400 --seed 11 $(LM_TRAIN)
-	$(PY) -m services.factory.train_inpaint --data $(LM_DATA) --steps $(INPAINT_STEPS) --out models/inpaint.onnx
+	$(PY) -m services.factory.training.train_inpaint --data $(LM_DATA) --steps $(INPAINT_STEPS) --out models/inpaint.onnx
 	$(TEX_GEN)
-	$(PY) -m services.factory.eval_texture --data $(TEX_DATA) --split test --count 60 --card models/inpaint.md
+	$(PY) -m services.factory.evaluation.eval_texture --data $(TEX_DATA) --split test --count 60 --card models/inpaint.md
 
 # Texture transfer and inpainting: 60 photos at 768x1024 (generated once), atlas 512.
 TEX_DATA = $(if $(filter command line,$(origin DATA)),$(DATA),data/texture)
-TEX_GEN = test -f $(TEX_DATA)/test/samples.jsonl || $(PY) -m services.factory.dataset --out $(TEX_DATA) --split test \
+TEX_GEN = test -f $(TEX_DATA)/test/samples.jsonl || $(PY) -m services.factory.synth.dataset --out $(TEX_DATA) --split test \
 	--count 60 --seed 21 --width 768 --height 1024 --workers $(WORKERS) --no-progress $(LM_TRAIN)
 eval-texture: setup
 	$(TEX_GEN)
-	$(PY) -m services.factory.eval_texture --data $(TEX_DATA) --split test --count 60
+	$(PY) -m services.factory.evaluation.eval_texture --data $(TEX_DATA) --split test --count 60
 
 # Before/after pictures of the texture transfer (predicted landmarks, data of eval-texture).
 texture-figure: setup-factory
-	$(PY) -m services.factory.texture_figure --data $(TEX_DATA) --split test --count 2 --out docs/images/texture_transfer.jpg
+	$(PY) -m services.factory.evaluation.texture_figure --data $(TEX_DATA) --split test --count 2 --out docs/images/texture_transfer.jpg
 
 bench: setup
-	$(PY) -m services.factory.bench
+	$(PY) -m services.benchmarks.pipeline
 	$(PY) -m services.benchmarks.service
 
 clean:

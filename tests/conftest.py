@@ -1,11 +1,12 @@
-"""Shared fixtures: a few real synthetic samples, rendered once per test session, and an
-S3-compatible server (s3rver) for the tests that keep artifacts in a bucket."""
+"""Shared fixtures: a few real synthetic samples, rendered once per test session, a Valkey
+server for the gateway and store tests, and an S3-compatible server (s3rver) for the tests
+that keep artifacts in a bucket."""
 
 import pytest
 
-from services.factory.dataset import DatasetSplit, write_dataset
-from tests.synthetic import dataset_args
-from tests.workers.processes import S3rver
+from services.factory.synth.dataset import DatasetSplit, write_dataset
+from tests.support.synthetic import dataset_args
+from tests.support.processes import S3rver, Valkey
 
 S3_BUCKET = "gd-artifacts"
 
@@ -28,5 +29,13 @@ def s3_server(tmp_path_factory):
     except (RuntimeError, TimeoutError) as exc:
         server.stop()
         pytest.skip(f"the S3-compatible test server (s3rver) cannot start: {exc}")
+    yield server
+    server.stop()
+
+
+@pytest.fixture(scope="session")
+def valkey(tmp_path_factory):
+    """A real Valkey server for the session (the worker tests start their own per module)."""
+    server = Valkey(tmp_path_factory.mktemp("valkey")).start()
     yield server
     server.stop()

@@ -1,7 +1,7 @@
 """``make demo``: digitize the bundled sample photo through the HTTP API, as a client would.
 
 Submits ``services/demo/photo.jpg`` (a synthetic on-model photo with a T-shirt and trousers,
-made by ``services.factory.dataset``) to the service at ``--url``, polls the job (waiting as
+made by ``services.factory.synth.dataset``) to the service at ``--url``, polls the job (waiting as
 its ``Retry-After`` says), then writes every output artifact and ``job.json`` into ``--out``.
 When nothing answers at the default URL, the embedded stack of ``make run`` is started for
 the demo and stopped afterwards (its output goes to ``var/demo-logs/``).

@@ -12,10 +12,10 @@ import numpy as np
 from PIL import Image
 
 from api_schemas.garments import GarmentType
-from services.factory import body as body_factory
+from services.factory.avatar import body as body_factory
 from services.factory.gltf import MeshPart, Skeleton, write_glb
 from services.factory.preview import Drawable, render
-from services.factory.template import build_template
+from services.factory.garments.template import build_template
 from services.pipeline.avatar import AVATAR_DIR, Avatar, load_avatar
 from services.pipeline.template import TEMPLATE_DIR, GarmentTemplate, load_template
 

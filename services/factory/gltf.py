@@ -12,7 +12,7 @@ from pathlib import Path
 import numpy as np
 from PIL import Image
 
-from services.factory.preview import vertex_normals
+from services.factory.geometry import vertex_normals
 
 FLOAT, UINT, USHORT = 5126, 5125, 5123
 ARRAY_BUFFER, ELEMENT_ARRAY_BUFFER = 34962, 34963

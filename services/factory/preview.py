@@ -5,6 +5,8 @@ from dataclasses import dataclass
 import moderngl
 import numpy as np
 
+from services.factory.geometry import look_at, vertex_normals
+
 _VERTEX = """
 #version 330
 uniform mat4 mvp;
@@ -37,36 +39,6 @@ class Drawable:
     color: tuple[float, float, float] = (0.8, 0.8, 0.8)
     uv: np.ndarray | None = None  # (n, 2), glTF convention (v down)
     texture: np.ndarray | None = None  # (h, w, 3) uint8
-
-
-def vertex_normals(vertices: np.ndarray, faces: np.ndarray) -> np.ndarray:
-    """Area-weighted vertex normals ``(n, 3)``."""
-    v = np.asarray(vertices, dtype=np.float64)
-    fn = np.cross(v[faces[:, 1]] - v[faces[:, 0]], v[faces[:, 2]] - v[faces[:, 0]])
-    idx = faces.ravel()
-    normals = np.stack(
-        [np.bincount(idx, weights=np.repeat(fn[:, k], 3), minlength=len(v)) for k in range(3)], axis=1
-    )
-    return normals / np.maximum(np.linalg.norm(normals, axis=1, keepdims=True), 1e-12)
-
-
-def look_at(eye: np.ndarray, target: np.ndarray, fov_deg: float, aspect: float) -> np.ndarray:
-    """Perspective view-projection matrix ``(4, 4)`` (row-major), Y up."""
-    f = target - eye
-    f /= np.linalg.norm(f)
-    r = np.cross(f, [0.0, 1.0, 0.0])
-    r /= np.linalg.norm(r)
-    u = np.cross(r, f)
-    view = np.eye(4)
-    view[0, :3], view[1, :3], view[2, :3] = r, u, -f
-    view[:3, 3] = -view[:3, :3] @ eye
-    near, far = 0.05, 20.0
-    t = 1.0 / np.tan(np.radians(fov_deg) / 2)
-    proj = np.zeros((4, 4))
-    proj[0, 0], proj[1, 1] = t / aspect, t
-    proj[2, 2], proj[2, 3] = (far + near) / (near - far), 2 * far * near / (near - far)
-    proj[3, 2] = -1.0
-    return proj @ view
 
 
 def render(

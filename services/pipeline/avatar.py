@@ -1,7 +1,7 @@
 """The rigged avatar: body meshes of the presets, their skeletons, and posing by LBS.
 
 Coordinates are glTF's: metres, Y up, the body faces +Z, feet on ``y = 0``; the wearer's
-left is +X. The files are written by ``services.factory.body``.
+left is +X. The files are written by ``services.factory.avatar.body``.
 """
 
 import json

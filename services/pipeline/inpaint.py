@@ -11,7 +11,7 @@ from typing import Literal
 import cv2
 import numpy as np
 
-from services.pipeline.offset_fill import Search, fill_candidates, offset_fill
+from services.pipeline.offset_fill import offset_fill
 
 ClassicalMethod = Literal["telea", "ns", "fsr", "offset"]
 CLASSICAL: tuple[str, ...] = ("telea", "ns", "fsr", "offset")
@@ -37,26 +37,6 @@ def fill_from_nearest(image: np.ndarray, known: np.ndarray) -> np.ndarray:
     lut = np.zeros(labels.max() + 1, np.int64)
     lut[labels.ravel()[flat]] = flat
     return image.reshape(-1, image.shape[-1])[lut[labels]].reshape(image.shape)
-
-
-DISTANCE_SCALE = 64.0  # texels: the candidates' source distances are given to the network over this
-
-
-def network_input(crop: np.ndarray, hole: np.ndarray, known: np.ndarray, search: Search | None = None) -> np.ndarray:
-    """The inpainting network's input ``(5n + 1, h, w) float32`` (channels first, as the
-    network takes it) for a crop ``(h, w, 3) uint8`` whose unknown texels are already
-    nearest-filled: the ``n`` candidate fills of ``offset_fill.fill_candidates`` (RGB in [0, 1];
-    ``search`` as there), their evidence, their source distances (over ``DISTANCE_SCALE``, at
-    most 1), then the hole mask."""
-    fills, evidence, distance = fill_candidates(crop, known, hole, search=search)
-    n, (h, w) = len(fills), hole.shape
-    out = np.empty((5 * n + 1, h, w), np.float32)
-    out[: 3 * n] = fills.transpose(0, 3, 1, 2).reshape(3 * n, h, w)
-    out[: 3 * n] /= 255.0
-    out[3 * n : 4 * n] = evidence
-    np.minimum(distance / DISTANCE_SCALE, 1, out=out[4 * n : 5 * n])
-    out[5 * n] = hole
-    return out
 
 
 def _fsr(image: np.ndarray, known: np.ndarray, block: int = 16) -> np.ndarray:

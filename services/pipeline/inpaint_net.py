@@ -2,7 +2,7 @@
 
 Each panel's bounding box is prepared as in training (holes and everything outside the panel
 filled from the panel's nearest known texel, then the candidate fills, their evidence and
-source distances, and the hole mask: ``inpaint.network_input``). The network weighs the
+source distances, and the hole mask: ``candidates.network_input``). The network weighs the
 candidates per texel; it runs at the working resolution it was trained for (atlases larger
 than 512 at half size, and then only the candidates it gives weight to are made at full
 size, so a copied pattern keeps its sharpness). Only the hole texels are written back.
@@ -11,7 +11,7 @@ Panels run on ``threads`` threads, the network on one thread each.
 The network's weights are calibrated before the blend (all chosen on validation atlases,
 never on the test split). Trained on 128² crops, the network never sees a whole panel: each
 candidate is also tried on a ring of known texels around the panel's holes
-(``offset_fill.ring_scores``) and its weights fall with its error there (``RING_POWER``,
+(``candidates.ring_scores``) and its weights fall with its error there (``RING_POWER``,
 ``RING_EPS``): +0.7 to +1.9 dB on the validation atlases. Then the classical ``offset`` fill
 counts ``PRIOR`` times more and the weights are sharpened to the power ``SHARPNESS``: the
 network is trained to find the nearest candidate texel by texel, but a hole PSNR is lost most
@@ -23,9 +23,9 @@ from pathlib import Path
 import cv2
 import numpy as np
 
-from services.pipeline.inpaint import fill_panels, network_input
-from services.pipeline.offset_fill import (COPIES, candidate_fills, candidate_sources, refine_offsets, ring_diffusion,
-                                          ring_scores, search_offsets, shrink)
+from services.pipeline.candidates import COPIES, candidate_fills, candidate_sources, network_input, ring_scores
+from services.pipeline.inpaint import fill_panels
+from services.pipeline.offset_fill import refine_offsets, ring_diffusion, search_offsets, shrink
 
 WORK_ATLAS = 512  # the atlas resolution the network was trained at
 PRIOR = 8.0  # weight of the classical offset fill (candidate 0) relative to the network's
@@ -37,7 +37,7 @@ MIN_WEIGHT = 0.02  # calibrated weight under which a candidate is not made at fu
 
 def calibrate(weights: np.ndarray, ring: np.ndarray | None = None) -> np.ndarray:
     """``weights (..., n)`` scaled by how each candidate does on the panel's ring (``ring (n,)``
-    mean squared errors of ``offset_fill.ring_scores``: the best counts 1, the others
+    mean squared errors of ``candidates.ring_scores``: the best counts 1, the others
     ``((best + RING_EPS) / (own + RING_EPS)) ** RING_POWER``), candidate 0 counted ``PRIOR``
     times, sharpened, summing to 1."""
     out = weights.astype(np.float32).copy()

@@ -23,11 +23,10 @@ import numpy as np
 ESTIMATE_SIDE = 320  # offsets are searched on the crop shrunk to at most this side, then refined
 MIN_SHIFT = 6  # texels at the search resolution: shorter shifts match any smooth texture
 MAX_RATIO = 0.25  # best match error over that of unrelated texels above which we do not copy
-COPIES = 4  # copies along different offsets among the inpainting network's candidates
 REFINE_SAMPLES = 4096  # known texels an offset's refinement compares (16384 gave the same fills)
 
 
-def _colour_sum(a: np.ndarray) -> np.ndarray:
+def colour_sum(a: np.ndarray) -> np.ndarray:
     """``a (..., 3)`` summed over its colours (added by hand: numpy's reduction over a short
     last axis is ten times slower)."""
     return a[..., 0] + a[..., 1] + a[..., 2]
@@ -58,7 +57,7 @@ def match_errors(image: np.ndarray, known: np.ndarray, hole: np.ndarray) -> tupl
     k = known.astype(np.float32)
     fk = spectrum(k)
     pairs = _correlate(fk, fk)
-    squares = _correlate(spectrum(_colour_sum(colour**2) * k), fk)
+    squares = _correlate(spectrum(colour_sum(colour**2) * k), fk)
     # sum over pairs of |a|^2 + |b|^2 - 2 a.b; the |b|^2 term is the |a|^2 one at -d
     total = squares + np.roll(squares[::-1, ::-1], 1, axis=(0, 1))
     for c in range(3):
@@ -143,7 +142,7 @@ def refine_offsets(image: np.ndarray, known: np.ndarray, offsets: list[tuple[int
         sy, sx = ys[None] + (dy + ay)[:, None], xs[None] + (dx + ax)[:, None]  # (shifts, samples)
         index = np.clip(sy, 0, h - 1) * w + np.clip(sx, 0, w - 1)
         ok = (sy >= 0) & (sy < h) & (sx >= 0) & (sx < w) & flat_known[index]
-        squared = _colour_sum((flat_colour[index] - colour[None]) ** 2)
+        squared = colour_sum((flat_colour[index] - colour[None]) ** 2)
         count = ok.sum(axis=1)
         error = np.where(count >= 16, (squared * ok).sum(axis=1) / np.maximum(count, 1), np.inf)
         best = np.lexsort((np.abs(ay) + np.abs(ax), error))[0]
@@ -272,152 +271,9 @@ def offset_fill(image: np.ndarray, known: np.ndarray, hole: np.ndarray, max_rati
     offset = find_offset(image, known, hole, max_ratio)
     if offset is None:
         return cv2.inpaint(image, hole.astype(np.uint8), 3, cv2.INPAINT_NS)
-    return _diffuse_rest(*copy_along(image, known, hole, offset)[:2])
+    return diffuse_rest(*copy_along(image, known, hole, offset)[:2])
 
 
-def _diffuse_rest(copied: np.ndarray, left: np.ndarray) -> np.ndarray:
+def diffuse_rest(copied: np.ndarray, left: np.ndarray) -> np.ndarray:
     """A copy with Navier-Stokes on the texels ``left`` that it did not reach."""
     return cv2.inpaint(copied, left.astype(np.uint8), 3, cv2.INPAINT_NS) if left.any() else copied
-
-
-def _distance(depth: np.ndarray, left: np.ndarray, steps: np.ndarray, offset: tuple[int, int]) -> np.ndarray:
-    """How far each hole texel's colour comes from in texels: ``steps`` times the offset's
-    length where copied, the ``depth`` into the hole where diffused."""
-    return np.where(left, depth, steps * float(np.hypot(*offset))).astype(np.float32)
-
-
-def spread(values: np.ndarray, mask: np.ndarray, sigma: float = 3.0) -> np.ndarray:
-    """``values (h, w)`` known where ``mask``, averaged around every texel with a Gaussian of
-    ``sigma`` (normalised convolution), then 4 and 16 times wider where nothing is that near:
-    the nearest evidence, everywhere ``(h, w) float32``. The wide blurs run shrunk (a wide
-    Gaussian is smooth, and at full size it costs milliseconds a panel)."""
-    h, w = values.shape
-    out = np.full(values.shape, np.nan, np.float32)
-    weight = mask.astype(np.float32)
-    weighted = values.astype(np.float32) * weight
-    for scale in (1, 4, 16):
-        size = (max(1, w // scale), max(1, h // scale))
-        num, den = (cv2.GaussianBlur(cv2.resize(a, size, interpolation=cv2.INTER_AREA), (0, 0), sigma)
-                    for a in (weighted, weight))
-        if scale > 1:
-            num, den = (cv2.resize(a, (w, h), interpolation=cv2.INTER_LINEAR) for a in (num, den))
-        ok = np.isnan(out) & (den > 1e-3)
-        out[ok] = num[ok] / den[ok]
-    rest = np.isnan(out)
-    out[rest] = out[~rest].max() if (~rest).any() else 1.0
-    return out
-
-
-def shift_errors(image: np.ndarray, known: np.ndarray, offset: tuple[int, int]) -> tuple[np.ndarray, np.ndarray]:
-    """Root mean squared colour difference in [0, 1] between each known texel ``p`` and the
-    known texels ``p + offset`` and ``p - offset`` ``(h, w) float32``, and where it is
-    defined ``(h, w) bool``: where the texture repeats under this offset."""
-    h, w = known.shape
-    colour = image.astype(np.float32) / 255.0
-    total, count = np.zeros((h, w), np.float32), np.zeros((h, w), np.float32)
-    for sign in (1, -1):
-        dy, dx = sign * offset[0], sign * offset[1]
-        shift = np.float32([[1, 0, -dx], [0, 1, -dy]])  # out(p) = in(p + offset)
-        moved = cv2.warpAffine(colour, shift, (w, h), flags=cv2.INTER_NEAREST)
-        both = known & (cv2.warpAffine(known.astype(np.uint8), shift, (w, h), flags=cv2.INTER_NEAREST) > 0)
-        total += _colour_sum((colour - moved) ** 2) / 3 * both
-        count += both
-    return np.sqrt(total / np.maximum(count, 1)), count > 0
-
-
-def diffusion_errors(image: np.ndarray, ring: tuple[np.ndarray, np.ndarray]) -> tuple[np.ndarray, np.ndarray]:
-    """Root mean squared error in [0, 1] of Navier-Stokes on the ``ring`` of
-    :func:`ring_diffusion` ``(h, w) float32``, and the ring ``(h, w) bool``."""
-    band, diffused = ring
-    error = _colour_sum((diffused.astype(np.float32) - image.astype(np.float32)) ** 2) / 3
-    return np.sqrt(error) / 255.0, band
-
-
-def candidate_sources(offsets: list[tuple[int, int]], trusted: bool, copies: int = COPIES) -> list[tuple[int, int] | None]:
-    """What each fill of :func:`fill_candidates` copies along, for the ``offsets`` and
-    ``trusted`` of :func:`search_offsets`: an offset, or None for Navier-Stokes."""
-    copied: list[tuple[int, int] | None] = list(offsets[:copies]) or [None]
-    copied += copied[-1:] * (copies - len(copied))
-    return [offsets[0] if trusted and offsets else None, None, *copied]
-
-
-def candidate_fills(image: np.ndarray, known: np.ndarray, hole: np.ndarray, offsets: list[tuple[int, int]],
-                    trusted: bool, copies: int = COPIES, keep: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
-    """The fills of :func:`fill_candidates` for the ``offsets`` and ``trusted`` of
-    :func:`search_offsets`, and their source distances; only those where ``keep (2 + copies,)
-    bool`` (the others stay zero), and Navier-Stokes only when one of them needs it."""
-    h, w = hole.shape
-    sources = candidate_sources(offsets, trusted, copies)
-    keep = np.ones(len(sources), bool) if keep is None else keep
-    depth = cv2.distanceTransform(hole.astype(np.uint8), cv2.DIST_L2, 3)
-    fills, distance = np.zeros((len(sources), h, w, 3), np.uint8), np.zeros((len(sources), h, w), np.float32)
-    made: dict[tuple[int, int], tuple[np.ndarray, np.ndarray, np.ndarray]] = {}
-    diffused: list[np.ndarray] = []
-
-    def diffusion() -> np.ndarray:
-        if not diffused:
-            diffused.append(cv2.inpaint(image, hole.astype(np.uint8), 3, cv2.INPAINT_NS))
-        return diffused[0]
-
-    for j in np.flatnonzero(keep):
-        d = sources[j]
-        if d is None:
-            fills[j], distance[j] = diffusion(), depth
-            continue
-        if d not in made:
-            made[d] = copy_along(image, known, hole, d)
-        copied, left, steps = made[d]
-        distance[j] = _distance(depth, left, steps, d)
-        # the offset fill diffuses what its copy misses from the copy (as offset_fill does); the
-        # other copies take Navier-Stokes from the hole's border there: one diffusion a crop
-        fills[j] = _diffuse_rest(copied.copy(), left) if j == 0 else copied
-        if j > 0 and left.any():
-            fills[j][left] = diffusion()[left]
-    return fills, distance
-
-
-def ring_scores(image: np.ndarray, known: np.ndarray, search: Search, copies: int = COPIES) -> np.ndarray:
-    """How each fill of :func:`fill_candidates` does on the panel as a whole: the mean squared
-    colour error ``(2 + copies,) float64`` (0-255 scale) on the ring of ``search.ring`` (which
-    must be set), the ring filled as if it were part of the hole (the copies from beyond it,
-    Navier-Stokes where they do not reach)."""
-    band, diffused = search.ring
-    sources = candidate_sources(search.offsets, search.trusted, copies)
-    if not band.any():
-        return np.zeros(len(sources))
-    truth = image[band].astype(np.float32)
-    scores: dict[tuple[int, int] | None, float] = {}
-    for d in sources:
-        if d in scores:
-            continue
-        filled = diffused[band]
-        if d is not None:  # the walk passes through the hole: only the ring texels are targets
-            copied, missed, _ = copy_along(image, known & ~band, band, d)
-            filled = np.where(missed[band][:, None], filled, copied[band])
-        scores[d] = float(_colour_sum((filled.astype(np.float32) - truth) ** 2).mean() / 3)
-    return np.array([scores[d] for d in sources])
-
-
-def fill_candidates(image: np.ndarray, known: np.ndarray, hole: np.ndarray, copies: int = COPIES,
-                    search: Search | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """The fills the inpainting network chooses from, with the evidence for each.
-
-    ``fills (2 + copies, h, w, 3) uint8``: :func:`offset_fill`'s, Navier-Stokes, then the
-    copies along the offsets of :func:`search_offsets` (or of ``search``, its result when
-    already known; Navier-Stokes where a copy does not reach; the last fill repeated when
-    fewer offsets exist). ``evidence (2 + copies, h, w) float32``: how badly each would have
-    done near each texel, spread from where it can be measured (:func:`diffusion_errors`,
-    :func:`shift_errors`). ``distance (2 + copies, h, w) float32``: how far in texels each
-    hole texel's colour comes from (a copy from a far repeat drifts when the period is not a
-    whole number of texels; diffusion blurs deep in a hole).
-    """
-    offsets, trusted, ring = search if search is not None else search_offsets(image, known, hole, copies)
-    fills, distance = candidate_fills(image, known, hole, offsets, trusted, copies)
-    evidence: dict[tuple[int, int] | None, np.ndarray] = {}
-    for d in candidate_sources(offsets, trusted, copies):
-        if d not in evidence:
-            if d is None:
-                evidence[d] = spread(*diffusion_errors(image, ring or ring_diffusion(image, known, hole)))
-            else:
-                evidence[d] = spread(*shift_errors(image, known, d))
-    return fills, np.stack([evidence[d] for d in candidate_sources(offsets, trusted, copies)]), distance

@@ -1,6 +1,6 @@
 """Garment templates: fixed-topology meshes whose UVs are their sewing-pattern panels.
 
-Files (``models/templates/<garment>/``, written by ``services.factory.template``):
+Files (``models/templates/<garment>/``, written by ``services.factory.garments.template``):
 ``template.json`` (landmarks, panels, seams, measurements, drape figures) and
 ``template.npz`` (arrays). Coordinates are glTF's (metres, Y up, facing +Z); UVs use the
 glTF convention (origin at the atlas' top-left, v downwards), so ``uv * atlas_size`` is a

@@ -11,7 +11,7 @@ from pathlib import Path
 
 import httpx
 
-from tests.workers.processes import ROOT, free_port, wait_until
+from tests.support.processes import ROOT, free_port, wait_until
 
 
 def launcher_env() -> dict[str, str]:

@@ -6,7 +6,7 @@ from pathlib import Path
 import pytest
 
 from services.settings import Settings
-from tests.workers.processes import Gateway, Valkey, Worker, service_env, settings_for
+from tests.support.processes import Gateway, Valkey, Worker, service_env, settings_for
 
 
 @dataclass

@@ -11,10 +11,10 @@ import numpy as np
 import pytest
 from PIL import Image
 
-from services.factory.dataset import sample_paths
+from services.factory.synth.dataset import sample_paths
 from services.store.artifact_store import artifact_store
-from tests.gltf_validator import validate
-from tests.workers.processes import ROOT, wait_for_status, wait_until
+from tests.support.gltf_validator import validate
+from tests.support.processes import ROOT, wait_for_status, wait_until
 
 MODEL = Path(os.environ.get("GD_LANDMARK_MODEL") or ROOT / "models" / "landmarks.onnx")
 pytestmark = pytest.mark.skipif(not MODEL.exists(), reason=f"the landmark model {MODEL} does not exist yet "

@@ -13,8 +13,8 @@ from pathlib import Path
 import httpx
 import pytest
 
-from services.factory.dataset import sample_paths
-from tests.workers.processes import ROOT, wait_for_status, wait_until
+from services.factory.synth.dataset import sample_paths
+from tests.support.processes import ROOT, wait_for_status, wait_until
 
 MODEL = Path(os.environ.get("GD_LANDMARK_MODEL") or ROOT / "models" / "landmarks.onnx")
 pytestmark = pytest.mark.skipif(not MODEL.exists(), reason=f"the landmark model {MODEL} does not exist yet "

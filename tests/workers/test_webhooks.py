@@ -8,9 +8,9 @@ import pytest
 from services.store.connection import redis_client
 from services.webhooks.secrets import SecretStore
 from services.webhooks.signing import sign
-from tests.services.gateway.images import encode
-from tests.services.webhooks.receiver import Receiver
-from tests.workers.processes import wait_until
+from tests.support.images import encode
+from tests.support.receiver import Receiver
+from tests.support.processes import wait_until
 
 
 @pytest.fixture(scope="module")

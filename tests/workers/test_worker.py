@@ -11,8 +11,8 @@ from services.gateway.queue import JobQueue
 from services.store.artifacts import LocalArtifactStore
 from services.store.connection import redis_client, retries_within
 from services.store.jobs import JobRecord, JobStore
-from tests.services.gateway.images import encode
-from tests.workers.processes import free_port, wait_for_status, wait_until
+from tests.support.images import encode
+from tests.support.processes import free_port, wait_for_status, wait_until
 from workers.celery_app import make_celery
 
 JPEG = encode("JPEG")

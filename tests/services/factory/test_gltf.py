@@ -5,7 +5,7 @@ import pytest
 import trimesh
 
 from services.factory.gltf import MeshPart, Skeleton, write_glb
-from tests.gltf_validator import validate
+from tests.support.gltf_validator import validate
 
 ROOT = Path(__file__).resolve().parents[3]
 COMMITTED = [

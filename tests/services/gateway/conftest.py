@@ -1,4 +1,4 @@
-"""A Valkey server and a gateway (uvicorn subprocess) shared by the gateway tests. No worker
+"""A gateway (uvicorn subprocess) on the session's Valkey, shared by the gateway tests. No worker
 runs here, so submitted jobs stay queued."""
 
 import uuid
@@ -8,14 +8,7 @@ import pytest
 from services.gateway.apikeys import KeyRegistry
 from services.settings import Settings
 from services.store.connection import redis_client
-from tests.workers.processes import Gateway, Valkey, service_env, settings_for
-
-
-@pytest.fixture(scope="session")
-def valkey(tmp_path_factory):
-    server = Valkey(tmp_path_factory.mktemp("valkey-gateway")).start()
-    yield server
-    server.stop()
+from tests.support.processes import Gateway, service_env, settings_for
 
 
 @pytest.fixture(scope="session")

@@ -8,7 +8,7 @@ from api_schemas.admin import ActiveTask, WorkerStatus
 from services.gateway.problems import MEDIA_TYPE
 from services.store.connection import redis_client
 from services.store.workers import WorkerRegistry
-from tests.services.gateway.images import encode
+from tests.support.images import encode
 
 
 def test_pages_and_their_scripts_are_served(gateway):

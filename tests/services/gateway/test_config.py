@@ -10,7 +10,7 @@ from pydantic import ValidationError
 from services.gateway.apikeys import KeyRegistry, Principal, hash_key, parse_env_keys
 from services.settings import Settings
 from services.store.connection import redis_client
-from tests.workers.processes import ROOT, service_env
+from tests.support.processes import ROOT, service_env
 
 
 def test_settings_defaults_and_rules(monkeypatch):

@@ -11,8 +11,8 @@ from pathlib import Path
 
 import pytest
 
-from tests.services.webhooks.receiver import Receiver
-from tests.workers.processes import KEYS, ROOT, Gateway, Valkey, Worker, service_env, wait_for_status
+from tests.support.receiver import Receiver
+from tests.support.processes import KEYS, ROOT, Gateway, Valkey, Worker, service_env, wait_for_status
 
 CHROMIUM = Path("/usr/bin/chromium")
 MODEL = Path(os.environ.get("GD_LANDMARK_MODEL") or ROOT / "models" / "landmarks.onnx")

@@ -7,8 +7,8 @@ from datetime import UTC, datetime, timedelta
 from api_schemas.jobs import JobStatus
 from services.store.connection import redis_client
 from services.store.jobs import JobStore
-from tests.services.gateway.images import encode
-from tests.workers.processes import Gateway, free_port, service_env
+from tests.support.images import encode
+from tests.support.processes import Gateway, free_port, service_env
 
 PROBLEM = "application/problem+json"
 JPEG = encode("JPEG")

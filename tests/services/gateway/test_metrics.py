@@ -6,7 +6,7 @@ import uuid
 
 from services.store.connection import redis_client
 from services.store.metrics import MetricsStore
-from tests.services.gateway.images import encode
+from tests.support.images import encode
 
 SAMPLE = re.compile(r'^([a-z_]+)(\{(?:[a-z_]+="[^"\\]*",?)*\})? (-?[0-9.e+-]+|\+Inf|NaN)$')
 

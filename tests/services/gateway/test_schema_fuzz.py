@@ -26,8 +26,8 @@ from schemathesis.specs.openapi.checks import (
     unsupported_method,
 )
 
-from tests.services.gateway.images import encode
-from tests.workers.processes import KEYS
+from tests.support.images import encode
+from tests.support.processes import KEYS
 
 CHECKS = [not_a_server_error, status_code_conformance, content_type_conformance, response_headers_conformance,
           response_schema_conformance, negative_data_rejection, ignored_auth, unsupported_method]

@@ -5,7 +5,7 @@ import os
 
 import pytest
 
-from tests.services.gateway.images import encode, png_header_only
+from tests.support.images import encode, png_header_only
 
 PROBLEM = "application/problem+json"
 URN = "urn:garment-digitizer:problem:"

@@ -7,7 +7,7 @@ import pytest
 
 from services.pipeline.cli import main
 from services.pipeline.digitize import MODELS
-from tests.gltf_validator import validate
+from tests.support.gltf_validator import validate
 
 
 @pytest.mark.skipif(not (MODELS / "landmarks.onnx").exists(), reason="models/landmarks.onnx is not built yet")

@@ -9,7 +9,7 @@ from api_schemas.garments import GarmentType
 from services.pipeline import atlas as codes
 from services.pipeline.digitize import DigitizeError, DigitizeOptions, Digitizer
 from services.pipeline.landmarks import Prediction
-from tests.gltf_validator import validate
+from tests.support.gltf_validator import validate
 
 
 @pytest.fixture(scope="module")
@@ -67,8 +67,8 @@ def test_auto_is_the_network_when_loaded_else_the_offset_fill(photos, tmp_path):
     and asking for the network is an error."""
     import torch
 
-    from services.factory.inpaint_net import InpaintNet
-    from services.factory.train_inpaint import export_onnx
+    from services.factory.training.inpaint_net import InpaintNet
+    from services.factory.training.train_inpaint import export_onnx
 
     torch.manual_seed(0)
     export_onnx(InpaintNet(width=8), tmp_path / "inpaint.onnx")

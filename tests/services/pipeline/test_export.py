@@ -7,7 +7,7 @@ from api_schemas.garments import GarmentType
 from services.pipeline.avatar import load_avatar
 from services.pipeline.export import garment_glb, outfit_glb
 from services.pipeline.template import load_template
-from tests.gltf_validator import validate
+from tests.support.gltf_validator import validate
 
 
 def quadrant_atlas(size: int = 256) -> np.ndarray:

@@ -2,7 +2,7 @@ import numpy as np
 
 from services.pipeline import inpaint_net
 from services.pipeline.inpaint_net import PRIOR, calibrate
-from services.pipeline.offset_fill import candidate_fills
+from services.pipeline.candidates import candidate_fills
 
 
 def test_calibration_favours_the_classical_fill_sharpens_and_sums_to_one():
@@ -18,9 +18,9 @@ def test_calibration_favours_the_classical_fill_sharpens_and_sums_to_one():
 def test_a_large_crop_makes_only_the_weighted_candidates_and_copies_exactly(tmp_path, monkeypatch):
     """At half size an untrained network weighs all candidates alike; calibrated, only the
     offset fill keeps weight, so only it is made at full size: the exact copy of checks."""
-    from services.factory.inpaint_net import InpaintNet
-    from services.factory.train_inpaint import export_onnx
-    from tests.services.pipeline.test_offset_fill import blob_hole, checks
+    from services.factory.training.inpaint_net import InpaintNet
+    from services.factory.training.train_inpaint import export_onnx
+    from tests.support.textures import blob_hole, checks
 
     export_onnx(InpaintNet(width=8), tmp_path / "inpaint.onnx")
     model = inpaint_net.InpaintModel(tmp_path / "inpaint.onnx")

@@ -60,8 +60,8 @@ def test_flip_test_makes_any_network_mirror_equivariant(tmp_path):
     heatmaps, whatever the weights (here random ones, only for this property)."""
     import torch
 
-    from services.factory.landmark_net import LandmarkNet
-    from services.factory.train_landmarks import export_onnx
+    from services.factory.training.landmark_net import LandmarkNet
+    from services.factory.training.train_landmarks import export_onnx
     from services.pipeline.landmarks import LandmarkModel
 
     torch.manual_seed(0)

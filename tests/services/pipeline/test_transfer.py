@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from api_schemas.garments import GarmentType
-from services.factory.eval_texture import true_photo_positions
+from services.factory.evaluation.eval_texture import true_photo_positions
 from services.pipeline import atlas as codes
 from services.pipeline.transfer import TransferError, TransferOptions, fit_warp, tile, transfer
 from services.pipeline.views import canonical_views

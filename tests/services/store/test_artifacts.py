@@ -13,8 +13,8 @@ from services.store.artifact_store import artifact_store
 from services.store.artifacts import CHUNK, ArtifactNotFound, LocalArtifactStore
 from services.store.ids import id_time_ms, new_id
 from services.store.s3_artifacts import ArtifactStoreError, S3ArtifactStore
-from tests.services.gateway.images import encode
-from tests.workers.processes import Gateway, S3rver, Valkey, free_port, service_env, settings_for
+from tests.support.images import encode
+from tests.support.processes import Gateway, S3rver, Valkey, free_port, service_env, settings_for
 
 DATA = hashlib.sha256(b"seed").digest() * 20_000  # 640 000 bytes: several chunks
 

@@ -2,7 +2,7 @@
 
 import pytest
 
-from tests.workers.processes import Valkey
+from tests.support.processes import Valkey
 
 
 @pytest.fixture(scope="session")

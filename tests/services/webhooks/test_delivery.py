@@ -12,7 +12,7 @@ from services.settings import Settings
 from services.store.jobs import JobStore
 from services.webhooks.delivery import Webhooks
 from services.webhooks.signing import sign
-from tests.services.webhooks.receiver import Receiver
+from tests.support.receiver import Receiver
 
 
 @pytest.fixture

@@ -17,7 +17,7 @@ from services.settings import Settings
 from services.store.jobs import JobStore
 from services.webhooks.addresses import UnresolvedTarget
 from services.webhooks.delivery import Webhooks
-from tests.services.webhooks.receiver import Receiver
+from tests.support.receiver import Receiver
 
 HOST = "hooks.example.test"
 

@@ -1,0 +1,205 @@
+"""``make bench``: speed benchmarks; prints a table and writes ``reports/bench.json``.
+
+- ``dataset``: synthetic samples per second at 384x512 with all annotations written, one
+  generator process per core (the way ``make dataset`` runs), start-up included.
+- ``tps``: the texture warp of one photo into all panels of a 1024x1024 atlas (TPS fit on 14
+  landmarks, exact on a coarse grid, interpolated, ``cv2.remap``), against
+  ``cv2.ThinPlateSplineShapeTransformer.warpImage`` producing a 1024x1024 image from the same
+  14 points.
+- ``landmarks``: the ONNX landmark network per photo (pre- and post-processing included).
+- ``inpaint``: the holes of that photo's T-shirt atlas (1024x1024) filled by the network and by
+  each classical method (bleeding excluded).
+- ``end_to_end``: decoded 1024x1365 photo -> landmarks -> transfer -> inpaint -> GLBs, model
+  loading excluded.
+
+Usage: ``python -m services.benchmarks.pipeline [--only tps,landmarks,inpaint,end_to_end,dataset]``
+"""
+
+import argparse
+import json
+import tempfile
+import time
+from argparse import Namespace
+from pathlib import Path
+
+import cv2
+import numpy as np
+
+from api_schemas.garments import GarmentType
+from services.factory.synth.dataset import DatasetSplit, write_dataset
+from services.pipeline.transfer import TransferOptions, fit_warp
+from services.pipeline.views import canonical_views
+
+ROOT = Path(__file__).resolve().parents[2]
+MODEL = ROOT / "models" / "landmarks.onnx"
+
+
+def best_ms(fn, repeat: int) -> float:
+    """Best-of-``repeat`` wall time in milliseconds after one untimed call (first-call
+    allocations and thread pools are part of loading; the machine's noise is one-sided)."""
+    fn()
+    times = []
+    for _ in range(repeat):
+        t = time.perf_counter()
+        fn()
+        times.append(time.perf_counter() - t)
+    return round(min(times) * 1e3, 2)
+
+
+def bench_dataset(count: int, workers: int, width: int, height: int, mode: str) -> dict:
+    with tempfile.TemporaryDirectory() as tmp:
+        args = Namespace(out=tmp, count=count, seed=0, split="train", garment="both", mode=mode,
+                         width=width, height=height, workers=workers, texture_families="",
+                         lighting="", bodies="", progress=False)
+        start = time.perf_counter()
+        write_dataset(args)
+        seconds = time.perf_counter() - start
+    return {"samples": count, "workers": workers, "resolution": f"{width}x{height}",
+            "seconds": round(seconds, 2), "samples_per_s": round(count / seconds, 2)}
+
+
+def photo_sample(tmp: str, width: int = 1024, height: int = 1365) -> dict:
+    """A synthetic on-model photo that shows both garments."""
+    write_dataset(Namespace(out=tmp, count=4, seed=1, split="test", garment="both", mode="model", width=width,
+                            height=height, workers=1, texture_families="", lighting="", bodies="", progress=False))
+    split = DatasetSplit(Path(tmp), "test")
+    return next(split[i] for i in range(len(split)) if len(split[i]["landmarks"]) == 2)
+
+
+def bench_tps(sample: dict, repeat: int = 10) -> dict:
+    garment = GarmentType.tshirt
+    views = canonical_views(garment, 1024)
+    pts = sample["landmarks"][garment.value]
+    landmarks = np.column_stack([pts, np.ones(len(pts))])
+    photo, seg = sample["image"], sample["segmentation"]
+    options = TransferOptions(outline=False)
+
+    def ours():
+        xy = fit_warp(views, landmarks, seg, options).remap(views.texel_remap)
+        cv2.remap(photo, xy, None, cv2.INTER_LINEAR)
+
+    canonical = views.landmarks.astype(np.float32)
+    target = pts[:, :2].astype(np.float32)
+    # warpImage maps output pixels back to the input: the same backward warp, on a 1024^2
+    # output whose control points span it as the atlas' panels do.
+    scale = 1024 / max(views.shape)
+    transformer = cv2.createThinPlateSplineShapeTransformer(0)
+    matches = [cv2.DMatch(i, i, 0) for i in range(len(target))]
+    transformer.estimateTransformation(target[None], (canonical * scale)[None], matches)
+
+    def theirs():
+        transformer.warpImage(cv2.resize(photo, (1024, 1024)))
+
+    ours_ms, theirs_ms = best_ms(ours, repeat), best_ms(theirs, max(3, repeat // 3))
+    return {"atlas": 1024, "landmarks": len(pts), "ours_ms": ours_ms, "opencv_warpimage_ms": theirs_ms,
+            "speedup": round(theirs_ms / ours_ms, 1)}
+
+
+def bench_landmarks(sample: dict, repeat: int = 20) -> dict:
+    from services.pipeline.landmarks import LandmarkModel
+
+    out = {}
+    for threads in (1, 2):
+        model = LandmarkModel(MODEL, threads=threads)
+        model.predict(sample["image"])
+        out[f"threads_{threads}_ms"] = best_ms(lambda: model.predict(sample["image"]), repeat)
+    out["photo"] = "x".join(map(str, sample["image"].shape[1::-1]))
+    return out
+
+
+def bench_inpaint(sample: dict, repeat: int = 3) -> dict:
+    from services.pipeline import atlas as codes
+    from services.pipeline.digitize import Digitizer
+    from services.pipeline.inpaint import CLASSICAL, inpaint_classical
+    from services.pipeline.transfer import transfer
+
+    digitizer = Digitizer(MODEL, threads=2)
+    g = GarmentType.tshirt
+    prediction, _ = digitizer.predict(sample["image"], g)
+    views = canonical_views(g, 1024)
+    moved = transfer(views, sample["image"], prediction.landmarks[g], prediction.segmentation)
+    holes = moved.source == codes.HOLE
+    out = {"atlas": 1024, "hole_fraction": round(float(holes.sum() / max((views.panel >= 0).sum(), 1)), 3)}
+    if digitizer.inpainter is not None:
+        out["network_ms"] = best_ms(lambda: digitizer.inpainter.inpaint(moved.atlas, holes, views.panel), repeat)
+    for method in CLASSICAL:
+        out[f"{method}_ms"] = best_ms(lambda: inpaint_classical(moved.atlas, holes, views.panel, method), repeat)
+    return out
+
+
+def bench_end_to_end(sample: dict, repeat: int = 3) -> dict:
+    from services.pipeline.digitize import Digitizer
+    from services.pipeline.imageio import decode_image
+
+    ok, jpeg = cv2.imencode(".jpg", sample["image"][..., ::-1], [cv2.IMWRITE_JPEG_QUALITY, 92])
+    data = jpeg.tobytes()
+    digitizer = Digitizer(MODEL, threads=2)
+    out = {}
+    for garment in GarmentType:
+        digitizer.digitize(decode_image(data), garment)  # warm: canonical views, caches
+        timings = {}
+
+        def run():
+            t = time.perf_counter()
+            image = decode_image(data)
+            decode = (time.perf_counter() - t) * 1e3
+            result = digitizer.digitize(image, garment)
+            timings.clear()
+            timings.update(result.timings_ms, decode=round(decode, 1))
+
+        out[garment.value] = {"total_ms": best_ms(run, repeat), "last_stages_ms": dict(timings)}
+    out["photo"] = "x".join(map(str, sample["image"].shape[1::-1]))
+    return out
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__)
+    parser.add_argument("--count", type=int, default=200, help="samples per dataset benchmark")
+    parser.add_argument("--workers", type=int, default=2)
+    parser.add_argument("--only", default="tps,landmarks,inpaint,end_to_end,dataset")
+    args = parser.parse_args()
+    only = set(args.only.split(","))
+    report: dict = {}
+    with tempfile.TemporaryDirectory() as tmp:
+        sample = photo_sample(tmp) if only & {"tps", "landmarks", "inpaint", "end_to_end"} else None
+        if "tps" in only:
+            report["tps"] = bench_tps(sample)
+        if "landmarks" in only and MODEL.exists():
+            report["landmarks"] = bench_landmarks(sample)
+        if "inpaint" in only and MODEL.exists():
+            report["inpaint"] = bench_inpaint(sample)
+        if "end_to_end" in only and MODEL.exists():
+            report["end_to_end"] = bench_end_to_end(sample)
+    if "dataset" in only:
+        report["dataset"] = {mode: bench_dataset(args.count, args.workers, 384, 512, mode) for mode in ("model", "product")}
+    print_table(report)
+    out = ROOT / "reports" / "bench.json"
+    out.parent.mkdir(exist_ok=True)
+    previous = json.loads(out.read_text()) if out.exists() else {}
+    out.write_text(json.dumps(previous | report, indent=1) + "\n")
+
+
+def print_table(report: dict) -> None:
+    if "tps" in report:
+        r = report["tps"]
+        print(f"tps warp, 1024^2 atlas, {r['landmarks']} points: ours {r['ours_ms']} ms, "
+              f"cv2 warpImage {r['opencv_warpimage_ms']} ms, {r['speedup']}x")
+    if "landmarks" in report:
+        r = report["landmarks"]
+        print(f"landmark network on {r['photo']}: {r['threads_1_ms']} ms (1 thread), {r['threads_2_ms']} ms (2 threads)")
+    if "inpaint" in report:
+        r = report["inpaint"]
+        times = ", ".join(f"{k[:-3]} {v} ms" for k, v in r.items() if k.endswith("_ms"))
+        print(f"inpainting, {r['atlas']}^2 T-shirt atlas, {r['hole_fraction']:.1%} of the panels holes: {times}")
+    if "end_to_end" in report:
+        for g, r in report["end_to_end"].items():
+            if g != "photo":
+                print(f"end to end {g} ({report['end_to_end']['photo']}): {r['total_ms']} ms {r['last_stages_ms']}")
+    if "dataset" in report:
+        print(f"{'dataset':<24}{'samples':>8}{'workers':>8}{'seconds':>9}{'samples/s':>11}")
+        for mode, r in report["dataset"].items():
+            print(f"{mode:<24}{r['samples']:>8}{r['workers']:>8}{r['seconds']:>9}{r['samples_per_s']:>11}")
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,112 @@
+"""Hair and shoe proxies built from the avatar mesh, skinned with the body.
+
+Short hair is the scalp shell of the head, offset outwards; shoulder-length and long hair
+add a curtain that hangs from the back and sides of the head down over the shoulders (and,
+when long, in front of them, where real hair covers necklines). Shoes are the feet inflated.
+Every proxy is bound to the body's skinning weights, so it poses with the body by LBS.
+"""
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from services.factory.avatar.measure import dominant_bones
+from services.factory.geometry import vertex_normals
+from services.pipeline.avatar import Avatar
+
+HAIR_STYLES = ("short", "shoulder", "long")
+HAIR_COLORS = (
+    (0.02, 0.015, 0.01), (0.08, 0.04, 0.02), (0.25, 0.12, 0.05), (0.55, 0.38, 0.18),
+    (0.75, 0.6, 0.35), (0.35, 0.08, 0.03), (0.5, 0.5, 0.5),
+)
+
+
+@dataclass(frozen=True)
+class Prop:
+    vertices: np.ndarray  # (n, 3) rest pose on the default body
+    faces: np.ndarray  # (m, 3)
+    joints: np.ndarray  # (n, 4)
+    weights: np.ndarray  # (n, 4)
+
+
+class PropKit:
+    """Hair and shoe proxies of one avatar; selections are made once, shapes per body."""
+
+    def __init__(self, avatar: Avatar) -> None:
+        self.avatar = avatar
+        body = avatar.bodies["default"].vertices.astype(np.float64)
+        self.normals = vertex_normals(body, avatar.faces)
+        dom = dominant_bones(avatar.bone_names, avatar.joints, avatar.weights)
+        feet = np.array([d.startswith(("foot", "toe")) for d in dom]) & (body[:, 1] < 0.12)
+        self.head = avatar.bodies["default"].bone_rest[avatar.bone_index["head"], :3, 3]
+        top = body[:, 1].max()
+        on_head = np.array([d in ("head", "neck03") for d in dom])
+        rel = body - self.head
+        # The scalp: head vertices above the brow, and behind the ears lower down.
+        scalp = on_head & ((body[:, 1] > top - 0.09) | ((rel[:, 2] < -0.02) & (body[:, 1] > self.head[1] + 0.02)))
+        self.feet = self._select(feet)
+        self.scalp = self._select(scalp)
+        self.top = top
+
+    def _select(self, mask: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        faces = self.avatar.faces[mask[self.avatar.faces].all(axis=1)]
+        used = np.unique(faces)
+        remap = -np.ones(len(mask), np.int64)
+        remap[used] = np.arange(len(used))
+        return used, remap[faces]
+
+    def _shell(self, body: np.ndarray, selection, offset: float) -> Prop:
+        """The selected body faces pushed out by ``offset`` along the skin normal."""
+        used, faces = selection
+        a = self.avatar
+        return Prop(body[used] + offset * self.normals[used], faces, a.joints[used], a.weights[used])
+
+    def shoes(self, body: np.ndarray) -> Prop:
+        return self._shell(body, self.feet, 0.006)
+
+    def hair(self, body: np.ndarray, style: str, rng: np.random.Generator) -> Prop:
+        """A hair proxy of ``style`` on ``body (n, 3)`` (rest pose, same topology)."""
+        cap = self._shell(body, self.scalp, 0.008 + rng.uniform(0, 0.01))
+        if style == "short":
+            return cap
+        length = {"shoulder": rng.uniform(0.2, 0.28), "long": rng.uniform(0.35, 0.5)}[style]
+        shift = body[self.scalp[0]].mean(axis=0) - (self.avatar.bodies["default"].vertices[self.scalp[0]]).mean(axis=0)
+        curtain = _curtain(self.avatar, self.head + shift, self.top + shift[1], length, rng)
+        n = len(cap.vertices)
+        return Prop(
+            np.concatenate([cap.vertices, curtain.vertices]),
+            np.concatenate([cap.faces, curtain.faces + n]),
+            np.concatenate([cap.joints, curtain.joints]),
+            np.concatenate([cap.weights, curtain.weights]),
+        )
+
+
+def _curtain(avatar, head, top, length, rng, rings: int = 14, around: int = 40) -> Prop:
+    """A hanging sheet of hair around the back and sides of the head, ``(rings, around)``.
+
+    It leaves the face open and flares out as it falls, so long hair lies over the
+    shoulders and the neckline at the sides.
+    """
+    span = np.radians(rng.uniform(220, 270))
+    angles = np.pi + np.linspace(-span / 2, span / 2, around)  # centred on the back (-Z)
+    start_y = top - 0.07
+    heights = start_y - np.linspace(0.0, length, rings)
+    radius_head = 0.095
+    verts = []
+    for k, y in enumerate(heights):
+        t = k / (rings - 1)
+        # Flares out over the shoulders as it falls; the body below sets the minimum radius.
+        r = radius_head + t * 0.1
+        ring = np.stack([head[0] + r * np.sin(angles), np.full(around, y), head[2] + 0.01 + 0.8 * r * np.cos(angles)], 1)
+        verts.append(ring)
+    verts = np.concatenate(verts)
+    grid = np.arange(rings * around).reshape(rings, around)
+    a, b, c, d = grid[:-1, :-1], grid[:-1, 1:], grid[1:, :-1], grid[1:, 1:]
+    faces = np.concatenate([np.stack([a, c, b], -1).reshape(-1, 3), np.stack([b, c, d], -1).reshape(-1, 3)])
+    # Skin to the head for the top rows, blending to the upper spine lower down.
+    joints = np.zeros((len(verts), 4), np.uint16)
+    weights = np.zeros((len(verts), 4), np.float32)
+    t = np.repeat(np.linspace(0.0, 1.0, rings), around)
+    joints[:, 0], joints[:, 1] = avatar.bone_index["head"], avatar.bone_index["spine01"]
+    weights[:, 0], weights[:, 1] = 1.0 - 0.7 * t, 0.7 * t
+    return Prop(verts, faces, joints, weights)

@@ -1,0 +1,187 @@
+"""``make eval-landmarks``: landmark NE / PCK@0.05 and parsing IoU of the ONNX network.
+
+NE is the design's: per visible landmark, the distance between prediction and truth with x
+divided by the image width and y by its height; averaged over landmarks and images.
+Prints a table and writes ``reports/eval-landmarks.json`` keyed split -> garment -> metric.
+
+Usage: ``python -m services.factory.evaluation.eval_landmarks --data DIR --split test [--split holdout]
+[--model models/landmarks.onnx]``
+"""
+
+import argparse
+import json
+from pathlib import Path
+
+import cv2
+import numpy as np
+
+from api_schemas.garments import LANDMARK_NAMES, SEGMENTATION_CLASSES, GarmentType
+from services.factory.synth.dataset import DatasetSplit
+from services.pipeline.landmarks import LandmarkModel
+
+ROOT = Path(__file__).resolve().parents[2]
+
+
+def evaluate(model: LandmarkModel, split: DatasetSplit, per_sample: list | None = None) -> dict:
+    """Metrics of one split; ``per_sample`` (if given) receives ``(index, mean NE)``."""
+    errors = {g: [[] for _ in LANDMARK_NAMES[g]] for g in GarmentType}
+    auto_right = 0
+    inter = np.zeros(len(SEGMENTATION_CLASSES))
+    union = np.zeros(len(SEGMENTATION_CLASSES))
+    for i in range(len(split)):
+        sample = split[i]
+        h, w = sample["image"].shape[:2]
+        pred = model.predict(sample["image"], garment="auto")
+        truth = sample["segmentation"]
+        for c in range(len(SEGMENTATION_CLASSES)):
+            inter[c] += np.sum((pred.segmentation == c) & (truth == c))
+            union[c] += np.sum((pred.segmentation == c) | (truth == c))
+        auto_right += set(pred.garments) == {GarmentType(g) for g in sample["landmarks"]}
+        mine = []
+        for g, pts in sample["landmarks"].items():
+            g = GarmentType(g)
+            guess = model.predict(sample["image"], garment=g).landmarks[g] if g not in pred.landmarks else pred.landmarks[g]
+            for k, ((x, y, v), (px, py, _, _)) in enumerate(zip(pts, guess)):
+                if v == 2:
+                    errors[g][k].append(np.hypot((px - x) / w, (py - y) / h))
+                    mine.append(errors[g][k][-1])
+        if per_sample is not None and mine:
+            per_sample.append((i, float(np.mean(mine))))
+    iou = inter / np.maximum(union, 1)
+    report = {}
+    for g in GarmentType:
+        flat = [e for per in errors[g] for e in per]
+        if not flat:
+            continue
+        report[g.value] = {
+            "ne": float(np.mean(flat)),
+            "pck05": float(np.mean(np.asarray(flat) < 0.05)),
+            "count": len(flat),
+            "ne_per_landmark": {n: float(np.mean(e)) if e else None for n, e in zip(LANDMARK_NAMES[g], errors[g])},
+            f"iou_{g.value}": float(iou[SEGMENTATION_CLASSES.index(g.value)]),
+        }
+    report["all"] = {"miou": float(iou.mean()), **{f"iou_{c}": float(v) for c, v in zip(SEGMENTATION_CLASSES, iou)},
+                      "auto_accuracy": auto_right / max(len(split), 1)}
+    return report
+
+
+def figure(model: LandmarkModel, split: DatasetSplit, per_sample: list, count: int = 4) -> np.ndarray:
+    """Rows of test photos: the truth (left of each pair) and the prediction (right); the
+    first row random samples, the second the worst by mean NE."""
+    from services.pipeline.overlay import draw_overlay
+
+    ranked = sorted(per_sample, key=lambda t: t[1])
+    rng = np.random.default_rng(0)
+    picks = [ranked[k] for k in sorted(rng.choice(len(ranked), count, replace=False))] + ranked[-count:][::-1]
+    tiles = []
+    for i, ne in picks:
+        sample = split[i]
+        pred = model.predict(sample["image"], garment="auto")
+        marks = {g: model.predict(sample["image"], garment=GarmentType(g)).landmarks[GarmentType(g)]
+                 for g in sample["landmarks"]}
+        truth = draw_overlay(sample["image"], sample["segmentation"], sample["landmarks"])
+        guess = draw_overlay(sample["image"], pred.segmentation, marks)
+        cv2.putText(guess, f"NE {ne:.3f}", (4, 14), cv2.FONT_HERSHEY_SIMPLEX, 0.45, (0, 0, 0), 2, cv2.LINE_AA)
+        cv2.putText(guess, f"NE {ne:.3f}", (4, 14), cv2.FONT_HERSHEY_SIMPLEX, 0.45, (255, 255, 255), 1, cv2.LINE_AA)
+        tiles.append(np.hstack([truth, guess, np.full((truth.shape[0], 6, 3), 255, np.uint8)]))
+    rows = [np.hstack(tiles[r : r + count]) for r in range(0, len(tiles), count)]
+    return np.vstack(rows)
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__)
+    parser.add_argument("--data", required=True)
+    parser.add_argument("--split", action="append", default=None)
+    parser.add_argument("--model", default=str(ROOT / "models" / "landmarks.onnx"))
+    parser.add_argument("--card", default="", help="also write the model card here")
+    parser.add_argument("--figure", default="", help="also draw predictions on the first split here (JPEG)")
+    parser.add_argument("--log", default=str(ROOT / "build" / "landmarks" / "log.jsonl"), help="training log, for the card")
+    args = parser.parse_args()
+    model = LandmarkModel(args.model, threads=2)
+    report, ranked = {}, {}
+    for s in args.split or ["test"]:
+        ranked[s] = []
+        report[s] = evaluate(model, DatasetSplit(Path(args.data), s), ranked[s])
+    print(f"{'split':<10}{'garment':<10}{'NE':>8}{'PCK@.05':>9}{'IoU':>7}{'mIoU':>7}")
+    for s, r in report.items():
+        for g in GarmentType:
+            if g.value in r:
+                m = r[g.value]
+                print(f"{s:<10}{g.value:<10}{m['ne']:>8.4f}{m['pck05']:>9.3f}{m['iou_' + g.value]:>7.3f}{r['all']['miou']:>7.3f}")
+    out = ROOT / "reports" / "eval-landmarks.json"
+    out.parent.mkdir(exist_ok=True)
+    out.write_text(json.dumps(report, indent=1) + "\n")
+    if args.card:
+        write_card(Path(args.model), report, Path(args.card), Path(args.log))
+    if args.figure:
+        first = next(iter(report))
+        picture = figure(model, DatasetSplit(Path(args.data), first), ranked[first])
+        cv2.imwrite(args.figure, picture[..., ::-1], [cv2.IMWRITE_JPEG_QUALITY, 88])
+        print(f"wrote {args.figure}")
+
+
+def write_card(model_path: Path, report: dict, card: Path, log: Path) -> None:
+    """The model card next to the ONNX file: data, command, input, outputs, metrics, size."""
+    rows = []
+    for split, r in report.items():
+        for g in GarmentType:
+            if g.value in r:
+                m = r[g.value]
+                rows.append(f"| {split} | {g.value} | {m['ne']:.4f} | {m['pck05']:.3f} | {m['iou_' + g.value]:.3f} | {r['all']['miou']:.3f} |")
+    epochs = len(log.read_text().splitlines()) if log.exists() else "?"
+    first = next(iter(report))
+    per_landmark = []
+    for g in GarmentType:
+        if g.value in report[first]:
+            cells = ", ".join(f"{n} {v:.4f}" for n, v in report[first][g.value]["ne_per_landmark"].items() if v is not None)
+            per_landmark.append(f"- {g.value}: {cells}")
+    auto = ", ".join(f"{split} {r['all']['auto_accuracy']:.3f}" for split, r in report.items())
+    card.write_text(f"""# {model_path.name}: garment landmarks and parsing
+
+- Network: `services/factory/training/landmark_net.py` (JPPNet-style: shared encoder, parsing head, landmark
+  heatmaps, refinement fed with both), trained from scratch, {epochs} epochs (a one-cycle schedule,
+  then a warm restart: `--restart-epochs`).
+- Data: `make train-landmarks` generates 7000 on-model and 1500 product-shot synthetic photos
+  (192x256) with 10 texture families, 5 lighting presets and 5 body shapes; the `holdout` split uses
+  the 2 other families (camouflage, text), the warm-window light and the other 2 bodies.
+- Command: `make train-landmarks` (data, training, ONNX export, evaluation); `make eval-landmarks`.
+- Input: `image (1, 3, 256, 192)` float RGB in [0, 1], the photo letterboxed (white) to 3:4.
+- Outputs: `heatmaps (1, 22, 64, 48)` (T-shirt 14 then trousers 8, order of the design) and
+  `parse (1, 6, 64, 48)` logits of the design's classes. Decoding: `services/pipeline/landmarks.py`.
+- Size: {model_path.stat().st_size / 1e6:.2f} MB.
+
+| split | garment | NE | PCK@0.05 | garment IoU | mIoU |
+| --- | --- | --- | --- | --- | --- |
+""" + "\n".join(rows) + f"""
+
+`auto` garment detection (the set of garments found equals the photo's): {auto}.
+
+NE per landmark ({first} split):
+
+""" + "\n".join(per_landmark) + "\n" + _inference_note() + _training_note(log))
+
+
+def _inference_note() -> str:
+    bench = ROOT / "reports" / "bench.json"
+    timing = json.loads(bench.read_text()).get("landmarks") if bench.exists() else None
+    if not timing:
+        return ""
+    return (f"\nInference (`make bench`, `services/pipeline/landmarks.py` with the flip test, pre- and post-processing\n"
+            f"included, {timing['photo']} photo): {timing['threads_2_ms']:.0f} ms with 2 threads, "
+            f"{timing['threads_1_ms']:.0f} ms with 1.\n")
+
+
+def _training_note(log: Path) -> str:
+    if not log.exists():
+        return ""
+    entries = [json.loads(line) for line in log.read_text().splitlines() if line.strip()]
+    ne = ", ".join(f"{e['val_ne']:.4f}" for e in entries)
+    minutes = [e["seconds"] / 60 for e in entries]
+    return (f"\nTraining log (`{log.relative_to(ROOT) if log.is_relative_to(ROOT) else log}`): validation NE by epoch (no flip test) {ne}; "
+            f"validation mIoU {entries[0]['val_miou']:.2f} -> {entries[-1]['val_miou']:.2f}; "
+            f"a median {np.median(minutes):.1f} minutes an epoch on this machine ({min(minutes):.0f}-{max(minutes):.0f}, "
+            f"the slower ones waiting on other jobs), {sum(minutes):.0f} in all.\n")
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,239 @@
+"""``make eval-texture``: texture-transfer and inpainting accuracy on synthetic photos.
+
+Transfer: the atlas made from a photo against the ground-truth texture, PSNR / SSIM on the
+texels that were visible in the photo, and ``warp_error``: the mean distance between where the
+warp and where the renderer put each visible texel, over the photo's diagonal. With the
+true landmarks and (when the model exists) the predicted ones; TPS on the landmarks alone
+and with the outline points.
+
+Inpainting: holes of the real shapes (front-facing texels the photo did not show: arms,
+hair, folds) cut into the ground-truth atlas and filled; PSNR / SSIM over the front-facing
+texels (the paper's whole-panel protocol) and over the hole texels only, with the hole
+fraction.
+
+Prints a table and writes ``reports/eval-texture.json`` keyed split -> garment -> metric.
+Usage: ``python -m services.factory.evaluation.eval_texture --data DIR [--split test] [--size 512]``
+"""
+
+import argparse
+import json
+import time
+from pathlib import Path
+
+import cv2
+import numpy as np
+
+from api_schemas.garments import GarmentType
+from services.factory.synth.dataset import DatasetSplit
+from services.factory.evaluation.image_metrics import psnr, ssim
+from services.pipeline import atlas as codes
+from services.pipeline.inpaint import CLASSICAL, inpaint_classical
+from services.pipeline.transfer import TransferOptions, transfer
+from services.pipeline.views import canonical_views
+
+ROOT = Path(__file__).resolve().parents[2]
+MODEL = ROOT / "models" / "landmarks.onnx"
+INPAINT_MODEL = ROOT / "models" / "inpaint.onnx"
+
+
+def seen_texels(split: DatasetSplit, sample: dict, garment: GarmentType, size: int) -> np.ndarray:
+    """Texels visible in the photo ``(s, s) bool``, small gaps between photo pixels closed."""
+    seen = split.visibility(sample, garment, size).astype(np.uint8)
+    return cv2.morphologyEx(seen, cv2.MORPH_CLOSE, np.ones((3, 3), np.uint8)).astype(bool)
+
+
+def true_photo_positions(sample: dict, garment: GarmentType, size: int) -> np.ndarray:
+    """Mean photo position (pixel centres) of every texel the photo shows ``(s, s, 2)``, NaN elsewhere."""
+    from services.factory.synth.dataset import GARMENT_CLASS
+
+    hit = sample["uv_garment"] == GARMENT_CLASS[garment]
+    ys, xs = np.nonzero(hit)
+    uv = sample["uv"][hit]
+    flat = (np.clip((uv[:, 1] * size).astype(int), 0, size - 1) * size
+            + np.clip((uv[:, 0] * size).astype(int), 0, size - 1))
+    count = np.bincount(flat, minlength=size * size)
+    out = np.full((size * size, 2), np.nan)
+    ok = count > 0
+    out[ok, 0] = np.bincount(flat, xs + 0.5, size * size)[ok] / count[ok]
+    out[ok, 1] = np.bincount(flat, ys + 0.5, size * size)[ok] / count[ok]
+    return out.reshape(size, size, 2)
+
+
+def transfer_metrics(views, sample, landmarks, truth, seen, positions, outline: bool) -> dict:
+    result = transfer(views, sample["image"], landmarks, sample["segmentation"],
+                      options=TransferOptions(outline=outline, back="inpaint"))
+    scored = (result.source == codes.SEEN) & seen
+    xy = result.front.at(views.texel_xy)
+    both = views.seen["front"] & ~np.isnan(positions[..., 0]) & ~np.isnan(xy[..., 0])
+    diag = float(np.hypot(*sample["image"].shape[:2]))
+    return {"psnr": psnr(result.atlas, truth, scored), "ssim": ssim(result.atlas, truth, scored),
+            "warp_error": float(np.linalg.norm(xy[both] - positions[both], axis=1).mean() / diag),
+            "seen_fraction": float(scored.sum() / max(seen.sum(), 1))}
+
+
+def inpaint_metrics(views, truth, seen, method: str, network=None) -> dict:
+    front = views.seen["front"] & (views.panel >= 0)
+    holes = front & ~seen
+    damaged = truth.copy()
+    damaged[holes] = 0
+    t = time.perf_counter()
+    if method == "network":
+        filled = network.inpaint(damaged, holes, views.panel)
+    else:
+        filled = inpaint_classical(damaged, holes, views.panel, method)
+    ms = (time.perf_counter() - t) * 1e3
+    return {"psnr_panel": psnr(filled, truth, front), "ssim_panel": ssim(filled, truth, front),
+            "psnr_hole": psnr(filled, truth, holes), "ssim_hole": ssim(filled, truth, holes),
+            "hole_fraction": float(holes.sum() / max(front.sum(), 1)), "ms": ms}
+
+
+def evaluate(split: DatasetSplit, size: int, count: int, model=None, network=None) -> dict:
+    rows: dict[GarmentType, dict[str, list[float]]] = {}
+    for i in range(min(count, len(split))):
+        sample = split[i]
+        predicted = model.predict(sample["image"], "auto") if model is not None else None
+        for g, pts in sample["landmarks"].items():
+            g = GarmentType(g)
+            views = canonical_views(g, size)
+            truth = split.atlas(i, g, size)
+            seen = seen_texels(split, sample, g, size) & views.seen["front"]
+            if seen.sum() < 100:
+                continue
+            positions = true_photo_positions(sample, g, size)
+            marks = {"truth": np.column_stack([pts, np.ones(len(pts))])}
+            if predicted is not None:
+                marks["predicted"] = (predicted.landmarks[g] if g in predicted.landmarks
+                                      else model.predict(sample["image"], g).landmarks[g])
+            row = rows.setdefault(g, {})
+            for source, lm in marks.items():
+                for outline in (False, True):
+                    key = f"{source}_{'outline' if outline else 'landmarks'}"
+                    try:
+                        m = transfer_metrics(views, sample, lm, truth, seen, positions, outline)
+                    except ValueError:  # too few usable predicted landmarks: counted, not scored
+                        row.setdefault(f"{key}_failed", []).append(1.0)
+                        continue
+                    for name, value in m.items():
+                        row.setdefault(f"{key}_{name}", []).append(value)
+            for method in ("network", *CLASSICAL) if network is not None else CLASSICAL:
+                for name, value in inpaint_metrics(views, truth, seen, method, network).items():
+                    row.setdefault(f"inpaint_{method}_{name}", []).append(value)
+    report = {}
+    for g, row in rows.items():
+        report[g.value] = {k: float(np.nansum(v)) if k.endswith("_failed") else float(np.nanmean(v)) for k, v in row.items()}
+        report[g.value]["count"] = len(row.get("truth_landmarks_psnr", []))
+    return report
+
+
+def print_table(report: dict) -> None:
+    for split, r in report.items():
+        for g, m in r.items():
+            print(f"\n{split} / {g} ({m['count']} garments)")
+            print(f"  {'transfer':<28}{'PSNR':>7}{'SSIM':>7}{'warp err':>10}{'seen':>7}")
+            for key in ("truth_landmarks", "truth_outline", "predicted_landmarks", "predicted_outline"):
+                if f"{key}_psnr" in m:
+                    print(f"  {key:<28}{m[key + '_psnr']:>7.2f}{m[key + '_ssim']:>7.3f}{m[key + '_warp_error']:>10.4f}"
+                          f"{m[key + '_seen_fraction']:>7.2f}")
+            print(f"  {'inpainting':<28}{'PSNR':>7}{'SSIM':>7}{'hole PSNR':>10}{'hole SSIM':>10}{'holes':>7}{'ms':>7}")
+            for method in ("network", *CLASSICAL):
+                p = f"inpaint_{method}_"
+                if p + "psnr_panel" not in m:
+                    continue
+                print(f"  {method:<28}{m[p + 'psnr_panel']:>7.2f}{m[p + 'ssim_panel']:>7.3f}{m[p + 'psnr_hole']:>10.2f}"
+                      f"{m[p + 'ssim_hole']:>10.3f}{m[p + 'hole_fraction']:>7.3f}{m[p + 'ms']:>7.0f}")
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--data", required=True)
+    parser.add_argument("--split", action="append", default=None)
+    parser.add_argument("--size", type=int, default=512, help="atlas size")
+    parser.add_argument("--count", type=int, default=100, help="photos per split")
+    parser.add_argument("--model", default=str(MODEL), help="landmark model; skipped when missing")
+    parser.add_argument("--inpaint-model", default=str(INPAINT_MODEL), help="skipped when missing")
+    parser.add_argument("--card", default="", help="also write the inpainting network's model card here")
+    parser.add_argument("--log", default=str(ROOT / "build" / "inpaint" / "log.jsonl"), help="training log, for the card")
+    args = parser.parse_args()
+    model = network = None
+    if Path(args.model).exists():
+        from services.pipeline.landmarks import LandmarkModel
+
+        model = LandmarkModel(args.model, threads=2)
+    if Path(args.inpaint_model).exists():
+        from services.pipeline.inpaint_net import InpaintModel
+
+        network = InpaintModel(args.inpaint_model, threads=2)
+    report = {s: evaluate(DatasetSplit(Path(args.data), s), args.size, args.count, model, network)
+              for s in args.split or ["test"]}
+    print_table(report)
+    out = ROOT / "reports" / "eval-texture.json"
+    out.parent.mkdir(exist_ok=True)
+    out.write_text(json.dumps(report, indent=1) + "\n")
+    if args.card:
+        if network is None:
+            raise SystemExit(f"no inpainting network at {args.inpaint_model}: no card to write")
+        write_card(Path(args.inpaint_model), report, Path(args.card), Path(args.log), args.size)
+
+
+def write_card(model_path: Path, report: dict, card: Path, log: Path, size: int) -> None:
+    """The model card next to ``inpaint.onnx``: data, command, input, output, metrics, size."""
+    rows = []
+    for split, r in report.items():
+        for g, m in r.items():
+            for method in ("network", *CLASSICAL):
+                p = f"inpaint_{method}_"
+                if p + "psnr_hole" in m:
+                    rows.append(f"| {split} | {g} | {method} | {m[p + 'psnr_hole']:.2f} | {m[p + 'ssim_hole']:.3f} | "
+                                f"{m[p + 'psnr_panel']:.2f} | {m[p + 'ssim_panel']:.3f} | {m[p + 'hole_fraction']:.3f} | "
+                                f"{m[p + 'ms']:.0f} |")
+    training = ""
+    if log.exists():
+        entries = [json.loads(line) for line in log.read_text().splitlines() if line.strip()]
+        curve = ", ".join(f"{e['step']}: {e['val_hole_psnr']:.2f}" for e in entries)
+        minutes = sum(e["seconds"] for e in entries) / 60
+        training = (f"\nTraining log (`{log.relative_to(ROOT) if log.is_relative_to(ROOT) else log}`), hole PSNR of the "
+                    f"validation crops by step (each texel its likeliest candidate): {curve} (Navier-Stokes on the same crops: "
+                    f"{entries[-1]['val_hole_psnr_ns']:.2f}, offset {entries[-1]['val_hole_psnr_offset']:.2f}, each on the "
+                    f"crop alone); "
+                    f"{minutes:.0f} minutes of training on this machine.\n")
+    card.write_text(f"""# {model_path.name}: atlas inpainting
+
+- Network: `services/factory/training/inpaint_net.py`, a U-Net of gated convolutions (encoder to 1/8, dilated
+  context, light decoder), trained from scratch. It is given complete fills of the holes,
+  the classical `offset` fill, Navier-Stokes and the copies along the offsets under which the
+  panel's texture repeats best (`candidates.fill_candidates`), each with the evidence of how it
+  does near every texel and how far its colours come from, and
+  predicts per texel a softmax over them (`weights`); known texels are put back exactly.
+  Exported as float ONNX, then quantized to int8 (`services/factory/training/quantize.py`: weights per
+  channel, activations calibrated on the validation crops, the softmax kept float): 1.5 times
+  as fast, validation hole PSNR within 0.05 dB of the float network.
+- Data: the atlases of the synthetic photos of `make train-landmarks` (their textures regenerated
+  at 512x512) with real hole shapes: the front-facing texels that other photos of the same garment
+  did not show (arms, hair, folds), from the generator's visibility maps; 128x128 crops inside
+  one panel, prepared as the pipeline prepares a panel.
+- Command: `make train-inpaint` (training, ONNX export, evaluation and this card); figures from
+  `make eval-texture` (holes of the test photos, never seen in training).
+- Input: `input (1, 5n + 1, h, w)` float for `n` candidates, `h` and `w` multiples of 8: their RGB
+  in [0, 1], then their evidence (root mean squared error nearby, in [0, 1]), then how far their
+  colours come from (texels / 64, at most 1), then the hole mask (1 = hole) (`services.pipeline.candidates.network_input`). Output: `weights (1, n, h, w)`, a
+  softmax over the candidates; the pipeline scales each candidate's weights by how it does on a
+  ring of known texels around the panel's holes (`candidates.ring_scores`), counts the `offset`
+  fill (candidate 0) `PRIOR` times, sharpens the weights (`inpaint_net.calibrate`) and blends
+  the candidates with them.
+  It runs per panel at atlas {size} (`services/pipeline/inpaint_net.py`; larger atlases at half
+  size, the weights upsampled and applied to the full-resolution fills).
+- Size: {model_path.stat().st_size / 1e6:.2f} MB.
+- Use: the default inpainting (`auto`) whenever this file is there (`--inpaint offset` and the
+  other classical fills by name). A 1024² T-shirt atlas takes 0.3-0.5 s, as the machine's load
+  varies, with the panels on 2 threads (`make bench`; `GD_MODEL_THREADS` in the workers).
+
+Hole-only and whole-panel PSNR/SSIM against the true texture, atlas {size}, with the hole fraction
+of the front panels and the time per atlas:
+
+| split | garment | method | hole PSNR | hole SSIM | panel PSNR | panel SSIM | holes | ms |
+| --- | --- | --- | --- | --- | --- | --- | --- | --- |
+""" + "\n".join(rows) + "\n" + training)
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,272 @@
+"""Synthetic datasets on disk: writer (``make dataset``), loader and flip augmentation.
+
+Layout (see ``../shared/DESIGN.md``)::
+
+    DIR/dataset.json                 generator version, config, classes, landmark names, splits
+    DIR/<split>/samples.jsonl        one JSON record per sample, sorted by index
+    DIR/<split>/000042.jpg           the photo
+    DIR/<split>/000042_seg.png       class ids (8-bit)
+    DIR/<split>/000042_uv.png        16-bit RGB: atlas u, v (x 65535) and garment class of
+                                     every target-garment pixel, 0 elsewhere
+
+Atlases are not written: each record holds its texture spec and the loader regenerates the
+ground-truth atlas; the per-texel visibility follows from the UV map.
+
+Usage: ``python -m services.factory.synth.dataset --out DIR --count N --seed S --split train
+[--garment both] [--mode model|product] [--width 384 --height 512] [--workers 2]``.
+Runs are resumable (finished samples are skipped) and shards run in parallel processes.
+"""
+
+import argparse
+import json
+import multiprocessing as mp
+import sys
+import time
+from pathlib import Path
+
+import cv2
+import numpy as np
+from pydantic import BaseModel, Field
+
+from api_schemas.garments import LANDMARK_NAMES, SEGMENTATION_CLASSES, GarmentType, flip_permutation
+
+GENERATOR_VERSION = 1
+SPLITS = {"train": 0, "val": 1, "test": 2, "holdout": 3}
+
+
+class TextureRecord(BaseModel):
+    family: str
+    seed: int
+    params: dict
+
+
+class GarmentRecord(BaseModel):
+    landmarks: list[list[float]]  # (l, 3): x, y in pixels, visibility 2/1/0
+    texture: TextureRecord
+
+
+class SampleRecord(BaseModel):
+    index: int = Field(ge=0)
+    mode: str
+    garments: dict[GarmentType, GarmentRecord]
+    other: dict[GarmentType, TextureRecord] = {}
+    camera: dict
+    pose: str
+    body: dict[str, float]
+    skin: list[float]
+    hair: dict | None
+    lighting: str
+    background: str
+    pushed_out: dict[str, float] = {}
+
+
+def sample_paths(split_dir: Path, index: int) -> dict[str, Path]:
+    stem = f"{index:06d}"
+    return {
+        "image": split_dir / f"{stem}.jpg",
+        "segmentation": split_dir / f"{stem}_seg.png",
+        "uv": split_dir / f"{stem}_uv.png",
+    }
+
+
+# --- writing ------------------------------------------------------------------------------
+
+
+def _config(args):
+    from services.factory.synth.generator import Config
+
+    kwargs = dict(width=args.width, height=args.height, garment=args.garment, mode=args.mode)
+    for name in ("texture_families", "lighting", "bodies"):
+        value = getattr(args, name)
+        if value:
+            kwargs[name] = tuple(value.split(","))
+    return Config(**kwargs)
+
+
+def _shard(args, shard: int, shards: int, queue) -> None:
+    from services.factory.synth.generator import Generator
+
+    split_dir = Path(args.out) / args.split
+    part = split_dir / f"samples-{shard:02d}.jsonl"
+    done = {json.loads(line)["index"] for line in part.read_text().splitlines()} if part.exists() else set()
+    generator = Generator(_config(args))
+    with part.open("a") as log:
+        for index in range(shard, args.count, shards):
+            if index in done and all(p.exists() for p in sample_paths(split_dir, index).values()):
+                queue.put(1)
+                continue
+            sample = generator.sample(args.seed * 4 + SPLITS[args.split], index)
+            paths = sample_paths(split_dir, index)
+            cv2.imwrite(str(paths["image"]), sample.image[..., ::-1], [cv2.IMWRITE_JPEG_QUALITY, 92])
+            fast_png = [cv2.IMWRITE_PNG_COMPRESSION, 1]
+            cv2.imwrite(str(paths["segmentation"]), sample.segmentation, fast_png)
+            cv2.imwrite(str(paths["uv"]), sample.uv[..., ::-1], fast_png)
+            log.write(json.dumps(sample.record) + "\n")
+            log.flush()
+            queue.put(1)
+
+
+def write_dataset(args) -> float:
+    """Generate one split; returns samples per second of this run."""
+    out = Path(args.out)
+    split_dir = out / args.split
+    split_dir.mkdir(parents=True, exist_ok=True)
+    meta_path = out / "dataset.json"
+    meta = json.loads(meta_path.read_text()) if meta_path.exists() else {
+        "generator_version": GENERATOR_VERSION,
+        "classes": list(SEGMENTATION_CLASSES),
+        "landmark_names": {g.value: list(LANDMARK_NAMES[g]) for g in GarmentType},
+        "splits": {},
+    }
+    config = _config(args)
+    meta["splits"][args.split] = {
+        "seed": args.seed, "count": args.count, "config": {k: v for k, v in config.__dict__.items()},
+    }
+    meta_path.write_text(json.dumps(meta, indent=1) + "\n")
+    shards = max(1, args.workers)
+    ctx = mp.get_context("spawn")
+    queue = ctx.Queue()
+    start = time.perf_counter()
+    procs = [ctx.Process(target=_shard, args=(args, k, shards, queue)) for k in range(shards)]
+    for p in procs:
+        p.start()
+    finished = 0
+    while finished < args.count:
+        try:
+            finished += queue.get(timeout=5)
+        except Exception:
+            if not any(p.is_alive() for p in procs):
+                break
+            continue
+        if args.progress:
+            rate = finished / (time.perf_counter() - start)
+            print(f"\r{args.split}: {finished}/{args.count} samples, {rate:.1f}/s", end="", file=sys.stderr)
+    for p in procs:
+        p.join()
+    if args.progress:
+        print(file=sys.stderr)
+    if any(p.exitcode for p in procs):
+        raise RuntimeError("a generator process failed; rerun to resume")
+    merge_records(split_dir)
+    return args.count / (time.perf_counter() - start)
+
+
+def merge_records(split_dir: Path) -> None:
+    """Merge the shards' logs into one ``samples.jsonl`` sorted by index."""
+    records = {}
+    for part in sorted(split_dir.glob("samples-*.jsonl")):
+        for line in part.read_text().splitlines():
+            record = json.loads(line)
+            records[record["index"]] = line
+    (split_dir / "samples.jsonl").write_text("".join(records[i] + "\n" for i in sorted(records)))
+
+
+# --- reading ------------------------------------------------------------------------------
+
+
+class DatasetSplit:
+    """Read access to one split, validating every record."""
+
+    def __init__(self, root: Path, split: str) -> None:
+        self.root = Path(root)
+        self.meta = json.loads((self.root / "dataset.json").read_text())
+        if self.meta.get("generator_version") != GENERATOR_VERSION:
+            raise ValueError(f"dataset version {self.meta.get('generator_version')!r}, expected {GENERATOR_VERSION}")
+        if list(self.meta["classes"]) != list(SEGMENTATION_CLASSES):
+            raise ValueError(f"dataset classes {self.meta['classes']} differ from {SEGMENTATION_CLASSES}")
+        self.dir = self.root / split
+        lines = (self.dir / "samples.jsonl").read_text().splitlines()
+        self.records = [SampleRecord.model_validate_json(line) for line in lines]
+        self._texels: dict = {}
+
+    def __len__(self) -> int:
+        return len(self.records)
+
+    def __getitem__(self, i: int) -> dict:
+        record = self.records[i]
+        paths = sample_paths(self.dir, record.index)
+        image = cv2.imread(str(paths["image"]), cv2.IMREAD_COLOR)
+        seg = cv2.imread(str(paths["segmentation"]), cv2.IMREAD_UNCHANGED)
+        uv = cv2.imread(str(paths["uv"]), cv2.IMREAD_UNCHANGED)
+        if image is None or seg is None or uv is None:
+            raise FileNotFoundError(f"sample {record.index} is incomplete in {self.dir}")
+        uv = uv[..., ::-1]
+        return {
+            "record": record,
+            "image": image[..., ::-1].copy(),
+            "segmentation": seg,
+            "uv": uv[..., :2].astype(np.float32) / 65535.0,
+            "uv_garment": uv[..., 2].astype(np.uint8),
+            "landmarks": {g: np.asarray(r.landmarks, np.float64) for g, r in record.garments.items()},
+        }
+
+    def atlas(self, i: int, garment: GarmentType, size: int = 512) -> np.ndarray:
+        """The ground-truth atlas ``(size, size, 3) uint8`` of a sample's garment, regenerated."""
+        from services.factory.synth.generator import render_atlas
+        from services.pipeline.atlas import bleed_index
+        from services.factory.synth.textures import TextureSpec
+        from services.pipeline.template import load_template
+
+        key = (garment, size)
+        if key not in self._texels:
+            t = load_template(garment)
+            x, y, panel = t.texel_pattern(size)
+            chest = (0.0, t.meta["measurements"].get("armpit_y", 1.0) - 0.1)
+            self._texels[key] = (x, y, panel, chest, bleed_index(panel))
+        x, y, panel, chest, bleed = self._texels[key]
+        spec = TextureSpec(**self.records[i].garments[garment].texture.model_dump())
+        return render_atlas(spec, x, y, panel, chest, bleed)
+
+    def visibility(self, sample: dict, garment: GarmentType, size: int = 512) -> np.ndarray:
+        """Atlas texels seen in the photo ``(size, size) bool``, from the UV map."""
+        hit = sample["uv_garment"] == GARMENT_CLASS[garment]
+        uv = sample["uv"][hit]
+        seen = np.zeros((size, size), bool)
+        seen[np.clip((uv[:, 1] * size).astype(int), 0, size - 1), np.clip((uv[:, 0] * size).astype(int), 0, size - 1)] = True
+        return seen
+
+
+GARMENT_CLASS = {GarmentType.tshirt: SEGMENTATION_CLASSES.index("tshirt"),
+                 GarmentType.trousers: SEGMENTATION_CLASSES.index("trousers")}
+
+
+def flip_sample(sample: dict) -> dict:
+    """Horizontal flip of a loaded sample: pixels mirrored, landmark sides swapped.
+
+    A landmark at pixel x (pixel centres at +0.5) moves to ``width - x``.
+    """
+    width = sample["image"].shape[1]
+    out = dict(sample)
+    for key in ("image", "segmentation", "uv", "uv_garment"):
+        out[key] = sample[key][:, ::-1].copy()
+    landmarks = {}
+    for g, pts in sample["landmarks"].items():
+        flipped = pts[flip_permutation(g)].copy()
+        flipped[:, 0] = width - flipped[:, 0]
+        landmarks[g] = flipped
+    out["landmarks"] = landmarks
+    return out
+
+
+def main(argv: list[str] | None = None) -> None:
+    parser = argparse.ArgumentParser(description="Generate a synthetic catalog-photo split.")
+    parser.add_argument("--out", required=True)
+    parser.add_argument("--count", type=int, default=100)
+    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--split", default="train", choices=list(SPLITS))
+    parser.add_argument("--garment", default="both", choices=["tshirt", "trousers", "both"])
+    parser.add_argument("--mode", default="model", choices=["model", "product"])
+    parser.add_argument("--width", type=int, default=384)
+    parser.add_argument("--height", type=int, default=512)
+    parser.add_argument("--workers", type=int, default=2)
+    parser.add_argument("--texture-families", dest="texture_families", default="")
+    parser.add_argument("--lighting", default="")
+    parser.add_argument("--bodies", default="")
+    parser.add_argument("--no-progress", dest="progress", action="store_false")
+    args = parser.parse_args(argv)
+    rate = write_dataset(args)
+    print(f"{args.count} samples in {args.out}/{args.split}, {rate:.1f} samples/s")
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,319 @@
+"""Synthetic catalog photos with exact annotations.
+
+Every sample is drawn from its own generator seeded by ``(seed, index)``, so samples are
+reproducible one by one (shards and resumed runs give the same files). A sample is an
+on-model photo (the avatar wearing the T-shirt and the trousers, posed by LBS, with hair and
+shoes) or a product shot (the garment alone on a ghost mannequin, or laid flat).
+
+Labels: the target garments carry their class, landmarks and atlas coordinates; the other
+garment of the outfit is rendered as class ``other``.
+"""
+
+from dataclasses import dataclass, field
+
+import cv2
+import numpy as np
+from scipy.spatial import cKDTree
+
+from api_schemas.garments import SEGMENTATION_CLASSES, GarmentType
+from services.factory.avatar import poses, props
+from services.factory.synth import textures
+from services.factory.geometry import vertex_normals
+from services.factory.synth.render import Camera, Frame, Lighting, Mesh, Renderer, project
+from services.pipeline.atlas import bleed_index
+from services.pipeline.avatar import Avatar, load_avatar
+from services.pipeline.template import GarmentTemplate, load_template
+
+CLASS = {name: i for i, name in enumerate(SEGMENTATION_CLASSES)}
+GARMENT_ID = {GarmentType.tshirt: 1, GarmentType.trousers: 2}  # = their class ids
+SKIN_TONES = np.array([
+    [0.93, 0.72, 0.6], [0.85, 0.62, 0.48], [0.72, 0.5, 0.36], [0.55, 0.36, 0.24],
+    [0.38, 0.24, 0.15], [0.24, 0.15, 0.1],
+]) ** 2.2  # sRGB to linear
+LIGHTING_PRESETS = {
+    # name: key direction (towards the light), key intensity, fill direction, fill, ambient
+    "softbox_front": ((0.2, 0.5, 1.0), 0.9, (-0.6, 0.2, 0.8), 0.35, 0.28),
+    "key_left": ((0.9, 0.6, 0.6), 1.1, (-0.7, 0.1, 0.7), 0.2, 0.2),
+    "key_right": ((-0.9, 0.6, 0.6), 1.1, (0.7, 0.1, 0.7), 0.2, 0.2),
+    "high_key": ((0.0, 0.7, 1.0), 0.7, (0.0, -0.2, 1.0), 0.45, 0.45),
+    "dramatic": ((0.8, 0.9, 0.2), 1.4, (-0.5, 0.0, 0.8), 0.08, 0.1),
+    "warm_window": ((-0.7, 0.4, 0.7), 1.0, (0.6, 0.3, 0.7), 0.25, 0.22),
+}
+WARMTH = {"warm_window": (1.0, 0.88, 0.72), "dramatic": (1.0, 0.95, 0.9)}
+BACKGROUNDS = ("sweep_white", "sweep_grey", "sweep_color", "gradient", "textured")
+
+
+@dataclass(frozen=True)
+class Config:
+    width: int = 384
+    height: int = 512
+    atlas_size: int = 512
+    garment: str = "both"  # tshirt | trousers | both: which garments are targets
+    mode: str = "model"  # model | product
+    texture_families: tuple[str, ...] = textures.FAMILIES
+    lighting: tuple[str, ...] = tuple(LIGHTING_PRESETS)
+    bodies: tuple[str, ...] = ("default", "female_slim", "female_average", "female_heavy",
+                               "male_slim", "male_average", "male_heavy")
+
+
+@dataclass
+class Sample:
+    image: np.ndarray  # (h, w, 3) uint8 RGB
+    segmentation: np.ndarray  # (h, w) uint8 class ids
+    uv: np.ndarray  # (h, w, 3) uint16: u, v in 1/65535 and the garment class, 0 elsewhere
+    record: dict = field(default_factory=dict)
+
+
+def _orthonormal(m: np.ndarray) -> np.ndarray:
+    u, _, vt = np.linalg.svd(m)
+    return u @ vt
+
+
+class Generator:
+    """Holds the avatar, templates and renderer of one worker process."""
+
+    def __init__(self, config: Config) -> None:
+        self.config = config
+        self.avatar: Avatar = load_avatar()
+        self.templates = {g: load_template(g) for g in GarmentType}
+        self.texels = {g: t.texel_pattern(config.atlas_size) for g, t in self.templates.items()}
+        self.bleed = {g: bleed_index(panel) for g, (_, _, panel) in self.texels.items()}
+        self.props = props.PropKit(self.avatar)
+        self.renderer = Renderer(config.width, config.height)
+
+    # --- scene ------------------------------------------------------------------------------
+
+    def _body_mix(self, rng: np.random.Generator) -> dict[str, float]:
+        names = list(self.config.bodies)
+        w = rng.dirichlet(np.full(len(names), 0.4))
+        return {n: float(x) for n, x in zip(names, w) if x > 1e-3}
+
+    def _blend(self, mix: dict[str, float]):
+        total = sum(mix.values())
+        bodies = self.avatar.bodies
+        verts = sum(w * bodies[n].vertices.astype(np.float64) for n, w in mix.items()) / total
+        rest = sum(w * bodies[n].bone_rest for n, w in mix.items()) / total
+        rest[:, :3, :3] = np.stack([_orthonormal(r) for r in rest[:, :3, :3]])
+        drapes = {
+            g: sum(w * t.draped(n).astype(np.float64) for n, w in mix.items()) / total
+            for g, t in self.templates.items()
+        }
+        return verts, rest, drapes
+
+    def _pose(self, rest, pose, vertices, joints, weights):
+        from services.pipeline import skinning
+
+        rotations = skinning.pose_rotations(self.avatar.bone_names, pose)
+        posed = skinning.forward_kinematics(rest, self.avatar.parents, rotations)
+        return skinning.skin(vertices, joints, weights, rest, posed)
+
+    def _texture(self, garment: GarmentType, spec: textures.TextureSpec) -> np.ndarray:
+        x, y, panel = self.texels[garment]
+        t = self.templates[garment]
+        chest = (0.0, t.meta["measurements"].get("armpit_y", 1.0) - 0.1)
+        atlas = render_atlas(spec, x, y, panel, chest, self.bleed[garment])
+        detail = textures.fabric_detail(atlas.shape[:2], spec.seed)
+        return np.clip(atlas * detail[..., None], 0, 255).astype(np.uint8)
+
+    def _camera(self, rng, box_lo, box_hi, product: bool) -> Camera:
+        c = self.config
+        center = (box_lo + box_hi) / 2
+        extent = box_hi - box_lo
+        fov = rng.uniform(18, 38) if not product else rng.uniform(25, 35)
+        aspect = c.width / c.height
+        half_h = max(extent[1] / 2, extent[0] / 2 / aspect) * rng.uniform(1.06, 1.22)
+        distance = half_h / np.tan(np.radians(fov) / 2) + extent[2] / 2
+        yaw = np.radians(rng.uniform(-15, 15)) if not product else 0.0
+        jitter = rng.uniform(-0.04, 0.04, 3) * [extent[0], extent[1], 0]
+        target = center + jitter
+        eye = target + distance * np.array([np.sin(yaw), rng.uniform(-0.05, 0.08), np.cos(yaw)])
+        return Camera(eye, target, fov, roll_deg=float(rng.uniform(-3, 3)))
+
+    def _lighting(self, rng) -> tuple[str, Lighting]:
+        name = str(rng.choice(self.config.lighting))
+        key, ki, fill, fi, amb = LIGHTING_PRESETS[name]
+        tint = np.asarray(WARMTH.get(name, (1.0, 1.0, 1.0)))
+        key = np.asarray(key, float) + rng.normal(0, 0.15, 3)
+        fill = np.asarray(fill, float) + rng.normal(0, 0.15, 3)
+        vary = rng.uniform(0.85, 1.15)
+        return name, Lighting(
+            key_dir=key / np.linalg.norm(key),
+            key_color=tint * ki * vary,
+            fill_dir=fill / np.linalg.norm(fill),
+            fill_color=np.full(3, fi) * rng.uniform(0.8, 1.2),
+            ambient=np.full(3, amb) * rng.uniform(0.85, 1.15),
+        )
+
+    def _background(self, rng, product: bool) -> tuple[str, np.ndarray]:
+        if product:  # shops shoot products on white or light grey
+            kind = "sweep_white" if rng.random() < 0.7 else "sweep_grey"
+        else:
+            kind = str(rng.choice(BACKGROUNDS))
+        size = 256
+        yy = np.linspace(0, 1, size)[:, None, None]
+        if kind == "sweep_white":
+            base = np.full(3, rng.uniform(225, 255))
+        elif kind == "sweep_grey":
+            base = np.full(3, rng.uniform(175, 225) if product else rng.uniform(90, 210))
+        elif kind == "sweep_color":
+            base = textures.garment_color(rng).astype(float) * 0.6 + 90
+        if kind.startswith("sweep"):
+            img = base * (1.0 - 0.12 * yy) * np.ones((size, size, 1))  # darker towards the floor
+        elif kind == "gradient":
+            a, b = textures.garment_color(rng).astype(float), textures.garment_color(rng).astype(float)
+            img = a * (1 - yy) + b * yy + np.zeros((size, size, 1))
+        else:
+            spec = textures.sample_spec(rng, ("noise", "camouflage", "stripes", "checks", "floral"))
+            xx, y2 = np.meshgrid(np.linspace(0, 1.2, size), np.linspace(0, 1.6, size))
+            img = textures.render_texture(spec, xx, y2, np.zeros((size, size), int), -1, (0, 0)).astype(float)
+            img = cv2.GaussianBlur(img, (0, 0), rng.uniform(1, 6)) * rng.uniform(0.5, 0.9) + 40
+        return kind, np.clip(img, 0, 255).astype(np.uint8)
+
+    # --- sample -------------------------------------------------------------------------------
+
+    def targets(self, rng) -> list[GarmentType]:
+        g = self.config.garment
+        if g == "both":
+            return [[GarmentType.tshirt], [GarmentType.trousers], list(GarmentType)][int(rng.choice(3, p=[0.35, 0.35, 0.3]))]
+        return [GarmentType(g)]
+
+    def sample(self, seed: int, index: int) -> Sample:
+        """Sample ``index`` of the stream ``seed``; ``seed % 4`` is the split code, which the
+        texture seeds keep, so that splits never share a texture."""
+        rng = np.random.default_rng([seed, index])
+        c = self.config
+        product = c.mode == "product"
+        targets = self.targets(rng)
+        if product:  # one garment per product shot
+            targets = [targets[int(rng.integers(len(targets)))]]
+        mix = self._body_mix(rng)
+        body_rest, bone_rest, drapes = self._blend(mix)
+        if product:
+            mode, pose = "product", {}
+        else:
+            mode, pose = poses.sample_pose(rng, self.avatar)
+        av = self.avatar
+        specs, meshes, posed_garments, sunk = {}, [], {}, {}
+        body_posed = self._pose(bone_rest, pose, body_rest, av.joints, av.weights)
+        body_normals = vertex_normals(body_posed, av.faces)
+        tree = cKDTree(body_posed)
+        flat = product and rng.random() < 0.4
+        wear = list(targets) if product else list(GarmentType)
+        for g in wear:
+            t = self.templates[g]
+            rest = drapes[g]
+            if g is GarmentType.tshirt:  # the T-shirt hem lies over the trousers' waistband
+                band = rest[:, 1] < t.meta["measurements"]["hem_y"] + 0.08
+                rest = rest + band[:, None] * 0.007 * vertex_normals(rest, t.faces)
+            if flat:
+                v = (t.vertices_tpose if g is GarmentType.tshirt else t.vertices).astype(np.float64)
+                v = v.copy()
+                v[:, 2] = v[:, 2] * 0.04
+            else:
+                v = self._pose(bone_rest, pose, rest, t.joints, t.weights)
+                v, sunk[g.value] = _push_out(v, body_posed, body_normals, tree, 0.004)
+            posed_garments[g] = v
+            target = g in targets
+            spec = textures.sample_spec(rng, c.texture_families, residue=seed % 4) if target else \
+                textures.TextureSpec("solid", int(rng.integers(2**31 - 1)), {"colors": [textures.garment_color(rng).tolist()] * 4})
+            specs[g] = spec
+            meshes.append(Mesh(v, t.faces, GARMENT_ID[g] if target else CLASS["other"], uv=t.uv,
+                               texture=self._texture(g, spec), garment_id=GARMENT_ID[g] if target else 0,
+                               gloss=0.03))
+        skin = SKIN_TONES[rng.integers(len(SKIN_TONES))] * rng.uniform(0.9, 1.1)
+        hair_style = str(rng.choice(props.HAIR_STYLES))
+        hair_color = np.asarray(props.HAIR_COLORS[rng.integers(len(props.HAIR_COLORS))])
+        if not product:
+            meshes.append(Mesh(body_posed, av.faces, CLASS["skin"], albedo=tuple(skin), gloss=0.08))
+            hair = self.props.hair(body_rest, hair_style, rng)
+            hv = self._pose(bone_rest, pose, hair.vertices, hair.joints, hair.weights)
+            meshes.append(Mesh(hv, hair.faces, CLASS["hair"], albedo=tuple(hair_color), gloss=0.3))
+            shoes = self.props.shoes(body_rest)
+            sv = self._pose(bone_rest, pose, shoes.vertices, shoes.joints, shoes.weights)
+            shoe_color = (textures.garment_color(rng) / 255.0) ** 2.2
+            meshes.append(Mesh(sv, shoes.faces, CLASS["other"], albedo=tuple(shoe_color)))
+        frame_pts = np.concatenate([posed_garments[g] for g in targets])
+        lo, hi = frame_pts.min(axis=0), frame_pts.max(axis=0)
+        if not product and GarmentType.trousers not in targets:  # tops: to mid-thigh
+            lo[1] -= rng.uniform(0.05, 0.25)
+            hi[1] += rng.uniform(0.02, 0.15)
+        camera = self._camera(rng, lo, hi, product)
+        light_name, lighting = self._lighting(rng)
+        bg_name, background = self._background(rng, product)
+        frame = self.renderer.render(meshes, camera, lighting, background)
+        image = _camera_effects(frame.color, rng)
+        landmarks = {g.value: self._landmarks(g, posed_garments[g], frame).tolist() for g in targets}
+        uv = np.zeros((c.height, c.width, 3), np.uint16)
+        garment_px = frame.garment > 0
+        uv[garment_px, :2] = frame.uv[garment_px]
+        uv[garment_px, 2] = frame.garment[garment_px]
+        record = {
+            "index": index,
+            "mode": "product_flat" if flat else c.mode,
+            "garments": {g.value: {"landmarks": landmarks[g.value], "texture": specs[g].to_json()} for g in targets},
+            "other": {g.value: specs[g].to_json() for g in wear if g not in targets},
+            "camera": {"eye": camera.eye.round(4).tolist(), "target": camera.target.round(4).tolist(),
+                       "fov_deg": round(camera.fov_deg, 3), "roll_deg": round(camera.roll_deg, 3)},
+            "pose": mode,
+            "body": {k: round(v, 4) for k, v in mix.items()},
+            "skin": [round(float(s), 4) for s in skin],
+            "hair": None if product else {"style": hair_style, "color": hair_color.round(3).tolist()},
+            "lighting": light_name,
+            "background": bg_name,
+            # Share of garment vertices that LBS left inside the skin, moved back out.
+            "pushed_out": {k: round(v, 4) for k, v in sunk.items()},
+        }
+        return Sample(image=image, segmentation=frame.classes, uv=uv, record=record)
+
+    def _landmarks(self, garment: GarmentType, vertices: np.ndarray, frame: Frame) -> np.ndarray:
+        """``(l, 3)`` pixel x, y and visibility (2 visible, 1 occluded, 0 outside the frame)."""
+        c = self.config
+        pts = vertices[self.templates[garment].landmark_vertices]
+        xy, depth = project(pts, frame.mvp, c.width, c.height)
+        out = np.zeros((len(pts), 3))
+        out[:, :2] = xy
+        for i, ((x, y), d) in enumerate(zip(xy, depth)):
+            if not (0 <= x < c.width and 0 <= y < c.height) or not 0 < d < 1:
+                continue
+            # Occluded when every pixel of its 3x3 neighbourhood shows a surface more than 1 cm
+            # in front of it; landmarks sit on garment outlines, so one clear pixel suffices.
+            window = frame.depth_at(int(x), int(y))
+            front = _linear_depth(window.max()) >= _linear_depth(d) - 0.01
+            out[i, 2] = 2 if front else 1
+        return np.round(out, 3)
+
+
+def _linear_depth(d, near: float = 0.05, far: float = 20.0):
+    z = 2.0 * np.asarray(d) - 1.0
+    return 2.0 * near * far / (far + near - z * (far - near))
+
+
+def _push_out(points, body, normals, tree, margin: float) -> tuple[np.ndarray, float]:
+    """Move garment points that LBS sank into the body back out along the skin normal.
+
+    Returns the points and the share of them that were inside the skin.
+    """
+    _, idx = tree.query(points)
+    depth = np.einsum("ij,ij->i", points - body[idx], normals[idx])
+    inside = depth < margin
+    out = points.copy()
+    out[inside] += (margin - depth[inside])[:, None] * normals[idx[inside]]
+    return out, float((depth < 0).mean())
+
+
+def render_atlas(spec, x, y, panel, chest, bleed: np.ndarray) -> np.ndarray:
+    """The ground-truth atlas ``(s, s, 3) uint8`` of a texture spec, bled past the panels
+    (gaps filled from the nearest panel texel, so mip-mapping does not show seams)."""
+    atlas = textures.render_texture(spec, x, y, panel, 0, chest)
+    return atlas.reshape(-1, 3)[bleed]
+
+
+def _camera_effects(image: np.ndarray, rng) -> np.ndarray:
+    """Sensor noise and a little blur, as in real photos."""
+    if rng.random() < 0.3:
+        image = cv2.GaussianBlur(image, (0, 0), rng.uniform(0.3, 0.8))
+    noise = np.empty(image.shape, np.int16)
+    cv2.setRNGSeed(int(rng.integers(2**31 - 1)))
+    cv2.randn(noise, 0, rng.uniform(0.5, 2.5))
+    return cv2.add(image.astype(np.int16), noise).clip(0, 255).astype(np.uint8)
+

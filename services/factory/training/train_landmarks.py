@@ -1,0 +1,253 @@
+"""Train the landmark + parsing network on synthetic data, export it to ONNX.
+
+Usage: ``python -m services.factory.training.train_landmarks --data DIR [--data DIR ...] --val DIR
+--out models/landmarks.onnx [--epochs N] [--work build/landmarks]``. Resumes from the
+checkpoint in ``--work``; logs one JSON line per epoch to ``--work/log.jsonl``.
+"""
+
+import argparse
+import time
+from pathlib import Path
+
+import cv2
+import numpy as np
+import torch
+from torch.nn import functional as F
+
+from api_schemas.garments import GarmentType, flip_permutation
+from services.factory.synth.dataset import DatasetSplit
+from services.factory.training.landmark_net import INPUT_HW, LANDMARKS, STRIDE, LandmarkNet
+from services.factory.training.checkpoints import load_checkpoint, log_entry, save_checkpoint
+from services.pipeline.landmarks import CHANNELS, SOFT_ARGMAX_BETA
+
+SIGMA = 1.5  # heatmap Gaussian, in heatmap cells
+COORD_WEIGHT = 10.0
+
+
+def combined_landmarks(sample: dict) -> np.ndarray:
+    """All 22 landmarks ``(22, 3)`` of a sample; garments that are not targets get v = 0."""
+    out = np.zeros((LANDMARKS, 3))
+    for g, pts in sample["landmarks"].items():
+        out[CHANNELS[GarmentType(g)]] = pts
+    return out
+
+
+def flip_combined(points: np.ndarray, width: int) -> np.ndarray:
+    out = points.copy()
+    for g, sl in CHANNELS.items():
+        out[sl] = points[sl][flip_permutation(g)]
+    out[:, 0] = width - out[:, 0]
+    return out
+
+
+def augment(image, seg, points, rng):
+    """Random crop/scale/rotation, flip with the landmark swap, colour jitter, blur, noise,
+    JPEG artefacts and random erasing; the photo ends at the network's input size."""
+    H, W = INPUT_HW
+    h, w = image.shape[:2]
+    scale = rng.uniform(0.75, 1.25) * min(H / h, W / w)
+    angle = rng.uniform(-15, 15)
+    center = np.array([w / 2, h / 2]) + rng.uniform(-0.08, 0.08, 2) * [w, h]
+    m = cv2.getRotationMatrix2D(tuple(center), angle, scale)
+    m[:, 2] += np.array([W / 2, H / 2]) - center
+    image = cv2.warpAffine(image, m, (W, H), flags=cv2.INTER_LINEAR, borderValue=tuple(int(v) for v in rng.integers(0, 256, 3)))
+    seg = cv2.warpAffine(seg, m, (W, H), flags=cv2.INTER_NEAREST, borderValue=0)
+    pts = points.copy()
+    pts[:, :2] = points[:, :2] @ m[:, :2].T + m[:, 2]
+    outside = (pts[:, 0] < 0) | (pts[:, 0] >= W) | (pts[:, 1] < 0) | (pts[:, 1] >= H)
+    pts[outside, 2] = 0
+    if rng.random() < 0.5:
+        image, seg = image[:, ::-1], seg[:, ::-1]
+        pts = flip_combined(pts, W)
+    img = image.astype(np.float32)
+    img = img * rng.uniform(0.7, 1.3) + rng.uniform(-25, 25)  # contrast, brightness
+    gray = img.mean(axis=2, keepdims=True)
+    img = gray + (img - gray) * rng.uniform(0.6, 1.4)  # saturation
+    img = img * rng.uniform(0.9, 1.1, 3)  # white balance
+    if rng.random() < 0.3:
+        img = cv2.GaussianBlur(img, (0, 0), rng.uniform(0.3, 1.2))
+    img += rng.normal(0, rng.uniform(0, 6), img.shape)
+    img = np.clip(img, 0, 255).astype(np.uint8)
+    if rng.random() < 0.4:
+        ok, buf = cv2.imencode(".jpg", img, [cv2.IMWRITE_JPEG_QUALITY, int(rng.integers(25, 90))])
+        img = cv2.imdecode(buf, cv2.IMREAD_UNCHANGED)
+    if rng.random() < 0.3:  # random erasing
+        eh, ew = int(rng.uniform(0.1, 0.3) * H), int(rng.uniform(0.1, 0.3) * W)
+        y0, x0 = int(rng.integers(0, H - eh)), int(rng.integers(0, W - ew))
+        img[y0 : y0 + eh, x0 : x0 + ew] = rng.integers(0, 256, (eh, ew, 3))
+    return np.ascontiguousarray(img), np.ascontiguousarray(seg), pts
+
+
+def heatmap_targets(points: np.ndarray) -> np.ndarray:
+    """Gaussian heatmaps ``(22, H/4, W/4)`` for every landmark with visibility > 0."""
+    h, w = INPUT_HW[0] // STRIDE, INPUT_HW[1] // STRIDE
+    yy, xx = np.mgrid[0:h, 0:w] + 0.5
+    out = np.zeros((LANDMARKS, h, w), np.float32)
+    for i, (x, y, v) in enumerate(points):
+        if v > 0:
+            cx, cy = x / STRIDE, y / STRIDE
+            out[i] = np.exp(-((xx - cx) ** 2 + (yy - cy) ** 2) / (2 * SIGMA**2))
+    return out
+
+
+class Samples(torch.utils.data.Dataset):
+    def __init__(self, splits: list[DatasetSplit], train: bool, seed: int = 0) -> None:
+        self.items = [(s, i) for s in splits for i in range(len(s))]
+        self.train, self.seed, self.epoch = train, seed, 0
+
+    def __len__(self) -> int:
+        return len(self.items)
+
+    def __getitem__(self, k: int):
+        split, i = self.items[k]
+        sample = split[i]
+        image, seg, pts = sample["image"], sample["segmentation"], combined_landmarks(sample)
+        if self.train:
+            rng = np.random.default_rng([self.seed, self.epoch, k])
+            image, seg, pts = augment(image, seg, pts, rng)
+        else:
+            from services.pipeline.landmarks import letterbox
+
+            image, box = letterbox(image, INPUT_HW)
+            seg, _ = letterbox(np.repeat(seg[..., None], 3, 2), INPUT_HW, fill=0)
+            seg = seg[..., 0]
+            pts = pts.copy()
+            pts[:, :2] = pts[:, :2] * box.scale + [box.offset_x, box.offset_y]
+        return (
+            torch.from_numpy(image.transpose(2, 0, 1).astype(np.float32) / 255.0),
+            torch.from_numpy(heatmap_targets(pts)),
+            torch.from_numpy(seg.astype(np.int64)),
+            torch.from_numpy(pts.astype(np.float32)),
+        )
+
+
+def soft_argmax(heat: torch.Tensor) -> torch.Tensor:
+    """Expected peak ``(b, k, 2)`` x, y in heatmap cells (cell centres at +0.5)."""
+    b, k, h, w = heat.shape
+    p = torch.softmax(SOFT_ARGMAX_BETA * heat.flatten(2), -1).view(b, k, h, w)
+    xs = torch.arange(w, dtype=heat.dtype) + 0.5
+    ys = torch.arange(h, dtype=heat.dtype) + 0.5
+    return torch.stack([(p.sum(2) * xs).sum(-1), (p.sum(3) * ys).sum(-1)], -1)
+
+
+def losses(model, batch):
+    """Heatmap MSE on both stages, parse cross-entropy, and an L1 loss on the soft-argmax of
+    the refined heatmaps: the MSE alone starts from flat maps and learns the peaks slowly,
+    the coordinate term pulls them to the right place from the first steps."""
+    image, heat, seg, pts = batch
+    h1, h2, parse = model(image, intermediate=True)
+    hm = 100.0 * (F.mse_loss(h1, heat) + F.mse_loss(h2, heat))
+    # The parse is scored at input resolution, as the pipeline upsamples it, for sharp edges.
+    ce = F.cross_entropy(F.interpolate(parse, size=INPUT_HW, mode="bilinear", align_corners=False), seg)
+    vis = (pts[..., 2] > 0).float()
+    err = (soft_argmax(h2) - pts[..., :2] / STRIDE).abs().sum(-1)
+    scale = INPUT_HW[1] / STRIDE
+    coord = COORD_WEIGHT * (err * vis).sum() / vis.sum().clamp(min=1) / scale
+    return hm + ce + coord, hm.item(), ce.item(), coord.item()
+
+
+@torch.no_grad()
+def validate(model, loader) -> dict:
+    """Normalised error of visible landmarks (decoded as in the pipeline, input pixels) and parse mIoU."""
+    from services.pipeline.landmarks import decode_heatmaps
+
+    model.eval()
+    errors, inter, union = [], np.zeros(6), np.zeros(6)
+    for image, _, seg, pts in loader:
+        heat, parse = model(image)
+        labels = F.interpolate(parse, size=INPUT_HW, mode="bilinear", align_corners=False).argmax(1).numpy()
+        for b in range(len(image)):
+            xy, _ = decode_heatmaps(heat[b].numpy(), STRIDE)
+            p = pts[b].numpy()
+            vis = p[:, 2] == 2
+            d = (xy[vis] - p[vis, :2]) / [INPUT_HW[1], INPUT_HW[0]]
+            errors += list(np.linalg.norm(d, axis=1))
+            for c in range(6):
+                a, t = labels[b] == c, seg[b].numpy() == c
+                inter[c] += (a & t).sum()
+                union[c] += (a | t).sum()
+    model.train()
+    iou = inter / np.maximum(union, 1)
+    return {"ne": float(np.mean(errors)), "miou": float(iou.mean()), "iou": iou.round(4).tolist()}
+
+
+def export_onnx(model: LandmarkNet, path: Path) -> float:
+    """Write the ONNX file and return the largest difference from torch on a random batch."""
+    import onnxruntime as ort
+
+    model.eval().to(memory_format=torch.contiguous_format)
+    x = torch.rand(1, 3, *INPUT_HW)
+    torch.onnx.export(model, (x,), str(path), input_names=["image"], output_names=["heatmaps", "parse"],
+                      opset_version=17, dynamo=False)
+    session = ort.InferenceSession(str(path), providers=["CPUExecutionProvider"])
+    with torch.no_grad():
+        ref = [t.numpy() for t in model(x)]
+    got = session.run(None, {"image": x.numpy()})
+    return float(max(np.abs(a - b).max() for a, b in zip(ref, got)))
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__)
+    parser.add_argument("--data", action="append", required=True, help="dataset dir with a train split")
+    parser.add_argument("--val", required=True, help="dataset dir with a val split")
+    parser.add_argument("--out", default="models/landmarks.onnx")
+    parser.add_argument("--work", default="build/landmarks")
+    parser.add_argument("--epochs", type=int, default=12)
+    parser.add_argument("--batch", type=int, default=16)
+    parser.add_argument("--lr", type=float, default=2e-3)
+    parser.add_argument("--restart-epochs", type=int, default=0,
+                        help="epochs after the one-cycle schedule, on a cosine from --restart-lr down to zero")
+    parser.add_argument("--restart-lr", type=float, default=5e-4)
+    parser.add_argument("--width", type=int, default=16)
+    parser.add_argument("--threads", type=int, default=2)
+    args = parser.parse_args()
+    torch.set_num_threads(args.threads)
+    torch.manual_seed(0)
+    work = Path(args.work)
+    work.mkdir(parents=True, exist_ok=True)
+    train = Samples([DatasetSplit(Path(d), "train") for d in args.data], train=True)
+    val = Samples([DatasetSplit(Path(args.val), "val")], train=False)
+    loader = torch.utils.data.DataLoader(train, batch_size=args.batch, shuffle=True, num_workers=1,
+                                         generator=torch.Generator().manual_seed(0), drop_last=True,
+                                         persistent_workers=False)
+    val_loader = torch.utils.data.DataLoader(val, batch_size=32, num_workers=1)
+    # channels-last convolutions: 0.72 s a training step of 16 here, against 0.93 s.
+    model = LandmarkNet(args.width).to(memory_format=torch.channels_last)
+    opt = torch.optim.AdamW(model.parameters(), lr=args.lr, weight_decay=1e-4)
+    total = args.epochs * len(loader)
+    sched = torch.optim.lr_scheduler.OneCycleLR(opt, max_lr=args.lr, total_steps=total, pct_start=0.1)
+    start_epoch = 0
+    ckpt = work / "checkpoint.pt"
+    progress = load_checkpoint(ckpt, model, opt, sched)
+    if progress is not None:
+        start_epoch = progress["epoch"] + 1
+        print(f"resumed after epoch {progress['epoch']}")
+    log = (work / "log.jsonl").open("a")
+    for epoch in range(start_epoch, args.epochs + args.restart_epochs):
+        train.epoch = epoch
+        t0, sums, n = time.perf_counter(), np.zeros(4), 0
+        for k, batch in enumerate(loader):
+            if epoch >= args.epochs:  # a warm restart: from the step alone, so resuming needs no state
+                done = ((epoch - args.epochs) * len(loader) + k) / (args.restart_epochs * len(loader))
+                for group in opt.param_groups:
+                    group["lr"] = args.restart_lr * 0.5 * (1 + np.cos(np.pi * done))
+            batch[0] = batch[0].contiguous(memory_format=torch.channels_last)
+            loss, hm, ce, coord = losses(model, batch)
+            opt.zero_grad()
+            loss.backward()
+            opt.step()
+            if epoch < args.epochs:
+                sched.step()
+            sums += (loss.item(), hm, ce, coord)
+            n += 1
+        metrics = validate(model, val_loader)
+        entry = {"epoch": epoch, "loss": sums[0] / n, "heatmap": sums[1] / n, "parse": sums[2] / n, "coord": sums[3] / n,
+                 "val_ne": metrics["ne"], "val_miou": metrics["miou"], "seconds": round(time.perf_counter() - t0, 1)}
+        log_entry(log, entry)
+        save_checkpoint(ckpt, model, opt, sched, epoch=epoch)
+    diff = export_onnx(model, Path(args.out))
+    print(f"exported {args.out}; ONNX vs torch max difference {diff:.2e}")
+
+
+if __name__ == "__main__":
+    main()

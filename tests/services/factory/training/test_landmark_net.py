@@ -1,0 +1,44 @@
+import numpy as np
+import onnxruntime as ort
+import torch
+
+from services.factory.training.landmark_net import CLASSES, INPUT_HW, LANDMARKS, STRIDE, LandmarkNet
+from services.factory.training.train_landmarks import export_onnx, flip_combined, heatmap_targets, soft_argmax
+from services.pipeline.landmarks import decode_heatmaps
+
+
+def test_onnx_export_matches_torch_on_a_batch(tmp_path):
+    torch.manual_seed(0)
+    model = LandmarkNet(width=8)
+    path = tmp_path / "net.onnx"
+    assert export_onnx(model, path) < 1e-4
+    session = ort.InferenceSession(str(path), providers=["CPUExecutionProvider"])
+    heat, parse = session.run(None, {"image": np.random.default_rng(0).random((1, 3, *INPUT_HW), np.float32)})
+    assert heat.shape == (1, LANDMARKS, INPUT_HW[0] // STRIDE, INPUT_HW[1] // STRIDE)
+    assert parse.shape == (1, CLASSES, INPUT_HW[0] // STRIDE, INPUT_HW[1] // STRIDE)
+
+
+def test_heatmap_targets_decode_back_to_their_points():
+    rng = np.random.default_rng(1)
+    pts = np.column_stack([rng.uniform(8, INPUT_HW[1] - 8, LANDMARKS), rng.uniform(8, INPUT_HW[0] - 8, LANDMARKS),
+                           np.full(LANDMARKS, 2.0)])
+    xy, peak = decode_heatmaps(heatmap_targets(pts), STRIDE)
+    # Sub-pixel (input pixels); the sharp soft-argmax pulls a raw target peak a little towards
+    # its cell centre, which training absorbs, as it trains through the same soft-argmax.
+    assert np.abs(xy - pts[:, :2]).max() < 0.6
+    assert np.allclose(flip_combined(flip_combined(pts, INPUT_HW[1]), INPUT_HW[1]), pts)
+
+
+def test_soft_argmax_finds_the_target_peaks():
+    rng = np.random.default_rng(2)
+    pts = np.column_stack([rng.uniform(16, INPUT_HW[1] - 16, LANDMARKS), rng.uniform(16, INPUT_HW[0] - 16, LANDMARKS),
+                           np.full(LANDMARKS, 2.0)])
+    heat = torch.from_numpy(heatmap_targets(pts))[None]
+    assert np.abs(soft_argmax(heat)[0].numpy() * STRIDE - pts[:, :2]).max() < 1.0  # input pixels
+
+
+def test_pipeline_decoding_is_the_training_soft_argmax():
+    rng = np.random.default_rng(3)
+    heat = rng.random((LANDMARKS, INPUT_HW[0] // STRIDE, INPUT_HW[1] // STRIDE)).astype(np.float32) ** 4
+    xy, _ = decode_heatmaps(heat, STRIDE)
+    assert np.allclose(xy, soft_argmax(torch.from_numpy(heat)[None])[0].numpy() * STRIDE, atol=1e-3)
