@@ -93,8 +93,9 @@ class JobResult(BaseModel):
     """What the pipeline reports: detected garments, stage timings and quality figures."""
 
     garments: list[str] = Field(default_factory=list)
-    inpainting: str | None = Field(None, examples=["network"],
-                                   description="The hole fill that ran: `network`, or a classical one (`offset`, ...).")
+    inpainting: str | None = Field(
+        None, examples=["network"], description="The hole fill that ran: `network`, or a classical one (`offset`, ...)."
+    )
     timings_ms: dict[str, float] = Field(default_factory=dict)
     quality: dict[str, dict[str, float]] = Field(default_factory=dict)
 
@@ -110,8 +111,10 @@ class WebhookStatus(BaseModel):
     """Delivery of the job's event (``job.succeeded`` or ``job.failed``) to its webhook_url."""
 
     event: str = Field(examples=["job.succeeded"])
-    state: str = Field(description="pending, delivered, failed (gave up) or disabled (the endpoint answered 410)",
-                       examples=["delivered"])
+    state: str = Field(
+        description="pending, delivered, failed (gave up) or disabled (the endpoint answered 410)",
+        examples=["delivered"],
+    )
     attempts: list[WebhookAttempt] = Field(default_factory=list)
     next_attempt_at: datetime | None = None
 

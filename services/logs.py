@@ -41,9 +41,14 @@ class JsonFormatter(logging.Formatter):
     ``job_id`` / ``exc`` where there is one."""
 
     def format(self, record: logging.LogRecord) -> str:
-        entry = {"ts": datetime.fromtimestamp(record.created, UTC).isoformat(timespec="milliseconds"),
-                 "level": record.levelname, "service": getattr(record, "service", None), "pid": record.process,
-                 "logger": record.name, "msg": record.getMessage()}
+        entry = {
+            "ts": datetime.fromtimestamp(record.created, UTC).isoformat(timespec="milliseconds"),
+            "level": record.levelname,
+            "service": getattr(record, "service", None),
+            "pid": record.process,
+            "logger": record.name,
+            "msg": record.getMessage(),
+        }
         if getattr(record, "job_id", None):
             entry["job_id"] = record.job_id
         if record.exc_info:

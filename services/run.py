@@ -70,9 +70,15 @@ class Child:
     def start(self) -> None:
         out = self.log.open("ab") if self.log else None
         try:
-            self.proc = subprocess.Popen(self.args, env=self.env, cwd=ROOT, stdout=out,
-                                         stderr=subprocess.STDOUT if out else None,
-                                         start_new_session=True, preexec_fn=_die_with_parent)
+            self.proc = subprocess.Popen(
+                self.args,
+                env=self.env,
+                cwd=ROOT,
+                stdout=out,
+                stderr=subprocess.STDOUT if out else None,
+                start_new_session=True,
+                preexec_fn=_die_with_parent,
+            )
         finally:
             if out:
                 out.close()
@@ -171,17 +177,74 @@ class Stack:
             data.mkdir(exist_ok=True)
             port = self.redis_url.rsplit(":", 1)[1].split("/")[0]
             # Snapshots (and one at shutdown) keep the jobs next to their artifacts in var/.
-            self._launch(self._child("valkey", [str(get_binary_path()), "--port", port, "--bind", "127.0.0.1",
-                                                "--dir", str(data), "--save", "60 1", "--appendonly", "no"],
-                                     env, 10))
+            self._launch(
+                self._child(
+                    "valkey",
+                    [
+                        str(get_binary_path()),
+                        "--port",
+                        port,
+                        "--bind",
+                        "127.0.0.1",
+                        "--dir",
+                        str(data),
+                        "--save",
+                        "60 1",
+                        "--appendonly",
+                        "no",
+                    ],
+                    env,
+                    10,
+                )
+            )
             self._wait("valkey", self._valkey_ready, 15)
-        self._launch(self._child("worker", [
-            sys.executable, "-m", "celery", "-A", "workers.celery_app", "worker", "-Q", "digitize,webhooks",
-            "-c", str(self.options.concurrency), "-B", "-s", str(self.var / "celerybeat-schedule"),
-            "-n", self.node, "--without-gossip", "--without-mingle", "-l", "info"], env, 30))
-        self._launch(self._child("gateway", [
-            sys.executable, "-m", "uvicorn", "--factory", "services.gateway.app:create_app",
-            "--host", self.options.host, "--port", str(self.options.port), "--no-access-log"], env, 10))
+        self._launch(
+            self._child(
+                "worker",
+                [
+                    sys.executable,
+                    "-m",
+                    "celery",
+                    "-A",
+                    "workers.celery_app",
+                    "worker",
+                    "-Q",
+                    "digitize,webhooks",
+                    "-c",
+                    str(self.options.concurrency),
+                    "-B",
+                    "-s",
+                    str(self.var / "celerybeat-schedule"),
+                    "-n",
+                    self.node,
+                    "--without-gossip",
+                    "--without-mingle",
+                    "-l",
+                    "info",
+                ],
+                env,
+                30,
+            )
+        )
+        self._launch(
+            self._child(
+                "gateway",
+                [
+                    sys.executable,
+                    "-m",
+                    "uvicorn",
+                    "--factory",
+                    "services.gateway.app:create_app",
+                    "--host",
+                    self.options.host,
+                    "--port",
+                    str(self.options.port),
+                    "--no-access-log",
+                ],
+                env,
+                10,
+            )
+        )
         self._wait("gateway", self._gateway_ready, 60)
         self._wait("worker", self._worker_ready, 120)
 
@@ -195,8 +258,10 @@ class Stack:
         while not ready():
             dead = self.dead_child()
             if dead is not None:
-                raise StartupError(f"the {dead.name} exited with status {dead.exit_code()} while the service "
-                                   f"was starting{self.output_hint(dead)}")
+                raise StartupError(
+                    f"the {dead.name} exited with status {dead.exit_code()} while the service "
+                    f"was starting{self.output_hint(dead)}"
+                )
             if self.stopping:
                 raise StartupError("interrupted while starting")
             if time.monotonic() > deadline:
@@ -261,13 +326,21 @@ class Stack:
 
     def banner(self) -> str:
         landmarks = Path(self.environ.get("GD_LANDMARK_MODEL") or ROOT / "models" / "landmarks.onnx")
-        redis_line = (f"{self.redis_url} (GD_REDIS_URL / REDIS_URL)" if self.external_redis
-                      else f"{self.redis_url} (embedded, data in {self.var / 'valkey'})")
-        artifacts_line = (f"bucket {self.env['GD_S3_BUCKET']} (GD_S3_BUCKET)" if self.env.get("GD_S3_BUCKET")
-                          else self.env["GD_STORAGE_DIR"])
-        key_line = (f"{self.api_key}   (admin, development only; kept in {self.var / 'dev-api-key'})"
-                    if self.api_key else "none outside GD_ENVIRONMENT=development: "
-                                         "python -m services.gateway.apikeys add --tenant NAME")
+        redis_line = (
+            f"{self.redis_url} (GD_REDIS_URL / REDIS_URL)"
+            if self.external_redis
+            else f"{self.redis_url} (embedded, data in {self.var / 'valkey'})"
+        )
+        artifacts_line = (
+            f"bucket {self.env['GD_S3_BUCKET']} (GD_S3_BUCKET)"
+            if self.env.get("GD_S3_BUCKET")
+            else self.env["GD_STORAGE_DIR"]
+        )
+        key_line = (
+            f"{self.api_key}   (admin, development only; kept in {self.var / 'dev-api-key'})"
+            if self.api_key
+            else "none outside GD_ENVIRONMENT=development: python -m services.gateway.apikeys add --tenant NAME"
+        )
         lines = [
             "",
             "Garment digitizer is running.",
@@ -279,8 +352,10 @@ class Stack:
             f"  Artifacts:  {artifacts_line}",
         ]
         if not landmarks.exists():
-            lines.append(f"  Warning:    {landmarks} is missing: jobs fail with model-missing until it exists "
-                         "(make train-landmarks, or set GD_LANDMARK_MODEL)")
+            lines.append(
+                f"  Warning:    {landmarks} is missing: jobs fail with model-missing until it exists "
+                "(make train-landmarks, or set GD_LANDMARK_MODEL)"
+            )
         lines += [
             "Try:",
             f"  curl -H 'Authorization: Bearer {self.api_key or 'KEY'}' -F image=@services/demo/photo.jpg "
@@ -325,8 +400,11 @@ def main(argv: list[str] | None = None) -> int:
         print("Stopping...", flush=True)
     stack.stop()
     if dead is not None:
-        print(f"make run: the {dead.name} exited with status {dead.exit_code()}{stack.output_hint(dead)}; "
-              "stopped the rest", file=sys.stderr)
+        print(
+            f"make run: the {dead.name} exited with status {dead.exit_code()}{stack.output_hint(dead)}; "
+            "stopped the rest",
+            file=sys.stderr,
+        )
         return 1
     print("Stopped.", flush=True)
     return 0

@@ -5,8 +5,8 @@ that keep artifacts in a bucket."""
 import pytest
 
 from services.factory.synth.dataset import DatasetSplit, write_dataset
-from tests.support.synthetic import dataset_args
 from tests.support.processes import S3rver, Valkey
+from tests.support.synthetic import dataset_args
 
 S3_BUCKET = "gd-artifacts"
 

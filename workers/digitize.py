@@ -13,7 +13,7 @@ import redis
 from celery.exceptions import SoftTimeLimitExceeded
 
 from api_schemas.jobs import JobStatus
-from services.pipeline.digitize import DigitizeError, DigitizeOptions, Digitization
+from services.pipeline.digitize import Digitization, DigitizeError, DigitizeOptions
 from services.pipeline.imageio import ImageError, decode_image
 from services.settings import Settings
 from services.store.artifacts import ArtifactStore
@@ -130,7 +130,8 @@ class JobRunner:
         entries = []
         for name, data in result.artifacts().items():
             self.artifacts.put(job_id, name, data)
-            suffix = name[name.rfind("."):]
-            entries.append({"name": name, "content_type": CONTENT_TYPES.get(suffix, "application/octet-stream"),
-                            "size": len(data)})
+            suffix = name[name.rfind(".") :]
+            entries.append(
+                {"name": name, "content_type": CONTENT_TYPES.get(suffix, "application/octet-stream"), "size": len(data)}
+            )
         return entries

@@ -30,8 +30,15 @@ class Heartbeat:
         self.thread = threading.Thread(target=self._run, name="heartbeat", daemon=True)
 
     def status(self) -> WorkerStatus:
-        return WorkerStatus(name=self.name, pid=os.getpid(), queues=self.queues, concurrency=self.concurrency,
-                            started_at=self.started_at, seen_at=datetime.now(UTC), active=_active_tasks())
+        return WorkerStatus(
+            name=self.name,
+            pid=os.getpid(),
+            queues=self.queues,
+            concurrency=self.concurrency,
+            started_at=self.started_at,
+            seen_at=datetime.now(UTC),
+            active=_active_tasks(),
+        )
 
     def _run(self) -> None:
         while not self.stopped.is_set():
@@ -60,8 +67,9 @@ def _active_tasks() -> list[ActiveTask]:
             continue
     else:
         return []
-    return [ActiveTask(task=r.name, job_id=r.args[0] if r.args and isinstance(r.args[0], str) else None)
-            for r in requests]
+    return [
+        ActiveTask(task=r.name, job_id=r.args[0] if r.args and isinstance(r.args[0], str) else None) for r in requests
+    ]
 
 
 _heartbeat: Heartbeat | None = None
@@ -72,8 +80,12 @@ def _start(sender: Consumer, **_: object) -> None:
     global _heartbeat
     settings = get_settings()
     queues = sorted(q.name for q in sender.task_consumer.queues)
-    _heartbeat = Heartbeat(WorkerRegistry(redis_client(settings), settings.key_prefix), sender.hostname, queues,
-                           sender.controller.concurrency)
+    _heartbeat = Heartbeat(
+        WorkerRegistry(redis_client(settings), settings.key_prefix),
+        sender.hostname,
+        queues,
+        sender.controller.concurrency,
+    )
     _heartbeat.thread.start()
 
 

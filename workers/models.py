@@ -20,10 +20,14 @@ def digitizer(settings: Settings) -> Digitizer:
         # OpenCV's own thread pool would take every core in each worker process: with
         # ``GD_MODEL_THREADS`` for it as for ONNX Runtime, N processes share N cores.
         cv2.setNumThreads(settings.model_threads)
-        _digitizer = Digitizer(landmark_model=settings.landmark_model, inpaint_model=settings.inpaint_model,
-                               threads=settings.model_threads)
-        log.info("models loaded: landmarks %s, inpainting %s", settings.landmark_model,
-                 "network" if _digitizer.inpainter is not None else "classical (offset)")
+        _digitizer = Digitizer(
+            landmark_model=settings.landmark_model, inpaint_model=settings.inpaint_model, threads=settings.model_threads
+        )
+        log.info(
+            "models loaded: landmarks %s, inpainting %s",
+            settings.landmark_model,
+            "network" if _digitizer.inpainter is not None else "classical (offset)",
+        )
     return _digitizer
 
 

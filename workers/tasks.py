@@ -30,8 +30,12 @@ def runner() -> JobRunner:
     """This process's stores (created after the fork, so no connection is shared)."""
     settings = get_settings()
     client = redis_client(settings, patient=True)
-    return JobRunner(settings, JobStore(client, settings.key_prefix, settings.job_retention_s),
-                     artifact_store(settings), MetricsStore(client, settings.key_prefix))
+    return JobRunner(
+        settings,
+        JobStore(client, settings.key_prefix, settings.job_retention_s),
+        artifact_store(settings),
+        MetricsStore(client, settings.key_prefix),
+    )
 
 
 @lru_cache(maxsize=1)
@@ -69,14 +73,19 @@ class DigitizeTask(Task):
         limit (the task's own errors never get here: ``JobRunner`` records them)."""
         if isinstance(exc, TimeLimitExceeded) and args:
             limit = get_settings().task_time_limit_s
-            runner().jobs.finish(args[0], JobStatus.failed,
-                                 error={"code": "timeout", "detail": f"the job was stopped after {limit} s"})
+            runner().jobs.finish(
+                args[0], JobStatus.failed, error={"code": "timeout", "detail": f"the job was stopped after {limit} s"}
+            )
             notify(args[0])
 
 
 # A job store that cannot be reached is retried (the job record counts the attempts).
-STORE_DOWN = {"autoretry_for": (redis.ConnectionError, redis.TimeoutError), "retry_backoff": 2,
-              "retry_backoff_max": 60, "max_retries": 20}
+STORE_DOWN = {
+    "autoretry_for": (redis.ConnectionError, redis.TimeoutError),
+    "retry_backoff": 2,
+    "retry_backoff_max": 60,
+    "max_retries": 20,
+}
 
 
 @app.task(name=DIGITIZE_TASK, base=DigitizeTask, **STORE_DOWN)

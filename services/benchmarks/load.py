@@ -82,18 +82,34 @@ async def _window(start: float, stop: float, probe: Callable[[], float], result:
     result.client_cpu_s, result.probed = time.process_time() - cpu, probe() - value
 
 
-async def _run(host: str, port: int, request: bytes, connections: int, warmup_s: float, duration_s: float,
-               probe: Callable[[], float]) -> LoadResult:
+async def _run(
+    host: str,
+    port: int,
+    request: bytes,
+    connections: int,
+    warmup_s: float,
+    duration_s: float,
+    probe: Callable[[], float],
+) -> LoadResult:
     result = LoadResult(duration_s=duration_s, connections=connections)
     start = time.perf_counter() + warmup_s
-    await asyncio.gather(_window(start, start + duration_s, probe, result),
-                         *(_connection(host, port, request, start, start + duration_s, result)
-                           for _ in range(connections)))
+    await asyncio.gather(
+        _window(start, start + duration_s, probe, result),
+        *(_connection(host, port, request, start, start + duration_s, result) for _ in range(connections)),
+    )
     return result
 
 
-def run_load(host: str, port: int, path: str, headers: dict[str, str], connections: int = 8,
-             warmup_s: float = 1.0, duration_s: float = 10.0, probe: Callable[[], float] = lambda: 0.0) -> LoadResult:
+def run_load(
+    host: str,
+    port: int,
+    path: str,
+    headers: dict[str, str],
+    connections: int = 8,
+    warmup_s: float = 1.0,
+    duration_s: float = 10.0,
+    probe: Callable[[], float] = lambda: 0.0,
+) -> LoadResult:
     """GET ``path`` from ``connections`` connections for ``warmup_s`` + ``duration_s``; only the
     requests sent after the warm-up count. ``probe`` (the server's CPU time, say) is read when
     the measured window opens and closes."""

@@ -48,20 +48,52 @@ def best_ms(fn, repeat: int) -> float:
 
 def bench_dataset(count: int, workers: int, width: int, height: int, mode: str) -> dict:
     with tempfile.TemporaryDirectory() as tmp:
-        args = Namespace(out=tmp, count=count, seed=0, split="train", garment="both", mode=mode,
-                         width=width, height=height, workers=workers, texture_families="",
-                         lighting="", bodies="", progress=False)
+        args = Namespace(
+            out=tmp,
+            count=count,
+            seed=0,
+            split="train",
+            garment="both",
+            mode=mode,
+            width=width,
+            height=height,
+            workers=workers,
+            texture_families="",
+            lighting="",
+            bodies="",
+            progress=False,
+        )
         start = time.perf_counter()
         write_dataset(args)
         seconds = time.perf_counter() - start
-    return {"samples": count, "workers": workers, "resolution": f"{width}x{height}",
-            "seconds": round(seconds, 2), "samples_per_s": round(count / seconds, 2)}
+    return {
+        "samples": count,
+        "workers": workers,
+        "resolution": f"{width}x{height}",
+        "seconds": round(seconds, 2),
+        "samples_per_s": round(count / seconds, 2),
+    }
 
 
 def photo_sample(tmp: str, width: int = 1024, height: int = 1365) -> dict:
     """A synthetic on-model photo that shows both garments."""
-    write_dataset(Namespace(out=tmp, count=4, seed=1, split="test", garment="both", mode="model", width=width,
-                            height=height, workers=1, texture_families="", lighting="", bodies="", progress=False))
+    write_dataset(
+        Namespace(
+            out=tmp,
+            count=4,
+            seed=1,
+            split="test",
+            garment="both",
+            mode="model",
+            width=width,
+            height=height,
+            workers=1,
+            texture_families="",
+            lighting="",
+            bodies="",
+            progress=False,
+        )
+    )
     split = DatasetSplit(Path(tmp), "test")
     return next(split[i] for i in range(len(split)) if len(split[i]["landmarks"]) == 2)
 
@@ -91,8 +123,13 @@ def bench_tps(sample: dict, repeat: int = 10) -> dict:
         transformer.warpImage(cv2.resize(photo, (1024, 1024)))
 
     ours_ms, theirs_ms = best_ms(ours, repeat), best_ms(theirs, max(3, repeat // 3))
-    return {"atlas": 1024, "landmarks": len(pts), "ours_ms": ours_ms, "opencv_warpimage_ms": theirs_ms,
-            "speedup": round(theirs_ms / ours_ms, 1)}
+    return {
+        "atlas": 1024,
+        "landmarks": len(pts),
+        "ours_ms": ours_ms,
+        "opencv_warpimage_ms": theirs_ms,
+        "speedup": round(theirs_ms / ours_ms, 1),
+    }
 
 
 def bench_landmarks(sample: dict, repeat: int = 20) -> dict:
@@ -171,7 +208,9 @@ def main() -> None:
         if "end_to_end" in only and MODEL.exists():
             report["end_to_end"] = bench_end_to_end(sample)
     if "dataset" in only:
-        report["dataset"] = {mode: bench_dataset(args.count, args.workers, 384, 512, mode) for mode in ("model", "product")}
+        report["dataset"] = {
+            mode: bench_dataset(args.count, args.workers, 384, 512, mode) for mode in ("model", "product")
+        }
     print_table(report)
     out = ROOT / "reports" / "bench.json"
     out.parent.mkdir(exist_ok=True)
@@ -182,11 +221,15 @@ def main() -> None:
 def print_table(report: dict) -> None:
     if "tps" in report:
         r = report["tps"]
-        print(f"tps warp, 1024^2 atlas, {r['landmarks']} points: ours {r['ours_ms']} ms, "
-              f"cv2 warpImage {r['opencv_warpimage_ms']} ms, {r['speedup']}x")
+        print(
+            f"tps warp, 1024^2 atlas, {r['landmarks']} points: ours {r['ours_ms']} ms, "
+            f"cv2 warpImage {r['opencv_warpimage_ms']} ms, {r['speedup']}x"
+        )
     if "landmarks" in report:
         r = report["landmarks"]
-        print(f"landmark network on {r['photo']}: {r['threads_1_ms']} ms (1 thread), {r['threads_2_ms']} ms (2 threads)")
+        print(
+            f"landmark network on {r['photo']}: {r['threads_1_ms']} ms (1 thread), {r['threads_2_ms']} ms (2 threads)"
+        )
     if "inpaint" in report:
         r = report["inpaint"]
         times = ", ".join(f"{k[:-3]} {v} ms" for k, v in r.items() if k.endswith("_ms"))

@@ -47,8 +47,15 @@ PHOTO = ROOT / "services" / "demo" / "photo.jpg"
 OUT = ROOT / "reports" / "bench-service.json"
 # Settings of the caller's environment that would point the stack elsewhere than its own
 # Valkey and temporary folder.
-NOT_INHERITED = ("GD_REDIS_URL", "REDIS_URL", "GD_BROKER_URL", "GD_STORAGE_DIR", "GD_S3_BUCKET", "GD_DEV_API_KEY",
-                 "GD_ENVIRONMENT")
+NOT_INHERITED = (
+    "GD_REDIS_URL",
+    "REDIS_URL",
+    "GD_BROKER_URL",
+    "GD_STORAGE_DIR",
+    "GD_S3_BUCKET",
+    "GD_DEV_API_KEY",
+    "GD_ENVIRONMENT",
+)
 ENDED = {"succeeded", "failed", "canceled"}
 
 
@@ -57,8 +64,12 @@ def service(root: Path, concurrency: int) -> Iterator[Stack]:
     """The ``make run`` stack with ``concurrency`` worker processes, its state and logs in ``root``."""
     environ = {k: v for k, v in os.environ.items() if k not in NOT_INHERITED}
     environ["GD_ENVIRONMENT"] = "development"  # for the stack's own development key
-    options = Options(port=free_port(), var=root / f"var-c{concurrency}", concurrency=concurrency,
-                      log_dir=root / f"logs-c{concurrency}")
+    options = Options(
+        port=free_port(),
+        var=root / f"var-c{concurrency}",
+        concurrency=concurrency,
+        log_dir=root / f"logs-c{concurrency}",
+    )
     with Stack(options, environ) as stack:
         yield stack
 
@@ -112,14 +123,26 @@ def bench_overhead(client: httpx.Client, photo: bytes, jobs: int) -> dict:
         job = wait_succeeded(client, submit(client, photo))
         finished, created, started = ms(job["finished_at"]), ms(job["created_at"]), ms(job["started_at"])
         stages = stage_ms(job)
-        rows.append({"wall_ms": finished - sent, "stages_ms": stages, "overhead_ms": finished - sent - stages,
-                     "upload_ms": created - sent, "queue_ms": started - created,
-                     "worker_ms": finished - started - stages})
+        rows.append(
+            {
+                "wall_ms": finished - sent,
+                "stages_ms": stages,
+                "overhead_ms": finished - sent - stages,
+                "upload_ms": created - sent,
+                "queue_ms": started - created,
+                "worker_ms": finished - started - stages,
+            }
+        )
     rows = rows[1:]  # the first job warms up the worker's process
-    summary = {f"{key.removesuffix('_ms')}_median_ms": round(statistics.median(r[key] for r in rows), 1)
-               for key in rows[0]}
-    return {"jobs": jobs, **summary, "overhead_max_ms": round(max(r["overhead_ms"] for r in rows), 1),
-            "target_overhead_median_ms": TARGETS["overhead_median_ms"]}
+    summary = {
+        f"{key.removesuffix('_ms')}_median_ms": round(statistics.median(r[key] for r in rows), 1) for key in rows[0]
+    }
+    return {
+        "jobs": jobs,
+        **summary,
+        "overhead_max_ms": round(max(r["overhead_ms"] for r in rows), 1),
+        "target_overhead_median_ms": TARGETS["overhead_median_ms"],
+    }
 
 
 def bench_get_job(stack: Stack, job_id: str, connections: int, duration_s: float) -> dict:
@@ -132,23 +155,37 @@ def bench_get_job(stack: Stack, job_id: str, connections: int, duration_s: float
         if "valkey" in processes:
             pin(processes["valkey"], {1})
     try:
-        result = run_load("127.0.0.1", stack.options.port, f"/v1/jobs/{job_id}",
-                          {"Authorization": f"Bearer {stack.api_key}"}, connections, 1.0, duration_s,
-                          probe=lambda: cpu_seconds(processes["gateway"]))
+        result = run_load(
+            "127.0.0.1",
+            stack.options.port,
+            f"/v1/jobs/{job_id}",
+            {"Authorization": f"Bearer {stack.api_key}"},
+            connections,
+            1.0,
+            duration_s,
+            probe=lambda: cpu_seconds(processes["gateway"]),
+        )
     finally:
         for pid in (processes["gateway"], os.getpid(), processes.get("valkey")):
             if pid is not None:
                 pin(pid, all_cpus())
-    return {"connections": connections, "seconds": duration_s, "requests": len(result.latencies),
-            "requests_per_s": round(result.requests_per_s, 1), "p50_ms": round(result.percentile_ms(50), 2),
-            "p90_ms": round(result.percentile_ms(90), 2), "p99_ms": round(result.percentile_ms(99), 2),
-            "max_ms": round(max(result.latencies) * 1e3, 2),
-            "non_200": sum(n for status, n in result.statuses.items() if status != 200),
-            "gateway_cpu": round(result.probed / duration_s, 2),
-            "client_cpu": round(result.client_cpu_s / duration_s, 2),
-            "gateway_cpu_ms_per_request": round(result.probed / len(result.latencies) * 1e3, 3),
-            "cores": "gateway on core 0, client and Valkey on core 1" if split else "one core for all",
-            "target_requests_per_s": TARGETS["get_job_requests_per_s"], "target_p99_ms": TARGETS["get_job_p99_ms"]}
+    return {
+        "connections": connections,
+        "seconds": duration_s,
+        "requests": len(result.latencies),
+        "requests_per_s": round(result.requests_per_s, 1),
+        "p50_ms": round(result.percentile_ms(50), 2),
+        "p90_ms": round(result.percentile_ms(90), 2),
+        "p99_ms": round(result.percentile_ms(99), 2),
+        "max_ms": round(max(result.latencies) * 1e3, 2),
+        "non_200": sum(n for status, n in result.statuses.items() if status != 200),
+        "gateway_cpu": round(result.probed / duration_s, 2),
+        "client_cpu": round(result.client_cpu_s / duration_s, 2),
+        "gateway_cpu_ms_per_request": round(result.probed / len(result.latencies) * 1e3, 3),
+        "cores": "gateway on core 0, client and Valkey on core 1" if split else "one core for all",
+        "target_requests_per_s": TARGETS["get_job_requests_per_s"],
+        "target_p99_ms": TARGETS["get_job_p99_ms"],
+    }
 
 
 def throughput(stack: Stack, photo: bytes, jobs: int) -> dict:
@@ -160,8 +197,12 @@ def throughput(stack: Stack, photo: bytes, jobs: int) -> dict:
         ids = [submit(client, photo) for _ in range(jobs)]
         last = max(ms(wait_succeeded(client, job_id, poll_s=0.1)["finished_at"]) for job_id in ids)
     seconds = (last - first) / 1e3
-    return {"processes": stack.options.concurrency, "jobs": jobs, "seconds": round(seconds, 2),
-            "jobs_per_s": round(jobs / seconds, 3)}
+    return {
+        "processes": stack.options.concurrency,
+        "jobs": jobs,
+        "seconds": round(seconds, 2),
+        "jobs_per_s": round(jobs / seconds, 3),
+    }
 
 
 def machine() -> dict:
@@ -183,8 +224,12 @@ def run(only: set[str], root: Path, photo: bytes, args: argparse.Namespace) -> d
     if one is not None:
         with service(root, 2) as stack:
             two = machine() | throughput(stack, photo, args.scaling_jobs)
-        report["scaling"] = {"one": one, "two": two, "speedup": round(two["jobs_per_s"] / one["jobs_per_s"], 2),
-                             "target_speedup": TARGETS["scaling_speedup"]}
+        report["scaling"] = {
+            "one": one,
+            "two": two,
+            "speedup": round(two["jobs_per_s"] / one["jobs_per_s"], 2),
+            "target_speedup": TARGETS["scaling_speedup"],
+        }
     return report
 
 
@@ -197,24 +242,32 @@ def print_table(report: dict) -> None:
         print(f"{'GET /v1/jobs/{id} requests/s':<44}{r['requests_per_s']:>12}{target:>10}")
         print(f"{'  p50 / p90 ms':<44}{str(r['p50_ms']) + ' / ' + str(r['p90_ms']):>12}")
         print(f"{'  p99 ms':<44}{r['p99_ms']:>12}{'<= ' + str(r['target_p99_ms']):>10}")
-        print(f"  {r['connections']} connections, {r['requests']} requests, {r['non_200']} not 200; CPU: gateway "
-              f"{r['gateway_cpu']:.0%} ({r['gateway_cpu_ms_per_request']} ms a request), client "
-              f"{r['client_cpu']:.0%} ({r['cores']}); load average {r['load_average_1m']}")
+        print(
+            f"  {r['connections']} connections, {r['requests']} requests, {r['non_200']} not 200; CPU: gateway "
+            f"{r['gateway_cpu']:.0%} ({r['gateway_cpu_ms_per_request']} ms a request), client "
+            f"{r['client_cpu']:.0%} ({r['cores']}); load average {r['load_average_1m']}"
+        )
     if "overhead" in report:
         r = report["overhead"]
-        print(f"{'queue-and-store overhead per job, median ms':<44}{r['overhead_median_ms']:>12}"
-              f"{'<= ' + str(r['target_overhead_median_ms']):>10}")
-        print(f"  max {r['overhead_max_ms']} ms over {r['jobs']} jobs: upload {r['upload_median_ms']}, queue "
-              f"{r['queue_median_ms']}, worker {r['worker_median_ms']} ms (medians); "
-              f"stages {r['stages_median_ms']} ms; "
-              f"load average {r['load_average_1m']}")
+        print(
+            f"{'queue-and-store overhead per job, median ms':<44}{r['overhead_median_ms']:>12}"
+            f"{'<= ' + str(r['target_overhead_median_ms']):>10}"
+        )
+        print(
+            f"  max {r['overhead_max_ms']} ms over {r['jobs']} jobs: upload {r['upload_median_ms']}, queue "
+            f"{r['queue_median_ms']}, worker {r['worker_median_ms']} ms (medians); "
+            f"stages {r['stages_median_ms']} ms; "
+            f"load average {r['load_average_1m']}"
+        )
     if "scaling" in report:
         r = report["scaling"]
         print(f"{'2 worker processes vs 1, jobs/s ratio':<44}{r['speedup']:>12}{'>= ' + str(r['target_speedup']):>10}")
         for key in ("one", "two"):
             p = r[key]
-            print(f"  {p['processes']} process(es): {p['jobs']} jobs in {p['seconds']} s, {p['jobs_per_s']} jobs/s; "
-                  f"load average {p['load_average_1m']}")
+            print(
+                f"  {p['processes']} process(es): {p['jobs']} jobs in {p['seconds']} s, {p['jobs_per_s']} jobs/s; "
+                f"load average {p['load_average_1m']}"
+            )
 
 
 def main(argv: list[str] | None = None) -> None:

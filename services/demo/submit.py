@@ -53,8 +53,9 @@ def answers(url: str) -> bool:
 
 def submit(client: httpx.Client, photo: Path, garment: str) -> dict:
     files = {"image": (photo.name, photo.read_bytes(), "image/jpeg")}
-    response = client.post("/v1/jobs", files=files, data={"garment": garment,
-                                                          "metadata": json.dumps({"source": "make demo"})})
+    response = client.post(
+        "/v1/jobs", files=files, data={"garment": garment, "metadata": json.dumps({"source": "make demo"})}
+    )
     if response.status_code != 202:
         raise DemoError(f"POST /v1/jobs answered {response.status_code}: {response.text}")
     return response.json() | {"retry_after": float(response.headers.get("Retry-After", 1))}
@@ -71,8 +72,10 @@ def wait(client: httpx.Client, job_id: str, first_wait: float, timeout: float) -
         job = response.json()
         where = (job["status"], job.get("stage"))
         if where != shown:
-            print(f"  {job['status']}" + (f" ({job['stage']}, {job['progress']:.0%})" if job.get("stage") else ""),
-                  flush=True)
+            print(
+                f"  {job['status']}" + (f" ({job['stage']}, {job['progress']:.0%})" if job.get("stage") else ""),
+                flush=True,
+            )
             shown = where
         if job["status"] in FINAL:
             return job
@@ -105,13 +108,19 @@ def run_demo(url: str, key: str, photo: Path, garment: str, out: Path, timeout: 
             error = job.get("error") or {}
             print(f"job {job['id']} {job['status']}: {error.get('code')}: {error.get('detail')}", file=sys.stderr)
             if error.get("code") == "model-missing":
-                print("the worker has no landmark model: run `make train-landmarks`, or start the service "
-                      "with GD_LANDMARK_MODEL=path/to/landmarks.onnx", file=sys.stderr)
+                print(
+                    "the worker has no landmark model: run `make train-landmarks`, or start the service "
+                    "with GD_LANDMARK_MODEL=path/to/landmarks.onnx",
+                    file=sys.stderr,
+                )
             return 1
         written = download(client, job, out)
     timings = (job.get("result") or {}).get("timings_ms", {})
-    print(f"job {job['id']} succeeded" + (f" ({timings['total']:.0f} ms in the pipeline)" if "total" in timings
-                                          else "") + f"; wrote to {out}/:")
+    print(
+        f"job {job['id']} succeeded"
+        + (f" ({timings['total']:.0f} ms in the pipeline)" if "total" in timings else "")
+        + f"; wrote to {out}/:"
+    )
     for name, size in written + [("job.json", (out / "job.json").stat().st_size)]:
         print(f"  {name:<22} {size:>10,} bytes")
     return 0
@@ -133,8 +142,11 @@ def main(argv: list[str] | None = None) -> int:
             if not answers(url):
                 if url != DEFAULT_URL:
                     raise DemoError(f"nothing answers at {url}/healthz")
-                print(f"nothing answers at {url}; starting the embedded service for the demo "
-                      f"(output in {args.var / 'demo-logs'})", flush=True)
+                print(
+                    f"nothing answers at {url}; starting the embedded service for the demo "
+                    f"(output in {args.var / 'demo-logs'})",
+                    flush=True,
+                )
                 stack.enter_context(Stack(Options(var=args.var, log_dir=args.var / "demo-logs")))
             return run_demo(url, api_key(args.key, args.var), args.photo, args.garment, args.out, args.timeout)
         except (DemoError, StartupError, httpx.HTTPError) as exc:

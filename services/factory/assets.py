@@ -13,9 +13,9 @@ from PIL import Image
 
 from api_schemas.garments import GarmentType
 from services.factory.avatar import body as body_factory
+from services.factory.garments.template import build_template
 from services.factory.gltf import MeshPart, Skeleton, write_glb
 from services.factory.preview import Drawable, render
-from services.factory.garments.template import build_template
 from services.pipeline.avatar import AVATAR_DIR, Avatar, load_avatar
 from services.pipeline.template import TEMPLATE_DIR, GarmentTemplate, load_template
 
@@ -50,8 +50,9 @@ def checker_atlas(template: GarmentTemplate, cells: int = 32) -> np.ndarray:
 def export_avatar(avatar: Avatar, out_dir: Path) -> None:
     rest = avatar.bodies["default"]
     skeleton = Skeleton(avatar.bone_names, avatar.parents, rest.bone_rest)
-    part = MeshPart("avatar", rest.vertices, avatar.faces, joints=avatar.joints, weights=avatar.weights,
-                    color=(*SKIN, 1.0))
+    part = MeshPart(
+        "avatar", rest.vertices, avatar.faces, joints=avatar.joints, weights=avatar.weights, color=(*SKIN, 1.0)
+    )
     write_glb(out_dir / "avatar_apose.glb", [part], skeleton)
     skeleton.bone_posed = avatar.posed_bones(avatar.named_pose("tpose"))
     write_glb(out_dir / "avatar_tpose.glb", [part], skeleton)
@@ -62,8 +63,15 @@ def export_template(template: GarmentTemplate, avatar: Avatar, folder: Path) -> 
     Image.fromarray(atlas).save(folder / "preview_atlas.png")
     rest = avatar.bodies["default"]
     skeleton = Skeleton(avatar.bone_names, avatar.parents, rest.bone_rest)
-    garment = MeshPart(template.garment.value, template.vertices, template.faces, uv=template.uv,
-                       texture=atlas, joints=template.joints, weights=template.weights)
+    garment = MeshPart(
+        template.garment.value,
+        template.vertices,
+        template.faces,
+        uv=template.uv,
+        texture=atlas,
+        joints=template.joints,
+        weights=template.weights,
+    )
     write_glb(folder / "garment.glb", [garment], skeleton)
     return atlas
 

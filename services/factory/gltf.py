@@ -107,20 +107,24 @@ def write_glb(path: Path, parts: list[MeshPart], skeleton: Skeleton | None = Non
         for i, name in enumerate(skeleton.names):
             p = skeleton.parents[i]
             local = posed[i] if p < 0 else np.linalg.inv(posed[p]) @ posed[i]
-            g["nodes"].append({
-                "name": name,
-                "translation": local[:3, 3].tolist(),
-                "rotation": _quaternion(local[:3, :3]),
-            })
+            g["nodes"].append(
+                {
+                    "name": name,
+                    "translation": local[:3, 3].tolist(),
+                    "rotation": _quaternion(local[:3, :3]),
+                }
+            )
         for i, p in enumerate(skeleton.parents):
             if p >= 0:
                 g["nodes"][p].setdefault("children", []).append(i)
         ibm = np.linalg.inv(skeleton.bone_rest).transpose(0, 2, 1).reshape(-1, 16)  # column-major
-        g["skins"] = [{
-            "joints": list(range(len(skeleton.names))),
-            "inverseBindMatrices": b.accessor(ibm, FLOAT, "MAT4", None),
-            "skeleton": 0,
-        }]
+        g["skins"] = [
+            {
+                "joints": list(range(len(skeleton.names))),
+                "inverseBindMatrices": b.accessor(ibm, FLOAT, "MAT4", None),
+                "skeleton": 0,
+            }
+        ]
         skin_index = 0
         scene_nodes.append(0)
     for part in parts:
@@ -147,10 +151,12 @@ def write_glb(path: Path, parts: list[MeshPart], skeleton: Skeleton | None = Non
             attributes["WEIGHTS_0"] = b.accessor(w / w.sum(axis=1, keepdims=True), FLOAT, "VEC4", ARRAY_BUFFER)
         g["materials"].append(material)
         indices = b.accessor(np.asarray(part.faces).ravel(), UINT, "SCALAR", ELEMENT_ARRAY_BUFFER)
-        g["meshes"].append({
-            "name": part.name,
-            "primitives": [{"attributes": attributes, "indices": indices, "material": len(g["materials"]) - 1}],
-        })
+        g["meshes"].append(
+            {
+                "name": part.name,
+                "primitives": [{"attributes": attributes, "indices": indices, "material": len(g["materials"]) - 1}],
+            }
+        )
         node = {"name": part.name, "mesh": len(g["meshes"]) - 1}
         if part.joints is not None and skin_index is not None:
             node["skin"] = skin_index

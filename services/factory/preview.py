@@ -70,12 +70,12 @@ def render(
             data = np.hstack([d.vertices, normals, colors, uv]).astype("f4")
             vbo = ctx.buffer(data.tobytes())
             ibo = ctx.buffer(d.faces.astype("i4").tobytes())
-            vao = ctx.vertex_array(
-                program, [(vbo, "3f 3f 3f 2f", "in_pos", "in_normal", "in_color", "in_uv")], ibo
-            )
+            vao = ctx.vertex_array(program, [(vbo, "3f 3f 3f 2f", "in_pos", "in_normal", "in_color", "in_uv")], ibo)
             program["textured"].value = d.texture is not None
             if d.texture is not None:
-                tex = ctx.texture((d.texture.shape[1], d.texture.shape[0]), 3, np.ascontiguousarray(d.texture).tobytes())
+                tex = ctx.texture(
+                    (d.texture.shape[1], d.texture.shape[0]), 3, np.ascontiguousarray(d.texture).tobytes()
+                )
                 tex.build_mipmaps()
                 tex.filter = (moderngl.LINEAR_MIPMAP_LINEAR, moderngl.LINEAR)
                 tex.use(0)

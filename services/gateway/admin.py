@@ -27,9 +27,9 @@ MODEL_VIEWER = ROOT / "node_modules" / "@google" / "model-viewer" / "dist" / "mo
 # model-viewer compiles its mesh decoder (WebAssembly) and styles its shadow DOM inline.
 PAGE_HEADERS = {
     "Content-Security-Policy": "default-src 'self'; script-src 'self' 'wasm-unsafe-eval'; "
-                               "style-src 'self' 'unsafe-inline'; img-src 'self' blob: data:; "
-                               "connect-src 'self' blob: data:; worker-src 'self' blob:; object-src 'none'; "
-                               "base-uri 'none'; form-action 'self'; frame-ancestors 'none'",
+    "style-src 'self' 'unsafe-inline'; img-src 'self' blob: data:; "
+    "connect-src 'self' blob: data:; worker-src 'self' blob:; object-src 'none'; "
+    "base-uri 'none'; form-action 'self'; frame-ancestors 'none'",
     "X-Content-Type-Options": "nosniff",
     "Referrer-Policy": "no-referrer",
     "Cache-Control": "no-cache",
@@ -47,16 +47,24 @@ api = APIRouter(prefix="/v1/admin", tags=["admin"], dependencies=[Depends(requir
 pages = APIRouter(prefix="/admin", include_in_schema=False)
 
 
-@api.get("/overview", response_model=AdminOverview, operation_id="adminOverview",
-         summary="Queue depths, live workers and job counts",
-         responses={code: {"model": Problem} for code in (401, 403)})
+@api.get(
+    "/overview",
+    response_model=AdminOverview,
+    operation_id="adminOverview",
+    summary="Queue depths, live workers and job counts",
+    responses={code: {"model": Problem} for code in (401, 403)},
+)
 def overview(request: Request) -> AdminOverview:
     """What the dashboard shows above the job table. Workers are those whose heartbeat is
     recent; admin keys only."""
     state = request.app.state
     waiting, unacked = queue_depths(request)
-    return AdminOverview(jobs=state.jobs.count_by_status(), queues=QueueDepth(waiting=waiting, unacked=unacked),
-                         workers=state.workers.alive(), heartbeat_ttl_s=state.workers.ttl_s)
+    return AdminOverview(
+        jobs=state.jobs.count_by_status(),
+        queues=QueueDepth(waiting=waiting, unacked=unacked),
+        workers=state.workers.alive(),
+        heartbeat_ttl_s=state.workers.ttl_s,
+    )
 
 
 @pages.get("")

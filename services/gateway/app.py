@@ -1,6 +1,6 @@
 """The FastAPI application. Serve it with::
 
-    uvicorn --factory services.gateway.app:create_app --host 127.0.0.1 --port 8000
+uvicorn --factory services.gateway.app:create_app --host 127.0.0.1 --port 8000
 """
 
 import redis
@@ -30,10 +30,16 @@ download the artifacts. Every error is an RFC 9457 `application/problem+json` do
 def create_app(settings: Settings | None = None) -> FastAPI:
     settings = settings or get_settings()
     configure_logging(settings, "gateway")
-    app = FastAPI(title="Garment digitizer", version="1.0.0", description=DESCRIPTION,
-                  openapi_tags=[{"name": "jobs", "description": "Digitization jobs and their artifacts."},
-                                {"name": "admin", "description": "The dashboard's view of the deployment (admin keys)."},
-                                {"name": "health", "description": "Probes for orchestrators."}])
+    app = FastAPI(
+        title="Garment digitizer",
+        version="1.0.0",
+        description=DESCRIPTION,
+        openapi_tags=[
+            {"name": "jobs", "description": "Digitization jobs and their artifacts."},
+            {"name": "admin", "description": "The dashboard's view of the deployment (admin keys)."},
+            {"name": "health", "description": "Probes for orchestrators."},
+        ],
+    )
     client = redis_client(settings)
     app.state.settings = settings
     app.state.redis = client
@@ -44,8 +50,11 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     app.state.metrics = MetricsStore(client, settings.key_prefix)
     app.state.workers = WorkerRegistry(client, settings.key_prefix)
     # The queues live on the broker, which may be another Redis than the job store.
-    app.state.broker_redis = client if settings.broker == settings.redis_url else redis.Redis.from_url(
-        settings.broker, socket_timeout=5, socket_connect_timeout=5)
+    app.state.broker_redis = (
+        client
+        if settings.broker == settings.redis_url
+        else redis.Redis.from_url(settings.broker, socket_timeout=5, socket_connect_timeout=5)
+    )
     app.state.queue = JobQueue(settings)
     app.state.webhook_networks = parse_networks(settings.webhook_allow_networks)
     app.add_middleware(BodyLimitMiddleware, max_bytes=settings.max_body_bytes)

@@ -13,8 +13,9 @@ def healthz() -> dict[str, str]:
     return {"status": "ok"}
 
 
-@router.get("/readyz", operation_id="readyz", summary="Readiness",
-            responses={503: {"description": "A dependency is down."}})
+@router.get(
+    "/readyz", operation_id="readyz", summary="Readiness", responses={503: {"description": "A dependency is down."}}
+)
 def readyz(request: Request) -> dict[str, str]:
     """The job store answers and the artifact store takes writes."""
     state = request.app.state

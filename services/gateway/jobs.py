@@ -8,11 +8,10 @@ from typing import Annotated
 
 from fastapi import APIRouter, Depends, File, Form, Header, Path, Query, Request, Response, UploadFile
 from fastapi.responses import StreamingResponse
-from starlette.datastructures import State
 from pydantic import ValidationError
+from starlette.datastructures import State
 
-from api_schemas.jobs import (FieldError, IsoDateTime, JobCreate, JobGarment, JobList, JobPublic, JobStatus,
-                              Problem)
+from api_schemas.jobs import FieldError, IsoDateTime, JobCreate, JobGarment, JobList, JobPublic, JobStatus, Problem
 from services.gateway.apikeys import Principal, check_tenant
 from services.gateway.auth import authenticate
 from services.gateway.problems import ProblemError, validation_problem
@@ -39,8 +38,12 @@ router = APIRouter(prefix="/v1/jobs", tags=["jobs"], dependencies=[Depends(authe
 Auth = Annotated[Principal, Depends(authenticate)]
 INPUTS = {"image": "input_image", "back_image": "input_back_image"}  # form field -> artifact name
 # The pattern is documented, not enforced: an id that cannot exist is a 404, like a missing one.
-JobId = Annotated[str, Path(description="The job's id (26 characters, Crockford base32).",
-                            json_schema_extra={"pattern": ID_PATTERN.pattern})]
+JobId = Annotated[
+    str,
+    Path(
+        description="The job's id (26 characters, Crockford base32).", json_schema_extra={"pattern": ID_PATTERN.pattern}
+    ),
+]
 
 
 def _problems(*codes: int) -> dict:
@@ -62,14 +65,21 @@ def load_job(request: Request, job_id: str, principal: Principal) -> JobRecord:
 
 def _fingerprint(form: JobCreate, files: dict[str, bytes]) -> str:
     """What makes two requests "the same" for an idempotency key."""
-    parts = {"form": form.model_dump(mode="json"),
-             "files": {name: hashlib.sha256(data).hexdigest() for name, data in files.items()}}
+    parts = {
+        "form": form.model_dump(mode="json"),
+        "files": {name: hashlib.sha256(data).hexdigest() for name, data in files.items()},
+    }
     return hashlib.sha256(json.dumps(parts, sort_keys=True).encode()).hexdigest()
 
 
-@router.post("", status_code=202, response_model=JobPublic, operation_id="createJob",
-             summary="Submit a photo for digitization",
-             responses=_problems(400, 401, 409, 413, 415, 422, 503))
+@router.post(
+    "",
+    status_code=202,
+    response_model=JobPublic,
+    operation_id="createJob",
+    summary="Submit a photo for digitization",
+    responses=_problems(400, 401, 409, 413, 415, 422, 503),
+)
 def create_job(
     request: Request,
     response: Response,
@@ -78,10 +88,12 @@ def create_job(
     back_image: Annotated[UploadFile | None, File(description="Optional back view of the garment.")] = None,
     garment: Annotated[JobGarment, Form()] = JobGarment.auto,
     webhook_url: Annotated[str | None, Form(description="https URL called when the job ends.")] = None,
-    metadata: Annotated[str | None, Form(description="A JSON object stored with the job.",
-                                         examples=['{"sku": "TS-1042"}'])] = None,
-    idempotency_key: Annotated[str | None, Header(max_length=MAX_KEY_LENGTH,
-                                                  description="Same key and payload: the same job.")] = None,
+    metadata: Annotated[
+        str | None, Form(description="A JSON object stored with the job.", examples=['{"sku": "TS-1042"}'])
+    ] = None,
+    idempotency_key: Annotated[
+        str | None, Header(max_length=MAX_KEY_LENGTH, description="Same key and payload: the same job.")
+    ] = None,
 ) -> JobPublic:
     """Queue a digitization. Answers `202` with the job, `Location` (where to poll) and
     `Retry-After` (how long to wait before polling)."""
@@ -90,12 +102,17 @@ def create_job(
     files = {"image": image.file.read()}
     if back_image is not None:
         files["back_image"] = back_image.file.read()
-    infos = {field: inspect_image(data, field, state.settings.max_pixels, state.settings.min_side)
-             for field, data in files.items()}
+    infos = {
+        field: inspect_image(data, field, state.settings.max_pixels, state.settings.min_side)
+        for field, data in files.items()
+    }
     record = state.jobs.new_record(
-        principal.tenant, form.garment.value, metadata=form.metadata,
+        principal.tenant,
+        form.garment.value,
+        metadata=form.metadata,
         webhook_url=str(form.webhook_url) if form.webhook_url else None,
-        artifacts=[{"name": INPUTS[f], "content_type": infos[f].content_type, "size": len(files[f])} for f in files])
+        artifacts=[{"name": INPUTS[f], "content_type": infos[f].content_type, "size": len(files[f])} for f in files],
+    )
     current_job.set(record.id)
     if idempotency_key is not None:
         replayed = _claim(state, principal.tenant, idempotency_key, _fingerprint(form, files), record.id)
@@ -112,15 +129,18 @@ def create_job(
             state.idempotency.release(principal.tenant, idempotency_key)
         if isinstance(exc, OSError):  # the artifact store (a folder or a bucket) refused the photo
             log.error("could not store the photos of job %s: %s", record.id, exc)
-            raise ProblemError(503, "storage-unavailable", "the artifact storage is unavailable; retry later",
-                               {"Retry-After": "5"}) from None
+            raise ProblemError(
+                503, "storage-unavailable", "the artifact storage is unavailable; retry later", {"Retry-After": "5"}
+            ) from None
         if not isinstance(exc, QueueUnavailable):
             raise
         log.error("could not queue job %s: %s", record.id, exc)
-        state.jobs.finish(record.id, JobStatus.failed,
-                          error={"code": "queue-unavailable", "detail": "the job could not be queued"})
-        raise ProblemError(503, "queue-unavailable", "the job queue is unavailable; retry later",
-                           {"Retry-After": "5"}) from None
+        state.jobs.finish(
+            record.id, JobStatus.failed, error={"code": "queue-unavailable", "detail": "the job could not be queued"}
+        )
+        raise ProblemError(
+            503, "queue-unavailable", "the job queue is unavailable; retry later", {"Retry-After": "5"}
+        ) from None
     log.info("job %s queued (garment %s, tenant %s)", record.id, record.garment, record.tenant)
     return _accepted(request, response, record, replayed=False)
 
@@ -136,8 +156,12 @@ def _form(garment: JobGarment, webhook_url: str | None, metadata: str | None, ne
         try:
             check_target(str(form.webhook_url), networks)
         except (BlockedTarget, UnresolvedTarget) as exc:
-            raise ProblemError(422, "webhook-url-not-allowed", f"webhook_url: {exc}",
-                               errors=[FieldError(loc=["webhook_url"], msg=str(exc))]) from None
+            raise ProblemError(
+                422,
+                "webhook-url-not-allowed",
+                f"webhook_url: {exc}",
+                errors=[FieldError(loc=["webhook_url"], msg=str(exc))],
+            ) from None
     return form
 
 
@@ -147,13 +171,17 @@ def _claim(state: State, tenant: str, key: str, fingerprint: str, job_id: str) -
     if claim.new:
         return None
     if not claim.same_request:
-        raise ProblemError(422, "idempotency-key-reused",
-                           "this Idempotency-Key was used with a different request; use a new key")
+        raise ProblemError(
+            422, "idempotency-key-reused", "this Idempotency-Key was used with a different request; use a new key"
+        )
     existing = state.jobs.get(claim.job_id)
     if existing is None:
-        raise ProblemError(409, "idempotency-key-in-flight",
-                           "a request with this Idempotency-Key is still being processed; retry later",
-                           {"Retry-After": "1"})
+        raise ProblemError(
+            409,
+            "idempotency-key-in-flight",
+            "a request with this Idempotency-Key is still being processed; retry later",
+            {"Retry-After": "1"},
+        )
     return existing
 
 
@@ -165,8 +193,13 @@ def _accepted(request: Request, response: Response, record: JobRecord, replayed:
     return public(record)
 
 
-@router.get("", response_model=JobList, operation_id="listJobs", summary="List jobs, newest first",
-            responses=_problems(401, 403, 422))
+@router.get(
+    "",
+    response_model=JobList,
+    operation_id="listJobs",
+    summary="List jobs, newest first",
+    responses=_problems(401, 403, 422),
+)
 def list_jobs(
     request: Request,
     principal: Auth,
@@ -190,8 +223,14 @@ def list_jobs(
         raise ProblemError(422, "invalid-cursor", "cursor is not one this API returned")
     scope = tenant if principal.admin else principal.tenant
     page = request.app.state.jobs.list(
-        scope, status=status, garment=garment.value if garment else None,
-        created_after_ms=_ms(created_after), created_before_ms=_ms(created_before), cursor=cursor, limit=limit)
+        scope,
+        status=status,
+        garment=garment.value if garment else None,
+        created_after_ms=_ms(created_after),
+        created_before_ms=_ms(created_before),
+        cursor=cursor,
+        limit=limit,
+    )
     return JobList(items=[public(r) for r in page.items], next_cursor=page.next_cursor)
 
 
@@ -203,28 +242,36 @@ def _ms(moment: datetime | None) -> int | None:
     return max(0, int(moment.timestamp() * 1000))
 
 
-@router.get("/{job_id}", response_model=JobPublic, operation_id="getJob", summary="Read a job",
-            responses=_problems(401, 404))
+@router.get(
+    "/{job_id}", response_model=JobPublic, operation_id="getJob", summary="Read a job", responses=_problems(401, 404)
+)
 def get_job(request: Request, response: Response, job_id: JobId, principal: Auth) -> Response:
     """The job's status, stage and progress; its result and artifacts once it succeeded."""
     record = load_job(request, job_id, principal)
     _poll_headers(request, record, response)
     # The endpoint clients poll: serialized here, once, rather than by FastAPI, which would
     # validate the model again against ``response_model`` (in a second trip to the thread pool).
-    return Response(public(record).model_dump_json(), media_type="application/json",
-                    headers=dict(response.headers))
+    return Response(public(record).model_dump_json(), media_type="application/json", headers=dict(response.headers))
 
 
-@router.post("/{job_id}/cancel", response_model=JobPublic, operation_id="cancelJob", summary="Cancel a job",
-             responses={202: {"model": JobPublic, "description": "A running job will stop at its next stage."},
-                        **_problems(401, 404, 409)})
+@router.post(
+    "/{job_id}/cancel",
+    response_model=JobPublic,
+    operation_id="cancelJob",
+    summary="Cancel a job",
+    responses={
+        202: {"model": JobPublic, "description": "A running job will stop at its next stage."},
+        **_problems(401, 404, 409),
+    },
+)
 def cancel_job(request: Request, response: Response, job_id: JobId, principal: Auth) -> JobPublic:
     """A queued job is canceled at once (200); a running one stops at its next stage (202).
     A job that already succeeded or failed answers 409."""
     record = load_job(request, job_id, principal)
     if record.status in (JobStatus.succeeded, JobStatus.failed):
-        raise ProblemError(409, "job-finished", f"job {job_id} has already {record.status.value}; "
-                                                "there is nothing to cancel")
+        raise ProblemError(
+            409, "job-finished", f"job {job_id} has already {record.status.value}; there is nothing to cancel"
+        )
     record = request.app.state.jobs.request_cancel(job_id) or record
     if record.status == JobStatus.running:
         response.status_code = 202
@@ -232,10 +279,19 @@ def cancel_job(request: Request, response: Response, job_id: JobId, principal: A
     return public(record)
 
 
-@router.get("/{job_id}/artifacts/{name}", operation_id="getArtifact", summary="Download an artifact",
-            response_class=StreamingResponse,
-            responses={200: {"content": {"application/octet-stream": {}, "image/png": {}, "model/gltf-binary": {}},
-                             "description": "The file."}, **_problems(401, 404)})
+@router.get(
+    "/{job_id}/artifacts/{name}",
+    operation_id="getArtifact",
+    summary="Download an artifact",
+    response_class=StreamingResponse,
+    responses={
+        200: {
+            "content": {"application/octet-stream": {}, "image/png": {}, "model/gltf-binary": {}},
+            "description": "The file.",
+        },
+        **_problems(401, 404),
+    },
+)
 def get_artifact(request: Request, job_id: JobId, name: str, principal: Auth) -> StreamingResponse:
     """`atlas.png`, `garment.glb`, `outfit.glb`, `landmarks.json`, `overlay.png`, ... once
     the job succeeded; the inputs (`input_image`, `input_back_image`) from the start."""
@@ -248,5 +304,8 @@ def get_artifact(request: Request, job_id: JobId, name: str, principal: Auth) ->
         size, chunks = request.app.state.artifacts.open(job_id, name)
     except ArtifactNotFound:
         raise ProblemError(404, "artifact-not-found", f"the artifact {name!r} of job {job_id} is gone") from None
-    return StreamingResponse(chunks, media_type=entry["content_type"],
-                             headers={"Content-Length": str(size), "Cache-Control": "private, max-age=3600"})
+    return StreamingResponse(
+        chunks,
+        media_type=entry["content_type"],
+        headers={"Content-Length": str(size), "Cache-Control": "private, max-age=3600"},
+    )

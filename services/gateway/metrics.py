@@ -49,33 +49,51 @@ def queue_depths(request: Request) -> tuple[dict[str, int], int]:
         pipe.hlen(KOMBU_UNACKED)
         replies = pipe.execute()
     n = len(KOMBU_PRIORITY_STEPS)
-    return {q: sum(replies[i * n:(i + 1) * n]) for i, q in enumerate(queues)}, replies[-1]
+    return {q: sum(replies[i * n : (i + 1) * n]) for i, q in enumerate(queues)}, replies[-1]
 
 
 def render(request: Request) -> str:
     state = request.app.state
     metrics: MetricsStore = state.metrics
     depths, unacked = queue_depths(request)
-    lines = family("gd_jobs", "gauge", "Jobs within the retention period, by status.",
-                   (("", {"status": s.value}, n) for s, n in state.jobs.count_by_status().items()))
-    lines += family("gd_queue_depth", "gauge", "Tasks waiting in a Celery queue.",
-                    (("", {"queue": q}, n) for q, n in depths.items()))
-    lines += family("gd_queue_unacked", "gauge", "Tasks handed to a worker and not yet acknowledged (running).",
-                    [("", {}, unacked)])
-    lines += family("gd_webhook_attempts_total", "counter",
-                    "Webhook delivery attempts, by the delivery state each one left.",
-                    (("", {"state": s}, n) for s, n in sorted(metrics.webhook_attempts().items())))
+    lines = family(
+        "gd_jobs",
+        "gauge",
+        "Jobs within the retention period, by status.",
+        (("", {"status": s.value}, n) for s, n in state.jobs.count_by_status().items()),
+    )
+    lines += family(
+        "gd_queue_depth",
+        "gauge",
+        "Tasks waiting in a Celery queue.",
+        (("", {"queue": q}, n) for q, n in depths.items()),
+    )
+    lines += family(
+        "gd_queue_unacked", "gauge", "Tasks handed to a worker and not yet acknowledged (running).", [("", {}, unacked)]
+    )
+    lines += family(
+        "gd_webhook_attempts_total",
+        "counter",
+        "Webhook delivery attempts, by the delivery state each one left.",
+        (("", {"state": s}, n) for s, n in sorted(metrics.webhook_attempts().items())),
+    )
     samples = []
     for stage, histogram in metrics.stage_histograms().items():
         samples += [("_bucket", {"stage": stage, "le": le}, n) for le, n in histogram.buckets]
         samples += [("_sum", {"stage": stage}, histogram.sum), ("_count", {"stage": stage}, histogram.count)]
-    lines += family("gd_stage_duration_seconds", "histogram", "Duration of each pipeline stage of succeeded jobs.",
-                    samples)
+    lines += family(
+        "gd_stage_duration_seconds", "histogram", "Duration of each pipeline stage of succeeded jobs.", samples
+    )
     return "\n".join(lines) + "\n"
 
 
-@router.get("/metrics", operation_id="metrics", summary="Prometheus metrics", response_class=PlainTextResponse,
-            responses={200: {"content": {CONTENT_TYPE: {}}, "description": "The Prometheus text format."}})
+@router.get(
+    "/metrics",
+    operation_id="metrics",
+    summary="Prometheus metrics",
+    response_class=PlainTextResponse,
+    responses={200: {"content": {CONTENT_TYPE: {}}, "description": "The Prometheus text format."}},
+)
 def metrics(request: Request) -> PlainTextResponse:
     """Jobs by status, queue depths, webhook attempts and stage durations."""
     return PlainTextResponse(render(request), media_type=CONTENT_TYPE)

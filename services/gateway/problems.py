@@ -21,19 +21,38 @@ class ProblemError(StarletteHTTPException):
     """An error answered as a problem: ``kind`` becomes the ``type`` URN. An HTTPException,
     so that FastAPI passes it through unchanged when it is raised while the body is read."""
 
-    def __init__(self, status: int, kind: str, detail: str, headers: dict[str, str] | None = None,
-                 errors: list[FieldError] | None = None) -> None:
+    def __init__(
+        self,
+        status: int,
+        kind: str,
+        detail: str,
+        headers: dict[str, str] | None = None,
+        errors: list[FieldError] | None = None,
+    ) -> None:
         super().__init__(status_code=status, detail=detail, headers=headers)
         self.kind = kind
         self.errors = errors
 
 
-def problem_response(request: Request, status: int, detail: str | None, kind: str | None = None,
-                     headers: dict[str, str] | None = None, errors: list[FieldError] | None = None) -> JSONResponse:
-    problem = Problem(type=TYPE_PREFIX + kind if kind else "about:blank", title=HTTPStatus(status).phrase,
-                      status=status, detail=detail, instance=request.url.path, errors=errors)
-    return JSONResponse(problem.model_dump(exclude_none=True), status_code=status, headers=headers,
-                        media_type=MEDIA_TYPE)
+def problem_response(
+    request: Request,
+    status: int,
+    detail: str | None,
+    kind: str | None = None,
+    headers: dict[str, str] | None = None,
+    errors: list[FieldError] | None = None,
+) -> JSONResponse:
+    problem = Problem(
+        type=TYPE_PREFIX + kind if kind else "about:blank",
+        title=HTTPStatus(status).phrase,
+        status=status,
+        detail=detail,
+        instance=request.url.path,
+        errors=errors,
+    )
+    return JSONResponse(
+        problem.model_dump(exclude_none=True), status_code=status, headers=headers, media_type=MEDIA_TYPE
+    )
 
 
 def validation_problem(raw_errors: list[dict[str, Any]]) -> ProblemError:
@@ -63,8 +82,9 @@ async def _on_validation(request: Request, exc: RequestValidationError) -> JSONR
 
 async def _on_store_down(request: Request, exc: redis.RedisError) -> JSONResponse:
     log.error("job store unavailable on %s %s: %s", request.method, request.url.path, exc)
-    return problem_response(request, 503, "the job store is unavailable; retry later", "store-unavailable",
-                            {"Retry-After": "5"})
+    return problem_response(
+        request, 503, "the job store is unavailable; retry later", "store-unavailable", {"Retry-After": "5"}
+    )
 
 
 async def _on_crash(request: Request, exc: Exception) -> JSONResponse:

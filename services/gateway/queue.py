@@ -17,7 +17,12 @@ class JobQueue:
     def enqueue(self, job_id: str) -> None:
         """Queue the digitization of ``job_id``; raises ``QueueUnavailable``."""
         try:
-            self.celery.send_task(DIGITIZE_TASK, args=[job_id], queue=DIGITIZE_QUEUE,
-                                  retry=True, retry_policy={"max_retries": 2, "interval_start": 0.2})
+            self.celery.send_task(
+                DIGITIZE_TASK,
+                args=[job_id],
+                queue=DIGITIZE_QUEUE,
+                retry=True,
+                retry_policy={"max_retries": 2, "interval_start": 0.2},
+            )
         except OperationalError as exc:
             raise QueueUnavailable(str(exc)) from exc

@@ -31,8 +31,7 @@ class BodyLimitMiddleware:
         self.max_bytes = max_bytes
 
     def _error(self, size: str) -> ProblemError:
-        return ProblemError(413, "body-too-large",
-                            f"the request body is {size}; the limit is {self.max_bytes} bytes")
+        return ProblemError(413, "body-too-large", f"the request body is {size}; the limit is {self.max_bytes} bytes")
 
     async def __call__(self, scope: Scope, receive: Receive, send: Send) -> None:
         if scope["type"] != "http":
@@ -98,28 +97,37 @@ def inspect_image(data: bytes, field: str, max_pixels: int, min_side: int) -> Im
         raise ProblemError(422, "empty-image", f"{field} is empty (0 bytes)")
     fmt = sniff_format(data)
     if fmt is None:
-        raise ProblemError(415, "unsupported-image-format",
-                           f"{field} is not a JPEG, PNG or WebP image by its content (first bytes: "
-                           f"{data[:8].hex(' ')}); the file name and declared type are not used")
+        raise ProblemError(
+            415,
+            "unsupported-image-format",
+            f"{field} is not a JPEG, PNG or WebP image by its content (first bytes: "
+            f"{data[:8].hex(' ')}); the file name and declared type are not used",
+        )
     try:
         # The plugin class reads the header only, without Image.open's own bomb check:
         # the limit below is ours and its message is precise.
         img = PLUGINS[fmt](io.BytesIO(data))
     except (OSError, SyntaxError, ValueError, EOFError) as exc:
-        raise ProblemError(422, "unreadable-image", f"{field} starts like a {fmt} file but its header "
-                                                    f"cannot be read ({exc})") from None
+        raise ProblemError(
+            422, "unreadable-image", f"{field} starts like a {fmt} file but its header cannot be read ({exc})"
+        ) from None
     width, height = img.size
     if width * height > max_pixels:
-        raise ProblemError(413, "too-many-pixels", f"{field} is {width}x{height} = {width * height} pixels; "
-                                                   f"the limit is {max_pixels} pixels")
+        raise ProblemError(
+            413,
+            "too-many-pixels",
+            f"{field} is {width}x{height} = {width * height} pixels; the limit is {max_pixels} pixels",
+        )
     if min(width, height) < min_side:
-        raise ProblemError(422, "image-too-small", f"{field} is {width}x{height}; each side must be at least "
-                                                   f"{min_side} pixels")
+        raise ProblemError(
+            422, "image-too-small", f"{field} is {width}x{height}; each side must be at least {min_side} pixels"
+        )
     try:
         _check_complete(img, fmt)
     except (OSError, SyntaxError, ValueError, EOFError) as exc:
-        raise ProblemError(422, "truncated-image", f"{field} is a {width}x{height} {fmt} whose data is "
-                                                   f"truncated or corrupt ({exc})") from None
+        raise ProblemError(
+            422, "truncated-image", f"{field} is a {width}x{height} {fmt} whose data is truncated or corrupt ({exc})"
+        ) from None
     return ImageInfo(format=fmt, width=width, height=height)
 
 

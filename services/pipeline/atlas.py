@@ -11,8 +11,14 @@ import numpy as np
 
 # Per-texel source codes (the ``source`` mask of a digitization).
 HOLE, SEEN, SEEN_BACK, COPIED, INPAINTED, OUTSIDE = 0, 1, 2, 3, 4, 255
-SOURCE_NAMES = {HOLE: "hole", SEEN: "seen", SEEN_BACK: "seen_back", COPIED: "copied", INPAINTED: "inpainted",
-                OUTSIDE: "outside"}
+SOURCE_NAMES = {
+    HOLE: "hole",
+    SEEN: "seen",
+    SEEN_BACK: "seen_back",
+    COPIED: "copied",
+    INPAINTED: "inpainted",
+    OUTSIDE: "outside",
+}
 
 
 def bleed_index(panel: np.ndarray) -> np.ndarray:

@@ -41,9 +41,7 @@ class Avatar:
     def bone_index(self) -> dict[str, int]:
         return {name: i for i, name in enumerate(self.bone_names)}
 
-    def posed_bones(
-        self, pose: Mapping[str, np.ndarray], body: str = "default"
-    ) -> np.ndarray:
+    def posed_bones(self, pose: Mapping[str, np.ndarray], body: str = "default") -> np.ndarray:
         """World transforms ``(b, 4, 4)`` of the bones of ``body`` in ``pose``."""
         rest = self.bodies[body].bone_rest
         rotations = skinning.pose_rotations(self.bone_names, pose)
@@ -64,9 +62,7 @@ class Avatar:
 
     def pose_body(self, pose: Mapping[str, np.ndarray], body: str = "default") -> np.ndarray:
         """Posed body vertices ``(n, 3)``."""
-        return self.pose_vertices(
-            self.bodies[body].vertices, self.joints, self.weights, pose, body
-        )
+        return self.pose_vertices(self.bodies[body].vertices, self.joints, self.weights, pose, body)
 
     def named_pose(self, name: str) -> dict[str, np.ndarray]:
         return {bone: np.asarray(r) for bone, r in self.poses[name].items()}

@@ -32,8 +32,10 @@ def spread(values: np.ndarray, mask: np.ndarray, sigma: float = 3.0) -> np.ndarr
     weighted = values.astype(np.float32) * weight
     for scale in (1, 4, 16):
         size = (max(1, w // scale), max(1, h // scale))
-        num, den = (cv2.GaussianBlur(cv2.resize(a, size, interpolation=cv2.INTER_AREA), (0, 0), sigma)
-                    for a in (weighted, weight))
+        num, den = (
+            cv2.GaussianBlur(cv2.resize(a, size, interpolation=cv2.INTER_AREA), (0, 0), sigma)
+            for a in (weighted, weight)
+        )
         if scale > 1:
             num, den = (cv2.resize(a, (w, h), interpolation=cv2.INTER_LINEAR) for a in (num, den))
         ok = np.isnan(out) & (den > 1e-3)
@@ -68,7 +70,9 @@ def diffusion_errors(image: np.ndarray, ring: tuple[np.ndarray, np.ndarray]) -> 
     return np.sqrt(error) / 255.0, band
 
 
-def candidate_sources(offsets: list[tuple[int, int]], trusted: bool, copies: int = COPIES) -> list[tuple[int, int] | None]:
+def candidate_sources(
+    offsets: list[tuple[int, int]], trusted: bool, copies: int = COPIES
+) -> list[tuple[int, int] | None]:
     """What each fill of :func:`fill_candidates` copies along, for the ``offsets`` and
     ``trusted`` of :func:`search_offsets`: an offset, or None for Navier-Stokes."""
     copied: list[tuple[int, int] | None] = list(offsets[:copies]) or [None]
@@ -76,8 +80,15 @@ def candidate_sources(offsets: list[tuple[int, int]], trusted: bool, copies: int
     return [offsets[0] if trusted and offsets else None, None, *copied]
 
 
-def candidate_fills(image: np.ndarray, known: np.ndarray, hole: np.ndarray, offsets: list[tuple[int, int]],
-                    trusted: bool, copies: int = COPIES, keep: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+def candidate_fills(
+    image: np.ndarray,
+    known: np.ndarray,
+    hole: np.ndarray,
+    offsets: list[tuple[int, int]],
+    trusted: bool,
+    copies: int = COPIES,
+    keep: np.ndarray | None = None,
+) -> tuple[np.ndarray, np.ndarray]:
     """The fills of :func:`fill_candidates` for the ``offsets`` and ``trusted`` of
     :func:`search_offsets`, and their source distances; only those where ``keep (2 + copies,)
     bool`` (the others stay zero), and Navier-Stokes only when one of them needs it."""
@@ -133,8 +144,9 @@ def ring_scores(image: np.ndarray, known: np.ndarray, search: Search, copies: in
     return np.array([scores[d] for d in sources])
 
 
-def fill_candidates(image: np.ndarray, known: np.ndarray, hole: np.ndarray, copies: int = COPIES,
-                    search: Search | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def fill_candidates(
+    image: np.ndarray, known: np.ndarray, hole: np.ndarray, copies: int = COPIES, search: Search | None = None
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """The fills the inpainting network chooses from, with the evidence for each.
 
     ``fills (2 + copies, h, w, 3) uint8``: :func:`offset_fill`'s, Navier-Stokes, then the

@@ -15,15 +15,20 @@ from services.pipeline.transfer import TransferOptions
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(prog="garment-digitize", description=__doc__,
-                                     formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser = argparse.ArgumentParser(
+        prog="garment-digitize", description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
+    )
     parser.add_argument("photo", type=Path)
     parser.add_argument("--garment", default="auto", choices=["tshirt", "trousers", "auto"])
     parser.add_argument("--back", type=Path, help="a photo of the back")
     parser.add_argument("--out", type=Path, required=True)
     parser.add_argument("--inpaint", default="auto", choices=list(INPAINT_METHODS))
-    parser.add_argument("--back-strategy", default="mirror", choices=["mirror", "copy", "tile", "inpaint"],
-                        help="facing-away texels without a back photo")
+    parser.add_argument(
+        "--back-strategy",
+        default="mirror",
+        choices=["mirror", "copy", "tile", "inpaint"],
+        help="facing-away texels without a back photo",
+    )
     parser.add_argument("--no-outline", action="store_true", help="TPS on the landmarks only")
     parser.add_argument("--atlas-size", type=int, default=1024)
     parser.add_argument("--body", default="default", help="avatar body preset of outfit.glb")
@@ -34,8 +39,12 @@ def main(argv: list[str] | None = None) -> int:
         image = decode_image(args.photo.read_bytes())
         back = decode_image(args.back.read_bytes()) if args.back else None
         digitizer = Digitizer(args.model, threads=args.threads)
-        options = DigitizeOptions(transfer=TransferOptions(outline=not args.no_outline, back=args.back_strategy),
-                                  inpaint=args.inpaint, atlas_size=args.atlas_size, body=args.body)
+        options = DigitizeOptions(
+            transfer=TransferOptions(outline=not args.no_outline, back=args.back_strategy),
+            inpaint=args.inpaint,
+            atlas_size=args.atlas_size,
+            body=args.body,
+        )
         result = digitizer.digitize(image, args.garment, back, options)
     except (OSError, ImageError, DigitizeError, KeyError) as exc:
         print(f"garment-digitize: {exc}", file=sys.stderr)

@@ -64,20 +64,30 @@ class Digitization:
 
     def landmarks_json(self) -> dict:
         """``{garment: {names, points}}``, points ``[x, y, visibility, confidence]``."""
-        return {g.value: {"names": list(LANDMARK_NAMES[g]), "points": np.round(r.landmarks, 3).tolist()}
-                for g, r in self.garments.items()}
+        return {
+            g.value: {"names": list(LANDMARK_NAMES[g]), "points": np.round(r.landmarks, 3).tolist()}
+            for g, r in self.garments.items()
+        }
 
     def result_json(self) -> dict:
-        return {"garments": [g.value for g in self.garments], "inpainting": self.inpainting, "timings_ms": self.timings_ms,
-                "quality": {g.value: r.quality for g, r in self.garments.items()}}
+        return {
+            "garments": [g.value for g in self.garments],
+            "inpainting": self.inpainting,
+            "timings_ms": self.timings_ms,
+            "quality": {g.value: r.quality for g, r in self.garments.items()},
+        }
 
     def artifacts(self) -> dict[str, bytes]:
         """File name -> bytes. The first garment also gets the plain names (``atlas.png``,
         ``garment.glb``, ``source.png``); every garment gets ``<garment>_...`` names."""
         out: dict[str, bytes] = {}
         for k, (g, r) in enumerate(self.garments.items()):
-            files = {"atlas.png": encode_png(r.atlas), "garment.glb": r.glb, "source.png": encode_png(r.source),
-                     "atlas_raw.png": encode_png(r.raw_atlas)}
+            files = {
+                "atlas.png": encode_png(r.atlas),
+                "garment.glb": r.glb,
+                "source.png": encode_png(r.source),
+                "atlas_raw.png": encode_png(r.raw_atlas),
+            }
             for name, data in files.items():
                 out[f"{g.value}_{name}"] = data
                 if k == 0:
@@ -103,8 +113,11 @@ def quality(source: np.ndarray, landmarks: np.ndarray) -> dict:
     """Fractions of the panel texels by source, and the landmark confidence."""
     panel = source != codes.OUTSIDE
     total = max(int(panel.sum()), 1)
-    frac = {name: round(float((source == code).sum()) / total, 4)
-            for code, name in codes.SOURCE_NAMES.items() if code not in (codes.OUTSIDE, codes.HOLE)}
+    frac = {
+        name: round(float((source == code).sum()) / total, 4)
+        for code, name in codes.SOURCE_NAMES.items()
+        if code not in (codes.OUTSIDE, codes.HOLE)
+    }
     conf = landmarks[:, 3]
     return {"texture_" + k: v for k, v in frac.items()} | {
         "landmark_confidence_mean": round(float(conf.mean()), 4),
@@ -116,8 +129,12 @@ def quality(source: np.ndarray, landmarks: np.ndarray) -> dict:
 class Digitizer:
     """Models and templates, loaded once; ``digitize`` is safe to call repeatedly."""
 
-    def __init__(self, landmark_model: Path | str | None = MODELS / "landmarks.onnx", threads: int = 1,
-                 inpaint_model: Path | str | None = MODELS / "inpaint.onnx") -> None:
+    def __init__(
+        self,
+        landmark_model: Path | str | None = MODELS / "landmarks.onnx",
+        threads: int = 1,
+        inpaint_model: Path | str | None = MODELS / "inpaint.onnx",
+    ) -> None:
         """``landmark_model`` None: no network, only :meth:`from_prediction` works.
         ``inpaint_model`` None or missing: classical inpainting only."""
         self.landmarks = None
@@ -134,8 +151,9 @@ class Digitizer:
         self.avatar: Avatar = load_avatar()
         self.templates: dict[GarmentType, GarmentTemplate] = {g: load_template(g) for g in GarmentType}
 
-    def predict(self, image: np.ndarray, garment: GarmentType | str = "auto", back_image: np.ndarray | None = None
-                ) -> tuple[Prediction, tuple[np.ndarray, Prediction] | None]:
+    def predict(
+        self, image: np.ndarray, garment: GarmentType | str = "auto", back_image: np.ndarray | None = None
+    ) -> tuple[Prediction, tuple[np.ndarray, Prediction] | None]:
         """Landmarks and segmentation of the photo, and of the back photo flipped left-right
         (so that it reads like a front view) with its prediction. Raises ``DigitizeError``
         when no garment is found."""
@@ -151,17 +169,27 @@ class Digitizer:
             back = (flipped, self.landmarks.predict(flipped, hint))
         return prediction, back
 
-    def digitize(self, image: np.ndarray, garment: GarmentType | str = "auto", back_image: np.ndarray | None = None,
-                 options: DigitizeOptions = DigitizeOptions()) -> Digitization:
+    def digitize(
+        self,
+        image: np.ndarray,
+        garment: GarmentType | str = "auto",
+        back_image: np.ndarray | None = None,
+        options: DigitizeOptions = DigitizeOptions(),
+    ) -> Digitization:
         """Digitize an RGB photo ``(h, w, 3) uint8``; ``garment`` may be ``auto``."""
         t0 = time.perf_counter()
         prediction, back = self.predict(image, garment, back_image)
         timings = {"landmarks": (time.perf_counter() - t0) * 1e3}
         return self.from_prediction(image, prediction, back, options, timings)
 
-    def from_prediction(self, image: np.ndarray, prediction: Prediction,
-                        back: tuple[np.ndarray, Prediction] | None = None,
-                        options: DigitizeOptions = DigitizeOptions(), timings: dict | None = None) -> Digitization:
+    def from_prediction(
+        self,
+        image: np.ndarray,
+        prediction: Prediction,
+        back: tuple[np.ndarray, Prediction] | None = None,
+        options: DigitizeOptions = DigitizeOptions(),
+        timings: dict | None = None,
+    ) -> Digitization:
         """The stages after the landmarks, for a given prediction (also used with the
         ground-truth landmarks of synthetic samples)."""
         timings = dict(timings or {})
@@ -181,8 +209,11 @@ class Digitizer:
             t = time.perf_counter()
             back_args = {}
             if back is not None and g in back[1].landmarks:
-                back_args = {"back_photo": back[0], "back_landmarks": back[1].landmarks[g],
-                             "back_segmentation": back[1].segmentation}
+                back_args = {
+                    "back_photo": back[0],
+                    "back_landmarks": back[1].landmarks[g],
+                    "back_segmentation": back[1].segmentation,
+                }
             try:
                 moved = transfer(views, image, lm, prediction.segmentation, options=options.transfer, **back_args)
             except ValueError as exc:
@@ -203,16 +234,23 @@ class Digitizer:
             figures = quality(source, lm)
             if moved.back_error:
                 figures["warning"] = moved.back_error
-            results[g] = GarmentResult(garment=g, atlas=filled, raw_atlas=moved.atlas, source=source, landmarks=lm,
-                                       glb=glb, quality=figures)
+            results[g] = GarmentResult(
+                garment=g, atlas=filled, raw_atlas=moved.atlas, source=source, landmarks=lm, glb=glb, quality=figures
+            )
         t = time.perf_counter()
         outfit = outfit_glb(self.avatar, {g: (self.templates[g], r.atlas) for g, r in results.items()}, options.body)
         overlay = draw_overlay(image, prediction.segmentation, {g: r.landmarks for g, r in results.items()})
         timings["export"] += (time.perf_counter() - t) * 1e3
         timings = {k: round(v, 1) for k, v in timings.items()}
         timings["total"] = round(sum(timings.values()), 1)
-        return Digitization(garments=results, segmentation=prediction.segmentation, overlay=overlay,
-                            outfit_glb=outfit, timings_ms=timings, inpainting=method)
+        return Digitization(
+            garments=results,
+            segmentation=prediction.segmentation,
+            overlay=overlay,
+            outfit_glb=outfit,
+            timings_ms=timings,
+            inpainting=method,
+        )
 
 
 @lru_cache(maxsize=4)
@@ -225,7 +263,11 @@ def default_digitizer() -> Digitizer:
     return Digitizer()
 
 
-def digitize(image: np.ndarray, garment: GarmentType | str = "auto", back_image: np.ndarray | None = None,
-             options: DigitizeOptions = DigitizeOptions()) -> Digitization:
+def digitize(
+    image: np.ndarray,
+    garment: GarmentType | str = "auto",
+    back_image: np.ndarray | None = None,
+    options: DigitizeOptions = DigitizeOptions(),
+) -> Digitization:
     """Digitize a photo with the shipped models (loaded on first use)."""
     return default_digitizer().digitize(image, garment, back_image, options)

@@ -34,8 +34,12 @@ def textured_mesh(template: GarmentTemplate, atlas: np.ndarray, body: str = "def
         roughnessFactor=0.9,
         doubleSided=True,  # the inside of a hem or sleeve is seen from below
     )
-    return trimesh.Trimesh(vertices=template.draped(body), faces=template.faces,
-                           visual=trimesh.visual.TextureVisuals(uv=uv, material=material), process=False)
+    return trimesh.Trimesh(
+        vertices=template.draped(body),
+        faces=template.faces,
+        visual=trimesh.visual.TextureVisuals(uv=uv, material=material),
+        process=False,
+    )
 
 
 def _glb(scene: trimesh.Scene) -> bytes:
@@ -51,16 +55,22 @@ def garment_glb(template: GarmentTemplate, atlas: np.ndarray) -> bytes:
     return _glb(scene)
 
 
-def outfit_glb(avatar: Avatar, garments: Mapping[GarmentType, tuple[GarmentTemplate, np.ndarray]],
-               body: str = "default") -> bytes:
+def outfit_glb(
+    avatar: Avatar, garments: Mapping[GarmentType, tuple[GarmentTemplate, np.ndarray]], body: str = "default"
+) -> bytes:
     """GLB bytes of the avatar's ``body`` preset wearing each ``garment -> (template, atlas)``."""
     if body not in avatar.bodies:
         raise KeyError(f"no body {body!r}; have {sorted(avatar.bodies)}")
     scene = trimesh.Scene()
-    skin = trimesh.visual.material.PBRMaterial(name="skin", baseColorFactor=SKIN_RGBA, metallicFactor=0.0,
-                                               roughnessFactor=0.7)
-    avatar_mesh = trimesh.Trimesh(vertices=avatar.bodies[body].vertices, faces=avatar.faces, process=False,
-                                  visual=trimesh.visual.TextureVisuals(material=skin))
+    skin = trimesh.visual.material.PBRMaterial(
+        name="skin", baseColorFactor=SKIN_RGBA, metallicFactor=0.0, roughnessFactor=0.7
+    )
+    avatar_mesh = trimesh.Trimesh(
+        vertices=avatar.bodies[body].vertices,
+        faces=avatar.faces,
+        process=False,
+        visual=trimesh.visual.TextureVisuals(material=skin),
+    )
     scene.add_geometry(avatar_mesh, geom_name="avatar")
     for garment, (template, atlas) in garments.items():
         scene.add_geometry(textured_mesh(template, atlas, body), geom_name=garment.value)

@@ -22,8 +22,13 @@ def panel_boxes(panel: np.ndarray) -> list[tuple[int, slice, slice]]:
     out = []
     for p in np.flatnonzero(np.bincount(panel[panel >= 0].ravel())):
         x, y, w, h = cv2.boundingRect((panel == p).astype(np.uint8))  # a tenth of np.nonzero's time
-        out.append((int(p), slice(max(y - 2, 0), min(y + h + 2, panel.shape[0])),
-                    slice(max(x - 2, 0), min(x + w + 2, panel.shape[1]))))
+        out.append(
+            (
+                int(p),
+                slice(max(y - 2, 0), min(y + h + 2, panel.shape[0])),
+                slice(max(x - 2, 0), min(x + w + 2, panel.shape[1])),
+            )
+        )
     return out
 
 
@@ -31,8 +36,9 @@ def fill_from_nearest(image: np.ndarray, known: np.ndarray) -> np.ndarray:
     """``image`` with every unknown pixel set to its nearest known pixel's value."""
     if known.all() or not known.any():
         return image.copy()
-    _, labels = cv2.distanceTransformWithLabels((~known).astype(np.uint8), cv2.DIST_L2, 3,
-                                                labelType=cv2.DIST_LABEL_PIXEL)
+    _, labels = cv2.distanceTransformWithLabels(
+        (~known).astype(np.uint8), cv2.DIST_L2, 3, labelType=cv2.DIST_LABEL_PIXEL
+    )
     flat = np.flatnonzero(known.ravel())
     lut = np.zeros(labels.max() + 1, np.int64)
     lut[labels.ravel()[flat]] = flat
@@ -71,8 +77,13 @@ def _classical(crop: np.ndarray, hole: np.ndarray, known: np.ndarray, method: st
     raise ValueError(f"unknown inpainting method {method!r}; choose from {CLASSICAL}")
 
 
-def fill_panels(atlas: np.ndarray, holes: np.ndarray, panel: np.ndarray,
-                fill: Callable[[np.ndarray, np.ndarray, np.ndarray], np.ndarray], threads: int = 1) -> np.ndarray:
+def fill_panels(
+    atlas: np.ndarray,
+    holes: np.ndarray,
+    panel: np.ndarray,
+    fill: Callable[[np.ndarray, np.ndarray, np.ndarray], np.ndarray],
+    threads: int = 1,
+) -> np.ndarray:
     """Fill ``holes`` of ``atlas`` panel by panel with ``fill(crop, hole, known) -> filled crop``.
 
     Each panel's bounding box is handed over with the texels of other panels, the gaps and
@@ -104,8 +115,9 @@ def fill_panels(atlas: np.ndarray, holes: np.ndarray, panel: np.ndarray,
     return out
 
 
-def inpaint_classical(atlas: np.ndarray, holes: np.ndarray, panel: np.ndarray, method: ClassicalMethod = "telea",
-                      radius: int = 3) -> np.ndarray:
+def inpaint_classical(
+    atlas: np.ndarray, holes: np.ndarray, panel: np.ndarray, method: ClassicalMethod = "telea", radius: int = 3
+) -> np.ndarray:
     """Fill ``holes (s, s) bool`` of ``atlas (s, s, 3) uint8`` panel by panel.
 
     ``panel (s, s) int16`` is the texel's panel (-1 between panels). A panel with no known

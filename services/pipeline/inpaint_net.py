@@ -94,11 +94,15 @@ class InpaintModel:
             keep = weights.max(axis=0) >= MIN_WEIGHT
             weights = weights * keep
             weights /= weights.sum(axis=-1, keepdims=True)
-            used = list(dict.fromkeys(d for d, k in zip(candidate_sources(offsets, trusted), keep) if k and d is not None))
+            used = list(
+                dict.fromkeys(d for d, k in zip(candidate_sources(offsets, trusted), keep) if k and d is not None)
+            )
             scaled = {d: (d[0] * factor, d[1] * factor) for d in offsets}
             refined = dict(zip(used, refine_offsets(crop, known, [scaled[d] for d in used], factor - 1)))
             offsets = [refined.get(d, scaled[d]) for d in offsets]
-            fills = candidate_fills(crop, known, hole, offsets, trusted, keep=keep)[0][:, hole].transpose(1, 0, 2) / np.float32(255)
+            fills = candidate_fills(crop, known, hole, offsets, trusted, keep=keep)[0][:, hole].transpose(
+                1, 0, 2
+            ) / np.float32(255)
         blended = (weights[..., None] * fills).sum(axis=1)  # hole texels only
         out[hole] = np.clip(blended * 255.0 + 0.5, 0, 255).astype(np.uint8)
         return out
@@ -106,4 +110,6 @@ class InpaintModel:
     def inpaint(self, atlas: np.ndarray, holes: np.ndarray, panel: np.ndarray) -> np.ndarray:
         """Fill ``holes (s, s) bool`` of ``atlas (s, s, 3) uint8``; other texels unchanged."""
         factor = max(1, atlas.shape[0] // WORK_ATLAS)
-        return fill_panels(atlas, holes, panel, lambda crop, hole, known: self.fill(crop, hole, known, factor), self.threads)
+        return fill_panels(
+            atlas, holes, panel, lambda crop, hole, known: self.fill(crop, hole, known, factor), self.threads
+        )

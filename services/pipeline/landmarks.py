@@ -15,8 +15,10 @@ from api_schemas.garments import LANDMARK_NAMES, SEGMENTATION_CLASSES, GarmentTy
 # Heatmap channels: the T-shirt's landmarks, then the trousers'.
 CHANNELS = {
     GarmentType.tshirt: slice(0, len(LANDMARK_NAMES[GarmentType.tshirt])),
-    GarmentType.trousers: slice(len(LANDMARK_NAMES[GarmentType.tshirt]),
-                                len(LANDMARK_NAMES[GarmentType.tshirt]) + len(LANDMARK_NAMES[GarmentType.trousers])),
+    GarmentType.trousers: slice(
+        len(LANDMARK_NAMES[GarmentType.tshirt]),
+        len(LANDMARK_NAMES[GarmentType.tshirt]) + len(LANDMARK_NAMES[GarmentType.trousers]),
+    ),
 }
 GARMENT_CLASS = {g: SEGMENTATION_CLASSES.index(g.value) for g in GarmentType}
 SOFT_ARGMAX_BETA = 20.0  # sharpness of the soft-argmax on heatmaps in [0, 1], shared with training
@@ -47,7 +49,9 @@ def letterbox(image: np.ndarray, size_hw: tuple[int, int], fill: int = 255) -> t
     return out, Letterbox(scale=nw / w, offset_x=float(ox), offset_y=float(oy))
 
 
-def decode_heatmaps(heatmaps: np.ndarray, stride: float, beta: float = SOFT_ARGMAX_BETA) -> tuple[np.ndarray, np.ndarray]:
+def decode_heatmaps(
+    heatmaps: np.ndarray, stride: float, beta: float = SOFT_ARGMAX_BETA
+) -> tuple[np.ndarray, np.ndarray]:
     """Peak positions and values of heatmaps ``(k, h, w)``.
 
     The position is the soft-argmax the network is trained with (``softmax(beta * heatmap)``
@@ -87,8 +91,15 @@ class Prediction:
 class LandmarkModel:
     """The ONNX landmark + parsing network with its pre- and post-processing."""
 
-    def __init__(self, path, threads: int = 1, min_confidence: float = 0.2, min_area: float = 0.02,
-                 min_garment_confidence: float = 0.45, flip_test: bool = True) -> None:
+    def __init__(
+        self,
+        path,
+        threads: int = 1,
+        min_confidence: float = 0.2,
+        min_area: float = 0.02,
+        min_garment_confidence: float = 0.45,
+        flip_test: bool = True,
+    ) -> None:
         """``flip_test``: also run the mirrored photo and average (twice the time, lower error).
         ``auto`` finds a garment where at least ``min_area`` of the photo is parsed as it and
         the median peak of its landmark heatmaps is at least ``min_garment_confidence``."""
@@ -115,7 +126,9 @@ class LandmarkModel:
         heatmaps, parse = (a[0] for a in self.session.run(None, {name: x}))
         if self.flip_test:
             # The mirrored network input: its outputs mirror back onto the same cells exactly.
-            flipped_heat, flipped_parse = (a[0] for a in self.session.run(None, {name: np.ascontiguousarray(x[..., ::-1])}))
+            flipped_heat, flipped_parse = (
+                a[0] for a in self.session.run(None, {name: np.ascontiguousarray(x[..., ::-1])})
+            )
             heatmaps = (heatmaps + flip_heatmaps(flipped_heat)) / 2
             parse = (parse + flipped_parse[..., ::-1]) / 2
         return heatmaps, parse, box
@@ -137,8 +150,10 @@ class LandmarkModel:
             # garment); the garment's landmarks are unsure there (median peak 0.36, against
             # at least 0.50 on 300 validation photos), so they must agree.
             area = {g: float((labels == GARMENT_CLASS[g]).mean()) for g in GarmentType}
-            sure = {g: float(np.median(heatmaps[CHANNELS[g]].reshape(CHANNELS[g].stop - CHANNELS[g].start, -1).max(axis=1)))
-                    for g in GarmentType}
+            sure = {
+                g: float(np.median(heatmaps[CHANNELS[g]].reshape(CHANNELS[g].stop - CHANNELS[g].start, -1).max(axis=1)))
+                for g in GarmentType
+            }
             garments = [g for g in GarmentType if area[g] >= self.min_area and sure[g] >= self.min_garment_confidence]
         else:
             garments = [GarmentType(garment)]

@@ -67,8 +67,9 @@ def match_errors(image: np.ndarray, known: np.ndarray, hole: np.ndarray) -> tupl
     return np.maximum(total, 0) / np.maximum(pairs, 1.0) / 3, pairs, reach
 
 
-def _offset_minima(image: np.ndarray, known: np.ndarray, hole: np.ndarray
-                   ) -> tuple[np.ndarray, np.ndarray, np.ndarray, float] | None:
+def _offset_minima(
+    image: np.ndarray, known: np.ndarray, hole: np.ndarray
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, float] | None:
     """The local minima of the match error over usable offsets: ``offsets (n, 2) int``,
     their ``errors (n,)`` and ``lengths (n,)``, and the error of unrelated texels; None when
     no offset overlaps enough of the known texels and reaches enough of the hole."""
@@ -77,8 +78,9 @@ def _offset_minima(image: np.ndarray, known: np.ndarray, hole: np.ndarray
     error, pairs, reach = match_errors(image, known, hole)
     dy = np.fft.fftfreq(error.shape[0], 1.0 / error.shape[0]).round().astype(int)
     dx = np.fft.fftfreq(error.shape[1], 1.0 / error.shape[1]).round().astype(int)
-    usable = ((pairs >= 0.2 * known.sum()) & (reach >= 0.05 * hole.sum())
-              & (np.hypot(dy[:, None], dx[None, :]) >= MIN_SHIFT))
+    usable = (
+        (pairs >= 0.2 * known.sum()) & (reach >= 0.05 * hole.sum()) & (np.hypot(dy[:, None], dx[None, :]) >= MIN_SHIFT)
+    )
     if not usable.any():
         return None
     colour = image[known].astype(np.float64) / 255.0
@@ -86,8 +88,7 @@ def _offset_minima(image: np.ndarray, known: np.ndarray, hole: np.ndarray
     score = np.where(usable, error, np.inf).astype(np.float32)
     minima = usable & (score <= cv2.erode(score, np.ones((5, 5), np.uint8)))
     ys, xs = np.nonzero(minima)
-    return (np.column_stack([dy[ys], dx[xs]]), score[ys, xs].astype(np.float64),
-            np.hypot(dy[ys], dx[xs]), unrelated)
+    return (np.column_stack([dy[ys], dx[xs]]), score[ys, xs].astype(np.float64), np.hypot(dy[ys], dx[xs]), unrelated)
 
 
 def best_offset(image: np.ndarray, known: np.ndarray, hole: np.ndarray) -> tuple[tuple[int, int], float] | None:
@@ -111,20 +112,25 @@ def _shortest_near_best(values: np.ndarray, lengths: np.ndarray, unrelated: floa
     return int(np.lexsort((np.where(near, lengths, values), ~near))[0])
 
 
-def shrink(image: np.ndarray, known: np.ndarray, hole: np.ndarray, factor: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def shrink(
+    image: np.ndarray, known: np.ndarray, hole: np.ndarray, factor: int
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """The crop, its known texels and its hole, ``factor`` times smaller (a texel with any
     hole in it is a hole)."""
     if factor == 1:
         return image, known, hole
     h, w = hole.shape
     size = (max(1, w // factor), max(1, h // factor))
-    return (cv2.resize(image, size, interpolation=cv2.INTER_AREA),
-            cv2.resize(known.astype(np.uint8), size, interpolation=cv2.INTER_NEAREST) > 0,
-            cv2.resize(hole.astype(np.uint8), size, interpolation=cv2.INTER_AREA) > 0)
+    return (
+        cv2.resize(image, size, interpolation=cv2.INTER_AREA),
+        cv2.resize(known.astype(np.uint8), size, interpolation=cv2.INTER_NEAREST) > 0,
+        cv2.resize(hole.astype(np.uint8), size, interpolation=cv2.INTER_AREA) > 0,
+    )
 
 
-def refine_offsets(image: np.ndarray, known: np.ndarray, offsets: list[tuple[int, int]], radius: int,
-                   samples: int = REFINE_SAMPLES) -> list[tuple[int, int]]:
+def refine_offsets(
+    image: np.ndarray, known: np.ndarray, offsets: list[tuple[int, int]], radius: int, samples: int = REFINE_SAMPLES
+) -> list[tuple[int, int]]:
     """Each of ``offsets`` moved to the offset within ``radius`` texels of it under which
     known texels best match (least mean squared difference over ``samples`` random known
     texels ``p`` whose ``p + d`` is known too; the nearest to the given offset among equals)."""
@@ -150,8 +156,9 @@ def refine_offsets(image: np.ndarray, known: np.ndarray, offsets: list[tuple[int
     return out
 
 
-def copy_along(image: np.ndarray, known: np.ndarray, hole: np.ndarray, offset: tuple[int, int]
-               ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def copy_along(
+    image: np.ndarray, known: np.ndarray, hole: np.ndarray, offset: tuple[int, int]
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Every hole texel ``p`` takes the colour of the nearest known texel ``p + k * offset``
     (``k`` = 1, -1, 2, -2, ...) inside the crop. Returns the image, the hole texels that no
     such texel reaches, and ``|k| (h, w) int32`` of the texels reached (0 elsewhere)."""
@@ -193,8 +200,9 @@ def ring_diffusion(image: np.ndarray, known: np.ndarray, hole: np.ndarray) -> tu
     return band, cv2.inpaint(image, (hole | band).astype(np.uint8), 3, cv2.INPAINT_NS)
 
 
-def ring_errors(image: np.ndarray, known: np.ndarray, hole: np.ndarray, offset: tuple[int, int],
-                ring: tuple[np.ndarray, np.ndarray]) -> tuple[float, float]:
+def ring_errors(
+    image: np.ndarray, known: np.ndarray, hole: np.ndarray, offset: tuple[int, int], ring: tuple[np.ndarray, np.ndarray]
+) -> tuple[float, float]:
     """Mean squared error of the copy and of Navier-Stokes on the ``ring`` of
     :func:`ring_diffusion`, each filled as if it were part of the hole: which fill to trust here."""
     band, diffused = ring
@@ -203,8 +211,7 @@ def ring_errors(image: np.ndarray, known: np.ndarray, hole: np.ndarray, offset: 
     if scored.sum() < 0.5 * band.sum():
         return np.inf, 0.0
     truth = image[scored].astype(np.float32)
-    return (float(((copied[scored] - truth) ** 2).mean()),
-            float(((diffused[scored] - truth) ** 2).mean()))
+    return (float(((copied[scored] - truth) ** 2).mean()), float(((diffused[scored] - truth) ** 2).mean()))
 
 
 class Search(NamedTuple):
@@ -217,8 +224,9 @@ class Search(NamedTuple):
     ring: tuple[np.ndarray, np.ndarray] | None = None
 
 
-def search_offsets(image: np.ndarray, known: np.ndarray, hole: np.ndarray, count: int = 1,
-                   max_ratio: float = MAX_RATIO) -> Search:
+def search_offsets(
+    image: np.ndarray, known: np.ndarray, hole: np.ndarray, count: int = 1, max_ratio: float = MAX_RATIO
+) -> Search:
     """Up to ``count`` offsets to copy the hole from, and whether the first can be trusted.
 
     The first is that of :func:`best_offset`, the others follow by match error (shorter
@@ -249,12 +257,15 @@ def search_offsets(image: np.ndarray, known: np.ndarray, hole: np.ndarray, count
         copy_error, diffusion_error = ring_errors(small, small_known, small_hole, out[0], ring)
         trusted = copy_error < diffusion_error
     if factor > 1:
-        return Search(refine_offsets(image, known, [(a * factor, b * factor) for a, b in out], factor - 1), bool(trusted))
+        return Search(
+            refine_offsets(image, known, [(a * factor, b * factor) for a, b in out], factor - 1), bool(trusted)
+        )
     return Search(out, bool(trusted), ring)
 
 
-def find_offset(image: np.ndarray, known: np.ndarray, hole: np.ndarray, max_ratio: float = MAX_RATIO
-                ) -> tuple[int, int] | None:
+def find_offset(
+    image: np.ndarray, known: np.ndarray, hole: np.ndarray, max_ratio: float = MAX_RATIO
+) -> tuple[int, int] | None:
     """The offset to copy the hole from, or None where copying should not be trusted
     (:func:`search_offsets`)."""
     found = search_offsets(image, known, hole, 1, max_ratio)

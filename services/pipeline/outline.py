@@ -16,15 +16,28 @@ from api_schemas.garments import LANDMARK_NAMES, GarmentType
 # back collar that the canonical view (garment alone) shows.
 SEGMENTS = {
     GarmentType.tshirt: [
-        ("neck_left", "shoulder_left"), ("shoulder_left", "cuff_left_outer"), ("cuff_left_outer", "cuff_left_inner"),
-        ("cuff_left_inner", "armpit_left"), ("armpit_left", "hem_left"), ("hem_left", "hem_center"),
-        ("hem_center", "hem_right"), ("hem_right", "armpit_right"), ("armpit_right", "cuff_right_inner"),
-        ("cuff_right_inner", "cuff_right_outer"), ("cuff_right_outer", "shoulder_right"), ("shoulder_right", "neck_right"),
+        ("neck_left", "shoulder_left"),
+        ("shoulder_left", "cuff_left_outer"),
+        ("cuff_left_outer", "cuff_left_inner"),
+        ("cuff_left_inner", "armpit_left"),
+        ("armpit_left", "hem_left"),
+        ("hem_left", "hem_center"),
+        ("hem_center", "hem_right"),
+        ("hem_right", "armpit_right"),
+        ("armpit_right", "cuff_right_inner"),
+        ("cuff_right_inner", "cuff_right_outer"),
+        ("cuff_right_outer", "shoulder_right"),
+        ("shoulder_right", "neck_right"),
     ],
     GarmentType.trousers: [
-        ("waist_left", "hem_left_outer"), ("hem_left_outer", "hem_left_inner"), ("hem_left_inner", "crotch"),
-        ("crotch", "hem_right_inner"), ("hem_right_inner", "hem_right_outer"), ("hem_right_outer", "waist_right"),
-        ("waist_right", "waist_center"), ("waist_center", "waist_left"),
+        ("waist_left", "hem_left_outer"),
+        ("hem_left_outer", "hem_left_inner"),
+        ("hem_left_inner", "crotch"),
+        ("crotch", "hem_right_inner"),
+        ("hem_right_inner", "hem_right_outer"),
+        ("hem_right_outer", "waist_right"),
+        ("waist_right", "waist_center"),
+        ("waist_center", "waist_left"),
     ],
 }
 
@@ -37,9 +50,11 @@ def outer_contour(mask: np.ndarray, near: np.ndarray | None = None) -> np.ndarra
     if not contours:
         return np.zeros((0, 2))
     if near is not None and len(near):
+
         def score(c):
             inside = [cv2.pointPolygonTest(c, (float(x), float(y)), False) >= 0 for x, y in near]
             return (sum(inside), cv2.contourArea(c))
+
         best = max(contours, key=score)
     else:
         best = max(contours, key=cv2.contourArea)

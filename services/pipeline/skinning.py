@@ -103,9 +103,7 @@ def skin(
     return np.einsum("nij,nj->ni", blended[:, :3, :3], vertices) + blended[:, :3, 3]
 
 
-def pose_rotations(
-    bone_names: list[str], pose: Mapping[str, np.ndarray]
-) -> np.ndarray:
+def pose_rotations(bone_names: list[str], pose: Mapping[str, np.ndarray]) -> np.ndarray:
     """Per-bone local rotations ``(b, 3, 3)`` from ``{bone_name: rotvec or (3, 3)}``."""
     rotations = np.tile(np.eye(3), (len(bone_names), 1, 1))
     index = {name: i for i, name in enumerate(bone_names)}

@@ -59,8 +59,9 @@ class ThinPlateSpline:
         for start in range(0, len(flat), 65536):  # bounded memory: chunk x n distances
             chunk = flat[start : start + 65536]
             u = _kernel(((chunk[:, None] - self.controls[None]) ** 2).sum(-1))
-            out[start : start + 65536] = (self.affine[0] + ((chunk - self.center) / self.scale) @ self.affine[1:]
-                                          + u @ self.weights)
+            out[start : start + 65536] = (
+                self.affine[0] + ((chunk - self.center) / self.scale) @ self.affine[1:] + u @ self.weights
+            )
         return out.reshape(points.shape)
 
     def dense_map(self, shape: tuple[int, int], step: int = 8) -> tuple[np.ndarray, np.ndarray]:

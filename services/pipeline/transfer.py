@@ -71,8 +71,9 @@ class Transfer:
     back_error: str | None = None  # why a given back photo was not used
 
 
-def fit_warp(views: CanonicalViews, landmarks: np.ndarray, segmentation: np.ndarray,
-             options: TransferOptions) -> SideWarp:
+def fit_warp(
+    views: CanonicalViews, landmarks: np.ndarray, segmentation: np.ndarray, options: TransferOptions
+) -> SideWarp:
     """TPS from the canonical view to the photo, evaluated over the canonical image.
 
     ``landmarks (l, 4)``: x, y, visibility, confidence in photo pixels;
@@ -91,8 +92,15 @@ def fit_warp(views: CanonicalViews, landmarks: np.ndarray, segmentation: np.ndar
         photo_contour = outer_contour(garment_mask, near=dst)
         canon_contour = outer_contour(views.silhouette)
         on_edge = usable & (landmarks[:, 2] == 2)
-        c, p = outline_correspondences(views.garment, canon_contour, views.landmarks, photo_contour,
-                                       landmarks[:, :2], on_edge, per_segment=options.per_segment)
+        c, p = outline_correspondences(
+            views.garment,
+            canon_contour,
+            views.landmarks,
+            photo_contour,
+            landmarks[:, :2],
+            on_edge,
+            per_segment=options.per_segment,
+        )
         src, dst = np.vstack([src, c]), np.vstack([dst, p])
         outline_points = len(c)
     tps = ThinPlateSpline(src, dst, options.regularization)
@@ -100,14 +108,17 @@ def fit_warp(views: CanonicalViews, landmarks: np.ndarray, segmentation: np.ndar
     return SideWarp(map_x=map_x - 0.5, map_y=map_y - 0.5, controls=len(src), outline_points=outline_points)
 
 
-def sample(photo: np.ndarray, segmentation: np.ndarray, garment: GarmentType, coords: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+def sample(
+    photo: np.ndarray, segmentation: np.ndarray, garment: GarmentType, coords: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
     """Colours ``(s, s, 3) uint8`` of ``photo`` at ``cv2.remap`` coordinates ``coords
     (s, s, 2)``, and where the photo pixel there is of the garment's class ``(s, s) bool``."""
     map_x, map_y = cv2.convertMaps(coords[..., 0], coords[..., 1], cv2.CV_16SC2)  # one conversion, two lookups
     colour = cv2.remap(photo, map_x, map_y, cv2.INTER_LINEAR, borderMode=cv2.BORDER_CONSTANT, borderValue=0)
     # Eroded: bilinear samples on the garment's edge mix in the occluder's or background's colour.
-    garment_mask = cv2.erode((segmentation == SEGMENTATION_CLASSES.index(garment.value)).astype(np.uint8),
-                             np.ones((3, 3), np.uint8))
+    garment_mask = cv2.erode(
+        (segmentation == SEGMENTATION_CLASSES.index(garment.value)).astype(np.uint8), np.ones((3, 3), np.uint8)
+    )
     ok = cv2.remap(garment_mask, map_x, map_y, cv2.INTER_NEAREST, borderMode=cv2.BORDER_CONSTANT, borderValue=0)
     return colour, ok.astype(bool)
 
@@ -145,9 +156,16 @@ def tile(patch: np.ndarray, size: int) -> np.ndarray:
     return np.tile(block, (*reps, 1))[:size, :size]
 
 
-def transfer(views: CanonicalViews, photo: np.ndarray, landmarks: np.ndarray, segmentation: np.ndarray,
-             back_photo: np.ndarray | None = None, back_landmarks: np.ndarray | None = None,
-             back_segmentation: np.ndarray | None = None, options: TransferOptions = TransferOptions()) -> Transfer:
+def transfer(
+    views: CanonicalViews,
+    photo: np.ndarray,
+    landmarks: np.ndarray,
+    segmentation: np.ndarray,
+    back_photo: np.ndarray | None = None,
+    back_landmarks: np.ndarray | None = None,
+    back_segmentation: np.ndarray | None = None,
+    options: TransferOptions = TransferOptions(),
+) -> Transfer:
     """Warp ``photo (h, w, 3) uint8`` into the atlas of ``views``' garment.
 
     The back photo, when given, is already flipped left-right and comes with its own

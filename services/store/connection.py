@@ -27,7 +27,7 @@ def retries_within(seconds: float, base: float = BACKOFF_BASE_S, cap: float = BA
     waited, retries = 0.0, 0
     while waited < seconds:
         retries += 1
-        waited += min(cap, base * 2 ** retries)
+        waited += min(cap, base * 2**retries)
     return retries
 
 
@@ -35,9 +35,17 @@ def redis_client(settings: Settings, patient: bool = False) -> redis.Redis:
     """A client with a connection pool (redis-py re-creates the pool after a fork); ``patient``
     for the workers' stores, which retry through an outage of about ``worker_store_wait_s``."""
     if patient:
-        retry = Retry(ExponentialBackoff(cap=BACKOFF_CAP_S, base=BACKOFF_BASE_S),
-                      retries_within(settings.worker_store_wait_s), (redis.ConnectionError, redis.TimeoutError))
+        retry = Retry(
+            ExponentialBackoff(cap=BACKOFF_CAP_S, base=BACKOFF_BASE_S),
+            retries_within(settings.worker_store_wait_s),
+            (redis.ConnectionError, redis.TimeoutError),
+        )
     else:
         retry = Retry(ExponentialBackoff(cap=BACKOFF_BASE_S, base=BACKOFF_BASE_S), 1, (redis.ConnectionError,))
-    return redis.Redis.from_url(settings.redis_url, socket_timeout=settings.redis_timeout_s,
-                                socket_connect_timeout=settings.redis_timeout_s, health_check_interval=30, retry=retry)
+    return redis.Redis.from_url(
+        settings.redis_url,
+        socket_timeout=settings.redis_timeout_s,
+        socket_connect_timeout=settings.redis_timeout_s,
+        health_check_interval=30,
+        retry=retry,
+    )

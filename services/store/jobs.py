@@ -184,19 +184,31 @@ class JobStore:
                 return {"status": JobStatus.canceled, "finished_at": now_ms(), "stage": None}
             attempts = record.attempts + 1
             if attempts > max_attempts:
-                detail = (f"the job was started {record.attempts} times and each time its worker died "
-                          "(killed, out of memory or past the hard time limit); giving up")
-                return {"status": JobStatus.failed, "finished_at": now_ms(), "stage": None,
-                        "error": {"code": "worker-lost", "detail": detail}}
-            return {"status": JobStatus.running, "attempts": attempts, "started_at": record.started_at or now_ms(),
-                    "stage": "queued", "progress": 0.0}
+                detail = (
+                    f"the job was started {record.attempts} times and each time its worker died "
+                    "(killed, out of memory or past the hard time limit); giving up"
+                )
+                return {
+                    "status": JobStatus.failed,
+                    "finished_at": now_ms(),
+                    "stage": None,
+                    "error": {"code": "worker-lost", "detail": detail},
+                }
+            return {
+                "status": JobStatus.running,
+                "attempts": attempts,
+                "started_at": record.started_at or now_ms(),
+                "stage": "queued",
+                "progress": 0.0,
+            }
 
         return self.update(job_id, change)
 
     def set_stage(self, job_id: str, stage: str, progress: float) -> JobRecord | None:
         """Record the stage of a running job; returns the record (with ``cancel_requested``)."""
-        return self.update(job_id, lambda r: {"stage": stage, "progress": progress}
-                           if r.status == JobStatus.running else None)
+        return self.update(
+            job_id, lambda r: {"stage": stage, "progress": progress} if r.status == JobStatus.running else None
+        )
 
     def finish(self, job_id: str, status: JobStatus, **fields: Any) -> JobRecord | None:
         """End a job unless it has already ended."""
@@ -235,9 +247,16 @@ class JobStore:
         return dict(zip(JobStatus, replies[1::2]))
 
     # Listing.
-    def list(self, tenant: str | None, status: JobStatus | None = None, garment: str | None = None,
-             created_after_ms: int | None = None, created_before_ms: int | None = None,
-             cursor: str | None = None, limit: int = 20) -> Page:
+    def list(
+        self,
+        tenant: str | None,
+        status: JobStatus | None = None,
+        garment: str | None = None,
+        created_after_ms: int | None = None,
+        created_before_ms: int | None = None,
+        cursor: str | None = None,
+        limit: int = 20,
+    ) -> Page:
         """Jobs newest first. ``tenant`` None lists every tenant's. ``cursor`` is the last id
         of the previous page. ``next_cursor`` is None on the last page. A page may hold
         fewer than ``limit`` jobs (and still have a cursor) when the filters skipped more
@@ -259,8 +278,11 @@ class JobStore:
         scanned = 0
         for job_id, record in self._scan(index, upper, lower):
             scanned += 1
-            if record is not None and (garment is None or record.garment == garment) and (
-                    status is None or record.status == status):
+            if (
+                record is not None
+                and (garment is None or record.garment == garment)
+                and (status is None or record.status == status)
+            ):
                 if len(items) == limit:  # one more exists: the page is not the last
                     return Page(items, items[-1].id)
                 items.append(record)
@@ -268,13 +290,18 @@ class JobStore:
                 return Page(items, job_id)
         return Page(items, None)
 
-    def _scan(self, index: str, upper: str | None, lower: str, batch: int = 100
-              ) -> Iterator[tuple[str, JobRecord | None]]:
+    def _scan(
+        self, index: str, upper: str | None, lower: str, batch: int = 100
+    ) -> Iterator[tuple[str, JobRecord | None]]:
         """Ids of ``index`` below ``upper`` (exclusive) down to ``lower``, with their records
         (None where a record has expired; its index entry is dropped)."""
         while True:
-            ids = [m.decode() for m in self.r.zrevrangebylex(
-                index, "+" if upper is None else "(" + upper, "[" + lower, start=0, num=batch)]
+            ids = [
+                m.decode()
+                for m in self.r.zrevrangebylex(
+                    index, "+" if upper is None else "(" + upper, "[" + lower, start=0, num=batch
+                )
+            ]
             if not ids:
                 return
             with self.r.pipeline(transaction=False) as pipe:

@@ -41,12 +41,20 @@ def failures(bucket: str, what: str) -> Iterator[None]:
 def s3_client(settings: Settings) -> BaseClient:
     """A boto3 S3 client for the settings' endpoint, region and credentials."""
     secret = settings.s3_secret_access_key.get_secret_value() if settings.s3_secret_access_key else None
-    config = Config(s3={"addressing_style": settings.s3_addressing_style},
-                    connect_timeout=settings.s3_timeout_s, read_timeout=settings.s3_timeout_s,
-                    retries={"mode": "standard", "max_attempts": 3})
+    config = Config(
+        s3={"addressing_style": settings.s3_addressing_style},
+        connect_timeout=settings.s3_timeout_s,
+        read_timeout=settings.s3_timeout_s,
+        retries={"mode": "standard", "max_attempts": 3},
+    )
     return boto3.session.Session().client(
-        "s3", endpoint_url=settings.s3_endpoint_url, region_name=settings.s3_region,
-        aws_access_key_id=settings.s3_access_key_id, aws_secret_access_key=secret, config=config)
+        "s3",
+        endpoint_url=settings.s3_endpoint_url,
+        region_name=settings.s3_region,
+        aws_access_key_id=settings.s3_access_key_id,
+        aws_secret_access_key=secret,
+        config=config,
+    )
 
 
 class S3ArtifactStore(ArtifactStore):
@@ -106,11 +114,12 @@ class S3ArtifactStore(ArtifactStore):
         jobs: set[str] = set()
         batch: list[str] = []
         pages = self.client.get_paginator("list_objects_v2").paginate(
-            Bucket=self.bucket, Prefix=self.prefix, PaginationConfig={"PageSize": self.page_size})
+            Bucket=self.bucket, Prefix=self.prefix, PaginationConfig={"PageSize": self.page_size}
+        )
         with failures(self.bucket, f"purging the jobs under {self.prefix!r} before {bound}"):
             for page in pages:
                 for entry in page.get("Contents", []):
-                    job_id = entry["Key"][len(self.prefix):].split("/", 1)[0]
+                    job_id = entry["Key"][len(self.prefix) :].split("/", 1)[0]
                     if job_id >= bound:
                         self._delete(batch)
                         return len(jobs)
@@ -127,13 +136,16 @@ class S3ArtifactStore(ArtifactStore):
         that the bucket would not delete."""
         if not keys:
             return
-        answer = self.client.delete_objects(Bucket=self.bucket, Delete={
-            "Objects": [{"Key": key} for key in keys], "Quiet": True})
+        answer = self.client.delete_objects(
+            Bucket=self.bucket, Delete={"Objects": [{"Key": key} for key in keys], "Quiet": True}
+        )
         keys.clear()
         if errors := answer.get("Errors"):
             first = errors[0]
-            raise ArtifactStoreError(f"bucket {self.bucket!r} did not delete {first.get('Key')!r}: "
-                                     f"{first.get('Code')} {first.get('Message')} ({len(errors)} keys failed)")
+            raise ArtifactStoreError(
+                f"bucket {self.bucket!r} did not delete {first.get('Key')!r}: "
+                f"{first.get('Code')} {first.get('Message')} ({len(errors)} keys failed)"
+            )
 
     def writable(self) -> bool:
         """Writes and deletes a small probe object: credentials, bucket and policy all work."""

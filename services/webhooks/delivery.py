@@ -23,8 +23,14 @@ from services.settings import Settings
 from services.store.jobs import JobRecord, JobStore, now_ms
 from services.store.metrics import MetricsStore
 from services.store.public import public
-from services.webhooks.addresses import (BlockedTarget, Resolver, UnresolvedTarget, check_target, parse_networks,
-                                         system_resolver)
+from services.webhooks.addresses import (
+    BlockedTarget,
+    Resolver,
+    UnresolvedTarget,
+    check_target,
+    parse_networks,
+    system_resolver,
+)
 from services.webhooks.pinning import pinned_client, post_pinned
 from services.webhooks.secrets import SecretStore
 from services.webhooks.signing import headers
@@ -38,8 +44,14 @@ class Webhooks:
     """Plans, schedules and delivers the jobs' events. ``resolve`` is the SSRF guard's resolver
     and ``verify`` the TLS trust of the receivers (default: certifi's roots)."""
 
-    def __init__(self, settings: Settings, client: redis.Redis, jobs: JobStore,
-                 resolve: Resolver = system_resolver, verify: ssl.SSLContext | bool = True) -> None:
+    def __init__(
+        self,
+        settings: Settings,
+        client: redis.Redis,
+        jobs: JobStore,
+        resolve: Resolver = system_resolver,
+        verify: ssl.SSLContext | bool = True,
+    ) -> None:
         self.settings = settings
         self.r = client
         self.jobs = jobs
@@ -62,8 +74,14 @@ class Webhooks:
             if not record.webhook_url or record.webhook is not None or record.status not in EVENTS:
                 return None
             planned.append(True)
-            return {"webhook": {"event": EVENTS[record.status], "state": "pending", "attempts": [],
-                                "next_attempt_at": now_ms()}}
+            return {
+                "webhook": {
+                    "event": EVENTS[record.status],
+                    "state": "pending",
+                    "attempts": [],
+                    "next_attempt_at": now_ms(),
+                }
+            }
 
         self.jobs.update(job_id, change)
         if planned:
@@ -108,20 +126,29 @@ class Webhooks:
             state, error = "disabled", "the endpoint answered 410 Gone; it gets no more events"
         else:
             if status_code is not None:
-                error = f"the endpoint answered {status_code}" + (" (redirects are not followed)"
-                                                                  if 300 <= status_code < 400 else "")
+                error = f"the endpoint answered {status_code}" + (
+                    " (redirects are not followed)" if 300 <= status_code < 400 else ""
+                )
             state = "failed" if permanent or attempts >= self.settings.webhook_max_attempts else "pending"
         return self._record(job_id, status_code, error, state, duration, attempts)
 
-    def _record(self, job_id: str, status_code: int | None, error: str | None, state: str,
-                duration_ms: float = 0.0, attempts: int = 0) -> str:
+    def _record(
+        self,
+        job_id: str,
+        status_code: int | None,
+        error: str | None,
+        state: str,
+        duration_ms: float = 0.0,
+        attempts: int = 0,
+    ) -> str:
         """Append the attempt to the job, and plan the next one if the state stays pending."""
         next_at = now_ms() + int(1000 * self.backoff_s(attempts)) if state == "pending" else None
 
         def change(record: JobRecord) -> dict:
             webhook = dict(record.webhook)
-            webhook["attempts"] = webhook["attempts"] + [{"at": now_ms(), "status_code": status_code,
-                                                          "error": error, "duration_ms": round(duration_ms, 1)}]
+            webhook["attempts"] = webhook["attempts"] + [
+                {"at": now_ms(), "status_code": status_code, "error": error, "duration_ms": round(duration_ms, 1)}
+            ]
             webhook.update(state=state, next_attempt_at=next_at)
             return {"webhook": webhook}
 

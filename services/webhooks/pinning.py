@@ -19,12 +19,18 @@ def pinned_client(timeout_s: float, verify: ssl.SSLContext | bool = True) -> htt
     """An HTTP client for ``post_pinned``: no redirects, no proxies from the environment (a
     proxy would resolve the host itself), no keep-alive; ``verify`` as httpx takes it (the
     default trusts certifi's roots)."""
-    return httpx.Client(timeout=timeout_s, follow_redirects=False, trust_env=False, verify=verify,
-                        limits=httpx.Limits(max_keepalive_connections=0))
+    return httpx.Client(
+        timeout=timeout_s,
+        follow_redirects=False,
+        trust_env=False,
+        verify=verify,
+        limits=httpx.Limits(max_keepalive_connections=0),
+    )
 
 
-def post_pinned(client: httpx.Client, url: str, addresses: Sequence[Address], content: bytes,
-                headers: Mapping[str, str]) -> httpx.Response:
+def post_pinned(
+    client: httpx.Client, url: str, addresses: Sequence[Address], content: bytes, headers: Mapping[str, str]
+) -> httpx.Response:
     """POST ``content`` to ``url`` through a connection to one of ``addresses``, tried in order
     until one connects; raises the last ``httpx.ConnectError`` when none does."""
     if not addresses:
@@ -35,8 +41,12 @@ def post_pinned(client: httpx.Client, url: str, addresses: Sequence[Address], co
     failure: httpx.ConnectError | None = None
     for address in addresses:
         try:
-            return client.post(target.copy_with(host=str(address)), content=content,
-                               headers={**headers, "Host": host}, extensions=extensions)
+            return client.post(
+                target.copy_with(host=str(address)),
+                content=content,
+                headers={**headers, "Host": host},
+                extensions=extensions,
+            )
         except httpx.ConnectError as exc:  # nothing was sent: the next address may answer
             failure = exc
     raise failure

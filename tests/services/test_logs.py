@@ -4,7 +4,7 @@ import json
 import logging
 import sys
 
-from services.logs import JobContext, JsonFormatter, TEXT_FORMAT, current_job
+from services.logs import TEXT_FORMAT, JobContext, JsonFormatter, current_job
 
 
 def record(message: str, exc_info=None, **extra) -> logging.LogRecord:

@@ -23,9 +23,13 @@ def launcher_env() -> dict[str, str]:
 def start(tmp_path: Path, port: int) -> tuple[subprocess.Popen, Path]:
     log = tmp_path / "run.log"
     with log.open("wb") as out:
-        proc = subprocess.Popen([sys.executable, "-m", "services.run", "--port", str(port), "--var",
-                                 str(tmp_path / "var")], cwd=ROOT, env=launcher_env(), stdout=out,
-                                stderr=subprocess.STDOUT)
+        proc = subprocess.Popen(
+            [sys.executable, "-m", "services.run", "--port", str(port), "--var", str(tmp_path / "var")],
+            cwd=ROOT,
+            env=launcher_env(),
+            stdout=out,
+            stderr=subprocess.STDOUT,
+        )
     return proc, log
 
 
@@ -35,8 +39,10 @@ def leftovers(var: Path) -> list[int]:
     found = []
     for proc in Path("/proc").glob("[0-9]*"):
         try:
-            if marker in (proc / "environ").read_bytes().split(b"\0") and \
-                    (proc / "stat").read_text().rsplit(")", 1)[1].split()[0] != "Z":
+            if (
+                marker in (proc / "environ").read_bytes().split(b"\0")
+                and (proc / "stat").read_text().rsplit(")", 1)[1].split()[0] != "Z"
+            ):
                 found.append(int(proc.name))
         except (FileNotFoundError, ProcessLookupError, PermissionError):
             continue
@@ -47,8 +53,11 @@ def test_run_serves_and_stops_everything_on_ctrl_c(tmp_path):
     port = free_port()
     proc, log = start(tmp_path, port)
     try:
-        wait_until(lambda: proc.poll() is not None or "Ctrl-C stops everything." in log.read_text(), 90,
-                   "the launcher's banner")
+        wait_until(
+            lambda: proc.poll() is not None or "Ctrl-C stops everything." in log.read_text(),
+            90,
+            "the launcher's banner",
+        )
         assert proc.poll() is None, log.read_text()
         text = log.read_text()
         key = (tmp_path / "var" / "dev-api-key").read_text().strip()

@@ -49,8 +49,9 @@ class Process:
 
     def start(self) -> "Process":
         with self.log.open("ab") as out:
-            self.proc = subprocess.Popen(self.args, stdout=out, stderr=subprocess.STDOUT, cwd=ROOT,
-                                         env=self.env, start_new_session=True)
+            self.proc = subprocess.Popen(
+                self.args, stdout=out, stderr=subprocess.STDOUT, cwd=ROOT, env=self.env, start_new_session=True
+            )
         return self
 
     @property
@@ -90,8 +91,21 @@ class Valkey(Process):
         self.port = port or free_port()
         workdir.mkdir(parents=True, exist_ok=True)
         aof = ["--appendonly", "yes", "--appendfsync", "always"] if persistent else ["--appendonly", "no"]
-        super().__init__([str(get_binary_path()), "--port", str(self.port), "--bind", "127.0.0.1",
-                          "--save", "", *aof, "--dir", str(workdir)], workdir / "valkey.log")
+        super().__init__(
+            [
+                str(get_binary_path()),
+                "--port",
+                str(self.port),
+                "--bind",
+                "127.0.0.1",
+                "--save",
+                "",
+                *aof,
+                "--dir",
+                str(workdir),
+            ],
+            workdir / "valkey.log",
+        )
 
     def url(self, db: int = 0) -> str:
         return f"redis://127.0.0.1:{self.port}/{db}"
@@ -125,9 +139,22 @@ class S3rver(Process):
         # s3rver encrypts its listing continuation tokens with DES, which OpenSSL 3 keeps in its
         # legacy provider: without it, the second page of a listing is a 500.
         env = os.environ | {"NODE_OPTIONS": "--openssl-legacy-provider"}
-        super().__init__([str(self.BINARY), "--directory", str(workdir / "data"), "--address", "127.0.0.1",
-                          "--port", str(self.port), "--no-vhost-buckets", "--configure-bucket", bucket],
-                         workdir / "s3rver.log", env)
+        super().__init__(
+            [
+                str(self.BINARY),
+                "--directory",
+                str(workdir / "data"),
+                "--address",
+                "127.0.0.1",
+                "--port",
+                str(self.port),
+                "--no-vhost-buckets",
+                "--configure-bucket",
+                bucket,
+            ],
+            workdir / "s3rver.log",
+            env,
+        )
 
     def start(self) -> "S3rver":
         if not self.BINARY.exists():
@@ -148,17 +175,30 @@ class S3rver(Process):
 
     def gd_env(self, prefix: str = "") -> dict[str, str]:
         """The ``GD_S3_*`` variables of a gateway or worker that stores its artifacts here."""
-        return {"GD_S3_BUCKET": self.bucket, "GD_S3_ENDPOINT_URL": self.url, "GD_S3_PREFIX": prefix,
-                "GD_S3_ACCESS_KEY_ID": self.ACCESS_KEY_ID, "GD_S3_SECRET_ACCESS_KEY": self.SECRET_ACCESS_KEY}
+        return {
+            "GD_S3_BUCKET": self.bucket,
+            "GD_S3_ENDPOINT_URL": self.url,
+            "GD_S3_PREFIX": prefix,
+            "GD_S3_ACCESS_KEY_ID": self.ACCESS_KEY_ID,
+            "GD_S3_SECRET_ACCESS_KEY": self.SECRET_ACCESS_KEY,
+        }
 
 
 def service_env(redis_url: str, storage: Path, **extra: str) -> dict[str, str]:
     """The environment of a gateway or worker under test."""
-    keys = ",".join(f"{tenant}:{hashlib.sha256(key.encode()).hexdigest()}" + (":admin" if tenant == "ops" else "")
-                    for tenant, key in KEYS.items())
+    keys = ",".join(
+        f"{tenant}:{hashlib.sha256(key.encode()).hexdigest()}" + (":admin" if tenant == "ops" else "")
+        for tenant, key in KEYS.items()
+    )
     env = {k: v for k, v in os.environ.items() if not k.startswith("GD_")}
-    env.update(GD_ENVIRONMENT="test", GD_REDIS_URL=redis_url, GD_STORAGE_DIR=str(storage), GD_API_KEYS=keys,
-               PYTHONUNBUFFERED="1", **extra)
+    env.update(
+        GD_ENVIRONMENT="test",
+        GD_REDIS_URL=redis_url,
+        GD_STORAGE_DIR=str(storage),
+        GD_API_KEYS=keys,
+        PYTHONUNBUFFERED="1",
+        **extra,
+    )
     return env
 
 
@@ -171,8 +211,20 @@ class Gateway(Process):
     def __init__(self, env: dict[str, str], log: Path) -> None:
         self.port = free_port()
         self.base_url = f"http://127.0.0.1:{self.port}"
-        super().__init__([str(BIN / "uvicorn"), "--factory", "services.gateway.app:create_app", "--host",
-                          "127.0.0.1", "--port", str(self.port), "--no-access-log"], log, env)
+        super().__init__(
+            [
+                str(BIN / "uvicorn"),
+                "--factory",
+                "services.gateway.app:create_app",
+                "--host",
+                "127.0.0.1",
+                "--port",
+                str(self.port),
+                "--no-access-log",
+            ],
+            log,
+            env,
+        )
 
     def start(self) -> "Gateway":
         super().start()
@@ -201,9 +253,30 @@ class Worker(Process):
 
     def __init__(self, env: dict[str, str], log: Path, queues: str = "digitize", beat: bool = False) -> None:
         schedule = ["-B", "-s", str(log.parent / "beat-schedule")] if beat else []
-        super().__init__([str(BIN / "celery"), "-A", "workers.celery_app", "worker", "-Q", queues, "-c", "1",
-                          "-P", "prefork", "--without-gossip", "--without-mingle", "--without-heartbeat",
-                          "-l", "info", "-n", f"test-{free_port()}@%h", *schedule], log, env)
+        super().__init__(
+            [
+                str(BIN / "celery"),
+                "-A",
+                "workers.celery_app",
+                "worker",
+                "-Q",
+                queues,
+                "-c",
+                "1",
+                "-P",
+                "prefork",
+                "--without-gossip",
+                "--without-mingle",
+                "--without-heartbeat",
+                "-l",
+                "info",
+                "-n",
+                f"test-{free_port()}@%h",
+                *schedule,
+            ],
+            log,
+            env,
+        )
 
     def start(self) -> "Worker":
         super().start()

@@ -17,8 +17,9 @@ from tests.support.gltf_validator import validate
 from tests.support.processes import ROOT, wait_for_status, wait_until
 
 MODEL = Path(os.environ.get("GD_LANDMARK_MODEL") or ROOT / "models" / "landmarks.onnx")
-pytestmark = pytest.mark.skipif(not MODEL.exists(), reason=f"the landmark model {MODEL} does not exist yet "
-                                                           "(make train-landmarks writes it)")
+pytestmark = pytest.mark.skipif(
+    not MODEL.exists(), reason=f"the landmark model {MODEL} does not exist yet (make train-landmarks writes it)"
+)
 
 
 @pytest.fixture(scope="module")
@@ -33,8 +34,11 @@ def photo(photos) -> bytes:
 
 
 def submit(client, photo: bytes) -> dict:
-    response = client.post("/v1/jobs", files={"image": ("photo.jpg", photo, "image/jpeg")},
-                           data={"garment": "auto", "metadata": json.dumps({"sku": "E2E-1"})})
+    response = client.post(
+        "/v1/jobs",
+        files={"image": ("photo.jpg", photo, "image/jpeg")},
+        data={"garment": "auto", "metadata": json.dumps({"sku": "E2E-1"})},
+    )
     assert response.status_code == 202, response.text
     return response.json()
 
@@ -47,8 +51,16 @@ def test_photo_to_atlas_and_glb(stack, photo, tmp_path):
         assert done["progress"] == 1.0 and done["stage"] is None and done["attempts"] == 1
         assert set(done["result"]["timings_ms"]) >= {"decode", "landmarks", "transfer", "inpaint", "export", "store"}
         names = {a["name"] for a in done["artifacts"]}
-        assert names >= {"input_image", "atlas.png", "garment.glb", "outfit.glb", "landmarks.json", "overlay.png",
-                         "segmentation.png", "result.json"}
+        assert names >= {
+            "input_image",
+            "atlas.png",
+            "garment.glb",
+            "outfit.glb",
+            "landmarks.json",
+            "overlay.png",
+            "segmentation.png",
+            "result.json",
+        }
         atlas = client.get(f"/v1/jobs/{job['id']}/artifacts/atlas.png")
         assert atlas.status_code == 200 and atlas.headers["content-type"] == "image/png"
         assert Image.open(io.BytesIO(atlas.content)).size == (1024, 1024)
@@ -68,8 +80,11 @@ def test_with_a_back_view(stack, photos):
     with_tshirt = [r.index for r in photos.records if "tshirt" in r.garments]
     photo, back = (sample_paths(photos.dir, i)["image"].read_bytes() for i in with_tshirt[:2])
     with stack.gateway.client() as client:
-        response = client.post("/v1/jobs", files={"image": ("front.jpg", photo), "back_image": ("back.jpg", back)},
-                               data={"garment": "tshirt"})
+        response = client.post(
+            "/v1/jobs",
+            files={"image": ("front.jpg", photo), "back_image": ("back.jpg", back)},
+            data={"garment": "tshirt"},
+        )
         assert response.status_code == 202, response.text
         assert {a["name"] for a in response.json()["artifacts"]} == {"input_image", "input_back_image"}
         done = wait_for_status(client, response.json()["id"], {"succeeded", "failed", "canceled"}, timeout=180)
@@ -84,8 +99,9 @@ def test_a_photo_with_no_garment_fails_with_the_reason(stack):
     buffer = io.BytesIO()
     Image.fromarray(backdrop).save(buffer, "JPEG", quality=90)
     with stack.gateway.client() as client:
-        done = wait_for_status(client, submit(client, buffer.getvalue())["id"], {"succeeded", "failed", "canceled"},
-                               timeout=120)
+        done = wait_for_status(
+            client, submit(client, buffer.getvalue())["id"], {"succeeded", "failed", "canceled"}, timeout=120
+        )
     assert done["status"] == "failed" and done["error"]["code"] == "no-garment", done
     assert done["error"]["detail"] == "no T-shirt or trousers found in the photo"
 
@@ -95,7 +111,10 @@ def test_the_soft_time_limit_fails_the_job(stack_factory, photo):
     slow = stack_factory(GD_LANDMARK_MODEL=str(MODEL), GD_TASK_SOFT_TIME_LIMIT_S="0.2", GD_TASK_TIME_LIMIT_S="60")
     with slow.gateway.client() as client:
         done = wait_for_status(client, submit(client, photo)["id"], {"succeeded", "failed", "canceled"}, timeout=120)
-    assert done["status"] == "failed" and done["error"] == {"code": "timeout", "detail": "the job took longer than 0.2 s"}
+    assert done["status"] == "failed" and done["error"] == {
+        "code": "timeout",
+        "detail": "the job took longer than 0.2 s",
+    }
 
 
 def test_a_worker_killed_mid_job_is_replaced_and_the_job_succeeds(stack, photo):
@@ -114,8 +133,13 @@ def test_a_job_that_kills_its_worker_three_times_fails(stack, photo):
     with stack.gateway.client() as client:
         job_id = submit(client, photo)["id"]
         for attempt in (1, 2, 3):
-            wait_until(lambda: (lambda j: j["status"] == "running" and j["attempts"] == attempt)(
-                client.get(f"/v1/jobs/{job_id}").json()), 60, f"attempt {attempt} to run")
+            wait_until(
+                lambda: (lambda j: j["status"] == "running" and j["attempts"] == attempt)(
+                    client.get(f"/v1/jobs/{job_id}").json()
+                ),
+                60,
+                f"attempt {attempt} to run",
+            )
             (child,) = stack.worker.children()
             os.kill(child, signal.SIGKILL)
         done = wait_for_status(client, job_id, {"succeeded", "failed", "canceled"}, timeout=60)

@@ -17,8 +17,9 @@ from services.factory.synth.dataset import sample_paths
 from tests.support.processes import ROOT, wait_for_status, wait_until
 
 MODEL = Path(os.environ.get("GD_LANDMARK_MODEL") or ROOT / "models" / "landmarks.onnx")
-pytestmark = pytest.mark.skipif(not MODEL.exists(), reason=f"the landmark model {MODEL} does not exist yet "
-                                                           "(make train-landmarks writes it)")
+pytestmark = pytest.mark.skipif(
+    not MODEL.exists(), reason=f"the landmark model {MODEL} does not exist yet (make train-landmarks writes it)"
+)
 PROBLEM = "application/problem+json"
 ENDED = {"succeeded", "failed", "canceled"}
 REDIS_TIMEOUT_S = 1.0  # the gateway's wait for a frozen server's answer
@@ -43,9 +44,14 @@ def submit(client: httpx.Client, photo: bytes) -> str:
 def assert_unavailable(client: httpx.Client, photo: bytes, job_id: str, within_s: float) -> None:
     """Every request that needs Redis gets a 503 problem with Retry-After within ``within_s``;
     the liveness probe still answers."""
-    requests = {("GET", "/readyz"): "not-ready", ("GET", f"/v1/jobs/{job_id}"): "store-unavailable",
-                ("GET", "/v1/jobs"): "store-unavailable", ("POST", f"/v1/jobs/{job_id}/cancel"): "store-unavailable",
-                ("GET", "/metrics"): "store-unavailable", ("POST", "/v1/jobs"): "store-unavailable"}
+    requests = {
+        ("GET", "/readyz"): "not-ready",
+        ("GET", f"/v1/jobs/{job_id}"): "store-unavailable",
+        ("GET", "/v1/jobs"): "store-unavailable",
+        ("POST", f"/v1/jobs/{job_id}/cancel"): "store-unavailable",
+        ("GET", "/metrics"): "store-unavailable",
+        ("POST", "/v1/jobs"): "store-unavailable",
+    }
     for (method, path), kind in requests.items():
         files = {"image": ("photo.jpg", photo, "image/jpeg")} if path == "/v1/jobs" and method == "POST" else None
         started = time.monotonic()

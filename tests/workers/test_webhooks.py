@@ -9,16 +9,20 @@ from services.store.connection import redis_client
 from services.webhooks.secrets import SecretStore
 from services.webhooks.signing import sign
 from tests.support.images import encode
-from tests.support.receiver import Receiver
 from tests.support.processes import wait_until
+from tests.support.receiver import Receiver
 
 
 @pytest.fixture(scope="module")
 def stack(stack_factory, tmp_path_factory):
-    return stack_factory(queues="digitize,webhooks", beat=True,
-                         GD_LANDMARK_MODEL=str(tmp_path_factory.mktemp("models") / "landmarks.onnx"),
-                         GD_WEBHOOK_ALLOW_NETWORKS="127.0.0.0/8", GD_WEBHOOK_RETRY_BASE_S="0.5",
-                         GD_WEBHOOK_SCAN_INTERVAL_S="0.5")
+    return stack_factory(
+        queues="digitize,webhooks",
+        beat=True,
+        GD_LANDMARK_MODEL=str(tmp_path_factory.mktemp("models") / "landmarks.onnx"),
+        GD_WEBHOOK_ALLOW_NETWORKS="127.0.0.0/8",
+        GD_WEBHOOK_RETRY_BASE_S="0.5",
+        GD_WEBHOOK_SCAN_INTERVAL_S="0.5",
+    )
 
 
 def delivered(client, job_id: str, state: str = "delivered"):
@@ -33,16 +37,20 @@ def test_the_failed_event_arrives_signed_after_retries(stack):
     """The endpoint answers 503 twice, then 200: three attempts on the job's delivery log."""
     with Receiver() as endpoint, stack.gateway.client() as client:
         endpoint.answers.extend([(503, {}), (503, {})])
-        response = client.post("/v1/jobs", files={"image": ("a.jpg", encode("JPEG"))},
-                               data={"garment": "tshirt", "webhook_url": endpoint.url()})
+        response = client.post(
+            "/v1/jobs",
+            files={"image": ("a.jpg", encode("JPEG"))},
+            data={"garment": "tshirt", "webhook_url": endpoint.url()},
+        )
         job_id = response.json()["id"]
         webhook = delivered(client, job_id)
     assert webhook["event"] == "job.failed"
     assert [a["status_code"] for a in webhook["attempts"]] == [503, 503, 200]
     secret = SecretStore(redis_client(stack.settings), stack.settings.key_prefix).get("acme")
     last = endpoint.requests[-1]
-    assert last.headers["webhook-signature"] == sign(secret, last.headers["webhook-id"],
-                                                     int(last.headers["webhook-timestamp"]), last.body)
+    assert last.headers["webhook-signature"] == sign(
+        secret, last.headers["webhook-id"], int(last.headers["webhook-timestamp"]), last.body
+    )
     event = json.loads(last.body)
     assert event["type"] == "job.failed" and event["data"]["id"] == job_id
     assert event["data"]["error"]["code"] == "model-missing"

@@ -27,8 +27,9 @@ def stack(stack_factory, tmp_path_factory):
 def stored_job(stack, **fields) -> JobRecord:
     """A job put straight into the store, as the gateway leaves it (plus ``fields``), queued."""
     store = JobStore(redis_client(stack.settings), stack.settings.key_prefix, stack.settings.job_retention_s)
-    record = store.new_record("acme", "tshirt", artifacts=[{"name": "input_image", "content_type": "image/jpeg",
-                                                            "size": len(JPEG)}], **fields)
+    record = store.new_record(
+        "acme", "tshirt", artifacts=[{"name": "input_image", "content_type": "image/jpeg", "size": len(JPEG)}], **fields
+    )
     LocalArtifactStore(stack.settings.storage_dir).put(record.id, "input_image", JPEG)
     return store.create(record)
 
@@ -60,8 +61,11 @@ def test_a_canceled_job_is_not_run(stack):
         assert client.post(f"/v1/jobs/{record.id}/cancel").json()["status"] == "canceled"
         JobQueue(stack.settings).enqueue(record.id)
         # The worker takes the message and leaves the job alone.
-        wait_until(lambda: f"job {record.id} is canceled; not running it" in stack.worker.output(), 30,
-                   "the worker to skip the canceled job")
+        wait_until(
+            lambda: f"job {record.id} is canceled; not running it" in stack.worker.output(),
+            30,
+            "the worker to skip the canceled job",
+        )
         job = client.get(f"/v1/jobs/{record.id}").json()
     assert job["status"] == "canceled" and job["attempts"] == 0
 
@@ -81,8 +85,9 @@ def test_celery_settings(stack):
 def test_a_workers_job_store_waits_for_redis_and_the_gateways_does_not(stack):
     """Against a port where nothing listens: a worker's client retries for about
     ``worker_store_wait_s``, the gateway's gives up at once."""
-    down = stack.settings.model_copy(update={"redis_url": f"redis://127.0.0.1:{free_port()}/0",
-                                             "worker_store_wait_s": 1.5})
+    down = stack.settings.model_copy(
+        update={"redis_url": f"redis://127.0.0.1:{free_port()}/0", "worker_store_wait_s": 1.5}
+    )
     for patient, low, high in ((True, 1.5, 3.0), (False, 0.0, 0.3)):
         started = time.monotonic()
         with pytest.raises(redis.ConnectionError):

@@ -33,9 +33,7 @@ def to_gltf(points: np.ndarray) -> np.ndarray:
     return points @ ANNY_TO_GLTF.T
 
 
-def top_influences(
-    joints: np.ndarray, weights: np.ndarray, count: int = INFLUENCES
-) -> tuple[np.ndarray, np.ndarray]:
+def top_influences(joints: np.ndarray, weights: np.ndarray, count: int = INFLUENCES) -> tuple[np.ndarray, np.ndarray]:
     """Keep the ``count`` largest influences per vertex and renormalise.
 
     Parameters
@@ -92,9 +90,7 @@ def build_avatar(out_dir: Path) -> dict:
     bone_names = list(model.bone_labels)
     parents = [int(p) for p in model.bone_parents]
     faces = model.get_triangular_faces().numpy().astype(np.int32)
-    joints, weights = top_influences(
-        model.vertex_bone_indices.numpy(), model.vertex_bone_weights.numpy()
-    )
+    joints, weights = top_influences(model.vertex_bone_indices.numpy(), model.vertex_bone_weights.numpy())
     arrays: dict[str, np.ndarray] = {"faces": faces, "joints": joints, "weights": weights}
     bodies: dict[str, dict] = {}
     frame = np.eye(4)

@@ -70,9 +70,7 @@ def crotch_height(points: np.ndarray, step: float = 0.005) -> float:
     return float(middle[:, 1].min())
 
 
-def arm_radius(
-    points: np.ndarray, origin: np.ndarray, axis: np.ndarray, distance: float, band: float = 0.015
-) -> float:
+def arm_radius(points: np.ndarray, origin: np.ndarray, axis: np.ndarray, distance: float, band: float = 0.015) -> float:
     """Mean distance to the arm axis of the arm vertices ``distance`` along it."""
     rel = points - origin
     along = rel @ axis

@@ -33,23 +33,35 @@ def _arm(rng, mode: str) -> dict:
     A list of rotation vectors is applied in order (first one first)."""
     u = rng.uniform
     if mode == "arms_down":
-        return {"upperarm01": np.array([u(-0.25, 0.1), 0.0, -u(0.1, 0.35)]),
-                "lowerarm01": np.array([u(-0.1, 0.6), 0.0, 0.0])}
+        return {
+            "upperarm01": np.array([u(-0.25, 0.1), 0.0, -u(0.1, 0.35)]),
+            "lowerarm01": np.array([u(-0.1, 0.6), 0.0, 0.0]),
+        }
     if mode == "hands_on_hips":
-        return {"upperarm01": np.array([u(-0.1, 0.2), 0.0, -u(0.05, 0.25)]),
-                "lowerarm01": np.array([u(-0.2, 0.1), 0.0, -u(1.0, 1.35)])}
+        return {
+            "upperarm01": np.array([u(-0.1, 0.2), 0.0, -u(0.05, 0.25)]),
+            "lowerarm01": np.array([u(-0.2, 0.1), 0.0, -u(1.0, 1.35)]),
+        }
     if mode == "hand_in_pocket":
-        return {"upperarm01": np.array([u(-0.1, 0.1), 0.0, -u(0.25, 0.4)]),
-                "lowerarm01": np.array([u(0.2, 0.6), 0.0, -u(0.2, 0.45)])}
+        return {
+            "upperarm01": np.array([u(-0.1, 0.1), 0.0, -u(0.25, 0.4)]),
+            "lowerarm01": np.array([u(0.2, 0.6), 0.0, -u(0.2, 0.45)]),
+        }
     if mode == "hand_at_hem":
-        return {"upperarm01": np.array([-u(0.1, 0.3), 0.0, -u(0.25, 0.4)]),
-                "lowerarm01": np.array([u(-0.2, 0.2), 0.0, -u(0.3, 0.6)])}
+        return {
+            "upperarm01": np.array([-u(0.1, 0.3), 0.0, -u(0.25, 0.4)]),
+            "lowerarm01": np.array([u(-0.2, 0.2), 0.0, -u(0.3, 0.6)]),
+        }
     if mode == "arms_crossed":  # forearms bent forward, then turned in across the body
-        return {"upperarm01": np.array([-u(0.3, 0.5), 0.0, -u(0.2, 0.35)]),
-                "lowerarm01": [np.array([-u(0.3, 0.6), 0.0, 0.0]), np.array([0.0, -u(0.9, 1.3), 0.0])]}
+        return {
+            "upperarm01": np.array([-u(0.3, 0.5), 0.0, -u(0.2, 0.35)]),
+            "lowerarm01": [np.array([-u(0.3, 0.6), 0.0, 0.0]), np.array([0.0, -u(0.9, 1.3), 0.0])],
+        }
     if mode == "hand_to_hair":
-        return {"upperarm01": np.array([-u(0.1, 0.4), 0.0, u(1.2, 1.6)]),
-                "lowerarm01": np.array([-u(0.0, 0.3), 0.0, u(1.8, 2.4)])}
+        return {
+            "upperarm01": np.array([-u(0.1, 0.4), 0.0, u(1.2, 1.6)]),
+            "lowerarm01": np.array([-u(0.0, 0.3), 0.0, u(1.8, 2.4)]),
+        }
     raise ValueError(f"unknown pose mode {mode!r}")
 
 

@@ -16,8 +16,13 @@ from services.pipeline.avatar import Avatar
 
 HAIR_STYLES = ("short", "shoulder", "long")
 HAIR_COLORS = (
-    (0.02, 0.015, 0.01), (0.08, 0.04, 0.02), (0.25, 0.12, 0.05), (0.55, 0.38, 0.18),
-    (0.75, 0.6, 0.35), (0.35, 0.08, 0.03), (0.5, 0.5, 0.5),
+    (0.02, 0.015, 0.01),
+    (0.08, 0.04, 0.02),
+    (0.25, 0.12, 0.05),
+    (0.55, 0.38, 0.18),
+    (0.75, 0.6, 0.35),
+    (0.35, 0.08, 0.03),
+    (0.5, 0.5, 0.5),
 )
 
 
@@ -97,7 +102,9 @@ def _curtain(avatar, head, top, length, rng, rings: int = 14, around: int = 40) 
         t = k / (rings - 1)
         # Flares out over the shoulders as it falls; the body below sets the minimum radius.
         r = radius_head + t * 0.1
-        ring = np.stack([head[0] + r * np.sin(angles), np.full(around, y), head[2] + 0.01 + 0.8 * r * np.cos(angles)], 1)
+        ring = np.stack(
+            [head[0] + r * np.sin(angles), np.full(around, y), head[2] + 0.01 + 0.8 * r * np.cos(angles)], 1
+        )
         verts.append(ring)
     verts = np.concatenate(verts)
     grid = np.arange(rings * around).reshape(rings, around)

@@ -40,7 +40,9 @@ def evaluate(model: LandmarkModel, split: DatasetSplit, per_sample: list | None 
         mine = []
         for g, pts in sample["landmarks"].items():
             g = GarmentType(g)
-            guess = model.predict(sample["image"], garment=g).landmarks[g] if g not in pred.landmarks else pred.landmarks[g]
+            guess = (
+                model.predict(sample["image"], garment=g).landmarks[g] if g not in pred.landmarks else pred.landmarks[g]
+            )
             for k, ((x, y, v), (px, py, _, _)) in enumerate(zip(pts, guess)):
                 if v == 2:
                     errors[g][k].append(np.hypot((px - x) / w, (py - y) / h))
@@ -60,8 +62,11 @@ def evaluate(model: LandmarkModel, split: DatasetSplit, per_sample: list | None 
             "ne_per_landmark": {n: float(np.mean(e)) if e else None for n, e in zip(LANDMARK_NAMES[g], errors[g])},
             f"iou_{g.value}": float(iou[SEGMENTATION_CLASSES.index(g.value)]),
         }
-    report["all"] = {"miou": float(iou.mean()), **{f"iou_{c}": float(v) for c, v in zip(SEGMENTATION_CLASSES, iou)},
-                      "auto_accuracy": auto_right / max(len(split), 1)}
+    report["all"] = {
+        "miou": float(iou.mean()),
+        **{f"iou_{c}": float(v) for c, v in zip(SEGMENTATION_CLASSES, iou)},
+        "auto_accuracy": auto_right / max(len(split), 1),
+    }
     return report
 
 
@@ -77,8 +82,10 @@ def figure(model: LandmarkModel, split: DatasetSplit, per_sample: list, count: i
     for i, ne in picks:
         sample = split[i]
         pred = model.predict(sample["image"], garment="auto")
-        marks = {g: model.predict(sample["image"], garment=GarmentType(g)).landmarks[GarmentType(g)]
-                 for g in sample["landmarks"]}
+        marks = {
+            g: model.predict(sample["image"], garment=GarmentType(g)).landmarks[GarmentType(g)]
+            for g in sample["landmarks"]
+        }
         truth = draw_overlay(sample["image"], sample["segmentation"], sample["landmarks"])
         guess = draw_overlay(sample["image"], pred.segmentation, marks)
         cv2.putText(guess, f"NE {ne:.3f}", (4, 14), cv2.FONT_HERSHEY_SIMPLEX, 0.45, (0, 0, 0), 2, cv2.LINE_AA)
@@ -95,7 +102,9 @@ def main() -> None:
     parser.add_argument("--model", default=str(ROOT / "models" / "landmarks.onnx"))
     parser.add_argument("--card", default="", help="also write the model card here")
     parser.add_argument("--figure", default="", help="also draw predictions on the first split here (JPEG)")
-    parser.add_argument("--log", default=str(ROOT / "build" / "landmarks" / "log.jsonl"), help="training log, for the card")
+    parser.add_argument(
+        "--log", default=str(ROOT / "build" / "landmarks" / "log.jsonl"), help="training log, for the card"
+    )
     args = parser.parse_args()
     model = LandmarkModel(args.model, threads=2)
     report, ranked = {}, {}
@@ -107,7 +116,9 @@ def main() -> None:
         for g in GarmentType:
             if g.value in r:
                 m = r[g.value]
-                print(f"{s:<10}{g.value:<10}{m['ne']:>8.4f}{m['pck05']:>9.3f}{m['iou_' + g.value]:>7.3f}{r['all']['miou']:>7.3f}")
+                print(
+                    f"{s:<10}{g.value:<10}{m['ne']:>8.4f}{m['pck05']:>9.3f}{m['iou_' + g.value]:>7.3f}{r['all']['miou']:>7.3f}"
+                )
     out = ROOT / "reports" / "eval-landmarks.json"
     out.parent.mkdir(exist_ok=True)
     out.write_text(json.dumps(report, indent=1) + "\n")
@@ -127,16 +138,21 @@ def write_card(model_path: Path, report: dict, card: Path, log: Path) -> None:
         for g in GarmentType:
             if g.value in r:
                 m = r[g.value]
-                rows.append(f"| {split} | {g.value} | {m['ne']:.4f} | {m['pck05']:.3f} | {m['iou_' + g.value]:.3f} | {r['all']['miou']:.3f} |")
+                rows.append(
+                    f"| {split} | {g.value} | {m['ne']:.4f} | {m['pck05']:.3f} | {m['iou_' + g.value]:.3f} | {r['all']['miou']:.3f} |"
+                )
     epochs = len(log.read_text().splitlines()) if log.exists() else "?"
     first = next(iter(report))
     per_landmark = []
     for g in GarmentType:
         if g.value in report[first]:
-            cells = ", ".join(f"{n} {v:.4f}" for n, v in report[first][g.value]["ne_per_landmark"].items() if v is not None)
+            cells = ", ".join(
+                f"{n} {v:.4f}" for n, v in report[first][g.value]["ne_per_landmark"].items() if v is not None
+            )
             per_landmark.append(f"- {g.value}: {cells}")
     auto = ", ".join(f"{split} {r['all']['auto_accuracy']:.3f}" for split, r in report.items())
-    card.write_text(f"""# {model_path.name}: garment landmarks and parsing
+    card.write_text(
+        f"""# {model_path.name}: garment landmarks and parsing
 
 - Network: `services/factory/training/landmark_net.py` (JPPNet-style: shared encoder, parsing head, landmark
   heatmaps, refinement fed with both), trained from scratch, {epochs} epochs (a one-cycle schedule,
@@ -152,13 +168,20 @@ def write_card(model_path: Path, report: dict, card: Path, log: Path) -> None:
 
 | split | garment | NE | PCK@0.05 | garment IoU | mIoU |
 | --- | --- | --- | --- | --- | --- |
-""" + "\n".join(rows) + f"""
+"""
+        + "\n".join(rows)
+        + f"""
 
 `auto` garment detection (the set of garments found equals the photo's): {auto}.
 
 NE per landmark ({first} split):
 
-""" + "\n".join(per_landmark) + "\n" + _inference_note() + _training_note(log))
+"""
+        + "\n".join(per_landmark)
+        + "\n"
+        + _inference_note()
+        + _training_note(log)
+    )
 
 
 def _inference_note() -> str:
@@ -166,9 +189,11 @@ def _inference_note() -> str:
     timing = json.loads(bench.read_text()).get("landmarks") if bench.exists() else None
     if not timing:
         return ""
-    return (f"\nInference (`make bench`, `services/pipeline/landmarks.py` with the flip test, pre- and post-processing\n"
-            f"included, {timing['photo']} photo): {timing['threads_2_ms']:.0f} ms with 2 threads, "
-            f"{timing['threads_1_ms']:.0f} ms with 1.\n")
+    return (
+        f"\nInference (`make bench`, `services/pipeline/landmarks.py` with the flip test, pre- and post-processing\n"
+        f"included, {timing['photo']} photo): {timing['threads_2_ms']:.0f} ms with 2 threads, "
+        f"{timing['threads_1_ms']:.0f} ms with 1.\n"
+    )
 
 
 def _training_note(log: Path) -> str:
@@ -177,10 +202,12 @@ def _training_note(log: Path) -> str:
     entries = [json.loads(line) for line in log.read_text().splitlines() if line.strip()]
     ne = ", ".join(f"{e['val_ne']:.4f}" for e in entries)
     minutes = [e["seconds"] / 60 for e in entries]
-    return (f"\nTraining log (`{log.relative_to(ROOT) if log.is_relative_to(ROOT) else log}`): validation NE by epoch (no flip test) {ne}; "
-            f"validation mIoU {entries[0]['val_miou']:.2f} -> {entries[-1]['val_miou']:.2f}; "
-            f"a median {np.median(minutes):.1f} minutes an epoch on this machine ({min(minutes):.0f}-{max(minutes):.0f}, "
-            f"the slower ones waiting on other jobs), {sum(minutes):.0f} in all.\n")
+    return (
+        f"\nTraining log (`{log.relative_to(ROOT) if log.is_relative_to(ROOT) else log}`): validation NE by epoch (no flip test) {ne}; "
+        f"validation mIoU {entries[0]['val_miou']:.2f} -> {entries[-1]['val_miou']:.2f}; "
+        f"a median {np.median(minutes):.1f} minutes an epoch on this machine ({min(minutes):.0f}-{max(minutes):.0f}, "
+        f"the slower ones waiting on other jobs), {sum(minutes):.0f} in all.\n"
+    )
 
 
 if __name__ == "__main__":

@@ -24,8 +24,8 @@ import cv2
 import numpy as np
 
 from api_schemas.garments import GarmentType
-from services.factory.synth.dataset import DatasetSplit
 from services.factory.evaluation.image_metrics import psnr, ssim
+from services.factory.synth.dataset import DatasetSplit
 from services.pipeline import atlas as codes
 from services.pipeline.inpaint import CLASSICAL, inpaint_classical
 from services.pipeline.transfer import TransferOptions, transfer
@@ -49,8 +49,9 @@ def true_photo_positions(sample: dict, garment: GarmentType, size: int) -> np.nd
     hit = sample["uv_garment"] == GARMENT_CLASS[garment]
     ys, xs = np.nonzero(hit)
     uv = sample["uv"][hit]
-    flat = (np.clip((uv[:, 1] * size).astype(int), 0, size - 1) * size
-            + np.clip((uv[:, 0] * size).astype(int), 0, size - 1))
+    flat = np.clip((uv[:, 1] * size).astype(int), 0, size - 1) * size + np.clip(
+        (uv[:, 0] * size).astype(int), 0, size - 1
+    )
     count = np.bincount(flat, minlength=size * size)
     out = np.full((size * size, 2), np.nan)
     ok = count > 0
@@ -60,15 +61,23 @@ def true_photo_positions(sample: dict, garment: GarmentType, size: int) -> np.nd
 
 
 def transfer_metrics(views, sample, landmarks, truth, seen, positions, outline: bool) -> dict:
-    result = transfer(views, sample["image"], landmarks, sample["segmentation"],
-                      options=TransferOptions(outline=outline, back="inpaint"))
+    result = transfer(
+        views,
+        sample["image"],
+        landmarks,
+        sample["segmentation"],
+        options=TransferOptions(outline=outline, back="inpaint"),
+    )
     scored = (result.source == codes.SEEN) & seen
     xy = result.front.at(views.texel_xy)
     both = views.seen["front"] & ~np.isnan(positions[..., 0]) & ~np.isnan(xy[..., 0])
     diag = float(np.hypot(*sample["image"].shape[:2]))
-    return {"psnr": psnr(result.atlas, truth, scored), "ssim": ssim(result.atlas, truth, scored),
-            "warp_error": float(np.linalg.norm(xy[both] - positions[both], axis=1).mean() / diag),
-            "seen_fraction": float(scored.sum() / max(seen.sum(), 1))}
+    return {
+        "psnr": psnr(result.atlas, truth, scored),
+        "ssim": ssim(result.atlas, truth, scored),
+        "warp_error": float(np.linalg.norm(xy[both] - positions[both], axis=1).mean() / diag),
+        "seen_fraction": float(scored.sum() / max(seen.sum(), 1)),
+    }
 
 
 def inpaint_metrics(views, truth, seen, method: str, network=None) -> dict:
@@ -82,9 +91,14 @@ def inpaint_metrics(views, truth, seen, method: str, network=None) -> dict:
     else:
         filled = inpaint_classical(damaged, holes, views.panel, method)
     ms = (time.perf_counter() - t) * 1e3
-    return {"psnr_panel": psnr(filled, truth, front), "ssim_panel": ssim(filled, truth, front),
-            "psnr_hole": psnr(filled, truth, holes), "ssim_hole": ssim(filled, truth, holes),
-            "hole_fraction": float(holes.sum() / max(front.sum(), 1)), "ms": ms}
+    return {
+        "psnr_panel": psnr(filled, truth, front),
+        "ssim_panel": ssim(filled, truth, front),
+        "psnr_hole": psnr(filled, truth, holes),
+        "ssim_hole": ssim(filled, truth, holes),
+        "hole_fraction": float(holes.sum() / max(front.sum(), 1)),
+        "ms": ms,
+    }
 
 
 def evaluate(split: DatasetSplit, size: int, count: int, model=None, network=None) -> dict:
@@ -102,8 +116,11 @@ def evaluate(split: DatasetSplit, size: int, count: int, model=None, network=Non
             positions = true_photo_positions(sample, g, size)
             marks = {"truth": np.column_stack([pts, np.ones(len(pts))])}
             if predicted is not None:
-                marks["predicted"] = (predicted.landmarks[g] if g in predicted.landmarks
-                                      else model.predict(sample["image"], g).landmarks[g])
+                marks["predicted"] = (
+                    predicted.landmarks[g]
+                    if g in predicted.landmarks
+                    else model.predict(sample["image"], g).landmarks[g]
+                )
             row = rows.setdefault(g, {})
             for source, lm in marks.items():
                 for outline in (False, True):
@@ -120,7 +137,9 @@ def evaluate(split: DatasetSplit, size: int, count: int, model=None, network=Non
                     row.setdefault(f"inpaint_{method}_{name}", []).append(value)
     report = {}
     for g, row in rows.items():
-        report[g.value] = {k: float(np.nansum(v)) if k.endswith("_failed") else float(np.nanmean(v)) for k, v in row.items()}
+        report[g.value] = {
+            k: float(np.nansum(v)) if k.endswith("_failed") else float(np.nanmean(v)) for k, v in row.items()
+        }
         report[g.value]["count"] = len(row.get("truth_landmarks_psnr", []))
     return report
 
@@ -132,15 +151,19 @@ def print_table(report: dict) -> None:
             print(f"  {'transfer':<28}{'PSNR':>7}{'SSIM':>7}{'warp err':>10}{'seen':>7}")
             for key in ("truth_landmarks", "truth_outline", "predicted_landmarks", "predicted_outline"):
                 if f"{key}_psnr" in m:
-                    print(f"  {key:<28}{m[key + '_psnr']:>7.2f}{m[key + '_ssim']:>7.3f}{m[key + '_warp_error']:>10.4f}"
-                          f"{m[key + '_seen_fraction']:>7.2f}")
+                    print(
+                        f"  {key:<28}{m[key + '_psnr']:>7.2f}{m[key + '_ssim']:>7.3f}{m[key + '_warp_error']:>10.4f}"
+                        f"{m[key + '_seen_fraction']:>7.2f}"
+                    )
             print(f"  {'inpainting':<28}{'PSNR':>7}{'SSIM':>7}{'hole PSNR':>10}{'hole SSIM':>10}{'holes':>7}{'ms':>7}")
             for method in ("network", *CLASSICAL):
                 p = f"inpaint_{method}_"
                 if p + "psnr_panel" not in m:
                     continue
-                print(f"  {method:<28}{m[p + 'psnr_panel']:>7.2f}{m[p + 'ssim_panel']:>7.3f}{m[p + 'psnr_hole']:>10.2f}"
-                      f"{m[p + 'ssim_hole']:>10.3f}{m[p + 'hole_fraction']:>7.3f}{m[p + 'ms']:>7.0f}")
+                print(
+                    f"  {method:<28}{m[p + 'psnr_panel']:>7.2f}{m[p + 'ssim_panel']:>7.3f}{m[p + 'psnr_hole']:>10.2f}"
+                    f"{m[p + 'ssim_hole']:>10.3f}{m[p + 'hole_fraction']:>7.3f}{m[p + 'ms']:>7.0f}"
+                )
 
 
 def main() -> None:
@@ -152,7 +175,9 @@ def main() -> None:
     parser.add_argument("--model", default=str(MODEL), help="landmark model; skipped when missing")
     parser.add_argument("--inpaint-model", default=str(INPAINT_MODEL), help="skipped when missing")
     parser.add_argument("--card", default="", help="also write the inpainting network's model card here")
-    parser.add_argument("--log", default=str(ROOT / "build" / "inpaint" / "log.jsonl"), help="training log, for the card")
+    parser.add_argument(
+        "--log", default=str(ROOT / "build" / "inpaint" / "log.jsonl"), help="training log, for the card"
+    )
     args = parser.parse_args()
     model = network = None
     if Path(args.model).exists():
@@ -163,8 +188,10 @@ def main() -> None:
         from services.pipeline.inpaint_net import InpaintModel
 
         network = InpaintModel(args.inpaint_model, threads=2)
-    report = {s: evaluate(DatasetSplit(Path(args.data), s), args.size, args.count, model, network)
-              for s in args.split or ["test"]}
+    report = {
+        s: evaluate(DatasetSplit(Path(args.data), s), args.size, args.count, model, network)
+        for s in args.split or ["test"]
+    }
     print_table(report)
     out = ROOT / "reports" / "eval-texture.json"
     out.parent.mkdir(exist_ok=True)
@@ -183,20 +210,25 @@ def write_card(model_path: Path, report: dict, card: Path, log: Path, size: int)
             for method in ("network", *CLASSICAL):
                 p = f"inpaint_{method}_"
                 if p + "psnr_hole" in m:
-                    rows.append(f"| {split} | {g} | {method} | {m[p + 'psnr_hole']:.2f} | {m[p + 'ssim_hole']:.3f} | "
-                                f"{m[p + 'psnr_panel']:.2f} | {m[p + 'ssim_panel']:.3f} | {m[p + 'hole_fraction']:.3f} | "
-                                f"{m[p + 'ms']:.0f} |")
+                    rows.append(
+                        f"| {split} | {g} | {method} | {m[p + 'psnr_hole']:.2f} | {m[p + 'ssim_hole']:.3f} | "
+                        f"{m[p + 'psnr_panel']:.2f} | {m[p + 'ssim_panel']:.3f} | {m[p + 'hole_fraction']:.3f} | "
+                        f"{m[p + 'ms']:.0f} |"
+                    )
     training = ""
     if log.exists():
         entries = [json.loads(line) for line in log.read_text().splitlines() if line.strip()]
         curve = ", ".join(f"{e['step']}: {e['val_hole_psnr']:.2f}" for e in entries)
         minutes = sum(e["seconds"] for e in entries) / 60
-        training = (f"\nTraining log (`{log.relative_to(ROOT) if log.is_relative_to(ROOT) else log}`), hole PSNR of the "
-                    f"validation crops by step (each texel its likeliest candidate): {curve} (Navier-Stokes on the same crops: "
-                    f"{entries[-1]['val_hole_psnr_ns']:.2f}, offset {entries[-1]['val_hole_psnr_offset']:.2f}, each on the "
-                    f"crop alone); "
-                    f"{minutes:.0f} minutes of training on this machine.\n")
-    card.write_text(f"""# {model_path.name}: atlas inpainting
+        training = (
+            f"\nTraining log (`{log.relative_to(ROOT) if log.is_relative_to(ROOT) else log}`), hole PSNR of the "
+            f"validation crops by step (each texel its likeliest candidate): {curve} (Navier-Stokes on the same crops: "
+            f"{entries[-1]['val_hole_psnr_ns']:.2f}, offset {entries[-1]['val_hole_psnr_offset']:.2f}, each on the "
+            f"crop alone); "
+            f"{minutes:.0f} minutes of training on this machine.\n"
+        )
+    card.write_text(
+        f"""# {model_path.name}: atlas inpainting
 
 - Network: `services/factory/training/inpaint_net.py`, a U-Net of gated convolutions (encoder to 1/8, dilated
   context, light decoder), trained from scratch. It is given complete fills of the holes,
@@ -232,7 +264,11 @@ of the front panels and the time per atlas:
 
 | split | garment | method | hole PSNR | hole SSIM | panel PSNR | panel SSIM | holes | ms |
 | --- | --- | --- | --- | --- | --- | --- | --- | --- |
-""" + "\n".join(rows) + "\n" + training)
+"""
+        + "\n".join(rows)
+        + "\n"
+        + training
+    )
 
 
 if __name__ == "__main__":

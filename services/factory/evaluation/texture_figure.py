@@ -15,8 +15,8 @@ import cv2
 import numpy as np
 
 from api_schemas.garments import GarmentType
-from services.factory.synth.dataset import DatasetSplit
 from services.factory.preview import Drawable, render
+from services.factory.synth.dataset import DatasetSplit
 from services.pipeline.digitize import MODELS, DigitizeOptions, Digitizer
 from services.pipeline.landmarks import Prediction
 
@@ -56,8 +56,17 @@ def figure(split: DatasetSplit, indices: list[int], digitizer: Digitizer, predic
             result = digitizer.from_prediction(sample["image"], prediction, options=DigitizeOptions())
         for g, r in result.garments.items():
             truth = split.atlas(i, g, r.atlas.shape[0])
-            rows.append(np.hstack([fit(result.overlay), fit(r.raw_atlas), fit(r.atlas), fit(truth),
-                                   *outfit_renders(digitizer, {g: r.atlas})]))
+            rows.append(
+                np.hstack(
+                    [
+                        fit(result.overlay),
+                        fit(r.raw_atlas),
+                        fit(r.atlas),
+                        fit(truth),
+                        *outfit_renders(digitizer, {g: r.atlas}),
+                    ]
+                )
+            )
     return np.vstack(rows)
 
 

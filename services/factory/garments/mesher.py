@@ -43,11 +43,7 @@ def resample(points: np.ndarray, count: int) -> np.ndarray:
 
 def edge_counts(pattern: Pattern, spacing: float) -> dict[tuple[str, str], int]:
     """Number of samples of every edge; both edges of a seam get the larger count."""
-    counts = {
-        (p.name, e.name): max(2, int(np.ceil(e.length / spacing)) + 1)
-        for p in pattern.panels
-        for e in p.edges
-    }
+    counts = {(p.name, e.name): max(2, int(np.ceil(e.length / spacing)) + 1) for p in pattern.panels for e in p.edges}
     for seam in pattern.seams:
         n = max(counts[seam.a], counts[seam.b])
         counts[seam.a] = counts[seam.b] = n
@@ -69,9 +65,7 @@ def _triangulate(polygon: np.ndarray, max_area: float, min_angle: float) -> tupl
     """Quality triangulation of a closed polygon ``(k, 2)`` keeping its vertices first."""
     k = len(polygon)
     segments = np.stack([np.arange(k), (np.arange(k) + 1) % k], axis=1)
-    result = triangle.triangulate(
-        {"vertices": polygon, "segments": segments}, f"pq{min_angle:g}a{max_area:.10f}YQ"
-    )
+    result = triangle.triangulate({"vertices": polygon, "segments": segments}, f"pq{min_angle:g}a{max_area:.10f}YQ")
     verts, tris = result["vertices"], result["triangles"].astype(np.int64)
     if not np.allclose(verts[:k], polygon):
         raise RuntimeError("triangle moved a boundary vertex")
@@ -105,11 +99,13 @@ def _mesh_panel(panel, counts, spacing: float, min_angle: float):
     # Full layout: outline, centre line, inner half, mirrored inner half.
     full = np.concatenate([loop, centre, inner, inner * [-1.0, 1.0]])
     to_full = np.concatenate([np.arange(half + 1), n_loop + np.arange(len(centre) + len(inner))])
-    mirror = np.concatenate([
-        (n_loop - np.arange(half + 1)) % n_loop,
-        n_loop + np.arange(len(centre)),
-        n_loop + len(centre) + len(inner) + np.arange(len(inner)),
-    ])
+    mirror = np.concatenate(
+        [
+            (n_loop - np.arange(half + 1)) % n_loop,
+            n_loop + np.arange(len(centre)),
+            n_loop + len(centre) + len(inner) + np.arange(len(inner)),
+        ]
+    )
     faces = np.concatenate([to_full[tris], mirror[tris][:, ::-1]])
     return full, faces, n_loop, edges
 

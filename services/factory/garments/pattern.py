@@ -92,9 +92,7 @@ def bezier(p0, p1, p2, p3, count: int = 24) -> np.ndarray:
     """Cubic Bezier curve sampled at ``count`` points, ``(count, 2)``."""
     t = np.linspace(0.0, 1.0, count)[:, None]
     p0, p1, p2, p3 = (np.asarray(p, dtype=np.float64) for p in (p0, p1, p2, p3))
-    return (
-        (1 - t) ** 3 * p0 + 3 * (1 - t) ** 2 * t * p1 + 3 * (1 - t) * t**2 * p2 + t**3 * p3
-    )
+    return (1 - t) ** 3 * p0 + 3 * (1 - t) ** 2 * t * p1 + 3 * (1 - t) * t**2 * p2 + t**3 * p3
 
 
 def mirror_panel(panel: Panel, name: str, facing: str) -> Panel:
@@ -193,9 +191,7 @@ def tshirt_pattern(m: dict[str, float]) -> Pattern:
         Landmark("cuff_right_outer", "sleeve_r", "cuff_front", "start"),
         Landmark("shoulder_right", "front", "shoulder_r", "end"),
     )
-    return Pattern(
-        GarmentType.tshirt, (front, back, sleeve_l, sleeve_r), tuple(seams), landmarks, dict(m)
-    )
+    return Pattern(GarmentType.tshirt, (front, back, sleeve_l, sleeve_r), tuple(seams), landmarks, dict(m))
 
 
 # --- Trousers -----------------------------------------------------------------------------
@@ -233,8 +229,13 @@ def _trouser_half(name: str, facing: str, m: dict[str, float], kind: str) -> Pan
     )
     inseam = np.concatenate(
         [
-            bezier((-ext, ycr), (center - thigh / 2, ycr - 0.05), (center - knee / 2, yknee + 0.1),
-                   (center - knee / 2, yknee), count=14),
+            bezier(
+                (-ext, ycr),
+                (center - thigh / 2, ycr - 0.05),
+                (center - knee / 2, yknee + 0.1),
+                (center - knee / 2, yknee),
+                count=14,
+            ),
             line((center - knee / 2, yknee), (center - hem / 2, yhem))[1:],
         ]
     )
@@ -276,6 +277,4 @@ def trousers_pattern(m: dict[str, float]) -> Pattern:
         Landmark("hem_right_inner", "front_r", "hem", "end"),
         Landmark("hem_right_outer", "front_r", "hem", "start"),
     )
-    return Pattern(
-        GarmentType.trousers, (front_l, front_r, back_l, back_r), tuple(seams), landmarks, dict(m)
-    )
+    return Pattern(GarmentType.trousers, (front_l, front_r, back_l, back_r), tuple(seams), landmarks, dict(m))

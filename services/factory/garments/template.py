@@ -15,11 +15,11 @@ import trimesh
 from scipy.spatial import cKDTree
 
 from api_schemas.garments import GarmentType, flip_name
+from services.factory import geometry
 from services.factory.garments import draft, pattern, placement
 from services.factory.garments.drape import Fabric, Schedule, drape
 from services.factory.garments.mesher import PatternMesh, mesh_pattern, pack_uv
 from services.factory.npz import save_npz
-from services.factory import geometry
 from services.pipeline.avatar import Avatar
 
 VERSION = 1
@@ -184,8 +184,9 @@ def build_template(
         if edge_name in shrink_edges:
             shrink[ids] = 0.06
     schedule, fabric = Schedule(), fabric or FABRIC[garment]
-    snaps, seconds = drape(np.stack([body_t, body_a]), avatar.faces, start, rest, mesh.faces,
-                           mesh.seam_pairs, shrink, schedule, fabric)
+    snaps, seconds = drape(
+        np.stack([body_t, body_a]), avatar.faces, start, rest, mesh.faces, mesh.seam_pairs, shrink, schedule, fabric
+    )
     body_a_mesh = trimesh.Trimesh(body_a, avatar.faces, process=False)
     quality_args = (mesh.points, mesh.faces, mesh.seam_pairs)
     raw = drape_quality(snaps[-1].astype(np.float64), *quality_args, body_a_mesh)
@@ -215,8 +216,9 @@ def build_template(
             continue
         target = body.vertices.astype(np.float64)
         carried = carry_to_body(draped, body_a, target)
-        snap, sec = drape(target[None], avatar.faces, carried, rest, mesh.faces, mesh.seam_pairs,
-                          shrink, PRESET_SCHEDULE, fabric)
+        snap, sec = drape(
+            target[None], avatar.faces, carried, rest, mesh.faces, mesh.seam_pairs, shrink, PRESET_SCHEDULE, fabric
+        )
         target_mesh = trimesh.Trimesh(target, avatar.faces, process=False)
         final = finish(snap[-1], mesh, target_mesh)
         quality[name] = drape_quality(final, *quality_args, target_mesh)
@@ -227,24 +229,28 @@ def build_template(
     landmarks = []
     for lm in pat.landmarks:
         vid = mesh.corner(lm.panel, lm.edge, lm.at)
-        landmarks.append({
-            "name": lm.name,
-            "vertex": vid,
-            "uv": [round(float(c), 6) for c in uv[vid]],
-            "panel": lm.panel,
-            "flip": flip_name(lm.name),
-        })
+        landmarks.append(
+            {
+                "name": lm.name,
+                "vertex": vid,
+                "uv": [round(float(c), 6) for c in uv[vid]],
+                "panel": lm.panel,
+                "flip": flip_name(lm.name),
+            }
+        )
     panels = []
     for i, p in enumerate(pat.panels):
         loop = np.concatenate([mesh.edge_vertices[(p.name, e.name)][:-1] for e in p.edges])
-        panels.append({
-            "name": p.name,
-            "facing": p.facing,
-            "uv_box": [round(float(c), 6) for c in boxes[p.name]],
-            "uv_polygon": [[round(float(a), 6), round(float(b), 6)] for a, b in uv[loop]],
-            "boundary_vertices": loop.tolist(),
-            "edges": {e.name: mesh.edge_vertices[(p.name, e.name)].tolist() for e in p.edges},
-        })
+        panels.append(
+            {
+                "name": p.name,
+                "facing": p.facing,
+                "uv_box": [round(float(c), 6) for c in boxes[p.name]],
+                "uv_polygon": [[round(float(a), 6), round(float(b), 6)] for a, b in uv[loop]],
+                "boundary_vertices": loop.tolist(),
+                "edges": {e.name: mesh.edge_vertices[(p.name, e.name)].tolist() for e in p.edges},
+            }
+        )
     meta = {
         "garment": garment.value,
         "version": VERSION,
@@ -255,8 +261,7 @@ def build_template(
         "panel_order": names,
         "landmarks": landmarks,
         "panels": panels,
-        "seams": [{"a": {"panel": s.a[0], "edge": s.a[1]}, "b": {"panel": s.b[0], "edge": s.b[1]}}
-                  for s in pat.seams],
+        "seams": [{"a": {"panel": s.a[0], "edge": s.a[1]}, "b": {"panel": s.b[0], "edge": s.b[1]}} for s in pat.seams],
         "measurements": m,
         "drape": {
             "schedule": asdict(schedule),

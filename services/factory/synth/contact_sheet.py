@@ -12,6 +12,7 @@ import numpy as np
 from services.factory.synth.dataset import DatasetSplit
 from services.pipeline.overlay import draw_overlay
 
+
 def overlay(sample: dict) -> np.ndarray:
     """The photo beside a copy with segmentation tinted in and landmarks marked."""
     return np.hstack([sample["image"], draw_overlay(sample["image"], sample["segmentation"], sample["landmarks"])])

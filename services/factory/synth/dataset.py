@@ -112,15 +112,21 @@ def write_dataset(args) -> float:
     split_dir = out / args.split
     split_dir.mkdir(parents=True, exist_ok=True)
     meta_path = out / "dataset.json"
-    meta = json.loads(meta_path.read_text()) if meta_path.exists() else {
-        "generator_version": GENERATOR_VERSION,
-        "classes": list(SEGMENTATION_CLASSES),
-        "landmark_names": {g.value: list(LANDMARK_NAMES[g]) for g in GarmentType},
-        "splits": {},
-    }
+    meta = (
+        json.loads(meta_path.read_text())
+        if meta_path.exists()
+        else {
+            "generator_version": GENERATOR_VERSION,
+            "classes": list(SEGMENTATION_CLASSES),
+            "landmark_names": {g.value: list(LANDMARK_NAMES[g]) for g in GarmentType},
+            "splits": {},
+        }
+    )
     config = _config(args)
     meta["splits"][args.split] = {
-        "seed": args.seed, "count": args.count, "config": {k: v for k, v in config.__dict__.items()},
+        "seed": args.seed,
+        "count": args.count,
+        "config": {k: v for k, v in config.__dict__.items()},
     }
     meta_path.write_text(json.dumps(meta, indent=1) + "\n")
     shards = max(1, args.workers)
@@ -203,8 +209,8 @@ class DatasetSplit:
     def atlas(self, i: int, garment: GarmentType, size: int = 512) -> np.ndarray:
         """The ground-truth atlas ``(size, size, 3) uint8`` of a sample's garment, regenerated."""
         from services.factory.synth.generator import render_atlas
-        from services.pipeline.atlas import bleed_index
         from services.factory.synth.textures import TextureSpec
+        from services.pipeline.atlas import bleed_index
         from services.pipeline.template import load_template
 
         key = (garment, size)
@@ -222,12 +228,16 @@ class DatasetSplit:
         hit = sample["uv_garment"] == GARMENT_CLASS[garment]
         uv = sample["uv"][hit]
         seen = np.zeros((size, size), bool)
-        seen[np.clip((uv[:, 1] * size).astype(int), 0, size - 1), np.clip((uv[:, 0] * size).astype(int), 0, size - 1)] = True
+        seen[
+            np.clip((uv[:, 1] * size).astype(int), 0, size - 1), np.clip((uv[:, 0] * size).astype(int), 0, size - 1)
+        ] = True
         return seen
 
 
-GARMENT_CLASS = {GarmentType.tshirt: SEGMENTATION_CLASSES.index("tshirt"),
-                 GarmentType.trousers: SEGMENTATION_CLASSES.index("trousers")}
+GARMENT_CLASS = {
+    GarmentType.tshirt: SEGMENTATION_CLASSES.index("tshirt"),
+    GarmentType.trousers: SEGMENTATION_CLASSES.index("trousers"),
+}
 
 
 def flip_sample(sample: dict) -> dict:

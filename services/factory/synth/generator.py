@@ -17,19 +17,28 @@ from scipy.spatial import cKDTree
 
 from api_schemas.garments import SEGMENTATION_CLASSES, GarmentType
 from services.factory.avatar import poses, props
-from services.factory.synth import textures
 from services.factory.geometry import vertex_normals
+from services.factory.synth import textures
 from services.factory.synth.render import Camera, Frame, Lighting, Mesh, Renderer, project
 from services.pipeline.atlas import bleed_index
 from services.pipeline.avatar import Avatar, load_avatar
-from services.pipeline.template import GarmentTemplate, load_template
+from services.pipeline.template import load_template
 
 CLASS = {name: i for i, name in enumerate(SEGMENTATION_CLASSES)}
 GARMENT_ID = {GarmentType.tshirt: 1, GarmentType.trousers: 2}  # = their class ids
-SKIN_TONES = np.array([
-    [0.93, 0.72, 0.6], [0.85, 0.62, 0.48], [0.72, 0.5, 0.36], [0.55, 0.36, 0.24],
-    [0.38, 0.24, 0.15], [0.24, 0.15, 0.1],
-]) ** 2.2  # sRGB to linear
+SKIN_TONES = (
+    np.array(
+        [
+            [0.93, 0.72, 0.6],
+            [0.85, 0.62, 0.48],
+            [0.72, 0.5, 0.36],
+            [0.55, 0.36, 0.24],
+            [0.38, 0.24, 0.15],
+            [0.24, 0.15, 0.1],
+        ]
+    )
+    ** 2.2
+)  # sRGB to linear
 LIGHTING_PRESETS = {
     # name: key direction (towards the light), key intensity, fill direction, fill, ambient
     "softbox_front": ((0.2, 0.5, 1.0), 0.9, (-0.6, 0.2, 0.8), 0.35, 0.28),
@@ -52,8 +61,15 @@ class Config:
     mode: str = "model"  # model | product
     texture_families: tuple[str, ...] = textures.FAMILIES
     lighting: tuple[str, ...] = tuple(LIGHTING_PRESETS)
-    bodies: tuple[str, ...] = ("default", "female_slim", "female_average", "female_heavy",
-                               "male_slim", "male_average", "male_heavy")
+    bodies: tuple[str, ...] = (
+        "default",
+        "female_slim",
+        "female_average",
+        "female_heavy",
+        "male_slim",
+        "male_average",
+        "male_heavy",
+    )
 
 
 @dataclass
@@ -174,7 +190,9 @@ class Generator:
     def targets(self, rng) -> list[GarmentType]:
         g = self.config.garment
         if g == "both":
-            return [[GarmentType.tshirt], [GarmentType.trousers], list(GarmentType)][int(rng.choice(3, p=[0.35, 0.35, 0.3]))]
+            return [[GarmentType.tshirt], [GarmentType.trousers], list(GarmentType)][
+                int(rng.choice(3, p=[0.35, 0.35, 0.3]))
+            ]
         return [GarmentType(g)]
 
     def sample(self, seed: int, index: int) -> Sample:
@@ -214,12 +232,25 @@ class Generator:
                 v, sunk[g.value] = _push_out(v, body_posed, body_normals, tree, 0.004)
             posed_garments[g] = v
             target = g in targets
-            spec = textures.sample_spec(rng, c.texture_families, residue=seed % 4) if target else \
-                textures.TextureSpec("solid", int(rng.integers(2**31 - 1)), {"colors": [textures.garment_color(rng).tolist()] * 4})
+            spec = (
+                textures.sample_spec(rng, c.texture_families, residue=seed % 4)
+                if target
+                else textures.TextureSpec(
+                    "solid", int(rng.integers(2**31 - 1)), {"colors": [textures.garment_color(rng).tolist()] * 4}
+                )
+            )
             specs[g] = spec
-            meshes.append(Mesh(v, t.faces, GARMENT_ID[g] if target else CLASS["other"], uv=t.uv,
-                               texture=self._texture(g, spec), garment_id=GARMENT_ID[g] if target else 0,
-                               gloss=0.03))
+            meshes.append(
+                Mesh(
+                    v,
+                    t.faces,
+                    GARMENT_ID[g] if target else CLASS["other"],
+                    uv=t.uv,
+                    texture=self._texture(g, spec),
+                    garment_id=GARMENT_ID[g] if target else 0,
+                    gloss=0.03,
+                )
+            )
         skin = SKIN_TONES[rng.integers(len(SKIN_TONES))] * rng.uniform(0.9, 1.1)
         hair_style = str(rng.choice(props.HAIR_STYLES))
         hair_color = np.asarray(props.HAIR_COLORS[rng.integers(len(props.HAIR_COLORS))])
@@ -252,8 +283,12 @@ class Generator:
             "mode": "product_flat" if flat else c.mode,
             "garments": {g.value: {"landmarks": landmarks[g.value], "texture": specs[g].to_json()} for g in targets},
             "other": {g.value: specs[g].to_json() for g in wear if g not in targets},
-            "camera": {"eye": camera.eye.round(4).tolist(), "target": camera.target.round(4).tolist(),
-                       "fov_deg": round(camera.fov_deg, 3), "roll_deg": round(camera.roll_deg, 3)},
+            "camera": {
+                "eye": camera.eye.round(4).tolist(),
+                "target": camera.target.round(4).tolist(),
+                "fov_deg": round(camera.fov_deg, 3),
+                "roll_deg": round(camera.roll_deg, 3),
+            },
             "pose": mode,
             "body": {k: round(v, 4) for k, v in mix.items()},
             "skin": [round(float(s), 4) for s in skin],
@@ -316,4 +351,3 @@ def _camera_effects(image: np.ndarray, rng) -> np.ndarray:
     cv2.setRNGSeed(int(rng.integers(2**31 - 1)))
     cv2.randn(noise, 0, rng.uniform(0.5, 2.5))
     return cv2.add(image.astype(np.int16), noise).clip(0, 255).astype(np.uint8)
-

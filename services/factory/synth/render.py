@@ -199,10 +199,12 @@ class Renderer:
                 data = np.hstack([m.vertices, normals, uv]).astype("f4")
                 vbo, ibo = ctx.buffer(data.tobytes()), ctx.buffer(m.faces.astype("i4").tobytes())
                 buffers += [vbo, ibo]
-                vaos.append((
-                    ctx.vertex_array(self.program, [(vbo, "3f 3f 2f", "in_pos", "in_normal", "in_uv")], ibo),
-                    ctx.vertex_array(self.shadow_program, [(vbo, "3f 12x 8x", "in_pos")], ibo),
-                ))
+                vaos.append(
+                    (
+                        ctx.vertex_array(self.program, [(vbo, "3f 3f 2f", "in_pos", "in_normal", "in_uv")], ibo),
+                        ctx.vertex_array(self.shadow_program, [(vbo, "3f 12x 8x", "in_pos")], ibo),
+                    )
+                )
             allv = np.concatenate([m.vertices for m in meshes])
             center = (allv.min(axis=0) + allv.max(axis=0)) / 2
             radius = float(np.linalg.norm(allv.max(axis=0) - allv.min(axis=0)) / 2) * 1.05

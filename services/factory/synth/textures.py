@@ -11,8 +11,18 @@ import cv2
 import numpy as np
 
 FAMILIES = (
-    "solid", "stripes", "checks", "plaid", "dots", "floral", "noise",
-    "camouflage", "gradient", "colorblock", "chest_print", "text",
+    "solid",
+    "stripes",
+    "checks",
+    "plaid",
+    "dots",
+    "floral",
+    "noise",
+    "camouflage",
+    "gradient",
+    "colorblock",
+    "chest_print",
+    "text",
 )
 WORDS = ("STUDIO", "URBAN", "BASIC", "NOVA", "WAVE", "CLUB", "SUMMER", "CITY", "ORIGINAL", "LOVE", "82", "TEAM")
 
@@ -52,8 +62,11 @@ def sample_spec(rng: np.random.Generator, families: tuple[str, ...] = FAMILIES, 
     colors = [garment_color(r).tolist() for _ in range(4)]
     p: dict = {"colors": colors}
     if family == "stripes":
-        p.update(width=float(r.uniform(0.004, 0.05)), duty=float(r.uniform(0.2, 0.6)),
-                 angle=float(r.choice([0.0, 90.0, 45.0, -45.0, r.uniform(0, 180)])))
+        p.update(
+            width=float(r.uniform(0.004, 0.05)),
+            duty=float(r.uniform(0.2, 0.6)),
+            angle=float(r.choice([0.0, 90.0, 45.0, -45.0, r.uniform(0, 180)])),
+        )
     elif family in ("checks", "plaid"):
         p.update(width=float(r.uniform(0.01, 0.06)), angle=float(r.choice([0.0, 45.0])))
     elif family == "dots":
@@ -65,8 +78,11 @@ def sample_spec(rng: np.random.Generator, families: tuple[str, ...] = FAMILIES, 
     elif family == "gradient":
         p.update(direction=str(r.choice(["vertical", "horizontal"])))
     elif family == "chest_print":
-        p.update(size=float(r.uniform(0.1, 0.25)), shape=str(r.choice(["circle", "star", "word", "stripe"])),
-                 word=str(r.choice(WORDS)))
+        p.update(
+            size=float(r.uniform(0.1, 0.25)),
+            shape=str(r.choice(["circle", "star", "word", "stripe"])),
+            word=str(r.choice(WORDS)),
+        )
     elif family == "text":
         p.update(word=str(r.choice(WORDS)), height=float(r.uniform(0.015, 0.05)))
     return TextureSpec(family, seed, p)
@@ -105,8 +121,14 @@ def _flower_tile(rng: np.random.Generator, colors: np.ndarray, count: int, size:
                 for dy in (-size, 0, size):
                     px, py = int(cx + dx + r * np.cos(a)), int(cy + dy + r * np.sin(a))
                     cv2.ellipse(tile, (px, py), (r // 2, r // 4), np.degrees(a), 0, 360, color, -1, cv2.LINE_AA)
-                    cv2.circle(tile, (int(cx + dx), int(cy + dy)), max(2, r // 4),
-                               tuple(int(c) for c in colors[3]), -1, cv2.LINE_AA)
+                    cv2.circle(
+                        tile,
+                        (int(cx + dx), int(cy + dy)),
+                        max(2, r // 4),
+                        tuple(int(c) for c in colors[3]),
+                        -1,
+                        cv2.LINE_AA,
+                    )
     return tile
 
 

@@ -23,9 +23,13 @@ MEAN = (0.5, 0.5, 0.5)
 STD = (0.25, 0.25, 0.25)
 
 
-def conv_bn(cin: int, cout: int, k: int = 3, s: int = 1, groups: int = 1, act: bool = True, dilation: int = 1) -> nn.Sequential:
-    layers = [nn.Conv2d(cin, cout, k, s, dilation * (k // 2), dilation=dilation, groups=groups, bias=False),
-              nn.BatchNorm2d(cout)]
+def conv_bn(
+    cin: int, cout: int, k: int = 3, s: int = 1, groups: int = 1, act: bool = True, dilation: int = 1
+) -> nn.Sequential:
+    layers = [
+        nn.Conv2d(cin, cout, k, s, dilation * (k // 2), dilation=dilation, groups=groups, bias=False),
+        nn.BatchNorm2d(cout),
+    ]
     if act:
         layers.append(nn.ReLU6(inplace=True))
     return nn.Sequential(*layers)

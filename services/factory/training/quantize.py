@@ -14,8 +14,12 @@ import numpy as np
 import onnx
 
 
-def quantize_onnx(src: Path, dst: Path, inputs: Iterable[dict[str, np.ndarray]],
-                  keep_float: tuple[str, ...] = ("Softmax", "ReduceMax", "Sub", "Exp", "ReduceSum", "Div")) -> None:
+def quantize_onnx(
+    src: Path,
+    dst: Path,
+    inputs: Iterable[dict[str, np.ndarray]],
+    keep_float: tuple[str, ...] = ("Softmax", "ReduceMax", "Sub", "Exp", "ReduceSum", "Div"),
+) -> None:
     """Write ``dst``, the int8 version of the float model ``src``, calibrated on ``inputs``
     (feeds of the model, e.g. ``{"input": (1, c, h, w) float32}``); nodes of the operator
     types ``keep_float`` stay float: by default those of a softmax, built-in or written out
@@ -35,5 +39,13 @@ def quantize_onnx(src: Path, dst: Path, inputs: Iterable[dict[str, np.ndarray]],
         prepared = Path(tmp) / "prepared.onnx"
         quant_pre_process(str(src), str(prepared))  # shapes inferred, graph folded: what quantize_static expects
         kept = [n.name for n in onnx.load(str(prepared)).graph.node if n.op_type in keep_float]
-        quantize_static(str(prepared), str(dst), Reader(), quant_format=QuantFormat.QDQ, per_channel=True,
-                        activation_type=QuantType.QUInt8, weight_type=QuantType.QInt8, nodes_to_exclude=kept)
+        quantize_static(
+            str(prepared),
+            str(dst),
+            Reader(),
+            quant_format=QuantFormat.QDQ,
+            per_channel=True,
+            activation_type=QuantType.QUInt8,
+            weight_type=QuantType.QInt8,
+            nodes_to_exclude=kept,
+        )

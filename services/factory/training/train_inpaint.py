@@ -31,11 +31,11 @@ import torch
 from torch.nn import functional as F
 
 from api_schemas.garments import GarmentType
-from services.factory.synth.dataset import DatasetSplit
 from services.factory.evaluation.image_metrics import psnr
+from services.factory.synth.dataset import DatasetSplit
+from services.factory.training.checkpoints import load_checkpoint, log_entry, save_checkpoint
 from services.factory.training.inpaint_net import InpaintNet, blend
 from services.factory.training.quantize import quantize_onnx
-from services.factory.training.checkpoints import load_checkpoint, log_entry, save_checkpoint
 from services.pipeline.candidates import COPIES, network_input
 from services.pipeline.inpaint import fill_from_nearest, inpaint_classical
 from services.pipeline.views import canonical_views
@@ -54,15 +54,18 @@ def hole_bank(split: DatasetSplit, count: int) -> dict[GarmentType, np.ndarray]:
         for g in sample["landmarks"]:
             g = GarmentType(g)
             views = canonical_views(g, MASK_ATLAS)
-            seen = cv2.morphologyEx(split.visibility(sample, g, MASK_ATLAS).astype(np.uint8), cv2.MORPH_CLOSE,
-                                    np.ones((3, 3), np.uint8)).astype(bool)
+            seen = cv2.morphologyEx(
+                split.visibility(sample, g, MASK_ATLAS).astype(np.uint8), cv2.MORPH_CLOSE, np.ones((3, 3), np.uint8)
+            ).astype(bool)
             holes = views.seen["front"] & (views.panel >= 0) & ~seen
             if 0.02 < holes.sum() / max((views.seen["front"] & (views.panel >= 0)).sum(), 1) < 0.6:
                 bank[g].append(holes)
     return {g: np.array(v) for g, v in bank.items() if v}
 
 
-def prepare(atlas: np.ndarray, holes: np.ndarray, panel: np.ndarray, p: int, window: tuple[int, int, int]) -> np.ndarray:
+def prepare(
+    atlas: np.ndarray, holes: np.ndarray, panel: np.ndarray, p: int, window: tuple[int, int, int]
+) -> np.ndarray:
     """The network input ``(5n + 1, side, side) float32`` of the square ``window`` (y, x,
     side) of panel ``p``, cut from the input of the box around the whole panel and the
     window, as the pipeline builds it: everything outside the panel and the holes filled from
@@ -85,7 +88,9 @@ class Crops(torch.utils.data.Dataset):
 
     def __init__(self, split: DatasetSplit, bank: dict[GarmentType, np.ndarray], seed: int, epoch_size: int) -> None:
         self.split, self.bank, self.seed, self.epoch_size, self.epoch = split, bank, seed, epoch_size, 0
-        self.items = [(i, GarmentType(g)) for i, r in enumerate(split.records) for g in r.garments if GarmentType(g) in bank]
+        self.items = [
+            (i, GarmentType(g)) for i, r in enumerate(split.records) for g in r.garments if GarmentType(g) in bank
+        ]
 
     def __len__(self) -> int:
         return self.epoch_size
@@ -117,9 +122,11 @@ class Crops(torch.utils.data.Dataset):
             inputs.append(prepare(truth, holes, panel, p, (y, x, CROP)))
             targets.append(truth[y : y + CROP, x : x + CROP].astype(np.float32) / 255.0)
             weights.append((pc == p).astype(np.float32))
-        return (torch.from_numpy(np.stack(inputs)),
-                torch.from_numpy(np.stack(targets).transpose(0, 3, 1, 2)),
-                torch.from_numpy(np.stack(weights)[:, None]))
+        return (
+            torch.from_numpy(np.stack(inputs)),
+            torch.from_numpy(np.stack(targets).transpose(0, 3, 1, 2)),
+            torch.from_numpy(np.stack(weights)[:, None]),
+        )
 
 
 def collate(batch):
@@ -153,13 +160,16 @@ def as_uint8(x: torch.Tensor) -> np.ndarray:
     return (x.clamp(0, 1) * 255).round().to(torch.uint8).numpy()
 
 
-def cache_crops(data: Path, split: str, bank_path: Path, seed: int, count: int, work: Path, workers: int
-                ) -> dict[str, torch.Tensor]:
+def cache_crops(
+    data: Path, split: str, bank_path: Path, seed: int, count: int, work: Path, workers: int
+) -> dict[str, torch.Tensor]:
     """``count`` training crops (rounded up to whole chunks) with holes from the bank at
     ``bank_path``, made once by ``workers`` processes into ``work/crops-*.npz`` and loaded as
     uint8 tensors."""
-    chunks = [(str(data), split, bank_path, seed, c, work / f"crops-v{CROP_FORMAT}-{seed}-{c:04d}.npz")
-              for c in range(-(-count // (CHUNK * CROPS_PER_ATLAS)))]
+    chunks = [
+        (str(data), split, bank_path, seed, c, work / f"crops-v{CROP_FORMAT}-{seed}-{c:04d}.npz")
+        for c in range(-(-count // (CHUNK * CROPS_PER_ATLAS)))
+    ]
     todo = [c for c in chunks if not c[-1].exists()]
     if todo:
         t0 = time.perf_counter()
@@ -190,7 +200,9 @@ def batch_of(cache: dict[str, torch.Tensor], index: np.ndarray, flips: np.ndarra
     return tuple(out)
 
 
-def selection_loss(weights: torch.Tensor, inputs: torch.Tensor, target: torch.Tensor, hole: torch.Tensor) -> torch.Tensor:
+def selection_loss(
+    weights: torch.Tensor, inputs: torch.Tensor, target: torch.Tensor, hole: torch.Tensor
+) -> torch.Tensor:
     """Cross-entropy of the candidate ``weights (b, n, h, w)`` against which candidate is
     nearest the truth at each hole texel, weighted by what choosing matters there (the mean
     squared error of the candidates less the least; texels where they agree do not count)
@@ -241,8 +253,10 @@ def validate(model: InpaintNet, batches: list) -> dict:
             for method in ("ns", "offset"):
                 scores[method].append(psnr(inpaint_classical(crop, hole, panel, method), _image(target[b]), hole))
     model.train()
-    return {"val_hole_psnr": float(np.nanmean(scores["choice"])),
-            **{f"val_hole_psnr_{m}": float(np.nanmean(v)) for m, v in scores.items() if m != "choice"}}
+    return {
+        "val_hole_psnr": float(np.nanmean(scores["choice"])),
+        **{f"val_hole_psnr_{m}": float(np.nanmean(v)) for m, v in scores.items() if m != "choice"},
+    }
 
 
 def export_onnx(model: InpaintNet, path: Path) -> float:
@@ -254,8 +268,16 @@ def export_onnx(model: InpaintNet, path: Path) -> float:
     x = torch.rand(1, model.e0.conv.in_channels, 96, 136)
     x[:, -1] = (x[:, -1] > 0.7).float()
     axes = {2: "height", 3: "width"}
-    torch.onnx.export(model, (x,), str(path), input_names=["input"], output_names=["weights"],
-                      opset_version=17, dynamic_axes={"input": axes, "weights": axes}, dynamo=False)
+    torch.onnx.export(
+        model,
+        (x,),
+        str(path),
+        input_names=["input"],
+        output_names=["weights"],
+        opset_version=17,
+        dynamic_axes={"input": axes, "weights": axes},
+        dynamo=False,
+    )
     session = ort.InferenceSession(str(path), providers=["CPUExecutionProvider"])
     with torch.no_grad():
         ref = model(x).numpy()
@@ -318,8 +340,9 @@ def main() -> None:
         t0, total, n = time.perf_counter(), 0.0, 0
         for _ in range(min(args.round, args.steps - step)):
             rng = np.random.default_rng([0, step])  # the batch of a step does not depend on resuming
-            inputs, target, weight = batch_of(cache, rng.choice(count, args.batch, replace=False),
-                                              rng.integers(0, 8, args.batch))
+            inputs, target, weight = batch_of(
+                cache, rng.choice(count, args.batch, replace=False), rng.integers(0, 8, args.batch)
+            )
             loss = selection_loss(model(inputs), inputs, target, inputs[:, -1:] * weight)
             opt.zero_grad()
             loss.backward()
@@ -327,17 +350,23 @@ def main() -> None:
             sched.step()
             step += 1
             total, n = total + loss.item(), n + 1
-        entry = {"step": step, "loss": total / max(n, 1), **validate(model, val_batches),
-                 "seconds": round(time.perf_counter() - t0, 1)}
+        entry = {
+            "step": step,
+            "loss": total / max(n, 1),
+            **validate(model, val_batches),
+            "seconds": round(time.perf_counter() - t0, 1),
+        }
         log_entry(log, entry)
         save_checkpoint(ckpt, model, opt, sched, step=step)
     float_path = work / "inpaint-float.onnx"
     diff = export_onnx(model, float_path)
     calibration = [{"input": np.ascontiguousarray(x[None].numpy())} for inputs, _, _ in val_batches for x in inputs]
     quantize_onnx(float_path, Path(args.out), calibration)
-    print(f"exported {args.out} (int8; float in {float_path}, ONNX vs torch max difference {diff:.2e}); "
-          f"hole PSNR of the validation crops, float {quantized_psnr(float_path, val_batches):.2f} dB, "
-          f"int8 {quantized_psnr(Path(args.out), val_batches):.2f} dB")
+    print(
+        f"exported {args.out} (int8; float in {float_path}, ONNX vs torch max difference {diff:.2e}); "
+        f"hole PSNR of the validation crops, float {quantized_psnr(float_path, val_batches):.2f} dB, "
+        f"int8 {quantized_psnr(Path(args.out), val_batches):.2f} dB"
+    )
 
 
 if __name__ == "__main__":

@@ -16,8 +16,8 @@ from torch.nn import functional as F
 
 from api_schemas.garments import GarmentType, flip_permutation
 from services.factory.synth.dataset import DatasetSplit
-from services.factory.training.landmark_net import INPUT_HW, LANDMARKS, STRIDE, LandmarkNet
 from services.factory.training.checkpoints import load_checkpoint, log_entry, save_checkpoint
+from services.factory.training.landmark_net import INPUT_HW, LANDMARKS, STRIDE, LandmarkNet
 from services.pipeline.landmarks import CHANNELS, SOFT_ARGMAX_BETA
 
 SIGMA = 1.5  # heatmap Gaussian, in heatmap cells
@@ -50,7 +50,9 @@ def augment(image, seg, points, rng):
     center = np.array([w / 2, h / 2]) + rng.uniform(-0.08, 0.08, 2) * [w, h]
     m = cv2.getRotationMatrix2D(tuple(center), angle, scale)
     m[:, 2] += np.array([W / 2, H / 2]) - center
-    image = cv2.warpAffine(image, m, (W, H), flags=cv2.INTER_LINEAR, borderValue=tuple(int(v) for v in rng.integers(0, 256, 3)))
+    image = cv2.warpAffine(
+        image, m, (W, H), flags=cv2.INTER_LINEAR, borderValue=tuple(int(v) for v in rng.integers(0, 256, 3))
+    )
     seg = cv2.warpAffine(seg, m, (W, H), flags=cv2.INTER_NEAREST, borderValue=0)
     pts = points.copy()
     pts[:, :2] = points[:, :2] @ m[:, :2].T + m[:, 2]
@@ -177,8 +179,15 @@ def export_onnx(model: LandmarkNet, path: Path) -> float:
 
     model.eval().to(memory_format=torch.contiguous_format)
     x = torch.rand(1, 3, *INPUT_HW)
-    torch.onnx.export(model, (x,), str(path), input_names=["image"], output_names=["heatmaps", "parse"],
-                      opset_version=17, dynamo=False)
+    torch.onnx.export(
+        model,
+        (x,),
+        str(path),
+        input_names=["image"],
+        output_names=["heatmaps", "parse"],
+        opset_version=17,
+        dynamo=False,
+    )
     session = ort.InferenceSession(str(path), providers=["CPUExecutionProvider"])
     with torch.no_grad():
         ref = [t.numpy() for t in model(x)]
@@ -195,8 +204,12 @@ def main() -> None:
     parser.add_argument("--epochs", type=int, default=12)
     parser.add_argument("--batch", type=int, default=16)
     parser.add_argument("--lr", type=float, default=2e-3)
-    parser.add_argument("--restart-epochs", type=int, default=0,
-                        help="epochs after the one-cycle schedule, on a cosine from --restart-lr down to zero")
+    parser.add_argument(
+        "--restart-epochs",
+        type=int,
+        default=0,
+        help="epochs after the one-cycle schedule, on a cosine from --restart-lr down to zero",
+    )
     parser.add_argument("--restart-lr", type=float, default=5e-4)
     parser.add_argument("--width", type=int, default=16)
     parser.add_argument("--threads", type=int, default=2)
@@ -207,9 +220,15 @@ def main() -> None:
     work.mkdir(parents=True, exist_ok=True)
     train = Samples([DatasetSplit(Path(d), "train") for d in args.data], train=True)
     val = Samples([DatasetSplit(Path(args.val), "val")], train=False)
-    loader = torch.utils.data.DataLoader(train, batch_size=args.batch, shuffle=True, num_workers=1,
-                                         generator=torch.Generator().manual_seed(0), drop_last=True,
-                                         persistent_workers=False)
+    loader = torch.utils.data.DataLoader(
+        train,
+        batch_size=args.batch,
+        shuffle=True,
+        num_workers=1,
+        generator=torch.Generator().manual_seed(0),
+        drop_last=True,
+        persistent_workers=False,
+    )
     val_loader = torch.utils.data.DataLoader(val, batch_size=32, num_workers=1)
     # channels-last convolutions: 0.72 s a training step of 16 here, against 0.93 s.
     model = LandmarkNet(args.width).to(memory_format=torch.channels_last)
@@ -241,8 +260,16 @@ def main() -> None:
             sums += (loss.item(), hm, ce, coord)
             n += 1
         metrics = validate(model, val_loader)
-        entry = {"epoch": epoch, "loss": sums[0] / n, "heatmap": sums[1] / n, "parse": sums[2] / n, "coord": sums[3] / n,
-                 "val_ne": metrics["ne"], "val_miou": metrics["miou"], "seconds": round(time.perf_counter() - t0, 1)}
+        entry = {
+            "epoch": epoch,
+            "loss": sums[0] / n,
+            "heatmap": sums[1] / n,
+            "parse": sums[2] / n,
+            "coord": sums[3] / n,
+            "val_ne": metrics["ne"],
+            "val_miou": metrics["miou"],
+            "seconds": round(time.perf_counter() - t0, 1),
+        }
         log_entry(log, entry)
         save_checkpoint(ckpt, model, opt, sched, epoch=epoch)
     diff = export_onnx(model, Path(args.out))

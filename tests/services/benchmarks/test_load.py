@@ -14,8 +14,16 @@ def test_percentiles_are_nearest_rank():
 
 
 def test_keep_alive_load_counts_only_the_measured_window(gateway):
-    result = run_load("127.0.0.1", gateway.port, "/v1/jobs?limit=1", {"Authorization": f"Bearer {KEYS['acme']}"},
-                      connections=3, warmup_s=0.3, duration_s=0.7, probe=lambda: cpu_seconds(gateway.pid))
+    result = run_load(
+        "127.0.0.1",
+        gateway.port,
+        "/v1/jobs?limit=1",
+        {"Authorization": f"Bearer {KEYS['acme']}"},
+        connections=3,
+        warmup_s=0.3,
+        duration_s=0.7,
+        probe=lambda: cpu_seconds(gateway.pid),
+    )
     assert set(result.statuses) == {200} and sum(result.statuses.values()) == len(result.latencies) > 10
     assert 0 < result.percentile_ms(50) <= result.percentile_ms(99) < 1000
     # The gateway worked during the window; this process's CPU is counted over the window only.
@@ -23,6 +31,13 @@ def test_keep_alive_load_counts_only_the_measured_window(gateway):
 
 
 def test_answers_other_than_200_are_counted(gateway):
-    result = run_load("127.0.0.1", gateway.port, "/v1/jobs/01ARZ3NDEKTSV4RRFFQ69G5FAV",
-                      {"Authorization": f"Bearer {KEYS['acme']}"}, connections=1, warmup_s=0.0, duration_s=0.3)
+    result = run_load(
+        "127.0.0.1",
+        gateway.port,
+        "/v1/jobs/01ARZ3NDEKTSV4RRFFQ69G5FAV",
+        {"Authorization": f"Bearer {KEYS['acme']}"},
+        connections=1,
+        warmup_s=0.0,
+        duration_s=0.3,
+    )
     assert set(result.statuses) == {404} and result.statuses[404] == len(result.latencies) > 0

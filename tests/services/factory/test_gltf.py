@@ -30,7 +30,9 @@ def test_skinned_textured_glb_round_trips(tmp_path):
     vertices = np.array([[0.0, 0.0, 0.0], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [1.0, 1.0, 0.0]])
     faces = np.array([[0, 1, 2], [1, 3, 2]])
     part = MeshPart(
-        "quad", vertices, faces,
+        "quad",
+        vertices,
+        faces,
         uv=np.array([[0.0, 1.0], [1.0, 1.0], [0.0, 0.0], [1.0, 0.0]]),
         texture=np.full((8, 8, 3), 200, np.uint8),
         joints=np.array([[0, 0, 0, 0], [0, 0, 0, 0], [1, 0, 0, 0], [1, 0, 0, 0]]),

@@ -19,8 +19,12 @@ def test_pages_and_their_scripts_are_served(gateway):
             policy = page.headers["content-security-policy"]
             assert "default-src 'self'" in policy and "frame-ancestors 'none'" in policy
             assert 'id="login"' in page.text
-        for path in ("/admin/static/jobs.js", "/admin/static/job.js", "/admin/static/api.js",
-                     "/admin/vendor/model-viewer.min.js"):
+        for path in (
+            "/admin/static/jobs.js",
+            "/admin/static/job.js",
+            "/admin/static/api.js",
+            "/admin/vendor/model-viewer.min.js",
+        ):
             script = client.get(path)
             assert script.status_code == 200 and "javascript" in script.headers["content-type"], path
         assert client.get("/admin/static/dashboard.css").headers["content-type"].startswith("text/css")
@@ -53,8 +57,15 @@ def test_the_registry_lists_recent_heartbeats_only(settings):
     now = datetime.now(UTC)
 
     def status(name: str, seen_at: datetime) -> WorkerStatus:
-        return WorkerStatus(name=name, pid=1, queues=["digitize"], concurrency=2, started_at=now, seen_at=seen_at,
-                            active=[ActiveTask(task="digitize.run", job_id="01JF2W3K5V6Q9R8T7Y6X5W4V3U")])
+        return WorkerStatus(
+            name=name,
+            pid=1,
+            queues=["digitize"],
+            concurrency=2,
+            started_at=now,
+            seen_at=seen_at,
+            active=[ActiveTask(task="digitize.run", job_id="01JF2W3K5V6Q9R8T7Y6X5W4V3U")],
+        )
 
     registry.beat(status("celery@b", now))
     registry.beat(status("celery@a", now))

@@ -41,7 +41,9 @@ def test_pipeline_limits_match():
 def test_env_keys():
     digest = hash_key("s3cret")
     assert parse_env_keys(f"acme:{digest}, ops:{'0' * 64}:admin") == {
-        digest: Principal("acme"), "0" * 64: Principal("ops", admin=True)}
+        digest: Principal("acme"),
+        "0" * 64: Principal("ops", admin=True),
+    }
     for bad in ("acme", f"acme:{digest}:root", "acme:notahash", f"Bad Tenant:{digest}"):
         with pytest.raises(ValueError):
             parse_env_keys(bad)
@@ -51,8 +53,14 @@ def test_key_command_line(settings):
     env = service_env(settings.redis_url, settings.storage_dir)
 
     def cli(*args: str) -> subprocess.CompletedProcess:
-        return subprocess.run([sys.executable, "-m", "services.gateway.apikeys", *args], env=env, cwd=ROOT,
-                              capture_output=True, text=True, timeout=60)
+        return subprocess.run(
+            [sys.executable, "-m", "services.gateway.apikeys", *args],
+            env=env,
+            cwd=ROOT,
+            capture_output=True,
+            text=True,
+            timeout=60,
+        )
 
     token = cli("add", "--tenant", "cli-tenant").stdout.strip()
     assert token.startswith("gd_")

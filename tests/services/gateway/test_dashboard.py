@@ -11,25 +11,31 @@ from pathlib import Path
 
 import pytest
 
-from tests.support.receiver import Receiver
 from tests.support.processes import KEYS, ROOT, Gateway, Valkey, Worker, service_env, wait_for_status
+from tests.support.receiver import Receiver
 
 CHROMIUM = Path("/usr/bin/chromium")
 MODEL = Path(os.environ.get("GD_LANDMARK_MODEL") or ROOT / "models" / "landmarks.onnx")
 SCREENSHOT = os.environ.get("DASHBOARD_SCREENSHOT")
 PHOTO = ROOT / "services" / "demo" / "photo.jpg"
 END = {"succeeded", "failed", "canceled"}
-pytestmark = pytest.mark.skipif(not CHROMIUM.exists(),
-                                reason="Debian's chromium is not installed (make setup installs it)")
+pytestmark = pytest.mark.skipif(
+    not CHROMIUM.exists(), reason="Debian's chromium is not installed (make setup installs it)"
+)
 sync_api = pytest.importorskip("playwright.sync_api")
 
 
 @pytest.fixture(scope="module")
 def env(tmp_path_factory):
     valkey = Valkey(tmp_path_factory.mktemp("valkey-dashboard")).start()
-    yield service_env(valkey.url(), tmp_path_factory.mktemp("artifacts"), GD_LANDMARK_MODEL=str(MODEL),
-                      GD_WEBHOOK_ALLOW_NETWORKS="127.0.0.0/8", GD_WEBHOOK_RETRY_BASE_S="0.5",
-                      GD_WEBHOOK_SCAN_INTERVAL_S="0.5")
+    yield service_env(
+        valkey.url(),
+        tmp_path_factory.mktemp("artifacts"),
+        GD_LANDMARK_MODEL=str(MODEL),
+        GD_WEBHOOK_ALLOW_NETWORKS="127.0.0.0/8",
+        GD_WEBHOOK_RETRY_BASE_S="0.5",
+        GD_WEBHOOK_SCAN_INTERVAL_S="0.5",
+    )
     valkey.stop()
 
 
@@ -60,9 +66,11 @@ def webhook_endpoint():
 def job(gateway, webhook_endpoint) -> dict:
     """The demo photo, submitted by tenant acme before any worker runs."""
     with gateway.client("acme") as client:
-        response = client.post("/v1/jobs", files={"image": ("photo.jpg", PHOTO.read_bytes(), "image/jpeg")},
-                               data={"garment": "auto", "webhook_url": webhook_endpoint.url(),
-                                     "metadata": '{"sku": "TS-1042"}'})
+        response = client.post(
+            "/v1/jobs",
+            files={"image": ("photo.jpg", PHOTO.read_bytes(), "image/jpeg")},
+            data={"garment": "auto", "webhook_url": webhook_endpoint.url(), "metadata": '{"sku": "TS-1042"}'},
+        )
     assert response.status_code == 202, response.text
     return response.json()
 
@@ -71,8 +79,9 @@ def job(gateway, webhook_endpoint) -> dict:
 def browser():
     with sync_api.sync_playwright() as playwright:
         # SwiftShader: WebGL without a GPU, for model-viewer.
-        chromium = playwright.chromium.launch(executable_path=str(CHROMIUM),
-                                              args=["--use-angle=swiftshader", "--enable-unsafe-swiftshader"])
+        chromium = playwright.chromium.launch(
+            executable_path=str(CHROMIUM), args=["--use-angle=swiftshader", "--enable-unsafe-swiftshader"]
+        )
         yield chromium
         chromium.close()
 

@@ -15,8 +15,7 @@ JPEG = encode("JPEG")
 
 
 def submit(client, garment: str = "tshirt", **headers):
-    response = client.post("/v1/jobs", files={"image": ("a.jpg", JPEG)}, data={"garment": garment},
-                           headers=headers)
+    response = client.post("/v1/jobs", files={"image": ("a.jpg", JPEG)}, data={"garment": garment}, headers=headers)
     assert response.status_code in (202, 200), response.text
     return response
 
@@ -83,8 +82,9 @@ def test_idempotency_key(gateway):
         assert again.json()["id"] == first.json()["id"]
         assert again.headers["idempotent-replayed"] == "true"
         assert again.headers["location"] == first.headers["location"]
-        other = acme.post("/v1/jobs", files={"image": ("a.jpg", JPEG)}, data={"garment": "trousers"},
-                          headers={"Idempotency-Key": key})
+        other = acme.post(
+            "/v1/jobs", files={"image": ("a.jpg", JPEG)}, data={"garment": "trousers"}, headers={"Idempotency-Key": key}
+        )
         assert other.status_code == 422 and other.headers["content-type"] == PROBLEM
         assert other.json()["type"].endswith(":idempotency-key-reused")
         # Keys belong to their tenant: the same key elsewhere is a new job.
@@ -166,8 +166,17 @@ def test_health_and_openapi(gateway):
         assert client.get("/readyz").json() == {"status": "ready"}
         schema = client.get("/openapi.json").json()
     operations = {op["operationId"]: op for path in schema["paths"].values() for op in path.values()}
-    assert set(operations) == {"createJob", "listJobs", "getJob", "cancelJob", "getArtifact", "healthz", "readyz",
-                               "metrics", "adminOverview"}
+    assert set(operations) == {
+        "createJob",
+        "listJobs",
+        "getJob",
+        "cancelJob",
+        "getArtifact",
+        "healthz",
+        "readyz",
+        "metrics",
+        "adminOverview",
+    }
     for op in operations.values():
         for code, response in op["responses"].items():
             if code[0] in "45":

@@ -36,7 +36,10 @@ def test_jobs_and_queue_depth(new_tenant, gateway):
         response = client.post("/v1/jobs", files={"image": ("a.jpg", encode("JPEG"))}, data={"garment": "tshirt"})
     assert response.status_code == 202
     after = scrape(gateway)
-    queued, depth = ("gd_jobs", frozenset({("status", "queued")})), ("gd_queue_depth", frozenset({("queue", "digitize")}))
+    queued, depth = (
+        ("gd_jobs", frozenset({("status", "queued")})),
+        ("gd_queue_depth", frozenset({("queue", "digitize")})),
+    )
     # No worker runs in the gateway tests: the job stays queued and its task waits.
     assert after[queued] == before[queued] + 1
     assert after[depth] == before[depth] + 1

@@ -29,8 +29,16 @@ from schemathesis.specs.openapi.checks import (
 from tests.support.images import encode
 from tests.support.processes import KEYS
 
-CHECKS = [not_a_server_error, status_code_conformance, content_type_conformance, response_headers_conformance,
-          response_schema_conformance, negative_data_rejection, ignored_auth, unsupported_method]
+CHECKS = [
+    not_a_server_error,
+    status_code_conformance,
+    content_type_conformance,
+    response_headers_conformance,
+    response_schema_conformance,
+    negative_data_rejection,
+    ignored_auth,
+    unsupported_method,
+]
 # Per operation and mode: about 20 s for the module on two busy cores (150 found nothing more).
 MAX_EXAMPLES = 25
 AUTH = {"Authorization": f"Bearer {KEYS['acme']}"}
@@ -58,7 +66,8 @@ def job_id(gateway) -> str:
 def has_inputs(operation: schemathesis.APIOperation) -> bool:
     """Whether there is anything to make invalid (the probes take no parameters)."""
     return any(len(part) for part in (operation.path_parameters, operation.query, operation.headers)) or bool(
-        list(operation.body))
+        list(operation.body)
+    )
 
 
 def conforms(operation: schemathesis.APIOperation, mode: GenerationMode, **fixed: dict[str, str]) -> Counter[int]:
@@ -68,9 +77,14 @@ def conforms(operation: schemathesis.APIOperation, mode: GenerationMode, **fixed
     statuses: Counter[int] = Counter()
 
     @hypothesis.given(case=operation.as_strategy(generation_mode=mode, **fixed))
-    @hypothesis.settings(max_examples=MAX_EXAMPLES, deadline=None, database=None, derandomize=True,
-                         phases=[hypothesis.Phase.explicit, hypothesis.Phase.generate, hypothesis.Phase.shrink],
-                         suppress_health_check=list(hypothesis.HealthCheck))
+    @hypothesis.settings(
+        max_examples=MAX_EXAMPLES,
+        deadline=None,
+        database=None,
+        derandomize=True,
+        phases=[hypothesis.Phase.explicit, hypothesis.Phase.generate, hypothesis.Phase.shrink],
+        suppress_health_check=list(hypothesis.HealthCheck),
+    )
     def check(case: schemathesis.Case) -> None:
         response = case.call(headers=AUTH, timeout=10)
         statuses[response.status_code] += 1
@@ -83,8 +97,13 @@ def conforms(operation: schemathesis.APIOperation, mode: GenerationMode, **fixed
 @pytest.mark.parametrize("mode", [GenerationMode.POSITIVE, GenerationMode.NEGATIVE])
 def test_generated_requests_get_answers_the_schema_lists(api_schema, mode, subtests):
     operations = [result.ok() for result in api_schema.get_all_operations()]
-    assert {op.label for op in operations} >= {"POST /v1/jobs", "GET /v1/jobs", "GET /v1/jobs/{job_id}",
-                                               "GET /readyz", "GET /v1/admin/overview"}
+    assert {op.label for op in operations} >= {
+        "POST /v1/jobs",
+        "GET /v1/jobs",
+        "GET /v1/jobs/{job_id}",
+        "GET /readyz",
+        "GET /v1/admin/overview",
+    }
     answered = {}
     for operation in operations:
         if mode is GenerationMode.NEGATIVE and not has_inputs(operation):
@@ -105,7 +124,6 @@ def test_requests_on_an_existing_job_get_answers_the_schema_lists(api_schema, jo
     answered = {}
     for operation in on_a_job:
         with subtests.test(operation=operation.label):
-            answered[operation.label] = conforms(operation, GenerationMode.POSITIVE,
-                                                 path_parameters={"job_id": job_id})
+            answered[operation.label] = conforms(operation, GenerationMode.POSITIVE, path_parameters={"job_id": job_id})
     assert set(answered["GET /v1/jobs/{job_id}"]) == {200}  # nothing left to generate: one request
     assert answered["POST /v1/jobs/{job_id}/cancel"][200] > 0  # canceled, then canceled again

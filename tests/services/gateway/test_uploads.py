@@ -30,15 +30,21 @@ def assert_problem(response, status: int, kind: str, *fragments: str) -> dict:
 
 BAD_IMAGES = {
     "empty file": (b"", 422, "empty-image", ["image is empty"]),
-    "text named .jpg": (b"this is not a photo\n" * 10, 415, "unsupported-image-format",
-                        ["not a JPEG, PNG or WebP image by its content", "74 68 69 73"]),
-    "truncated JPEG": (encode("JPEG", (640, 480))[:3000], 422, "truncated-image",
-                       ["640x480 JPEG", "truncated"]),
+    "text named .jpg": (
+        b"this is not a photo\n" * 10,
+        415,
+        "unsupported-image-format",
+        ["not a JPEG, PNG or WebP image by its content", "74 68 69 73"],
+    ),
+    "truncated JPEG": (encode("JPEG", (640, 480))[:3000], 422, "truncated-image", ["640x480 JPEG", "truncated"]),
     "1x1 PNG": (encode("PNG", (1, 1)), 422, "image-too-small", ["1x1", "at least 64 pixels"]),
-    "30000x30000 PNG header": (png_header_only(30000, 30000), 413, "too-many-pixels",
-                               ["30000x30000 = 900000000 pixels", "limit is 40000000"]),
-    "JPEG magic, garbage after": (b"\xff\xd8\xff" + os.urandom(2000), 422, "unreadable-image",
-                                  ["starts like a JPEG"]),
+    "30000x30000 PNG header": (
+        png_header_only(30000, 30000),
+        413,
+        "too-many-pixels",
+        ["30000x30000 = 900000000 pixels", "limit is 40000000"],
+    ),
+    "JPEG magic, garbage after": (b"\xff\xd8\xff" + os.urandom(2000), 422, "unreadable-image", ["starts like a JPEG"]),
 }
 
 
@@ -51,8 +57,7 @@ def test_bad_image(gateway, name):
 
 def test_bad_back_image_is_named(gateway):
     with gateway.client() as client:
-        response = client.post("/v1/jobs", files={"image": ("a.jpg", encode("JPEG")),
-                                                  "back_image": ("b.jpg", b"")})
+        response = client.post("/v1/jobs", files={"image": ("a.jpg", encode("JPEG")), "back_image": ("b.jpg", b"")})
     assert_problem(response, 422, "empty-image", "back_image is empty")
 
 
@@ -66,11 +71,12 @@ def test_body_over_the_limit_streams_to_a_413(gateway):
         def chunked():
             yield b'--b0undary\r\nContent-Disposition: form-data; name="image"; filename="a.jpg"\r\n\r\n'
             for start in range(0, len(blob), 1 << 20):
-                yield blob[start:start + (1 << 20)]
+                yield blob[start : start + (1 << 20)]
             yield b"\r\n--b0undary--\r\n"
 
-        response = client.post("/v1/jobs", content=chunked(),
-                               headers={"Content-Type": "multipart/form-data; boundary=b0undary"})
+        response = client.post(
+            "/v1/jobs", content=chunked(), headers={"Content-Type": "multipart/form-data; boundary=b0undary"}
+        )
         assert_problem(response, 413, "body-too-large", "more than 20971520 bytes")
         assert client.get("/healthz").status_code == 200
 
@@ -80,26 +86,42 @@ def test_form_fields(gateway):
     with gateway.client() as client:
         body = assert_problem(post(client, jpeg, garment="dress"), 422, "validation-error", "garment")
         assert body["errors"] == [{"loc": ["garment"], "msg": "Input should be 'tshirt', 'trousers' or 'auto'"}]
-        body = assert_problem(post(client, jpeg, metadata="{sku: 1"), 422, "validation-error",
-                              "metadata: not valid JSON")
+        body = assert_problem(
+            post(client, jpeg, metadata="{sku: 1"), 422, "validation-error", "metadata: not valid JSON"
+        )
         assert body["errors"][0]["loc"] == ["metadata"]
-        assert_problem(post(client, jpeg, metadata="[1, 2]"), 422, "validation-error",
-                       "metadata: must be a JSON object, not list")
-        assert_problem(post(client, jpeg, metadata='{"k": "' + "x" * 17000 + '"}'), 422, "validation-error",
-                       "at most 16384 are allowed")
-        assert_problem(post(client, jpeg, webhook_url="ftp://example.com/hook"), 422, "validation-error",
-                       "webhook_url")
-        body = assert_problem(post(client, jpeg, webhook_url="http://127.0.0.1:9/hook"), 422,
-                              "webhook-url-not-allowed", "127.0.0.1, which is not a public address")
+        assert_problem(
+            post(client, jpeg, metadata="[1, 2]"), 422, "validation-error", "metadata: must be a JSON object, not list"
+        )
+        assert_problem(
+            post(client, jpeg, metadata='{"k": "' + "x" * 17000 + '"}'),
+            422,
+            "validation-error",
+            "at most 16384 are allowed",
+        )
+        assert_problem(post(client, jpeg, webhook_url="ftp://example.com/hook"), 422, "validation-error", "webhook_url")
+        body = assert_problem(
+            post(client, jpeg, webhook_url="http://127.0.0.1:9/hook"),
+            422,
+            "webhook-url-not-allowed",
+            "127.0.0.1, which is not a public address",
+        )
         assert body["errors"][0]["loc"] == ["webhook_url"]
         assert_problem(post(client, jpeg, webhook_url="https://169.254.169.254/x"), 422, "webhook-url-not-allowed")
         assert_problem(post(client, None), 422, "validation-error", "image: Field required")
 
 
-@pytest.mark.parametrize("fmt,mode,filename", [
-    ("JPEG", "RGB", "photo.jpg"), ("JPEG", "L", "gray.jpg"), ("PNG", "RGBA", "cutout.png"),
-    ("PNG", "I;16", "deep.png"), ("WEBP", "RGB", "photo.webp"), ("PNG", "RGB", "named-wrongly.jpg"),
-])
+@pytest.mark.parametrize(
+    "fmt,mode,filename",
+    [
+        ("JPEG", "RGB", "photo.jpg"),
+        ("JPEG", "L", "gray.jpg"),
+        ("PNG", "RGBA", "cutout.png"),
+        ("PNG", "I;16", "deep.png"),
+        ("WEBP", "RGB", "photo.webp"),
+        ("PNG", "RGB", "named-wrongly.jpg"),
+    ],
+)
 def test_accepted_formats(gateway, fmt, mode, filename):
     data = encode(fmt, mode=mode)
     with gateway.client() as client:
@@ -108,8 +130,14 @@ def test_accepted_formats(gateway, fmt, mode, filename):
         job = response.json()
         assert job["status"] == "queued" and job["garment"] == "trousers" and job["metadata"] == {"sku": "T-1"}
         content_type = {"JPEG": "image/jpeg", "PNG": "image/png", "WEBP": "image/webp"}[fmt]
-        assert job["artifacts"] == [{"name": "input_image", "content_type": content_type, "size": len(data),
-                                     "href": f"/v1/jobs/{job['id']}/artifacts/input_image"}]
+        assert job["artifacts"] == [
+            {
+                "name": "input_image",
+                "content_type": content_type,
+                "size": len(data),
+                "href": f"/v1/jobs/{job['id']}/artifacts/input_image",
+            }
+        ]
         stored = client.get(job["artifacts"][0]["href"])
         assert stored.status_code == 200
         assert stored.headers["content-type"] == content_type and stored.content == data

@@ -16,8 +16,15 @@ def test_digitize_a_photo(photos, tmp_path):
     cv2.imwrite(str(photo), photos[0]["image"][..., ::-1])
     out = tmp_path / "out"
     assert main([str(photo), "--garment", "auto", "--out", str(out), "--atlas-size", "512", "--threads", "1"]) == 0
-    for name in ("atlas.png", "garment.glb", "outfit.glb", "landmarks.json", "segmentation.png", "overlay.png",
-                 "result.json"):
+    for name in (
+        "atlas.png",
+        "garment.glb",
+        "outfit.glb",
+        "landmarks.json",
+        "segmentation.png",
+        "overlay.png",
+        "result.json",
+    ):
         assert (out / name).exists(), name
     assert all(r["numErrors"] == 0 for r in validate(out / "garment.glb", out / "outfit.glb"))
     result = json.loads((out / "result.json").read_text())

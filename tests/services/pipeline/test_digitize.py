@@ -26,8 +26,16 @@ def test_artifacts_of_a_photo(photos, digitizer, tmp_path):
     sample = photos[0]
     result = digitizer.from_prediction(sample["image"], truth(sample), options=DigitizeOptions(atlas_size=512))
     paths = {p.name: p for p in result.write(tmp_path)}
-    for name in ("atlas.png", "garment.glb", "outfit.glb", "landmarks.json", "segmentation.png", "overlay.png",
-                 "result.json", "source.png"):
+    for name in (
+        "atlas.png",
+        "garment.glb",
+        "outfit.glb",
+        "landmarks.json",
+        "segmentation.png",
+        "overlay.png",
+        "result.json",
+        "source.png",
+    ):
         assert name in paths
     reports = validate(paths["garment.glb"], paths["outfit.glb"])
     assert all(r["numErrors"] == 0 for r in reports), reports
@@ -75,9 +83,15 @@ def test_auto_is_the_network_when_loaded_else_the_offset_fill(photos, tmp_path):
     with_network = Digitizer(landmark_model=None, inpaint_model=tmp_path / "inpaint.onnx")
     classical = Digitizer(landmark_model=None, inpaint_model=None)
     sample = photos[0]
-    runs = {name: d.from_prediction(sample["image"], truth(sample), options=DigitizeOptions(atlas_size=512, inpaint=m))
-            for name, d, m in (("auto", with_network, "auto"), ("offset", classical, "offset"),
-                               ("network", with_network, "network"), ("classical auto", classical, "auto"))}
+    runs = {
+        name: d.from_prediction(sample["image"], truth(sample), options=DigitizeOptions(atlas_size=512, inpaint=m))
+        for name, d, m in (
+            ("auto", with_network, "auto"),
+            ("offset", classical, "offset"),
+            ("network", with_network, "network"),
+            ("classical auto", classical, "auto"),
+        )
+    }
     for g, r in runs["network"].garments.items():
         assert np.array_equal(runs["auto"].garments[g].atlas, r.atlas)
         assert np.array_equal(runs["classical auto"].garments[g].atlas, runs["offset"].garments[g].atlas)

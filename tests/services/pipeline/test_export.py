@@ -1,4 +1,3 @@
-
 import numpy as np
 import pytest
 import trimesh
@@ -32,8 +31,9 @@ def test_garment_glb_validates_and_keeps_the_uv_convention(tmp_path, garment):
     texture = np.asarray(mesh.visual.material.baseColorTexture.convert("RGB"))
     uv = mesh.visual.uv
     px = np.clip((uv[:, 0] * 256).astype(int), 0, 255), np.clip(((1 - uv[:, 1]) * 256).astype(int), 0, 255)
-    expected = quadrant_atlas()[np.clip((template.uv[:, 1] * 256).astype(int), 0, 255),
-                                np.clip((template.uv[:, 0] * 256).astype(int), 0, 255)]
+    expected = quadrant_atlas()[
+        np.clip((template.uv[:, 1] * 256).astype(int), 0, 255), np.clip((template.uv[:, 0] * 256).astype(int), 0, 255)
+    ]
     close = np.abs(texture[px[1], px[0]].astype(int) - expected).max(axis=1) < 60
     assert close.mean() > 0.97
 

@@ -1,8 +1,8 @@
 import numpy as np
 
 from services.pipeline import inpaint_net
-from services.pipeline.inpaint_net import PRIOR, calibrate
 from services.pipeline.candidates import candidate_fills
+from services.pipeline.inpaint_net import PRIOR, calibrate
 
 
 def test_calibration_favours_the_classical_fill_sharpens_and_sums_to_one():
@@ -29,7 +29,9 @@ def test_a_large_crop_makes_only_the_weighted_candidates_and_copies_exactly(tmp_
     damaged = image.copy()
     damaged[hole] = 0
     made = []
-    monkeypatch.setattr(inpaint_net, "candidate_fills", lambda *a, keep, **k: made.append(keep) or candidate_fills(*a, keep=keep, **k))
+    monkeypatch.setattr(
+        inpaint_net, "candidate_fills", lambda *a, keep, **k: made.append(keep) or candidate_fills(*a, keep=keep, **k)
+    )
     assert np.array_equal(model.fill(damaged, hole, ~hole, factor=2), image)
     assert made[0].tolist() == [True] + [False] * 5
     monkeypatch.setattr(inpaint_net, "MIN_WEIGHT", 0.0)  # all six made and blended: nearly the same

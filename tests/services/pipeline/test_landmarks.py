@@ -1,7 +1,7 @@
 import numpy as np
 
 from api_schemas.garments import flip_permutation
-from services.pipeline.landmarks import SOFT_ARGMAX_BETA, CHANNELS, decode_heatmaps, flip_heatmaps, letterbox
+from services.pipeline.landmarks import CHANNELS, SOFT_ARGMAX_BETA, decode_heatmaps, flip_heatmaps, letterbox
 
 
 def gaussian(h: int, w: int, cx: float, cy: float, sigma: float = 1.5) -> np.ndarray:
@@ -41,7 +41,11 @@ def test_flip_of_heatmaps_maps_to_mirrored_swapped_points():
     for g, sl in CHANNELS.items():
         expected[sl] = expected[sl][flip_permutation(g)]
     assert np.allclose(xy, expected, atol=1e-6)
-    assert np.allclose(xy, np.concatenate([points[sl][flip_permutation(g)] for g, sl in CHANNELS.items()]) * [-1, 1] + [48, 0], atol=0.15)
+    assert np.allclose(
+        xy,
+        np.concatenate([points[sl][flip_permutation(g)] for g, sl in CHANNELS.items()]) * [-1, 1] + [48, 0],
+        atol=0.15,
+    )
     assert np.allclose(flip_heatmaps(flip_heatmaps(maps)), maps)
 
 

@@ -36,8 +36,10 @@ def test_the_period_of_checks_is_found_and_a_hole_refilled_exactly():
     (dy, dx), ratio = best_offset(damaged, ~hole, hole)
     assert ratio < 1e-3
     h, w = hole.shape  # the pattern maps onto itself under the offset
-    assert np.array_equal(image[max(0, -dy) : h - max(0, dy), max(0, -dx) : w - max(0, dx)],
-                          image[max(0, dy) : h - max(0, -dy), max(0, dx) : w - max(0, -dx)]), (dy, dx)
+    assert np.array_equal(
+        image[max(0, -dy) : h - max(0, dy), max(0, -dx) : w - max(0, dx)],
+        image[max(0, dy) : h - max(0, -dy), max(0, dx) : w - max(0, -dx)],
+    ), (dy, dx)
     out = offset_fill(damaged, ~hole, hole)
     assert np.array_equal(out, image)
     diffused = cv2.inpaint(damaged, hole.astype(np.uint8), 3, cv2.INPAINT_NS)
@@ -117,9 +119,14 @@ def test_copy_along_matches_a_walk_texel_by_texel():
     for offset in [(0, 5), (3, -4), (-7, 2), (11, 0)]:
         out, left, steps = copy_along(image, known, hole, offset)
         for y, x in zip(*np.nonzero(hole)):
-            walk = [(k, s) for k in range(1, 60) for s in (k, -k)
-                    if 0 <= y + s * offset[0] < 37 and 0 <= x + s * offset[1] < 53
-                    and known[y + s * offset[0], x + s * offset[1]]]
+            walk = [
+                (k, s)
+                for k in range(1, 60)
+                for s in (k, -k)
+                if 0 <= y + s * offset[0] < 37
+                and 0 <= x + s * offset[1] < 53
+                and known[y + s * offset[0], x + s * offset[1]]
+            ]
             if not walk:
                 assert left[y, x] and steps[y, x] == 0
                 continue
@@ -127,4 +134,3 @@ def test_copy_along_matches_a_walk_texel_by_texel():
             assert not left[y, x] and steps[y, x] == k
             assert np.array_equal(out[y, x], image[y + s * offset[0], x + s * offset[1]])
         assert np.array_equal(out[~hole], image[~hole])
-

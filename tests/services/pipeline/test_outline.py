@@ -34,8 +34,9 @@ def test_an_affine_copy_of_the_outline_matches_point_for_point():
     photo_mask = np.pad(photo_mask, ((12, 0), (30, 0)))
     photo_contour = outer_contour(photo_mask)
     usable = np.ones(len(views.landmarks), bool)
-    canon, photo = outline_correspondences(garment, contour, views.landmarks, photo_contour,
-                                           views.landmarks * scale + shift, usable, per_segment=4)
+    canon, photo = outline_correspondences(
+        garment, contour, views.landmarks, photo_contour, views.landmarks * scale + shift, usable, per_segment=4
+    )
     assert len(canon) >= 4 * 6
     assert np.abs(canon * scale + shift - photo).max() < 6.0
 
@@ -46,7 +47,10 @@ def test_an_occluded_segment_is_skipped():
     contour = outer_contour(views.silhouette)
     usable = np.ones(len(views.landmarks), bool)
     usable[LANDMARK_NAMES[garment].index("crotch")] = False
-    canon, _ = outline_correspondences(garment, contour, views.landmarks, contour, views.landmarks, usable, per_segment=3)
-    full, _ = outline_correspondences(garment, contour, views.landmarks, contour, views.landmarks,
-                                      np.ones_like(usable), per_segment=3)
+    canon, _ = outline_correspondences(
+        garment, contour, views.landmarks, contour, views.landmarks, usable, per_segment=3
+    )
+    full, _ = outline_correspondences(
+        garment, contour, views.landmarks, contour, views.landmarks, np.ones_like(usable), per_segment=3
+    )
     assert len(full) - len(canon) == 2 * 3

@@ -63,12 +63,15 @@ def test_collinear_controls_still_give_a_warp():
     assert np.allclose(out, [[53.0, 3.0]], atol=1e-6)
 
 
-@pytest.mark.parametrize("source, target, reg", [
-    (np.zeros((2, 2)), np.zeros((2, 2)), 0.0),
-    (np.zeros((4, 3)), np.zeros((4, 3)), 0.0),
-    (np.zeros((4, 2)), np.zeros((5, 2)), 0.0),
-    (np.eye(3, 2), np.eye(3, 2), -1.0),
-])
+@pytest.mark.parametrize(
+    "source, target, reg",
+    [
+        (np.zeros((2, 2)), np.zeros((2, 2)), 0.0),
+        (np.zeros((4, 3)), np.zeros((4, 3)), 0.0),
+        (np.zeros((4, 2)), np.zeros((5, 2)), 0.0),
+        (np.eye(3, 2), np.eye(3, 2), -1.0),
+    ],
+)
 def test_bad_controls_raise_with_the_bad_value(source, target, reg):
     with pytest.raises(ValueError):
         ThinPlateSpline(source, target, regularization=reg)

@@ -39,8 +39,9 @@ def test_sources_and_known_texels(photos, back):
     i, g = garments_of(photos)[0]
     sample = photos[i]
     views = canonical_views(g, SIZE)
-    result = transfer(views, sample["image"], truth_landmarks(sample, g), sample["segmentation"],
-                      options=TransferOptions(back=back))
+    result = transfer(
+        views, sample["image"], truth_landmarks(sample, g), sample["segmentation"], options=TransferOptions(back=back)
+    )
     assert set(np.unique(result.source)) <= {codes.HOLE, codes.SEEN, codes.COPIED, codes.OUTSIDE}
     assert (result.source[views.panel < 0] == codes.OUTSIDE).all()
     assert (result.source == codes.SEEN).mean() > 0.15
@@ -71,7 +72,9 @@ def test_a_back_photo_fills_the_back(photos):
     # A back view without usable landmarks is set aside, with the reason, for the front's strategy.
     blind = lm.copy()
     blind[:, 3] = 0
-    result = transfer(views, sample["image"], lm, sample["segmentation"], sample["image"], blind, sample["segmentation"])
+    result = transfer(
+        views, sample["image"], lm, sample["segmentation"], sample["image"], blind, sample["segmentation"]
+    )
     assert result.back is None and "back photo not used: only 0 usable landmarks" in result.back_error
     assert (result.source == codes.COPIED).mean() > 0.1
 

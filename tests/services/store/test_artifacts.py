@@ -31,7 +31,7 @@ def s3_store(server: S3rver, **settings: object) -> S3ArtifactStore:
 def keys(store: S3ArtifactStore) -> list[str]:
     """The keys under the store's prefix, without it, read from the server directly."""
     listing = store.client.list_objects_v2(Bucket=store.bucket, Prefix=store.prefix)
-    return [entry["Key"][len(store.prefix):] for entry in listing.get("Contents", [])]
+    return [entry["Key"][len(store.prefix) :] for entry in listing.get("Contents", [])]
 
 
 @pytest.fixture(params=["local", "s3"])
@@ -59,8 +59,14 @@ def test_round_trip_in_chunks(store):
 def test_missing_and_unsafe_names_are_not_found(store):
     job = new_id()
     store.put(job, "garment.glb", b"glTF")
-    for job_id, name in ((job, "missing.png"), (new_id(), "garment.glb"), (job, "../../etc/passwd"),
-                         (job, "Atlas.PNG"), ("../x", "a.png"), ("not-a-job-id", "garment.glb")):
+    for job_id, name in (
+        (job, "missing.png"),
+        (new_id(), "garment.glb"),
+        (job, "../../etc/passwd"),
+        (job, "Atlas.PNG"),
+        ("../x", "a.png"),
+        ("not-a-job-id", "garment.glb"),
+    ):
         with pytest.raises(ArtifactNotFound, match="no "):
             store.read(job_id, name)
         with pytest.raises(ArtifactNotFound):
@@ -130,8 +136,15 @@ def test_s3_purge_pages_through_many_jobs(s3_server):
 
 def test_the_settings_choose_the_store(tmp_path):
     assert isinstance(artifact_store(Settings(storage_dir=tmp_path)), LocalArtifactStore)
-    chosen = artifact_store(Settings(s3_bucket="gd", s3_endpoint_url="http://127.0.0.1:9", s3_prefix="a/",
-                                     s3_access_key_id="id", s3_secret_access_key="secret"))
+    chosen = artifact_store(
+        Settings(
+            s3_bucket="gd",
+            s3_endpoint_url="http://127.0.0.1:9",
+            s3_prefix="a/",
+            s3_access_key_id="id",
+            s3_secret_access_key="secret",
+        )
+    )
     assert isinstance(chosen, S3ArtifactStore) and (chosen.bucket, chosen.prefix) == ("gd", "a/")
     with pytest.raises(ValidationError, match="must be set together"):
         Settings(s3_bucket="gd", s3_access_key_id="id")
@@ -170,8 +183,9 @@ def test_a_gateway_whose_bucket_is_down_answers_503(s3_server, tmp_path):
     gateway = Gateway(env, tmp_path / "gateway.log").start()
     try:
         with gateway.client("acme") as client:
-            response = client.post("/v1/jobs", files={"image": ("a.jpg", encode("JPEG", quality=90))},
-                                   data={"garment": "tshirt"})
+            response = client.post(
+                "/v1/jobs", files={"image": ("a.jpg", encode("JPEG", quality=90))}, data={"garment": "tshirt"}
+            )
             assert response.status_code == 503, response.text
             assert response.headers["content-type"] == "application/problem+json"
             assert response.json()["type"].endswith("storage-unavailable") and response.headers["retry-after"] == "5"

@@ -23,8 +23,14 @@ def receiver():
 
 @pytest.fixture
 def hooks(valkey):
-    settings = Settings(redis_url=valkey.url(), environment="test", key_prefix=f"t{uuid.uuid4().hex[:8]}:",
-                        webhook_allow_networks="127.0.0.0/8", webhook_max_attempts=3, webhook_retry_base_s=60)
+    settings = Settings(
+        redis_url=valkey.url(),
+        environment="test",
+        key_prefix=f"t{uuid.uuid4().hex[:8]}:",
+        webhook_allow_networks="127.0.0.0/8",
+        webhook_max_attempts=3,
+        webhook_retry_base_s=60,
+    )
     client = redis.Redis.from_url(valkey.url())
     return Webhooks(settings, client, JobStore(client, settings.key_prefix, 3600))
 

@@ -40,8 +40,13 @@ class Zone:
 
 def deliver(valkey, url: str, zone: Zone, verify: ssl.SSLContext | bool = True) -> tuple[str, dict]:
     """One delivery attempt of a failed job's event to ``url``: the state and the attempt."""
-    settings = Settings(redis_url=valkey.url(), environment="test", key_prefix=f"t{uuid.uuid4().hex[:8]}:",
-                        webhook_allow_networks="127.0.0.0/8", webhook_timeout_s=5)
+    settings = Settings(
+        redis_url=valkey.url(),
+        environment="test",
+        key_prefix=f"t{uuid.uuid4().hex[:8]}:",
+        webhook_allow_networks="127.0.0.0/8",
+        webhook_timeout_s=5,
+    )
     client = redis.Redis.from_url(valkey.url())
     hooks = Webhooks(settings, client, JobStore(client, settings.key_prefix, 3600), resolve=zone, verify=verify)
     record = hooks.jobs.create(hooks.jobs.new_record("acme", "tshirt", webhook_url=url))
@@ -79,9 +84,31 @@ def certificate(folder: Path, name: str) -> ssl.SSLContext:
     if shutil.which("openssl") is None:
         pytest.skip("openssl is not installed: no certificate for the TLS receiver")
     cert, key = folder / f"{name}.pem", folder / f"{name}.key"
-    subprocess.run(["openssl", "req", "-x509", "-newkey", "ec", "-pkeyopt", "ec_paramgen_curve:prime256v1",
-                    "-nodes", "-days", "1", "-subj", f"/CN={name}", "-addext", f"subjectAltName=DNS:{name}",
-                    "-keyout", str(key), "-out", str(cert)], check=True, capture_output=True, timeout=30)
+    subprocess.run(
+        [
+            "openssl",
+            "req",
+            "-x509",
+            "-newkey",
+            "ec",
+            "-pkeyopt",
+            "ec_paramgen_curve:prime256v1",
+            "-nodes",
+            "-days",
+            "1",
+            "-subj",
+            f"/CN={name}",
+            "-addext",
+            f"subjectAltName=DNS:{name}",
+            "-keyout",
+            str(key),
+            "-out",
+            str(cert),
+        ],
+        check=True,
+        capture_output=True,
+        timeout=30,
+    )
     context = ssl.SSLContext(ssl.PROTOCOL_TLS_SERVER)
     context.load_cert_chain(cert, key)
     return context
@@ -94,8 +121,9 @@ def trusting(folder: Path, name: str) -> ssl.SSLContext:
 
 def test_tls_keeps_the_host_name_for_sni_and_the_certificate(valkey, tmp_path):
     with Receiver(tls=certificate(tmp_path, HOST)) as receiver:
-        state, attempt = deliver(valkey, receiver.url(host=HOST), Zone({HOST: ["127.0.0.1"]}),
-                                 verify=trusting(tmp_path, HOST))
+        state, attempt = deliver(
+            valkey, receiver.url(host=HOST), Zone({HOST: ["127.0.0.1"]}), verify=trusting(tmp_path, HOST)
+        )
     assert (state, attempt["status_code"]) == ("delivered", 200), attempt
     assert receiver.server_names == [HOST]
     assert receiver.requests[0].headers["host"] == f"{HOST}:{receiver.port}"
@@ -104,7 +132,8 @@ def test_tls_keeps_the_host_name_for_sni_and_the_certificate(valkey, tmp_path):
 def test_a_certificate_for_another_name_is_refused(valkey, tmp_path):
     other = "other.example.test"
     with Receiver(tls=certificate(tmp_path, other)) as receiver:
-        state, attempt = deliver(valkey, receiver.url(host=HOST), Zone({HOST: ["127.0.0.1"]}),
-                                 verify=trusting(tmp_path, other))
+        state, attempt = deliver(
+            valkey, receiver.url(host=HOST), Zone({HOST: ["127.0.0.1"]}), verify=trusting(tmp_path, other)
+        )
     assert state == "pending" and "CERTIFICATE_VERIFY_FAILED" in attempt["error"], attempt
     assert receiver.server_names == [HOST] and receiver.requests == []

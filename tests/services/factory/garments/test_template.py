@@ -6,8 +6,8 @@ import pytest
 import trimesh
 
 from api_schemas.garments import LANDMARK_NAMES, GarmentType, flip_name
-from services.factory.garments.template import drape_quality
 from services.factory import geometry
+from services.factory.garments.template import drape_quality
 from services.pipeline import skinning
 from services.pipeline.avatar import load_avatar
 from services.pipeline.template import load_template
@@ -75,8 +75,9 @@ def test_flip_partners_are_mirror_images(template):
 
 def _default_quality(template, avatar):
     body = trimesh.Trimesh(avatar.bodies["default"].vertices, avatar.faces, process=False)
-    return drape_quality(template.vertices.astype(np.float64), template.pattern, template.faces,
-                         template.seam_pairs, body)
+    return drape_quality(
+        template.vertices.astype(np.float64), template.pattern, template.faces, template.seam_pairs, body
+    )
 
 
 def test_mirror_map_is_a_flip_of_mesh_and_drape(template):
@@ -112,8 +113,10 @@ def _world_pose(avatar, rotations: dict[str, tuple[float, float, float]]) -> dic
 POSES = {
     "arms_down": {"upperarm01.L": (0, 0, -0.3), "upperarm01.R": (0, 0, 0.3)},
     "hands_on_hips": {
-        "upperarm01.L": (0, 0, -0.2), "upperarm01.R": (0, 0, 0.2),
-        "lowerarm01.L": (0, 0, -1.2), "lowerarm01.R": (0, 0, 1.2),
+        "upperarm01.L": (0, 0, -0.2),
+        "upperarm01.R": (0, 0, 0.2),
+        "lowerarm01.L": (0, 0, -1.2),
+        "lowerarm01.R": (0, 0, 1.2),
     },
     "one_arm_bent": {"upperarm01.L": (0, 0, -0.35), "lowerarm01.L": (-1.4, 0, 0)},
 }

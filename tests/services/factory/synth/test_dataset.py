@@ -7,10 +7,9 @@ import numpy as np
 import pytest
 from pydantic import ValidationError
 
-from api_schemas.garments import SEGMENTATION_CLASSES, GarmentType
+from api_schemas.garments import SEGMENTATION_CLASSES
 from services.factory.synth.dataset import GARMENT_CLASS, SPLITS, DatasetSplit, flip_sample, write_dataset
 from tests.support.synthetic import dataset_args
-
 
 
 @pytest.fixture(scope="module")

@@ -14,7 +14,9 @@ def test_onnx_export_matches_torch_and_keeps_known_pixels(tmp_path):
     assert export_onnx(model, path) < 1e-4
     x = torch.rand(2, 16, 64, 48)
     x[:, -1] = (x[:, -1] > 0.6).float()
-    x[:, 3:9] = torch.where(x[:, -1:] > 0, x[:, 3:9], x[:, :3].repeat(1, 2, 1, 1))  # known texels: the same in every fill
+    x[:, 3:9] = torch.where(
+        x[:, -1:] > 0, x[:, 3:9], x[:, :3].repeat(1, 2, 1, 1)
+    )  # known texels: the same in every fill
     with torch.no_grad():
         weights = model(x)
         out = blend(x, weights)

@@ -20,8 +20,13 @@ def test_onnx_export_matches_torch_on_a_batch(tmp_path):
 
 def test_heatmap_targets_decode_back_to_their_points():
     rng = np.random.default_rng(1)
-    pts = np.column_stack([rng.uniform(8, INPUT_HW[1] - 8, LANDMARKS), rng.uniform(8, INPUT_HW[0] - 8, LANDMARKS),
-                           np.full(LANDMARKS, 2.0)])
+    pts = np.column_stack(
+        [
+            rng.uniform(8, INPUT_HW[1] - 8, LANDMARKS),
+            rng.uniform(8, INPUT_HW[0] - 8, LANDMARKS),
+            np.full(LANDMARKS, 2.0),
+        ]
+    )
     xy, peak = decode_heatmaps(heatmap_targets(pts), STRIDE)
     # Sub-pixel (input pixels); the sharp soft-argmax pulls a raw target peak a little towards
     # its cell centre, which training absorbs, as it trains through the same soft-argmax.
@@ -31,8 +36,13 @@ def test_heatmap_targets_decode_back_to_their_points():
 
 def test_soft_argmax_finds_the_target_peaks():
     rng = np.random.default_rng(2)
-    pts = np.column_stack([rng.uniform(16, INPUT_HW[1] - 16, LANDMARKS), rng.uniform(16, INPUT_HW[0] - 16, LANDMARKS),
-                           np.full(LANDMARKS, 2.0)])
+    pts = np.column_stack(
+        [
+            rng.uniform(16, INPUT_HW[1] - 16, LANDMARKS),
+            rng.uniform(16, INPUT_HW[0] - 16, LANDMARKS),
+            np.full(LANDMARKS, 2.0),
+        ]
+    )
     heat = torch.from_numpy(heatmap_targets(pts))[None]
     assert np.abs(soft_argmax(heat)[0].numpy() * STRIDE - pts[:, :2]).max() < 1.0  # input pixels
 
