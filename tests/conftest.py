@@ -5,7 +5,8 @@ that keep artifacts in a bucket."""
 import pytest
 
 from services.factory.synth.dataset import DatasetSplit, write_dataset
-from tests.support.processes import S3rver, Valkey
+from services.settings import Settings
+from tests.support.processes import Gateway, S3rver, Valkey, service_env, settings_for
 from tests.support.synthetic import dataset_args
 
 S3_BUCKET = "gd-artifacts"
@@ -37,5 +38,24 @@ def s3_server(tmp_path_factory):
 def valkey(tmp_path_factory):
     """A real Valkey server for the session (the worker tests start their own per module)."""
     server = Valkey(tmp_path_factory.mktemp("valkey")).start()
+    yield server
+    server.stop()
+
+
+@pytest.fixture(scope="session")
+def storage(tmp_path_factory):
+    return tmp_path_factory.mktemp("artifacts")
+
+
+@pytest.fixture(scope="session")
+def settings(valkey, storage) -> Settings:
+    """The settings the gateway runs with, for tests that reach into its stores."""
+    return settings_for(service_env(valkey.url(), storage))
+
+
+@pytest.fixture(scope="session")
+def gateway(valkey, storage, tmp_path_factory):
+    """A gateway (uvicorn subprocess) on the session's Valkey; no worker runs, so jobs stay queued."""
+    server = Gateway(service_env(valkey.url(), storage), tmp_path_factory.mktemp("gateway") / "gateway.log").start()
     yield server
     server.stop()

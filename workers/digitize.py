@@ -122,7 +122,8 @@ class JobRunner:
 
     def _decode(self, job_id: str, name: str) -> np.ndarray:
         try:
-            return decode_image(self.artifacts.read(job_id, name), self.settings.max_pixels)
+            data = self.artifacts.read(job_id, name)
+            return decode_image(data, max_pixels=self.settings.max_pixels, min_side=self.settings.min_side)
         except ImageError as exc:
             raise JobFailed("unreadable-image", f"{name}: {exc}") from None
 

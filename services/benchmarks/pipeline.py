@@ -7,10 +7,12 @@
   ``cv2.ThinPlateSplineShapeTransformer.warpImage`` producing a 1024x1024 image from the same
   14 points.
 - ``landmarks``: the ONNX landmark network per photo (pre- and post-processing included).
-- ``inpaint``: the holes of that photo's T-shirt atlas (1024x1024) filled by the network and by
-  each classical method (bleeding excluded).
+- ``inpaint``: the holes of that photo's T-shirt atlas (1024x1024) filled by the network (its
+  panels on ``THREADS`` threads) and by each classical method (on one thread, as ``digitize``
+  runs them; ``ring``, the network's candidates without the network, on ``THREADS`` too)
+  (bleeding excluded).
 - ``end_to_end``: decoded 1024x1365 photo -> landmarks -> transfer -> inpaint -> GLBs, model
-  loading excluded.
+  loading excluded, with the default inpainting (``auto``) and with ``ring``.
 
 Usage: ``python -m services.benchmarks.pipeline [--only tps,landmarks,inpaint,end_to_end,dataset]``
 """
@@ -20,6 +22,7 @@ import json
 import tempfile
 import time
 from argparse import Namespace
+from functools import partial
 from pathlib import Path
 
 import cv2
@@ -32,6 +35,8 @@ from services.pipeline.views import canonical_views
 
 ROOT = Path(__file__).resolve().parents[2]
 MODEL = ROOT / "models" / "landmarks.onnx"
+THREADS = 2  # the digitizer's model threads (the network's panels run on them)
+END_TO_END_INPAINTING = ("auto", "ring")
 
 
 def best_ms(fn, repeat: int) -> float:
@@ -139,7 +144,7 @@ def bench_landmarks(sample: dict, repeat: int = 20) -> dict:
     for threads in (1, 2):
         model = LandmarkModel(MODEL, threads=threads)
         model.predict(sample["image"])
-        out[f"threads_{threads}_ms"] = best_ms(lambda: model.predict(sample["image"]), repeat)
+        out[f"threads_{threads}_ms"] = best_ms(partial(model.predict, sample["image"]), repeat)
     out["photo"] = "x".join(map(str, sample["image"].shape[1::-1]))
     return out
 
@@ -150,42 +155,55 @@ def bench_inpaint(sample: dict, repeat: int = 3) -> dict:
     from services.pipeline.inpaint import CLASSICAL, inpaint_classical
     from services.pipeline.transfer import transfer
 
-    digitizer = Digitizer(MODEL, threads=2)
+    digitizer = Digitizer(MODEL, threads=THREADS)
     g = GarmentType.tshirt
     prediction, _ = digitizer.predict(sample["image"], g)
     views = canonical_views(g, 1024)
     moved = transfer(views, sample["image"], prediction.landmarks[g], prediction.segmentation)
     holes = moved.source == codes.HOLE
-    out = {"atlas": 1024, "hole_fraction": round(float(holes.sum() / max((views.panel >= 0).sum(), 1)), 3)}
+    out = {
+        "atlas": 1024,
+        "threads": THREADS,
+        "hole_fraction": round(float(holes.sum() / max((views.panel >= 0).sum(), 1)), 3),
+    }
     if digitizer.inpainter is not None:
-        out["network_ms"] = best_ms(lambda: digitizer.inpainter.inpaint(moved.atlas, holes, views.panel), repeat)
+        out["network_ms"] = best_ms(partial(digitizer.inpainter.inpaint, moved.atlas, holes, views.panel), repeat)
     for method in CLASSICAL:
-        out[f"{method}_ms"] = best_ms(lambda: inpaint_classical(moved.atlas, holes, views.panel, method), repeat)
+        out[f"{method}_ms"] = best_ms(partial(inpaint_classical, moved.atlas, holes, views.panel, method), repeat)
+    ring = partial(inpaint_classical, moved.atlas, holes, views.panel, "ring", threads=THREADS)
+    out[f"ring_threads_{THREADS}_ms"] = best_ms(ring, repeat)
     return out
 
 
 def bench_end_to_end(sample: dict, repeat: int = 3) -> dict:
-    from services.pipeline.digitize import Digitizer
+    """Per inpainting option of ``END_TO_END_INPAINTING`` and garment: the best total time,
+    the stage timings of the last run and the fill that ran (``auto`` resolved)."""
+    from services.pipeline.digitize import DigitizeOptions, Digitizer
     from services.pipeline.imageio import decode_image
+    from services.settings import Settings
 
+    settings = Settings()
+    limits = {"max_pixels": settings.max_pixels, "min_side": settings.min_side}
     ok, jpeg = cv2.imencode(".jpg", sample["image"][..., ::-1], [cv2.IMWRITE_JPEG_QUALITY, 92])
     data = jpeg.tobytes()
-    digitizer = Digitizer(MODEL, threads=2)
-    out = {}
+    digitizer = Digitizer(MODEL, threads=THREADS)
+
+    def run(garment: GarmentType, options: DigitizeOptions, last: dict) -> None:
+        """Decode and digitize once; this run's stage timings and fill replace those in ``last``."""
+        t = time.perf_counter()
+        image = decode_image(data, **limits)
+        decode = (time.perf_counter() - t) * 1e3
+        result = digitizer.digitize(image, garment, options=options)
+        last.clear()
+        last.update(last_stages_ms=dict(result.timings_ms, decode=round(decode, 1)), inpainting=result.inpainting)
+
+    out: dict = {"photo": "x".join(map(str, sample["image"].shape[1::-1])), "threads": THREADS}
     for garment in GarmentType:
-        digitizer.digitize(decode_image(data), garment)  # warm: canonical views, caches
-        timings = {}
-
-        def run():
-            t = time.perf_counter()
-            image = decode_image(data)
-            decode = (time.perf_counter() - t) * 1e3
-            result = digitizer.digitize(image, garment)
-            timings.clear()
-            timings.update(result.timings_ms, decode=round(decode, 1))
-
-        out[garment.value] = {"total_ms": best_ms(run, repeat), "last_stages_ms": dict(timings)}
-    out["photo"] = "x".join(map(str, sample["image"].shape[1::-1]))
+        digitizer.digitize(decode_image(data, **limits), garment)  # warm: canonical views, caches
+        for inpaint in END_TO_END_INPAINTING:
+            last: dict = {}
+            total_ms = best_ms(partial(run, garment, DigitizeOptions(inpaint=inpaint), last), repeat)
+            out.setdefault(inpaint, {})[garment.value] = {"total_ms": total_ms, **last}
     return out
 
 
@@ -235,9 +253,13 @@ def print_table(report: dict) -> None:
         times = ", ".join(f"{k[:-3]} {v} ms" for k, v in r.items() if k.endswith("_ms"))
         print(f"inpainting, {r['atlas']}^2 T-shirt atlas, {r['hole_fraction']:.1%} of the panels holes: {times}")
     if "end_to_end" in report:
-        for g, r in report["end_to_end"].items():
-            if g != "photo":
-                print(f"end to end {g} ({report['end_to_end']['photo']}): {r['total_ms']} ms {r['last_stages_ms']}")
+        r = report["end_to_end"]
+        for inpaint in END_TO_END_INPAINTING:
+            for g, e in r.get(inpaint, {}).items():
+                print(
+                    f"end to end {g} ({r['photo']}), --inpaint {inpaint} ({e['inpainting']}): {e['total_ms']} ms "
+                    f"{e['last_stages_ms']}"
+                )
     if "dataset" in report:
         print(f"{'dataset':<24}{'samples':>8}{'workers':>8}{'seconds':>9}{'samples/s':>11}")
         for mode, r in report["dataset"].items():

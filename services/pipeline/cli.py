@@ -12,6 +12,7 @@ from pathlib import Path
 from services.pipeline.digitize import INPAINT_METHODS, MODELS, DigitizeError, DigitizeOptions, Digitizer
 from services.pipeline.imageio import ImageError, decode_image
 from services.pipeline.transfer import TransferOptions
+from services.settings import Settings
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -34,10 +35,14 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--body", default="default", help="avatar body preset of outfit.glb")
     parser.add_argument("--model", type=Path, default=MODELS / "landmarks.onnx")
     parser.add_argument("--threads", type=int, default=2)
+    defaults = Settings.model_fields  # the service's image limits, so both refuse the same photos
+    parser.add_argument("--max-pixels", type=int, default=defaults["max_pixels"].default)
+    parser.add_argument("--min-side", type=int, default=defaults["min_side"].default)
     args = parser.parse_args(argv)
     try:
-        image = decode_image(args.photo.read_bytes())
-        back = decode_image(args.back.read_bytes()) if args.back else None
+        limits = {"max_pixels": args.max_pixels, "min_side": args.min_side}
+        image = decode_image(args.photo.read_bytes(), **limits)
+        back = decode_image(args.back.read_bytes(), **limits) if args.back else None
         digitizer = Digitizer(args.model, threads=args.threads)
         options = DigitizeOptions(
             transfer=TransferOptions(outline=not args.no_outline, back=args.back_strategy),
@@ -46,7 +51,7 @@ def main(argv: list[str] | None = None) -> int:
             body=args.body,
         )
         result = digitizer.digitize(image, args.garment, back, options)
-    except (OSError, ImageError, DigitizeError, KeyError) as exc:
+    except (OSError, ImageError, DigitizeError) as exc:
         print(f"garment-digitize: {exc}", file=sys.stderr)
         return 2
     result.write(args.out)

@@ -22,7 +22,7 @@ from services.pipeline.inpaint import CLASSICAL, inpaint_classical
 from services.pipeline.landmarks import LandmarkModel, Prediction
 from services.pipeline.overlay import draw_overlay
 from services.pipeline.template import GarmentTemplate, load_template
-from services.pipeline.transfer import TransferOptions, transfer
+from services.pipeline.transfer import TransferError, TransferOptions, transfer
 from services.pipeline.views import canonical_views
 
 MODELS = Path(__file__).resolve().parents[2] / "models"
@@ -200,6 +200,8 @@ class Digitizer:
             method = "network" if self.inpainter is not None else "offset"
         if method == "network" and self.inpainter is None:
             raise DigitizeError("inpainting method 'network' needs models/inpaint.onnx; run `make train-inpaint`")
+        if options.body not in self.avatar.bodies:
+            raise DigitizeError(f"no avatar body {options.body!r}; choose from {sorted(self.avatar.bodies)}")
         results: dict[GarmentType, GarmentResult] = {}
         for stage in ("transfer", "inpaint", "export"):
             timings.setdefault(stage, 0.0)
@@ -216,7 +218,7 @@ class Digitizer:
                 }
             try:
                 moved = transfer(views, image, lm, prediction.segmentation, options=options.transfer, **back_args)
-            except ValueError as exc:
+            except TransferError as exc:  # the photo's fault; any other error is a bug and propagates
                 raise DigitizeError(f"{g.value}: {exc}") from exc
             timings["transfer"] += (time.perf_counter() - t) * 1e3
             t = time.perf_counter()

@@ -11,16 +11,15 @@ import numpy as np
 from PIL import Image, ImageOps
 
 FORMATS = ("JPEG", "PNG", "WEBP")
-MAX_PIXELS = 40_000_000
-MIN_SIDE = 64
 
 
 class ImageError(ValueError):
     """The bytes are not a photo we accept; the message says why."""
 
 
-def decode_image(data: bytes, max_pixels: int = MAX_PIXELS) -> np.ndarray:
-    """Decode a photo to RGB ``(h, w, 3) uint8``, upright."""
+def decode_image(data: bytes, *, max_pixels: int, min_side: int) -> np.ndarray:
+    """Decode a photo to RGB ``(h, w, 3) uint8``, upright. The limits come from the caller
+    (the service's ``Settings``, which the gateway checks too)."""
     if not data:
         raise ImageError("the image is empty")
     try:
@@ -28,11 +27,10 @@ def decode_image(data: bytes, max_pixels: int = MAX_PIXELS) -> np.ndarray:
             w, h = img.size
             if w * h > max_pixels:
                 raise ImageError(f"the image has {w}x{h} = {w * h} pixels, more than the limit of {max_pixels}")
-            if min(w, h) < MIN_SIDE:
-                raise ImageError(f"the image is {w}x{h}; each side must be at least {MIN_SIDE} pixels")
+            if min(w, h) < min_side:
+                raise ImageError(f"the image is {w}x{h}; each side must be at least {min_side} pixels")
             img.load()
-            img = ImageOps.exif_transpose(img)
-            return to_rgb(img)
+            return to_rgb(ImageOps.exif_transpose(img))
     except ImageError:
         raise
     except (OSError, SyntaxError, ValueError, Image.DecompressionBombError) as exc:

@@ -134,7 +134,7 @@ def test_a_job_that_kills_its_worker_three_times_fails(stack, photo):
         job_id = submit(client, photo)["id"]
         for attempt in (1, 2, 3):
             wait_until(
-                lambda: (lambda j: j["status"] == "running" and j["attempts"] == attempt)(
+                lambda attempt=attempt: (lambda j: j["status"] == "running" and j["attempts"] == attempt)(
                     client.get(f"/v1/jobs/{job_id}").json()
                 ),
                 60,

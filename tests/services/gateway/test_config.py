@@ -30,14 +30,6 @@ def test_settings_defaults_and_rules(monkeypatch):
         Settings(idempotency_ttl_s=3600)
 
 
-def test_pipeline_limits_match():
-    """The gateway refuses what the worker's decoder would refuse, without importing it."""
-    from services.pipeline import imageio
-
-    settings = Settings()
-    assert (settings.max_pixels, settings.min_side) == (imageio.MAX_PIXELS, imageio.MIN_SIDE)
-
-
 def test_env_keys():
     digest = hash_key("s3cret")
     assert parse_env_keys(f"acme:{digest}, ops:{'0' * 64}:admin") == {
@@ -78,15 +70,17 @@ def test_key_command_line(settings):
 
 
 def test_gateway_imports_no_pipeline(settings):
-    """The gateway (app and task queueing) loads neither the pipeline nor ONNX Runtime or torch."""
+    """The gateway (app and task queueing) loads no pipeline, numpy, OpenCV, ONNX Runtime or
+    torch, and no module that builds a Celery app at import time (it queues tasks by name)."""
     code = """
 import sys
 from services.gateway.app import create_app
 app = create_app()
 app.state.queue.enqueue("01ARZ3NDEKTSV4RRFFQ69G5FAV")
 app.openapi()
-banned = [m for m in sys.modules if m.split(".")[0] in ("onnxruntime", "torch")
-          or m.startswith(("services.pipeline", "services.factory", "workers.tasks", "workers.digitize"))]
+banned = [m for m in sys.modules if m.split(".")[0] in ("onnxruntime", "torch", "numpy", "cv2")
+          or m.startswith(("services.pipeline", "services.factory", "workers.tasks", "workers.digitize",
+                           "workers.celery_app"))]
 print(banned)
 """
     # The queued task lands in db 15 of the gateway tests' server, which no worker reads.

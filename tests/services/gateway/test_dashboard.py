@@ -6,10 +6,12 @@ page with the images, the 3D view and the webhook log, and take a screenshot of 
 With the landmark model (``models/landmarks.onnx``, or ``GD_LANDMARK_MODEL``) the job
 succeeds; without it, it fails with ``model-missing``, which its page shows instead."""
 
+import io
 import os
 from pathlib import Path
 
 import pytest
+from PIL import Image
 
 from tests.support.processes import KEYS, ROOT, Gateway, Valkey, Worker, service_env, wait_for_status
 from tests.support.receiver import Receiver
@@ -171,14 +173,32 @@ def test_the_job_page_shows_images_3d_view_and_webhooks(page, gateway, job, work
     assert screenshot.stat().st_size > 0
 
 
-@pytest.mark.skipif(MODEL.exists(), reason="with the landmark model the job succeeds")
-def test_the_job_page_shows_why_a_job_failed(page, gateway, job, worker):
+@pytest.fixture(scope="module")
+def blank_job(gateway, webhook_endpoint) -> dict:
+    """A plain grey photo: no garment in it."""
+    blank = Image.new("RGB", (384, 512), (128, 128, 128))
+    buffer = io.BytesIO()
+    blank.save(buffer, format="JPEG")
     with gateway.client("acme") as client:
-        wait_for_status(client, job["id"], END, timeout=60)
+        response = client.post(
+            "/v1/jobs",
+            files={"image": ("blank.jpg", buffer.getvalue(), "image/jpeg")},
+            data={"garment": "auto", "webhook_url": webhook_endpoint.url()},
+        )
+    assert response.status_code == 202, response.text
+    return response.json()
+
+
+def test_the_job_page_shows_why_a_job_failed(page, gateway, blank_job, worker):
+    with gateway.client("acme") as client:
+        done = wait_for_status(client, blank_job["id"], END, timeout=60)
+    assert done["status"] == "failed"
+    expected = "no-garment" if MODEL.exists() else "model-missing"
     log_in(page, gateway, KEYS["ops"])
-    page.goto(f"{gateway.base_url}/admin/jobs/{job['id']}")  # the key stays in the tab's session
+    page.goto(f"{gateway.base_url}/admin/jobs/{blank_job['id']}")  # the key stays in the tab's session
     sync_api.expect(page.locator("#app")).to_have_attribute("data-status", "failed")
-    sync_api.expect(page.locator("#error-code")).to_have_text("model-missing")
+    sync_api.expect(page.locator("#error-code")).to_have_text(expected)
+    sync_api.expect(page.locator("#error-detail")).to_have_text(done["error"]["detail"])
     sync_api.expect(page.locator('#images img[data-artifact="input_image"]')).to_have_count(1)
     assert page.locator("#viewer-card").is_hidden()
     sync_api.expect(page.locator("#webhook-summary")).to_contain_text("job.failed: delivered", timeout=30_000)

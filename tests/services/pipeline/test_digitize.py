@@ -67,6 +67,23 @@ def test_without_a_landmark_model_or_with_a_bad_method(photos, digitizer):
         lm[:, 3] = 0
     with pytest.raises(DigitizeError, match="usable landmarks"):
         digitizer.from_prediction(sample["image"], pred, options=DigitizeOptions(atlas_size=256))
+    with pytest.raises(DigitizeError, match="no avatar body 'giant'; choose from"):
+        digitizer.from_prediction(sample["image"], truth(sample), options=DigitizeOptions(body="giant"))
+
+
+def test_a_bug_inside_the_transfer_is_not_reported_as_the_photo_s_fault(photos, digitizer, monkeypatch):
+    """Only the transfer's own errors are the client's; anything else propagates with its
+    traceback (the worker logs it and fails the job as an internal error)."""
+    from services.pipeline import digitize
+
+    def broken(*args, **kwargs):
+        raise ValueError("operands could not be broadcast together")
+
+    monkeypatch.setattr(digitize, "transfer", broken)
+    sample = photos[0]
+    with pytest.raises(ValueError, match="broadcast") as caught:
+        digitizer.from_prediction(sample["image"], truth(sample), options=DigitizeOptions(atlas_size=256))
+    assert not isinstance(caught.value, DigitizeError)
 
 
 def test_auto_is_the_network_when_loaded_else_the_offset_fill(photos, tmp_path):

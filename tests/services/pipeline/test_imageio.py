@@ -7,6 +7,13 @@ from PIL import Image
 from services.pipeline.imageio import ImageError, decode_image, encode_png
 
 
+LIMITS = {"max_pixels": 1_000_000, "min_side": 64}
+
+
+def decode(data: bytes, **limits: int):
+    return decode_image(data, **(LIMITS | limits))
+
+
 def encoded(img: Image.Image, fmt: str, **kw) -> bytes:
     buf = io.BytesIO()
     img.save(buf, format=fmt, **kw)
@@ -16,42 +23,43 @@ def encoded(img: Image.Image, fmt: str, **kw) -> bytes:
 def test_formats_by_content():
     rgb = Image.fromarray(np.full((80, 100, 3), (10, 120, 240), np.uint8))
     for fmt in ("JPEG", "PNG", "WEBP"):
-        out = decode_image(encoded(rgb, fmt))
+        out = decode(encoded(rgb, fmt))
         assert out.shape == (80, 100, 3) and out.dtype == np.uint8
         assert np.abs(out.astype(int) - (10, 120, 240)).max() < 12
     with pytest.raises(ImageError, match="not a readable"):
-        decode_image(encoded(rgb, "GIF"))
+        decode(encoded(rgb, "GIF"))
     with pytest.raises(ImageError, match="empty"):
-        decode_image(b"")
+        decode(b"")
     with pytest.raises(ImageError, match="not a readable"):
-        decode_image(b"\x89PNG\r\n\x1a\n truncated")
+        decode(b"\x89PNG\r\n\x1a\n truncated")
 
 
 def test_exif_orientation_is_applied():
     img = Image.fromarray(np.zeros((80, 120, 3), np.uint8))
     exif = Image.Exif()
     exif[0x0112] = 6  # rotate 90 degrees clockwise to display
-    assert decode_image(encoded(img, "JPEG", exif=exif)).shape == (120, 80, 3)
+    assert decode(encoded(img, "JPEG", exif=exif)).shape == (120, 80, 3)
 
 
 def test_alpha_grayscale_and_16_bit():
     rgba = np.zeros((70, 70, 4), np.uint8)
     rgba[..., 0] = 255
     rgba[:35, :, 3] = 255  # top half opaque red, bottom half transparent
-    out = decode_image(encoded(Image.fromarray(rgba), "PNG"))
+    out = decode(encoded(Image.fromarray(rgba), "PNG"))
     assert out[10, 10].tolist() == [255, 0, 0] and out[60, 10].tolist() == [255, 255, 255]
-    gray = decode_image(encoded(Image.fromarray(np.full((70, 70), 77, np.uint8)), "PNG"))
+    gray = decode(encoded(Image.fromarray(np.full((70, 70), 77, np.uint8)), "PNG"))
     assert gray.shape == (70, 70, 3) and (gray == 77).all()
     deep = Image.fromarray(np.full((70, 70), 65535 // 2, np.uint16))
-    assert abs(int(decode_image(encoded(deep, "PNG"))[0, 0, 0]) - 127) <= 1
+    assert abs(int(decode(encoded(deep, "PNG"))[0, 0, 0]) - 127) <= 1
 
 
 def test_pixel_limit_is_checked_before_decoding_and_tiny_images_refused():
     big = encoded(Image.new("RGB", (400, 300)), "PNG")
     with pytest.raises(ImageError, match="120000 pixels, more than the limit of 100000"):
-        decode_image(big, max_pixels=100_000)
-    with pytest.raises(ImageError, match="at least 64"):
-        decode_image(encoded(Image.new("RGB", (20, 300)), "PNG"))
+        decode(big, max_pixels=100_000)
+    with pytest.raises(ImageError, match="20x300; each side must be at least 64"):
+        decode(encoded(Image.new("RGB", (20, 300)), "PNG"))
+    assert decode(encoded(Image.new("RGB", (20, 300)), "PNG"), min_side=20).shape == (300, 20, 3)
 
 
 def test_png_round_trip():

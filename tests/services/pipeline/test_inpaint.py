@@ -2,7 +2,10 @@ import cv2
 import numpy as np
 import pytest
 
-from services.pipeline.inpaint import CLASSICAL, fill_from_nearest, fill_panels, inpaint_classical
+from services.pipeline import candidates
+from services.pipeline.candidates import candidate_fills
+from services.pipeline.inpaint import CLASSICAL, fill_from_nearest, fill_panels, inpaint_classical, ring_factor
+from tests.support.textures import blob_hole, checks
 
 
 def two_panels(size: int = 160):
@@ -67,3 +70,44 @@ def test_panels_filled_on_threads_give_the_same_atlas():
     one = fill_panels(atlas, holes, panel, fill)
     assert np.array_equal(fill_panels(atlas, holes, panel, fill, threads=2), one)
     assert np.array_equal(one, inpaint_classical(atlas, holes, panel, "ns"))
+
+
+def one_panel(image: np.ndarray, hole: np.ndarray):
+    """``image`` as a single-panel atlas with ``hole`` blacked out."""
+    atlas = image.copy()
+    atlas[hole] = 0
+    return atlas, np.zeros(hole.shape, np.int16)
+
+
+def test_ring_takes_the_candidate_best_on_the_ring():
+    """A repeating texture: the copy along its period, exact; a smooth gradient: Navier-Stokes
+    (a copy drifts by the gradient times the offset)."""
+    image = checks()
+    hole = blob_hole(image.shape[:2], (80, 70), 25)
+    atlas, panel = one_panel(image, hole)
+    assert np.array_equal(inpaint_classical(atlas, hole, panel, "ring"), image)
+    yy, xx = np.mgrid[:150, :170]
+    gradient = np.stack([yy + xx // 2, 2 * xx // 3, 60 + yy // 2], axis=-1).astype(np.uint8)
+    atlas, panel = one_panel(gradient, hole)
+    assert np.array_equal(inpaint_classical(atlas, hole, panel, "ring"), inpaint_classical(atlas, hole, panel, "ns"))
+
+
+def test_ring_on_a_large_atlas_scores_at_the_network_resolution_and_makes_one_candidate(monkeypatch):
+    image = checks((1024, 1024), period=18)
+    hole = blob_hole(image.shape[:2], (500, 520), 90)
+    atlas, panel = one_panel(image, hole)
+    made = []
+    monkeypatch.setattr(
+        candidates, "candidate_fills", lambda *a, keep, **k: made.append(keep) or candidate_fills(*a, keep=keep, **k)
+    )
+    assert ring_factor(1024) == 2 and ring_factor(512) == ring_factor(1000) == 1
+    assert np.array_equal(inpaint_classical(atlas, hole, panel, "ring"), image)  # the copy at full size, exact
+    assert len(made) == 1 and made[0].sum() == 1
+
+
+def test_ring_on_threads_gives_the_same_atlas():
+    atlas, holes, panel = two_panels()
+    holes[40:90, 100:130] = True
+    atlas[holes] = 0
+    one = inpaint_classical(atlas, holes, panel, "ring")
+    assert np.array_equal(inpaint_classical(atlas, holes, panel, "ring", threads=2), one)

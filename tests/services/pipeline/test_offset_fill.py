@@ -118,7 +118,7 @@ def test_copy_along_matches_a_walk_texel_by_texel():
     hole = ~known & (rng.random((37, 53)) > 0.3)
     for offset in [(0, 5), (3, -4), (-7, 2), (11, 0)]:
         out, left, steps = copy_along(image, known, hole, offset)
-        for y, x in zip(*np.nonzero(hole)):
+        for y, x in zip(*np.nonzero(hole), strict=True):
             walk = [
                 (k, s)
                 for k in range(1, 60)

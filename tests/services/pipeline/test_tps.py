@@ -64,14 +64,14 @@ def test_collinear_controls_still_give_a_warp():
 
 
 @pytest.mark.parametrize(
-    "source, target, reg",
+    "source, target, reg, message",
     [
-        (np.zeros((2, 2)), np.zeros((2, 2)), 0.0),
-        (np.zeros((4, 3)), np.zeros((4, 3)), 0.0),
-        (np.zeros((4, 2)), np.zeros((5, 2)), 0.0),
-        (np.eye(3, 2), np.eye(3, 2), -1.0),
+        (np.zeros((2, 2)), np.zeros((2, 2)), 0.0, "at least 3 control points, got 2"),
+        (np.zeros((4, 3)), np.zeros((4, 3)), 0.0, r"source \(4, 3\) and target \(4, 3\) must both be \(n, 2\)"),
+        (np.zeros((4, 2)), np.zeros((5, 2)), 0.0, r"source \(4, 2\) and target \(5, 2\)"),
+        (np.eye(3, 2), np.eye(3, 2), -1.0, "regularization must be >= 0, got -1.0"),
     ],
 )
-def test_bad_controls_raise_with_the_bad_value(source, target, reg):
-    with pytest.raises(ValueError):
+def test_bad_controls_raise_with_the_bad_value(source, target, reg, message):
+    with pytest.raises(ValueError, match=message):
         ThinPlateSpline(source, target, regularization=reg)

@@ -56,7 +56,7 @@ def test_pack_uv_keeps_one_scale_and_disjoint_boxes(rebuilt):
     uv, boxes = pack_uv(mesh)
     assert np.allclose(uv, template.uv, atol=1e-6)
     scales = []
-    for i, name in enumerate(b for b in boxes):
+    for i in range(len(boxes)):
         sel = mesh.vertex_panel == i
         scales.append(np.ptp(uv[sel, 0]) / np.ptp(mesh.points[sel, 0]))
     assert np.allclose(scales, scales[0])
