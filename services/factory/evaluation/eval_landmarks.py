@@ -19,7 +19,7 @@ from api_schemas.garments import LANDMARK_NAMES, SEGMENTATION_CLASSES, GarmentTy
 from services.factory.synth.dataset import DatasetSplit
 from services.pipeline.landmarks import LandmarkModel
 
-ROOT = Path(__file__).resolve().parents[2]
+ROOT = Path(__file__).resolve().parents[3]
 
 
 def evaluate(model: LandmarkModel, split: DatasetSplit, per_sample: list | None = None) -> dict:
@@ -43,7 +43,7 @@ def evaluate(model: LandmarkModel, split: DatasetSplit, per_sample: list | None 
             guess = (
                 model.predict(sample["image"], garment=g).landmarks[g] if g not in pred.landmarks else pred.landmarks[g]
             )
-            for k, ((x, y, v), (px, py, _, _)) in enumerate(zip(pts, guess)):
+            for k, ((x, y, v), (px, py, _, _)) in enumerate(zip(pts, guess, strict=True)):
                 if v == 2:
                     errors[g][k].append(np.hypot((px - x) / w, (py - y) / h))
                     mine.append(errors[g][k][-1])
@@ -59,12 +59,14 @@ def evaluate(model: LandmarkModel, split: DatasetSplit, per_sample: list | None 
             "ne": float(np.mean(flat)),
             "pck05": float(np.mean(np.asarray(flat) < 0.05)),
             "count": len(flat),
-            "ne_per_landmark": {n: float(np.mean(e)) if e else None for n, e in zip(LANDMARK_NAMES[g], errors[g])},
+            "ne_per_landmark": {
+                n: float(np.mean(e)) if e else None for n, e in zip(LANDMARK_NAMES[g], errors[g], strict=True)
+            },
             f"iou_{g.value}": float(iou[SEGMENTATION_CLASSES.index(g.value)]),
         }
     report["all"] = {
         "miou": float(iou.mean()),
-        **{f"iou_{c}": float(v) for c, v in zip(SEGMENTATION_CLASSES, iou)},
+        **{f"iou_{c}": float(v) for c, v in zip(SEGMENTATION_CLASSES, iou, strict=True)},
         "auto_accuracy": auto_right / max(len(split), 1),
     }
     return report
@@ -117,7 +119,8 @@ def main() -> None:
             if g.value in r:
                 m = r[g.value]
                 print(
-                    f"{s:<10}{g.value:<10}{m['ne']:>8.4f}{m['pck05']:>9.3f}{m['iou_' + g.value]:>7.3f}{r['all']['miou']:>7.3f}"
+                    f"{s:<10}{g.value:<10}{m['ne']:>8.4f}{m['pck05']:>9.3f}"
+                    f"{m['iou_' + g.value]:>7.3f}{r['all']['miou']:>7.3f}"
                 )
     out = ROOT / "reports" / "eval-landmarks.json"
     out.parent.mkdir(exist_ok=True)
@@ -139,7 +142,8 @@ def write_card(model_path: Path, report: dict, card: Path, log: Path) -> None:
             if g.value in r:
                 m = r[g.value]
                 rows.append(
-                    f"| {split} | {g.value} | {m['ne']:.4f} | {m['pck05']:.3f} | {m['iou_' + g.value]:.3f} | {r['all']['miou']:.3f} |"
+                    f"| {split} | {g.value} | {m['ne']:.4f} | {m['pck05']:.3f} | {m['iou_' + g.value]:.3f} | "
+                    f"{r['all']['miou']:.3f} |"
                 )
     epochs = len(log.read_text().splitlines()) if log.exists() else "?"
     first = next(iter(report))
@@ -202,8 +206,9 @@ def _training_note(log: Path) -> str:
     entries = [json.loads(line) for line in log.read_text().splitlines() if line.strip()]
     ne = ", ".join(f"{e['val_ne']:.4f}" for e in entries)
     minutes = [e["seconds"] / 60 for e in entries]
+    shown = log.relative_to(ROOT) if log.is_relative_to(ROOT) else log
     return (
-        f"\nTraining log (`{log.relative_to(ROOT) if log.is_relative_to(ROOT) else log}`): validation NE by epoch (no flip test) {ne}; "
+        f"\nTraining log (`{shown}`): validation NE by epoch (no flip test) {ne}; "
         f"validation mIoU {entries[0]['val_miou']:.2f} -> {entries[-1]['val_miou']:.2f}; "
         f"a median {np.median(minutes):.1f} minutes an epoch on this machine ({min(minutes):.0f}-{max(minutes):.0f}, "
         f"the slower ones waiting on other jobs), {sum(minutes):.0f} in all.\n"
