@@ -14,7 +14,7 @@ HEIGHT ?= 512
 WORKERS ?= 2
 DATA ?= data/landmarks
 
-.PHONY: setup setup-factory test test-slow run demo assets dataset contact-sheet bench train-landmarks eval-landmarks train-inpaint eval-texture texture-figure clean
+.PHONY: setup setup-factory lint format test test-slow run demo assets dataset contact-sheet bench train-landmarks eval-landmarks eval-real train-inpaint eval-texture texture-figure clean
 
 setup: $(VENV)/.installed node_modules/.installed chromium
 
@@ -48,6 +48,17 @@ $(BVENV)/.installed: requirements-blender.txt
 	$(BVENV)/bin/python -m pip install -q --upgrade pip
 	$(BVENV)/bin/python -m pip install -q -r requirements-blender.txt
 	touch $@
+
+# Lint, format check and types (mypy over the runtime packages; configured in pyproject.toml).
+lint: setup
+	$(PY) -m ruff check .
+	$(PY) -m ruff format --check .
+	$(PY) -m mypy
+
+# What ruff can fix by itself: formatting, import order, the safe fixes.
+format: setup
+	$(PY) -m ruff format .
+	$(PY) -m ruff check --fix .
 
 test: setup
 	$(PY) -m pytest -q
@@ -104,6 +115,25 @@ train-landmarks: setup-factory
 
 eval-landmarks: setup
 	$(PY) -m services.factory.evaluation.eval_landmarks --data $(DATA) --split test --split holdout
+
+# Real development photos (research licence: evaluation only, never committed; data/ and build/
+# are git-ignored). Extracted when missing from the repository snapshots that the session's fetch
+# tool brings (github:51N84D/Virtual-Try-On, github:ATang0729/FashionAI-KeyPointsDetectionOfApparel).
+REAL_DATA ?= data/real-dev
+REAL_LANDMARKS ?= data/real-landmarks
+REAL_TOOLS ?= ../shared/tools
+VITON_GIT ?= /work/.mirror/51N84D+Virtual-Try-On/repo/.git
+FASHIONAI_GIT ?= /work/.mirror/ATang0729+FashionAI-KeyPointsDetectionOfApparel/repo
+eval-real: setup
+	@test -f $(REAL_DATA)/index.txt || { test -d $(VITON_GIT) && bash $(REAL_TOOLS)/real_dev_set.sh $(VITON_GIT) $(REAL_DATA); } || \
+		{ echo "eval-real: $(REAL_DATA) is missing and could not be extracted from $(VITON_GIT): fetch github:51N84D/Virtual-Try-On" \
+		"and pass its git directory as VITON_GIT=, or point REAL_DATA= at an extracted set" >&2; exit 1; }
+	@test -f $(REAL_LANDMARKS)/annotations.csv || { test -d $(FASHIONAI_GIT) && \
+		bash $(REAL_TOOLS)/real_landmarks_dev_set.sh $(FASHIONAI_GIT) $(REAL_LANDMARKS); } || \
+		{ echo "eval-real: $(REAL_LANDMARKS) is missing and could not be extracted from $(FASHIONAI_GIT): fetch" \
+		"github:ATang0729/FashionAI-KeyPointsDetectionOfApparel and pass its git directory as FASHIONAI_GIT=," \
+		"or point REAL_LANDMARKS= at an extracted set" >&2; exit 1; }
+	$(PY) -m services.factory.evaluation.eval_real --data $(REAL_DATA) --landmarks $(REAL_LANDMARKS)
 
 # Inpainting network: atlases of the landmark data's textures, holes from its visibility maps
 # (run after the data step of train-landmarks; generates that data when missing).

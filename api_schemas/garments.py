@@ -4,10 +4,10 @@ Sides are the wearer's (COCO convention): ``left`` is the wearer's left, which a
 on the image's right in a frontal photo. A horizontal flip swaps every left/right pair.
 """
 
-from enum import Enum
+from enum import IntEnum, StrEnum
 
 
-class GarmentType(str, Enum):
+class GarmentType(StrEnum):
     tshirt = "tshirt"
     trousers = "trousers"
 
@@ -41,14 +41,22 @@ LANDMARK_NAMES: dict[GarmentType, tuple[str, ...]] = {
     ),
 }
 
-SEGMENTATION_CLASSES: tuple[str, ...] = (
-    "background",
-    "tshirt",
-    "trousers",
-    "skin",
-    "hair",
-    "other",
-)
+
+class SegmentationClass(IntEnum):
+    """The segmentation's classes by id: the network's output channels and the pixel values
+    of ``segmentation.png``. A garment's class has the name of its type."""
+
+    background = 0
+    tshirt = 1
+    trousers = 2
+    skin = 3
+    hair = 4
+    other = 5
+
+
+SEGMENTATION_CLASSES: tuple[str, ...] = tuple(c.name for c in SegmentationClass)
+# The class of each garment type's pixels.
+GARMENT_CLASS: dict[GarmentType, SegmentationClass] = {g: SegmentationClass[g.value] for g in GarmentType}
 
 
 def flip_name(name: str) -> str:

@@ -1,9 +1,10 @@
 """Wire models of the Job API (v1): what clients send and what the gateway answers."""
 
 import json
+import posixpath
 import re
 from datetime import datetime
-from enum import Enum
+from enum import StrEnum
 from typing import Annotated, Any
 
 from pydantic import BaseModel, BeforeValidator, ConfigDict, Field, HttpUrl, field_validator
@@ -24,7 +25,7 @@ def _iso_8601(value: Any) -> Any:
 IsoDateTime = Annotated[datetime, BeforeValidator(_iso_8601)]
 
 
-class JobStatus(str, Enum):
+class JobStatus(StrEnum):
     queued = "queued"
     running = "running"
     succeeded = "succeeded"
@@ -36,7 +37,7 @@ class JobStatus(str, Enum):
         return self in (JobStatus.succeeded, JobStatus.failed, JobStatus.canceled)
 
 
-class JobGarment(str, Enum):
+class JobGarment(StrEnum):
     """The garment asked for; ``auto`` lets the landmark network decide."""
 
     tshirt = "tshirt"
@@ -82,10 +83,35 @@ class JobError(BaseModel):
     detail: str
 
 
-class Artifact(BaseModel):
+class InputArtifact(StrEnum):
+    """The artifact names of the uploaded photos; each member is named after the form field
+    that carries its photo (``image``, ``back_image``)."""
+
+    image = "input_image"
+    back_image = "input_back_image"
+
+
+# The content types of the output artifacts by suffix; the inputs have their image format's.
+OUTPUT_CONTENT_TYPES = {".png": "image/png", ".glb": "model/gltf-binary", ".json": "application/json"}
+DEFAULT_CONTENT_TYPE = "application/octet-stream"
+
+
+def output_content_type(name: str) -> str:
+    """The content type of the output artifact ``name``, by its suffix."""
+    return OUTPUT_CONTENT_TYPES.get(posixpath.splitext(name)[1], DEFAULT_CONTENT_TYPE)
+
+
+class ArtifactEntry(BaseModel):
+    """A file of a job, as its record lists it."""
+
     name: str = Field(examples=["atlas.png"])
     content_type: str = Field(examples=["image/png"])
     size: int
+
+
+class Artifact(ArtifactEntry):
+    """A file of a job, with the path to download it from."""
+
     href: str = Field(examples=["/v1/jobs/01JF2W3K5V6Q9R8T7Y6X5W4V3U/artifacts/atlas.png"])
 
 
@@ -100,6 +126,22 @@ class JobResult(BaseModel):
     quality: dict[str, dict[str, float]] = Field(default_factory=dict)
 
 
+class WebhookEvent(StrEnum):
+    """The event a job's webhook delivers when the job ends."""
+
+    succeeded = "job.succeeded"
+    failed = "job.failed"
+
+
+class DeliveryState(StrEnum):
+    """Where the delivery of a job's event stands."""
+
+    pending = "pending"  # an attempt is due (the first, or a retry)
+    delivered = "delivered"
+    failed = "failed"  # given up: out of attempts, or the URL is not allowed
+    disabled = "disabled"  # the endpoint answered 410 Gone, for this job or an earlier one
+
+
 class WebhookAttempt(BaseModel):
     at: datetime
     status_code: int | None = Field(None, description="The endpoint's answer; none when it could not be reached.")
@@ -110,8 +152,8 @@ class WebhookAttempt(BaseModel):
 class WebhookStatus(BaseModel):
     """Delivery of the job's event (``job.succeeded`` or ``job.failed``) to its webhook_url."""
 
-    event: str = Field(examples=["job.succeeded"])
-    state: str = Field(
+    event: WebhookEvent = Field(examples=["job.succeeded"])
+    state: DeliveryState = Field(
         description="pending, delivered, failed (gave up) or disabled (the endpoint answered 410)",
         examples=["delivered"],
     )

@@ -12,10 +12,6 @@ from pydantic import AliasChoices, Field, SecretStr, model_validator
 from pydantic_settings import BaseSettings, SettingsConfigDict
 
 ROOT = Path(__file__).resolve().parents[1]
-DIGITIZE_QUEUE = "digitize"
-WEBHOOK_QUEUE = "webhooks"
-DIGITIZE_TASK = "digitize.run"
-WEBHOOK_TASK = "webhooks.deliver"
 
 
 class Settings(BaseSettings):

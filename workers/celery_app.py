@@ -1,4 +1,5 @@
-"""The Celery application: broker settings shared by the workers and the gateway's producer.
+"""The workers' Celery application, built when this module is imported; the names and broker
+settings it shares with the gateway's producer are in ``workers.queues``.
 
 Importing this module imports Celery only; the tasks (and so the pipeline) load in workers,
 through ``include``. Run a worker with::
@@ -10,17 +11,15 @@ from celery import Celery
 from celery.signals import setup_logging
 
 from services.logs import configure_logging
-from services.settings import DIGITIZE_QUEUE, DIGITIZE_TASK, WEBHOOK_QUEUE, Settings, get_settings
+from services.settings import Settings, get_settings
+from workers.queues import PURGE_TASK, WEBHOOK_SCAN_TASK, broker_config
 
 
 def make_celery(settings: Settings) -> Celery:
-    app = Celery("garment_digitizer", broker=settings.broker, include=["workers.tasks", "workers.heartbeat"])
+    """The workers' app: the shared broker settings, the tasks, and how workers run them."""
+    app = Celery("garment_digitizer", include=["workers.tasks", "workers.heartbeat"])
+    app.conf.update(broker_config(settings))
     app.conf.update(
-        task_serializer="json",
-        accept_content=["json"],
-        # Results live in our job records; Celery keeps none.
-        task_ignore_result=True,
-        result_backend=None,
         # A message is acknowledged after its task ends, and goes back to the queue if the
         # worker process dies under it; the job record counts the attempts.
         task_acks_late=True,
@@ -28,7 +27,6 @@ def make_celery(settings: Settings) -> Celery:
         worker_prefetch_multiplier=1,
         task_soft_time_limit=settings.task_soft_time_limit_s,
         task_time_limit=settings.task_time_limit_s,
-        broker_transport_options={"visibility_timeout": settings.visibility_timeout_s},
         # A worker outlives any outage of the broker: it reconnects by itself, however long
         # it takes (Celery's default gives up after 100 tries and the worker exits), and a task
         # running meanwhile goes on (its job store waits for Redis, services/store/connection.py)
@@ -38,14 +36,12 @@ def make_celery(settings: Settings) -> Celery:
         broker_connection_retry=True,
         broker_connection_max_retries=None,
         worker_cancel_long_running_tasks_on_connection_loss=False,
-        task_default_queue=DIGITIZE_QUEUE,
-        task_routes={DIGITIZE_TASK: {"queue": DIGITIZE_QUEUE}, "webhooks.*": {"queue": WEBHOOK_QUEUE}},
         # Model loading in worker_process_init may take longer than Celery's 4 s default.
         worker_proc_alive_timeout=120,
         worker_send_task_events=False,
         beat_schedule={
-            "purge-artifacts": {"task": "maintenance.purge", "schedule": 3600.0},
-            "webhook-retries": {"task": "webhooks.scan", "schedule": settings.webhook_scan_interval_s},
+            "purge-artifacts": {"task": PURGE_TASK, "schedule": 3600.0},
+            "webhook-retries": {"task": WEBHOOK_SCAN_TASK, "schedule": settings.webhook_scan_interval_s},
         },
     )
     return app

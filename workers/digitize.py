@@ -12,7 +12,7 @@ import numpy as np
 import redis
 from celery.exceptions import SoftTimeLimitExceeded
 
-from api_schemas.jobs import JobStatus
+from api_schemas.jobs import ArtifactEntry, InputArtifact, JobError, JobResult, JobStatus, output_content_type
 from services.pipeline.digitize import Digitization, DigitizeError, DigitizeOptions
 from services.pipeline.imageio import ImageError, decode_image
 from services.settings import Settings
@@ -22,8 +22,6 @@ from services.store.metrics import MetricsStore
 from workers import models
 
 log = logging.getLogger(__name__)
-CONTENT_TYPES = {".png": "image/png", ".glb": "model/gltf-binary", ".json": "application/json"}
-BACK_INPUT = "input_back_image"
 
 
 class Canceled(Exception):
@@ -73,7 +71,7 @@ class JobRunner:
 
     def _fail(self, job_id: str, code: str, detail: str) -> None:
         log.info("job %s failed: %s: %s", job_id, code, detail)
-        self.jobs.finish(job_id, JobStatus.failed, error={"code": code, "detail": detail})
+        self.jobs.finish(job_id, JobStatus.failed, error=JobError(code=code, detail=detail))
 
     def _stage(self, job_id: str, stage: str, progress: float) -> None:
         record = self.jobs.set_stage(job_id, stage, progress)
@@ -90,9 +88,9 @@ class JobRunner:
 
         self._stage(job_id, "decode", 0.05)
         t = time.perf_counter()
-        names = {a["name"] for a in record.artifacts}
-        image = self._decode(job_id, "input_image")
-        back = self._decode(job_id, BACK_INPUT) if BACK_INPUT in names else None
+        names = {a.name for a in record.artifacts}
+        image = self._decode(job_id, InputArtifact.image)
+        back = self._decode(job_id, InputArtifact.back_image) if InputArtifact.back_image in names else None
         timings["decode"] = (time.perf_counter() - t) * 1e3
 
         self._stage(job_id, "landmarks", 0.15)
@@ -113,26 +111,24 @@ class JobRunner:
         t = time.perf_counter()
         outputs = self._store(job_id, result)
         timings = dict(result.timings_ms, store=round((time.perf_counter() - t) * 1e3, 1))
-        summary = result.result_json() | {"timings_ms": timings}
+        summary = JobResult.model_validate(result.result_json() | {"timings_ms": timings})
         self.jobs.finish(job_id, JobStatus.succeeded, result=summary, artifacts=record.artifacts + outputs)
         # After the finish: a retry of this task (the store failing here) cannot count the job twice.
         self.metrics.observe_stages({stage: ms for stage, ms in timings.items() if stage != "total"})
         log.info("job %s succeeded in %.0f ms", job_id, timings.get("total", 0))
         return JobStatus.succeeded
 
-    def _decode(self, job_id: str, name: str) -> np.ndarray:
+    def _decode(self, job_id: str, name: InputArtifact) -> np.ndarray:
         try:
             data = self.artifacts.read(job_id, name)
             return decode_image(data, max_pixels=self.settings.max_pixels, min_side=self.settings.min_side)
         except ImageError as exc:
             raise JobFailed("unreadable-image", f"{name}: {exc}") from None
 
-    def _store(self, job_id: str, result: Digitization) -> list[dict]:
+    def _store(self, job_id: str, result: Digitization) -> list[ArtifactEntry]:
+        """Store the outputs; their entries for the job record."""
         entries = []
         for name, data in result.artifacts().items():
             self.artifacts.put(job_id, name, data)
-            suffix = name[name.rfind(".") :]
-            entries.append(
-                {"name": name, "content_type": CONTENT_TYPES.get(suffix, "application/octet-stream"), "size": len(data)}
-            )
+            entries.append(ArtifactEntry(name=name, content_type=output_content_type(name), size=len(data)))
         return entries

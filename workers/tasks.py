@@ -10,9 +10,9 @@ from celery import Task
 from celery.exceptions import TimeLimitExceeded
 from celery.signals import task_postrun, task_prerun, worker_process_init
 
-from api_schemas.jobs import JobStatus
+from api_schemas.jobs import JobError, JobStatus
 from services.logs import current_job
-from services.settings import DIGITIZE_TASK, WEBHOOK_QUEUE, WEBHOOK_TASK, get_settings
+from services.settings import get_settings
 from services.store.artifact_store import artifact_store
 from services.store.connection import redis_client
 from services.store.jobs import JobStore
@@ -21,6 +21,7 @@ from services.webhooks.delivery import Webhooks
 from workers import models
 from workers.celery_app import app
 from workers.digitize import JobRunner
+from workers.queues import DIGITIZE_TASK, PURGE_TASK, WEBHOOK_QUEUE, WEBHOOK_SCAN_TASK, WEBHOOK_TASK
 
 log = logging.getLogger(__name__)
 
@@ -40,6 +41,7 @@ def runner() -> JobRunner:
 
 @lru_cache(maxsize=1)
 def webhooks() -> Webhooks:
+    """This process's webhook deliveries, on the job store's client."""
     settings = get_settings()
     jobs = runner().jobs
     return Webhooks(settings, jobs.r, jobs)
@@ -73,9 +75,8 @@ class DigitizeTask(Task):
         limit (the task's own errors never get here: ``JobRunner`` records them)."""
         if isinstance(exc, TimeLimitExceeded) and args:
             limit = get_settings().task_time_limit_s
-            runner().jobs.finish(
-                args[0], JobStatus.failed, error={"code": "timeout", "detail": f"the job was stopped after {limit} s"}
-            )
+            error = JobError(code="timeout", detail=f"the job was stopped after {limit} s")
+            runner().jobs.finish(args[0], JobStatus.failed, error=error)
             notify(args[0])
 
 
@@ -90,23 +91,25 @@ STORE_DOWN = {
 
 @app.task(name=DIGITIZE_TASK, base=DigitizeTask, **STORE_DOWN)
 def digitize(job_id: str) -> None:
+    """Run the job (``JobRunner``), then queue its webhook if it succeeded or failed."""
     if runner().run(job_id) in (JobStatus.succeeded, JobStatus.failed):
         notify(job_id)
 
 
 @app.task(name=WEBHOOK_TASK, **STORE_DOWN)
 def deliver_webhook(job_id: str) -> None:
+    """One delivery attempt of the job's event."""
     webhooks().deliver(job_id)
 
 
-@app.task(name="webhooks.scan")
+@app.task(name=WEBHOOK_SCAN_TASK)
 def scan_webhooks() -> None:
     """Queue the deliveries whose retry is due (run by Celery beat)."""
     for job_id in webhooks().claim_due():
         app.send_task(WEBHOOK_TASK, args=[job_id], queue=WEBHOOK_QUEUE)
 
 
-@app.task(name="maintenance.purge")
+@app.task(name=PURGE_TASK)
 def purge() -> int:
     """Delete the artifacts of jobs past the retention period (their records expire by TTL)."""
     settings = get_settings()

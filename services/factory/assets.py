@@ -79,7 +79,7 @@ def export_template(template: GarmentTemplate, avatar: Avatar, folder: Path) -> 
 def preview(templates: list[GarmentTemplate], atlases: list[np.ndarray], avatar: Avatar, name: str) -> None:
     body = avatar.bodies["default"]
     drawables = [Drawable(body.vertices, avatar.faces, SKIN)]
-    drawables += [Drawable(t.vertices, t.faces, uv=t.uv, texture=a) for t, a in zip(templates, atlases)]
+    drawables += [Drawable(t.vertices, t.faces, uv=t.uv, texture=a) for t, a in zip(templates, atlases, strict=True)]
     top = max(float(t.vertices[:, 1].max()) for t in templates)
     bottom = min(float(t.vertices[:, 1].min()) for t in templates)
     center = np.array([0.0, (top + bottom) / 2, 0.05])

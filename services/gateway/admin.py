@@ -7,16 +7,14 @@ and send it as a bearer header to ``/v1/jobs`` and ``/v1/admin/overview``.
 """
 
 from pathlib import Path
-from typing import Annotated
 
-from fastapi import APIRouter, Depends, FastAPI, Request
+from fastapi import APIRouter, Depends, FastAPI
 from fastapi.responses import FileResponse
 from fastapi.staticfiles import StaticFiles
 
 from api_schemas.admin import AdminOverview, QueueDepth
 from api_schemas.jobs import Problem
-from services.gateway.apikeys import Principal
-from services.gateway.auth import authenticate
+from services.gateway.deps import BrokerDep, JobStoreDep, WorkersDep, require_admin
 from services.gateway.metrics import queue_depths
 from services.gateway.problems import ProblemError
 from services.settings import ROOT
@@ -36,13 +34,6 @@ PAGE_HEADERS = {
 }
 
 
-def require_admin(principal: Annotated[Principal, Depends(authenticate)]) -> Principal:
-    """The request's principal if its key is an admin key; 403 otherwise."""
-    if not principal.admin:
-        raise ProblemError(403, "forbidden", "this needs an admin API key")
-    return principal
-
-
 api = APIRouter(prefix="/v1/admin", tags=["admin"], dependencies=[Depends(require_admin)])
 pages = APIRouter(prefix="/admin", include_in_schema=False)
 
@@ -54,16 +45,15 @@ pages = APIRouter(prefix="/admin", include_in_schema=False)
     summary="Queue depths, live workers and job counts",
     responses={code: {"model": Problem} for code in (401, 403)},
 )
-def overview(request: Request) -> AdminOverview:
+def overview(jobs: JobStoreDep, workers: WorkersDep, broker: BrokerDep) -> AdminOverview:
     """What the dashboard shows above the job table. Workers are those whose heartbeat is
     recent; admin keys only."""
-    state = request.app.state
-    waiting, unacked = queue_depths(request)
+    waiting, unacked = queue_depths(broker)
     return AdminOverview(
-        jobs=state.jobs.count_by_status(),
+        jobs=jobs.count_by_status(),
         queues=QueueDepth(waiting=waiting, unacked=unacked),
-        workers=state.workers.alive(),
-        heartbeat_ttl_s=state.workers.ttl_s,
+        workers=workers.alive(),
+        heartbeat_ttl_s=workers.ttl_s,
     )
 
 

@@ -22,7 +22,7 @@ from dataclasses import dataclass
 import redis
 
 from services.settings import Settings, get_settings
-from services.store.connection import redis_client
+from services.store.connection import as_text, redis_client
 from services.webhooks.secrets import SecretStore
 
 TENANT_PATTERN = re.compile(r"^[a-z0-9][a-z0-9_-]{0,62}$")
@@ -98,11 +98,11 @@ class KeyRegistry:
         """Remove the stored keys whose hash starts with ``hash_prefix`` (at least 8 hex)."""
         if len(hash_prefix) < 8:
             raise ValueError("give at least 8 characters of the key's hash")
-        doomed = [h for h in self.r.hkeys(self.key) if h.decode().startswith(hash_prefix)]
+        doomed = [h for h in self.r.hkeys(self.key) if as_text(h).startswith(hash_prefix)]
         return self.r.hdel(self.key, *doomed) if doomed else 0
 
     def stored(self) -> dict[str, Principal]:
-        return {h.decode(): Principal(**json.loads(v)) for h, v in self.r.hgetall(self.key).items()}
+        return {as_text(h): Principal(**json.loads(v)) for h, v in self.r.hgetall(self.key).items()}
 
 
 def main(argv: list[str] | None = None) -> None:

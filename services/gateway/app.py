@@ -3,6 +3,8 @@
 uvicorn --factory services.gateway.app:create_app --host 127.0.0.1 --port 8000
 """
 
+from typing import Any
+
 import redis
 from fastapi import FastAPI
 
@@ -27,10 +29,21 @@ download the artifacts. Every error is an RFC 9457 `application/problem+json` do
 """
 
 
+class Gateway(FastAPI):
+    """The FastAPI app whose OpenAPI document answers every error as a problem."""
+
+    def openapi(self) -> dict[str, Any]:
+        if self.openapi_schema is None:
+            self.openapi_schema = problems.document(super().openapi())
+        return self.openapi_schema
+
+
 def create_app(settings: Settings | None = None) -> FastAPI:
+    """The gateway with its stores, queue and routes; ``services.gateway.deps`` reads the
+    stores and the queue from ``app.state``."""
     settings = settings or get_settings()
     configure_logging(settings, "gateway")
-    app = FastAPI(
+    app = Gateway(
         title="Garment digitizer",
         version="1.0.0",
         description=DESCRIPTION,
@@ -63,12 +76,4 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     app.include_router(health.router)
     app.include_router(metrics.router)
     admin.install(app)
-
-    def openapi() -> dict:
-        if app.openapi_schema is None:
-            FastAPI.openapi(app)
-            problems.document(app.openapi_schema)
-        return app.openapi_schema
-
-    app.openapi = openapi
     return app

@@ -1,7 +1,8 @@
 """Liveness and readiness probes (no authentication)."""
 
-from fastapi import APIRouter, Request
+from fastapi import APIRouter
 
+from services.gateway.deps import ArtifactsDep, RedisDep
 from services.gateway.problems import ProblemError
 
 router = APIRouter(tags=["health"])
@@ -16,15 +17,14 @@ def healthz() -> dict[str, str]:
 @router.get(
     "/readyz", operation_id="readyz", summary="Readiness", responses={503: {"description": "A dependency is down."}}
 )
-def readyz(request: Request) -> dict[str, str]:
+def readyz(client: RedisDep, artifacts: ArtifactsDep) -> dict[str, str]:
     """The job store answers and the artifact store takes writes."""
-    state = request.app.state
     failing = []
     try:
-        state.redis.ping()
+        client.ping()
     except Exception as exc:  # any failure of the client means "not ready"
         failing.append(f"redis: {exc}")
-    if not state.artifacts.writable():
+    if not artifacts.writable():
         failing.append("artifact storage is not writable")
     if failing:
         raise ProblemError(503, "not-ready", "; ".join(failing), {"Retry-After": "5"})

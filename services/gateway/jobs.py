@@ -9,19 +9,43 @@ from typing import Annotated
 from fastapi import APIRouter, Depends, File, Form, Header, Path, Query, Request, Response, UploadFile
 from fastapi.responses import StreamingResponse
 from pydantic import ValidationError
-from starlette.datastructures import State
 
-from api_schemas.jobs import FieldError, IsoDateTime, JobCreate, JobGarment, JobList, JobPublic, JobStatus, Problem
+from api_schemas.jobs import (
+    DEFAULT_CONTENT_TYPE,
+    OUTPUT_CONTENT_TYPES,
+    ArtifactEntry,
+    FieldError,
+    InputArtifact,
+    IsoDateTime,
+    JobCreate,
+    JobError,
+    JobGarment,
+    JobList,
+    JobPublic,
+    JobStatus,
+    Problem,
+)
 from services.gateway.apikeys import Principal, check_tenant
-from services.gateway.auth import authenticate
+from services.gateway.deps import (
+    ArtifactsDep,
+    IdempotencyDep,
+    JobStoreDep,
+    PrincipalDep,
+    QueueDep,
+    SettingsDep,
+    WebhookNetworksDep,
+    authenticate,
+)
 from services.gateway.problems import ProblemError, validation_problem
 from services.gateway.queue import QueueUnavailable
+from services.gateway.uploads import CONTENT_TYPES as UPLOAD_CONTENT_TYPES
 from services.gateway.uploads import inspect_image
 from services.logs import current_job
+from services.settings import Settings
 from services.store.artifacts import ArtifactNotFound
-from services.store.idempotency import MAX_KEY_LENGTH
+from services.store.idempotency import MAX_KEY_LENGTH, IdempotencyStore
 from services.store.ids import ID_PATTERN, is_job_id
-from services.store.jobs import JobRecord
+from services.store.jobs import JobRecord, JobStore
 from services.store.public import public
 from services.webhooks.addresses import BlockedTarget, Network, UnresolvedTarget, check_target
 
@@ -35,8 +59,8 @@ async def job_context(request: Request) -> None:
 
 
 router = APIRouter(prefix="/v1/jobs", tags=["jobs"], dependencies=[Depends(authenticate), Depends(job_context)])
-Auth = Annotated[Principal, Depends(authenticate)]
-INPUTS = {"image": "input_image", "back_image": "input_back_image"}  # form field -> artifact name
+# What an artifact download may be: the photos' formats, the outputs' types, the fallback.
+ARTIFACT_MEDIA_TYPES = sorted({*UPLOAD_CONTENT_TYPES.values(), *OUTPUT_CONTENT_TYPES.values(), DEFAULT_CONTENT_TYPE})
 # The pattern is documented, not enforced: an id that cannot exist is a 404, like a missing one.
 JobId = Annotated[
     str,
@@ -50,24 +74,24 @@ def _problems(*codes: int) -> dict:
     return {code: {"model": Problem} for code in codes}
 
 
-def _poll_headers(request: Request, record: JobRecord, response: Response) -> None:
+def _poll_headers(settings: Settings, record: JobRecord, response: Response) -> None:
     if not record.status.terminal:
-        response.headers["Retry-After"] = str(request.app.state.settings.retry_after_s)
+        response.headers["Retry-After"] = str(settings.retry_after_s)
 
 
-def load_job(request: Request, job_id: str, principal: Principal) -> JobRecord:
+def load_job(jobs: JobStore, job_id: str, principal: Principal) -> JobRecord:
     """The job if the principal may see it; another tenant's job is reported as missing."""
-    record = request.app.state.jobs.get(job_id) if is_job_id(job_id) else None
+    record = jobs.get(job_id) if is_job_id(job_id) else None
     if record is None or not (principal.admin or record.tenant == principal.tenant):
         raise ProblemError(404, "job-not-found", f"there is no job {job_id!r}")
     return record
 
 
-def _fingerprint(form: JobCreate, files: dict[str, bytes]) -> str:
-    """What makes two requests "the same" for an idempotency key."""
+def _fingerprint(form: JobCreate, files: dict[InputArtifact, bytes]) -> str:
+    """What makes two requests "the same" for an idempotency key (files by form field)."""
     parts = {
         "form": form.model_dump(mode="json"),
-        "files": {name: hashlib.sha256(data).hexdigest() for name, data in files.items()},
+        "files": {kind.name: hashlib.sha256(data).hexdigest() for kind, data in files.items()},
     }
     return hashlib.sha256(json.dumps(parts, sort_keys=True).encode()).hexdigest()
 
@@ -81,9 +105,14 @@ def _fingerprint(form: JobCreate, files: dict[str, bytes]) -> str:
     responses=_problems(400, 401, 409, 413, 415, 422, 503),
 )
 def create_job(
-    request: Request,
     response: Response,
-    principal: Auth,
+    principal: PrincipalDep,
+    settings: SettingsDep,
+    jobs: JobStoreDep,
+    artifacts: ArtifactsDep,
+    queue: QueueDep,
+    idempotency: IdempotencyDep,
+    networks: WebhookNetworksDep,
     image: Annotated[UploadFile, File(description="The photo: JPEG, PNG or WebP (by content).")],
     back_image: Annotated[UploadFile | None, File(description="Optional back view of the garment.")] = None,
     garment: Annotated[JobGarment, Form()] = JobGarment.auto,
@@ -97,36 +126,38 @@ def create_job(
 ) -> JobPublic:
     """Queue a digitization. Answers `202` with the job, `Location` (where to poll) and
     `Retry-After` (how long to wait before polling)."""
-    state = request.app.state
-    form = _form(garment, webhook_url, metadata, state.webhook_networks)
-    files = {"image": image.file.read()}
+    form = _form(garment, webhook_url, metadata, networks)
+    files = {InputArtifact.image: image.file.read()}
     if back_image is not None:
-        files["back_image"] = back_image.file.read()
+        files[InputArtifact.back_image] = back_image.file.read()
     infos = {
-        field: inspect_image(data, field, state.settings.max_pixels, state.settings.min_side)
-        for field, data in files.items()
+        kind: inspect_image(data, kind.name, settings.max_pixels, settings.min_side) for kind, data in files.items()
     }
-    record = state.jobs.new_record(
+    record = jobs.new_record(
         principal.tenant,
         form.garment.value,
         metadata=form.metadata,
         webhook_url=str(form.webhook_url) if form.webhook_url else None,
-        artifacts=[{"name": INPUTS[f], "content_type": infos[f].content_type, "size": len(files[f])} for f in files],
+        artifacts=[
+            ArtifactEntry(name=kind, content_type=infos[kind].content_type, size=len(data))
+            for kind, data in files.items()
+        ],
     )
     current_job.set(record.id)
     if idempotency_key is not None:
-        replayed = _claim(state, principal.tenant, idempotency_key, _fingerprint(form, files), record.id)
+        fingerprint = _fingerprint(form, files)
+        replayed = _claim(jobs, idempotency, principal.tenant, idempotency_key, fingerprint, record.id)
         if replayed is not None:
-            return _accepted(request, response, replayed, replayed=True)
+            return _accepted(settings, response, replayed, replayed=True)
     try:
-        for field, data in files.items():
-            state.artifacts.put(record.id, INPUTS[field], data)
-        state.jobs.create(record)
-        state.queue.enqueue(record.id)
+        for kind, data in files.items():
+            artifacts.put(record.id, kind, data)
+        jobs.create(record)
+        queue.enqueue(record.id)
     except Exception as exc:
         # Nothing was accepted: a retry with the same key must not replay this failure.
         if idempotency_key is not None:
-            state.idempotency.release(principal.tenant, idempotency_key)
+            idempotency.release(principal.tenant, idempotency_key)
         if isinstance(exc, OSError):  # the artifact store (a folder or a bucket) refused the photo
             log.error("could not store the photos of job %s: %s", record.id, exc)
             raise ProblemError(
@@ -135,14 +166,13 @@ def create_job(
         if not isinstance(exc, QueueUnavailable):
             raise
         log.error("could not queue job %s: %s", record.id, exc)
-        state.jobs.finish(
-            record.id, JobStatus.failed, error={"code": "queue-unavailable", "detail": "the job could not be queued"}
-        )
+        error = JobError(code="queue-unavailable", detail="the job could not be queued")
+        jobs.finish(record.id, JobStatus.failed, error=error)
         raise ProblemError(
             503, "queue-unavailable", "the job queue is unavailable; retry later", {"Retry-After": "5"}
         ) from None
     log.info("job %s queued (garment %s, tenant %s)", record.id, record.garment, record.tenant)
-    return _accepted(request, response, record, replayed=False)
+    return _accepted(settings, response, record, replayed=False)
 
 
 def _form(garment: JobGarment, webhook_url: str | None, metadata: str | None, networks: list[Network]) -> JobCreate:
@@ -165,16 +195,18 @@ def _form(garment: JobGarment, webhook_url: str | None, metadata: str | None, ne
     return form
 
 
-def _claim(state: State, tenant: str, key: str, fingerprint: str, job_id: str) -> JobRecord | None:
+def _claim(
+    jobs: JobStore, idempotency: IdempotencyStore, tenant: str, key: str, fingerprint: str, job_id: str
+) -> JobRecord | None:
     """Bind the Idempotency-Key to ``job_id``; the earlier job when the key replays a request."""
-    claim = state.idempotency.claim(tenant, key, fingerprint, job_id)
+    claim = idempotency.claim(tenant, key, fingerprint, job_id)
     if claim.new:
         return None
     if not claim.same_request:
         raise ProblemError(
             422, "idempotency-key-reused", "this Idempotency-Key was used with a different request; use a new key"
         )
-    existing = state.jobs.get(claim.job_id)
+    existing = jobs.get(claim.job_id)
     if existing is None:
         raise ProblemError(
             409,
@@ -185,9 +217,9 @@ def _claim(state: State, tenant: str, key: str, fingerprint: str, job_id: str) -
     return existing
 
 
-def _accepted(request: Request, response: Response, record: JobRecord, replayed: bool) -> JobPublic:
+def _accepted(settings: Settings, response: Response, record: JobRecord, replayed: bool) -> JobPublic:
     response.headers["Location"] = f"/v1/jobs/{record.id}"
-    response.headers["Retry-After"] = str(request.app.state.settings.retry_after_s)
+    response.headers["Retry-After"] = str(settings.retry_after_s)
     if replayed:
         response.headers["Idempotent-Replayed"] = "true"
     return public(record)
@@ -201,8 +233,8 @@ def _accepted(request: Request, response: Response, record: JobRecord, replayed:
     responses=_problems(401, 403, 422),
 )
 def list_jobs(
-    request: Request,
-    principal: Auth,
+    principal: PrincipalDep,
+    jobs: JobStoreDep,
     status: JobStatus | None = None,
     garment: JobGarment | None = None,
     created_after: Annotated[IsoDateTime | None, Query(description="Inclusive; ISO 8601 (UTC if no offset).")] = None,
@@ -222,7 +254,7 @@ def list_jobs(
     if cursor is not None and not is_job_id(cursor):
         raise ProblemError(422, "invalid-cursor", "cursor is not one this API returned")
     scope = tenant if principal.admin else principal.tenant
-    page = request.app.state.jobs.list(
+    page = jobs.list(
         scope,
         status=status,
         garment=garment.value if garment else None,
@@ -245,10 +277,12 @@ def _ms(moment: datetime | None) -> int | None:
 @router.get(
     "/{job_id}", response_model=JobPublic, operation_id="getJob", summary="Read a job", responses=_problems(401, 404)
 )
-def get_job(request: Request, response: Response, job_id: JobId, principal: Auth) -> Response:
+def get_job(
+    response: Response, job_id: JobId, principal: PrincipalDep, jobs: JobStoreDep, settings: SettingsDep
+) -> Response:
     """The job's status, stage and progress; its result and artifacts once it succeeded."""
-    record = load_job(request, job_id, principal)
-    _poll_headers(request, record, response)
+    record = load_job(jobs, job_id, principal)
+    _poll_headers(settings, record, response)
     # The endpoint clients poll: serialized here, once, rather than by FastAPI, which would
     # validate the model again against ``response_model`` (in a second trip to the thread pool).
     return Response(public(record).model_dump_json(), media_type="application/json", headers=dict(response.headers))
@@ -264,18 +298,20 @@ def get_job(request: Request, response: Response, job_id: JobId, principal: Auth
         **_problems(401, 404, 409),
     },
 )
-def cancel_job(request: Request, response: Response, job_id: JobId, principal: Auth) -> JobPublic:
+def cancel_job(
+    response: Response, job_id: JobId, principal: PrincipalDep, jobs: JobStoreDep, settings: SettingsDep
+) -> JobPublic:
     """A queued job is canceled at once (200); a running one stops at its next stage (202).
     A job that already succeeded or failed answers 409."""
-    record = load_job(request, job_id, principal)
+    record = load_job(jobs, job_id, principal)
     if record.status in (JobStatus.succeeded, JobStatus.failed):
         raise ProblemError(
             409, "job-finished", f"job {job_id} has already {record.status.value}; there is nothing to cancel"
         )
-    record = request.app.state.jobs.request_cancel(job_id) or record
+    record = jobs.request_cancel(job_id) or record
     if record.status == JobStatus.running:
         response.status_code = 202
-        _poll_headers(request, record, response)
+        _poll_headers(settings, record, response)
     return public(record)
 
 
@@ -286,26 +322,28 @@ def cancel_job(request: Request, response: Response, job_id: JobId, principal: A
     response_class=StreamingResponse,
     responses={
         200: {
-            "content": {"application/octet-stream": {}, "image/png": {}, "model/gltf-binary": {}},
+            "content": {media_type: {} for media_type in ARTIFACT_MEDIA_TYPES},
             "description": "The file.",
         },
         **_problems(401, 404),
     },
 )
-def get_artifact(request: Request, job_id: JobId, name: str, principal: Auth) -> StreamingResponse:
+def get_artifact(
+    job_id: JobId, name: str, principal: PrincipalDep, jobs: JobStoreDep, artifacts: ArtifactsDep
+) -> StreamingResponse:
     """`atlas.png`, `garment.glb`, `outfit.glb`, `landmarks.json`, `overlay.png`, ... once
     the job succeeded; the inputs (`input_image`, `input_back_image`) from the start."""
-    record = load_job(request, job_id, principal)
-    entry = next((a for a in record.artifacts if a["name"] == name), None)
+    record = load_job(jobs, job_id, principal)
+    entry = next((a for a in record.artifacts if a.name == name), None)
     if entry is None:
-        names = ", ".join(a["name"] for a in record.artifacts)
+        names = ", ".join(a.name for a in record.artifacts)
         raise ProblemError(404, "artifact-not-found", f"job {job_id} has no artifact {name!r} (it has: {names})")
     try:
-        size, chunks = request.app.state.artifacts.open(job_id, name)
+        size, chunks = artifacts.open(job_id, name)
     except ArtifactNotFound:
         raise ProblemError(404, "artifact-not-found", f"the artifact {name!r} of job {job_id} is gone") from None
     return StreamingResponse(
         chunks,
-        media_type=entry["content_type"],
+        media_type=entry.content_type,
         headers={"Content-Length": str(size), "Cache-Control": "private, max-age=3600"},
     )

@@ -8,11 +8,14 @@ API key: expose it on the internal network only.
 
 from collections.abc import Iterable
 
-from fastapi import APIRouter, Request
+import redis
+from fastapi import APIRouter
 from fastapi.responses import PlainTextResponse
 
-from services.settings import DIGITIZE_QUEUE, WEBHOOK_QUEUE
+from services.gateway.deps import BrokerDep, JobStoreDep, MetricsDep
+from services.store.jobs import JobStore
 from services.store.metrics import MetricsStore
+from workers.queues import QUEUES
 
 router = APIRouter(tags=["health"])
 CONTENT_TYPE = "text/plain; version=0.0.4; charset=utf-8"
@@ -38,29 +41,26 @@ def family(name: str, kind: str, help_text: str, samples: Iterable[tuple[str, di
     return lines
 
 
-def queue_depths(request: Request) -> tuple[dict[str, int], int]:
+def queue_depths(broker: redis.Redis) -> tuple[dict[str, int], int]:
     """Messages waiting per queue, and messages delivered but not acknowledged (running)."""
-    broker = request.app.state.broker_redis
-    queues = (DIGITIZE_QUEUE, WEBHOOK_QUEUE)
     with broker.pipeline(transaction=False) as pipe:
-        for queue in queues:
+        for queue in QUEUES:
             for step in KOMBU_PRIORITY_STEPS:
                 pipe.llen(queue if step == 0 else f"{queue}{KOMBU_PRIORITY_SEPARATOR}{step}")
         pipe.hlen(KOMBU_UNACKED)
         replies = pipe.execute()
     n = len(KOMBU_PRIORITY_STEPS)
-    return {q: sum(replies[i * n : (i + 1) * n]) for i, q in enumerate(queues)}, replies[-1]
+    return {q: sum(replies[i * n : (i + 1) * n]) for i, q in enumerate(QUEUES)}, replies[-1]
 
 
-def render(request: Request) -> str:
-    state = request.app.state
-    metrics: MetricsStore = state.metrics
-    depths, unacked = queue_depths(request)
+def render(jobs: JobStore, metrics: MetricsStore, broker: redis.Redis) -> str:
+    """Every metric family, in the text format."""
+    depths, unacked = queue_depths(broker)
     lines = family(
         "gd_jobs",
         "gauge",
         "Jobs within the retention period, by status.",
-        (("", {"status": s.value}, n) for s, n in state.jobs.count_by_status().items()),
+        (("", {"status": s.value}, n) for s, n in jobs.count_by_status().items()),
     )
     lines += family(
         "gd_queue_depth",
@@ -77,7 +77,7 @@ def render(request: Request) -> str:
         "Webhook delivery attempts, by the delivery state each one left.",
         (("", {"state": s}, n) for s, n in sorted(metrics.webhook_attempts().items())),
     )
-    samples = []
+    samples: list[tuple[str, dict[str, str], float]] = []
     for stage, histogram in metrics.stage_histograms().items():
         samples += [("_bucket", {"stage": stage, "le": le}, n) for le, n in histogram.buckets]
         samples += [("_sum", {"stage": stage}, histogram.sum), ("_count", {"stage": stage}, histogram.count)]
@@ -94,6 +94,6 @@ def render(request: Request) -> str:
     response_class=PlainTextResponse,
     responses={200: {"content": {CONTENT_TYPE: {}}, "description": "The Prometheus text format."}},
 )
-def metrics(request: Request) -> PlainTextResponse:
+def metrics(jobs: JobStoreDep, store: MetricsDep, broker: BrokerDep) -> PlainTextResponse:
     """Jobs by status, queue depths, webhook attempts and stage durations."""
-    return PlainTextResponse(render(request), media_type=CONTENT_TYPE)
+    return PlainTextResponse(render(jobs, store, broker), media_type=CONTENT_TYPE)

@@ -1,6 +1,7 @@
 """RFC 9457 problem details for every error the gateway answers, FastAPI's own included."""
 
 import logging
+from collections.abc import Iterable, Mapping
 from http import HTTPStatus
 from typing import Any
 
@@ -39,7 +40,7 @@ def problem_response(
     status: int,
     detail: str | None,
     kind: str | None = None,
-    headers: dict[str, str] | None = None,
+    headers: Mapping[str, str] | None = None,
     errors: list[FieldError] | None = None,
 ) -> JSONResponse:
     problem = Problem(
@@ -55,7 +56,7 @@ def problem_response(
     )
 
 
-def validation_problem(raw_errors: list[dict[str, Any]]) -> ProblemError:
+def validation_problem(raw_errors: Iterable[Mapping[str, Any]]) -> ProblemError:
     """A 422 problem listing each invalid field of FastAPI's or pydantic's errors."""
     errors = []
     for error in raw_errors:
@@ -94,12 +95,14 @@ async def _on_crash(request: Request, exc: Exception) -> JSONResponse:
 
 def install(app: FastAPI) -> None:
     """Answer every error as ``application/problem+json`` and document it so."""
-    app.add_exception_handler(ProblemError, _on_problem)
-    app.add_exception_handler(StarletteHTTPException, _on_http)
-    app.add_exception_handler(RequestValidationError, _on_validation)
-    app.add_exception_handler(redis.ConnectionError, _on_store_down)
-    app.add_exception_handler(redis.TimeoutError, _on_store_down)
-    app.add_exception_handler(Exception, _on_crash)
+    # FastAPI's decorator takes a handler of its exception class (Starlette's method is typed
+    # for handlers of any exception).
+    app.exception_handler(ProblemError)(_on_problem)
+    app.exception_handler(StarletteHTTPException)(_on_http)
+    app.exception_handler(RequestValidationError)(_on_validation)
+    app.exception_handler(redis.ConnectionError)(_on_store_down)
+    app.exception_handler(redis.TimeoutError)(_on_store_down)
+    app.exception_handler(Exception)(_on_crash)
 
 
 def document(schema: dict[str, Any]) -> dict[str, Any]:

@@ -1,9 +1,12 @@
-"""Queues digitization tasks by name: the gateway never imports the task code."""
+"""Queues digitization tasks by name: the gateway imports neither the task code nor the
+workers' app module (``workers.celery_app``, which builds its app at import time), only the
+names and broker settings of ``workers.queues``."""
 
+from celery import Celery
 from kombu.exceptions import OperationalError
 
-from services.settings import DIGITIZE_QUEUE, DIGITIZE_TASK, Settings
-from workers.celery_app import make_celery
+from services.settings import Settings
+from workers.queues import DIGITIZE_QUEUE, DIGITIZE_TASK, broker_config
 
 
 class QueueUnavailable(RuntimeError):
@@ -11,8 +14,13 @@ class QueueUnavailable(RuntimeError):
 
 
 class JobQueue:
+    """The gateway's producer: a Celery app that knows no tasks and only sends them, in the
+    Celery message protocol, to the workers' queues."""
+
     def __init__(self, settings: Settings) -> None:
-        self.celery = make_celery(settings)
+        # Not the process's current app: a producer must not become the default of other code.
+        self.celery = Celery("garment_digitizer", set_as_current=False)
+        self.celery.conf.update(broker_config(settings))
 
     def enqueue(self, job_id: str) -> None:
         """Queue the digitization of ``job_id``; raises ``QueueUnavailable``."""

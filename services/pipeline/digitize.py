@@ -7,9 +7,11 @@ once per worker process); ``digitize`` uses a process-wide default one.
 
 import json
 import time
+from collections.abc import Callable
 from dataclasses import dataclass, field
-from functools import lru_cache
+from functools import lru_cache, partial
 from pathlib import Path
+from typing import cast
 
 import numpy as np
 
@@ -18,7 +20,7 @@ from services.pipeline import atlas as codes
 from services.pipeline.avatar import Avatar, load_avatar
 from services.pipeline.export import garment_glb, outfit_glb
 from services.pipeline.imageio import encode_png
-from services.pipeline.inpaint import CLASSICAL, inpaint_classical
+from services.pipeline.inpaint import CLASSICAL, ClassicalMethod, inpaint_classical
 from services.pipeline.landmarks import LandmarkModel, Prediction
 from services.pipeline.overlay import draw_overlay
 from services.pipeline.template import GarmentTemplate, load_template
@@ -198,8 +200,7 @@ class Digitizer:
             raise DigitizeError(f"unknown inpainting method {method!r}; choose from {INPAINT_METHODS}")
         if method == "auto":
             method = "network" if self.inpainter is not None else "offset"
-        if method == "network" and self.inpainter is None:
-            raise DigitizeError("inpainting method 'network' needs models/inpaint.onnx; run `make train-inpaint`")
+        fill = self._hole_fill(method)
         if options.body not in self.avatar.bodies:
             raise DigitizeError(f"no avatar body {options.body!r}; choose from {sorted(self.avatar.bodies)}")
         results: dict[GarmentType, GarmentResult] = {}
@@ -223,10 +224,7 @@ class Digitizer:
             timings["transfer"] += (time.perf_counter() - t) * 1e3
             t = time.perf_counter()
             holes = moved.source == codes.HOLE
-            if method == "network":
-                filled = self.inpainter.inpaint(moved.atlas, holes, views.panel)
-            else:
-                filled = inpaint_classical(moved.atlas, holes, views.panel, method)
+            filled = fill(moved.atlas, holes, views.panel)
             source = np.where(holes, codes.INPAINTED, moved.source).astype(np.uint8)
             filled = codes.bleed(filled, bleed_cache(g, options.atlas_size))
             timings["inpaint"] += (time.perf_counter() - t) * 1e3
@@ -253,6 +251,14 @@ class Digitizer:
             timings_ms=timings,
             inpainting=method,
         )
+
+    def _hole_fill(self, method: str) -> Callable[[np.ndarray, np.ndarray, np.ndarray], np.ndarray]:
+        """``fill(atlas, holes, panel)`` of an inpainting method (``auto`` already resolved)."""
+        if method != "network":
+            return partial(inpaint_classical, method=cast(ClassicalMethod, method))
+        if self.inpainter is None:
+            raise DigitizeError("inpainting method 'network' needs models/inpaint.onnx; run `make train-inpaint`")
+        return self.inpainter.inpaint
 
 
 @lru_cache(maxsize=4)

@@ -94,11 +94,10 @@ class InpaintModel:
             keep = weights.max(axis=0) >= MIN_WEIGHT
             weights = weights * keep
             weights /= weights.sum(axis=-1, keepdims=True)
-            used = list(
-                dict.fromkeys(d for d, k in zip(candidate_sources(offsets, trusted), keep) if k and d is not None)
-            )
+            sources = candidate_sources(offsets, trusted)
+            used = list(dict.fromkeys(d for d, k in zip(sources, keep, strict=True) if k and d is not None))
             scaled = {d: (d[0] * factor, d[1] * factor) for d in offsets}
-            refined = dict(zip(used, refine_offsets(crop, known, [scaled[d] for d in used], factor - 1)))
+            refined = dict(zip(used, refine_offsets(crop, known, [scaled[d] for d in used], factor - 1), strict=True))
             offsets = [refined.get(d, scaled[d]) for d in offsets]
             fills = candidate_fills(crop, known, hole, offsets, trusted, keep=keep)[0][:, hole].transpose(
                 1, 0, 2

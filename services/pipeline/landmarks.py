@@ -10,7 +10,7 @@ from dataclasses import dataclass
 import cv2
 import numpy as np
 
-from api_schemas.garments import LANDMARK_NAMES, SEGMENTATION_CLASSES, GarmentType
+from api_schemas.garments import GARMENT_CLASS, LANDMARK_NAMES, GarmentType
 
 # Heatmap channels: the T-shirt's landmarks, then the trousers'.
 CHANNELS = {
@@ -20,7 +20,6 @@ CHANNELS = {
         len(LANDMARK_NAMES[GarmentType.tshirt]) + len(LANDMARK_NAMES[GarmentType.trousers]),
     ),
 }
-GARMENT_CLASS = {g: SEGMENTATION_CLASSES.index(g.value) for g in GarmentType}
 SOFT_ARGMAX_BETA = 20.0  # sharpness of the soft-argmax on heatmaps in [0, 1], shared with training
 
 

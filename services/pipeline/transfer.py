@@ -15,7 +15,7 @@ from typing import Literal
 import cv2
 import numpy as np
 
-from api_schemas.garments import SEGMENTATION_CLASSES, GarmentType
+from api_schemas.garments import GARMENT_CLASS, GarmentType
 from services.pipeline import atlas as codes
 from services.pipeline.outline import outer_contour, outline_correspondences
 from services.pipeline.tps import ThinPlateSpline
@@ -88,7 +88,7 @@ def fit_warp(
     src, dst = views.landmarks[usable], landmarks[usable, :2]
     outline_points = 0
     if options.outline:
-        garment_mask = segmentation == SEGMENTATION_CLASSES.index(views.garment.value)
+        garment_mask = segmentation == GARMENT_CLASS[views.garment]
         photo_contour = outer_contour(garment_mask, near=dst)
         canon_contour = outer_contour(views.silhouette)
         on_edge = usable & (landmarks[:, 2] == 2)
@@ -116,9 +116,7 @@ def sample(
     map_x, map_y = cv2.convertMaps(coords[..., 0], coords[..., 1], cv2.CV_16SC2)  # one conversion, two lookups
     colour = cv2.remap(photo, map_x, map_y, cv2.INTER_LINEAR, borderMode=cv2.BORDER_CONSTANT, borderValue=0)
     # Eroded: bilinear samples on the garment's edge mix in the occluder's or background's colour.
-    garment_mask = cv2.erode(
-        (segmentation == SEGMENTATION_CLASSES.index(garment.value)).astype(np.uint8), np.ones((3, 3), np.uint8)
-    )
+    garment_mask = cv2.erode((segmentation == GARMENT_CLASS[garment]).astype(np.uint8), np.ones((3, 3), np.uint8))
     ok = cv2.remap(garment_mask, map_x, map_y, cv2.INTER_NEAREST, borderMode=cv2.BORDER_CONSTANT, borderValue=0)
     return colour, ok.astype(bool)
 
@@ -191,18 +189,18 @@ def transfer(
             back = fit_warp(views, back_landmarks, back_segmentation, options)
         except TransferError as exc:  # an unusable back view: the front's strategy instead
             back_error = f"back photo not used: {exc}"
-    if back is not None:
-        colour, ok = sample(back_photo, back_segmentation, views.garment, back.remap(views.texel_remap))
-        got = back_side & ok
-        atlas[got], source[got] = colour[got], codes.SEEN_BACK
-    elif options.back in ("mirror", "copy"):
+        else:
+            colour, ok = sample(back_photo, back_segmentation, views.garment, back.remap(views.texel_remap))
+            got = back_side & ok
+            atlas[got], source[got] = colour[got], codes.SEEN_BACK
+    if back is None and options.back in ("mirror", "copy"):
         # mirror: the back shows the front as if seen through the cloth (the paper's copy);
         # copy: the front's picture as it is, so a print reads the same way round.
         positions = views.texel_remap if options.back == "mirror" else mirrored_positions(views)
         colour, ok = sample(photo, segmentation, views.garment, front.remap(positions))
         got = back_side & ok
         atlas[got], source[got] = colour[got], codes.COPIED
-    elif options.back == "tile":
+    elif back is None and options.back == "tile":
         patch = tile_patch(atlas, seen, views.panel)
         if patch is not None:
             tiled = tile(patch, s)

@@ -49,3 +49,8 @@ def redis_client(settings: Settings, patient: bool = False) -> redis.Redis:
         health_check_interval=30,
         retry=retry,
     )
+
+
+def as_text(reply: bytes | str) -> str:
+    """A reply of our clients (which do not decode replies: bytes) as text."""
+    return reply.decode() if isinstance(reply, bytes) else reply

@@ -15,14 +15,16 @@ never resurrects a finished job.
 
 import json
 import time
-from collections.abc import Callable, Iterator
+from collections.abc import Callable, Iterable, Iterator, Mapping
 from dataclasses import dataclass
 from typing import Any
 
 import redis
 from pydantic import BaseModel, Field
+from redis.typing import EncodableT, FieldT
 
-from api_schemas.jobs import JobStatus
+from api_schemas.jobs import ArtifactEntry, DeliveryState, JobError, JobResult, JobStatus, WebhookEvent
+from services.store.connection import as_text
 from services.store.ids import id_time_ms, lowest_id, new_id
 
 JSON_FIELDS = ("metadata", "error", "result", "artifacts", "webhook")
@@ -30,11 +32,31 @@ SCAN_BUDGET = 1000  # index entries one listing call may read past the filters
 
 
 def now_ms() -> int:
+    """The time now in milliseconds since the epoch, as the records keep times."""
     return int(time.time() * 1000)
 
 
+class WebhookAttemptEntry(BaseModel):
+    """One delivery attempt as the record keeps it; ``at`` in milliseconds since the epoch."""
+
+    at: int
+    status_code: int | None = None  # none when the endpoint could not be reached
+    error: str | None = None
+    duration_ms: float
+
+
+class WebhookState(BaseModel):
+    """The delivery of the job's event, planned when the job ends; times in milliseconds."""
+
+    event: WebhookEvent
+    state: DeliveryState = DeliveryState.pending
+    attempts: list[WebhookAttemptEntry] = Field(default_factory=list)
+    next_attempt_at: int | None = None
+
+
 class JobRecord(BaseModel):
-    """Everything the store keeps about a job; times in milliseconds since the epoch."""
+    """Everything the store keeps about a job; times in milliseconds since the epoch. The
+    structured fields are stored as JSON with the keys of their models."""
 
     id: str
     tenant: str
@@ -50,18 +72,18 @@ class JobRecord(BaseModel):
     updated_at: int
     started_at: int | None = None
     finished_at: int | None = None
-    error: dict[str, str] | None = None  # {code, detail}
-    result: dict[str, Any] | None = None
-    # {name, content_type, size}: the inputs from the start, the outputs once it succeeded
-    artifacts: list[dict[str, Any]] = Field(default_factory=list)
-    # {event, state, attempts: [{at, status_code, error, duration_ms}], next_attempt_at}; times in ms
-    webhook: dict[str, Any] | None = None
+    error: JobError | None = None
+    result: JobResult | None = None
+    # The inputs from the start, the outputs once it succeeded.
+    artifacts: list[ArtifactEntry] = Field(default_factory=list)
+    webhook: WebhookState | None = None
 
     @classmethod
-    def from_hash(cls, data: dict[bytes, bytes]) -> "JobRecord":
+    def from_hash(cls, data: Mapping[bytes | str, bytes | str]) -> "JobRecord":
+        """The record of a Redis hash written by ``encode_fields``."""
         fields: dict[str, Any] = {}
         for raw_key, raw_value in data.items():
-            key, value = raw_key.decode(), raw_value.decode()
+            key, value = as_text(raw_key), as_text(raw_value)
             fields[key] = json.loads(value) if key in JSON_FIELDS else value
         fields["cancel_requested"] = fields.get("cancel_requested") == "1"
         for key in ("started_at", "finished_at", "stage", "webhook_url"):
@@ -70,19 +92,22 @@ class JobRecord(BaseModel):
         return cls.model_validate(fields)
 
 
-def encode_fields(changes: dict[str, Any]) -> dict[str, str]:
-    """Hash field values for ``changes`` (None is stored as the empty string)."""
-    out = {}
-    for key, value in changes.items():
+def encode_fields(record: JobRecord, fields: Iterable[str] | None = None) -> dict[FieldT, EncodableT]:
+    """Hash field values of ``record`` (every field, or only ``fields``); None is stored as the
+    empty string."""
+    out: dict[FieldT, EncodableT] = {}
+    for key, value in record.model_dump(mode="json", include=None if fields is None else set(fields)).items():
         if key in JSON_FIELDS:
             out[key] = json.dumps(value, separators=(",", ":"))
         elif isinstance(value, bool):
             out[key] = "1" if value else "0"
-        elif isinstance(value, JobStatus):
-            out[key] = value.value
         else:
             out[key] = "" if value is None else str(value)
     return out
+
+
+# Turns a record into the values of the fields to change, or None to leave it as it is.
+Change = Callable[[JobRecord], dict[str, Any] | None]
 
 
 @dataclass(frozen=True)
@@ -131,7 +156,7 @@ class JobStore:
             raise ValueError(f"job {record.id} is older than the retention period")
         key = self.job_key(record.id)
         with self.r.pipeline(transaction=True) as pipe:
-            pipe.hset(key, mapping=encode_fields(record.model_dump()))
+            pipe.hset(key, mapping=encode_fields(record))
             pipe.pexpire(key, ttl_ms)
             for index in self._indexes(record):
                 pipe.zadd(index, {record.id: 0})
@@ -139,12 +164,13 @@ class JobStore:
         return record
 
     def get(self, job_id: str) -> JobRecord | None:
+        """The job's record; None when it does not exist (or expired)."""
         data = self.r.hgetall(self.job_key(job_id))
         return JobRecord.from_hash(data) if data else None
 
-    def update(self, job_id: str, change: Callable[[JobRecord], dict[str, Any] | None]) -> JobRecord | None:
-        """Apply ``change(record)`` (a dict of new field values, or None for no change)
-        atomically; returns the record after it, or None when the job does not exist."""
+    def update(self, job_id: str, change: Change) -> JobRecord | None:
+        """Apply ``change(record)`` (new field values, validated as the record's, or None for no
+        change) atomically; returns the record after it, or None when the job does not exist."""
         key = self.job_key(job_id)
         with self.r.pipeline(transaction=True) as pipe:
             while True:
@@ -158,12 +184,16 @@ class JobStore:
                     if not changes:
                         pipe.unwatch()
                         return record
+                    unknown = changes.keys() - JobRecord.model_fields.keys()
+                    if unknown:
+                        raise ValueError(f"a job record has no field {', '.join(sorted(unknown))}")
                     changes = {**changes, "updated_at": now_ms()}
-                    updated = record.model_copy(update=changes)
+                    updated = JobRecord.model_validate(record.model_dump() | changes)
                     pipe.multi()
-                    pipe.hset(key, mapping=encode_fields(changes))
+                    pipe.hset(key, mapping=encode_fields(updated, changes))
                     if updated.status != record.status:
-                        for old, new in zip(self._indexes(record, "status"), self._indexes(updated, "status")):
+                        old_indexes, new_indexes = self._indexes(record, "status"), self._indexes(updated, "status")
+                        for old, new in zip(old_indexes, new_indexes, strict=True):
                             pipe.zrem(old, job_id)
                             pipe.zadd(new, {job_id: 0})
                     pipe.execute()
@@ -192,7 +222,7 @@ class JobStore:
                     "status": JobStatus.failed,
                     "finished_at": now_ms(),
                     "stage": None,
-                    "error": {"code": "worker-lost", "detail": detail},
+                    "error": JobError(code="worker-lost", detail=detail),
                 }
             return {
                 "status": JobStatus.running,
@@ -210,10 +240,21 @@ class JobStore:
             job_id, lambda r: {"stage": stage, "progress": progress} if r.status == JobStatus.running else None
         )
 
-    def finish(self, job_id: str, status: JobStatus, **fields: Any) -> JobRecord | None:
-        """End a job unless it has already ended."""
+    def finish(
+        self,
+        job_id: str,
+        status: JobStatus,
+        *,
+        error: JobError | None = None,
+        result: JobResult | None = None,
+        artifacts: list[ArtifactEntry] | None = None,
+    ) -> JobRecord | None:
+        """End a job unless it has already ended; ``error``, ``result`` and ``artifacts`` are
+        set when given."""
         if not status.terminal:
             raise ValueError(f"{status.value} is not a final status")
+        given = {"error": error, "result": result, "artifacts": artifacts}
+        fields = {name: value for name, value in given.items() if value is not None}
 
         def change(record: JobRecord) -> dict[str, Any] | None:
             if record.status.terminal:
@@ -244,7 +285,7 @@ class JobStore:
                 pipe.zremrangebylex(index, "-", cutoff)
                 pipe.zcard(index)
             replies = pipe.execute()
-        return dict(zip(JobStatus, replies[1::2]))
+        return dict(zip(JobStatus, replies[1::2], strict=True))
 
     # Listing.
     def list(
@@ -297,7 +338,7 @@ class JobStore:
         (None where a record has expired; its index entry is dropped)."""
         while True:
             ids = [
-                m.decode()
+                as_text(m)
                 for m in self.r.zrevrangebylex(
                     index, "+" if upper is None else "(" + upper, "[" + lower, start=0, num=batch
                 )
@@ -308,7 +349,7 @@ class JobStore:
                 for job_id in ids:
                     pipe.hgetall(self.job_key(job_id))
                 rows = pipe.execute()
-            for job_id, data in zip(ids, rows):
+            for job_id, data in zip(ids, rows, strict=True):
                 if not data:
                     self.r.zrem(index, job_id)
                 yield job_id, JobRecord.from_hash(data) if data else None

@@ -17,6 +17,9 @@ from dataclasses import dataclass
 
 import redis
 
+from api_schemas.jobs import DeliveryState
+from services.store.connection import as_text
+
 # Seconds: pipeline stages take from milliseconds (decode) to minutes (a slow worker).
 BUCKETS_S = (0.005, 0.01, 0.025, 0.05, 0.1, 0.25, 0.5, 1.0, 2.5, 5.0, 10.0, 30.0, 60.0, 120.0, 300.0)
 INF = "+Inf"
@@ -59,23 +62,25 @@ class MetricsStore:
                 pipe.hincrbyfloat(key, "sum", seconds)
             pipe.execute()
 
-    def count_webhook_attempt(self, state: str) -> None:
+    def count_webhook_attempt(self, state: DeliveryState) -> None:
+        """Count a webhook attempt by the delivery state it left."""
         self.r.hincrby(self.webhooks_key, state, 1)
 
     def stage_histograms(self) -> dict[str, Histogram]:
         """Every stage's histogram, by stage name."""
-        stages = sorted(m.decode() for m in self.r.smembers(self.stages_key))
+        stages = sorted(as_text(m) for m in self.r.smembers(self.stages_key))
         with self.r.pipeline(transaction=False) as pipe:
             for stage in stages:
                 pipe.hgetall(self.stage_prefix + stage)
             rows = pipe.execute()
         histograms = {}
-        for stage, row in zip(stages, rows):
-            fields = {k.decode(): v.decode() for k, v in row.items()}
+        for stage, row in zip(stages, rows, strict=True):
+            fields = {as_text(k): as_text(v) for k, v in row.items()}
             buckets = [(label, int(fields.get(label, 0))) for label in map(bound_label, BUCKETS_S)]
             buckets.append((INF, int(fields.get(INF, 0))))
             histograms[stage] = Histogram(buckets, float(fields.get("sum", 0.0)))
         return histograms
 
     def webhook_attempts(self) -> dict[str, int]:
-        return {k.decode(): int(v) for k, v in self.r.hgetall(self.webhooks_key).items()}
+        """Webhook attempts so far, by the delivery state each one left."""
+        return {as_text(k): int(v) for k, v in self.r.hgetall(self.webhooks_key).items()}

@@ -2,12 +2,16 @@
 
 from datetime import UTC, datetime
 
-from api_schemas.jobs import Artifact, JobError, JobGarment, JobPublic, JobResult, WebhookAttempt, WebhookStatus
-from services.store.jobs import JobRecord
+from api_schemas.jobs import Artifact, JobGarment, JobPublic, WebhookAttempt, WebhookStatus
+from services.store.jobs import JobRecord, WebhookState
 
 
-def _time(ms: int | None) -> datetime | None:
-    return None if ms is None else datetime.fromtimestamp(ms / 1000, tz=UTC)
+def _time(ms: int) -> datetime:
+    return datetime.fromtimestamp(ms / 1000, tz=UTC)
+
+
+def _maybe_time(ms: int | None) -> datetime | None:
+    return None if ms is None else _time(ms)
 
 
 def public(record: JobRecord) -> JobPublic:
@@ -25,20 +29,25 @@ def public(record: JobRecord) -> JobPublic:
         webhook_url=record.webhook_url,
         created_at=_time(record.created_at),
         updated_at=_time(record.updated_at),
-        started_at=_time(record.started_at),
-        finished_at=_time(record.finished_at),
-        error=JobError(**record.error) if record.error else None,
-        result=JobResult(**record.result) if record.result else None,
-        artifacts=[Artifact(**a, href=f"/v1/jobs/{record.id}/artifacts/{a['name']}") for a in record.artifacts],
+        started_at=_maybe_time(record.started_at),
+        finished_at=_maybe_time(record.finished_at),
+        error=record.error,
+        result=record.result,
+        artifacts=[
+            Artifact(**entry.model_dump(), href=f"/v1/jobs/{record.id}/artifacts/{entry.name}")
+            for entry in record.artifacts
+        ],
         webhook=_webhook(record.webhook) if record.webhook else None,
     )
 
 
-def _webhook(state: dict) -> WebhookStatus:
-    attempts = [WebhookAttempt(**(a | {"at": _time(a["at"])})) for a in state["attempts"]]
+def _webhook(webhook: WebhookState) -> WebhookStatus:
     return WebhookStatus(
-        event=state["event"],
-        state=state["state"],
-        attempts=attempts,
-        next_attempt_at=_time(state.get("next_attempt_at")),
+        event=webhook.event,
+        state=webhook.state,
+        attempts=[
+            WebhookAttempt(at=_time(a.at), status_code=a.status_code, error=a.error, duration_ms=a.duration_ms)
+            for a in webhook.attempts
+        ],
+        next_attempt_at=_maybe_time(webhook.next_attempt_at),
     )

@@ -12,6 +12,7 @@ Layout (under the key prefix):
 import redis
 
 from api_schemas.admin import WorkerStatus
+from services.store.connection import as_text
 from services.store.jobs import now_ms
 
 HEARTBEAT_INTERVAL_S = 5.0
@@ -42,7 +43,8 @@ class WorkerRegistry:
     def alive(self) -> list[WorkerStatus]:
         """The workers heard from within the TTL, by name; older entries are dropped."""
         self.r.zremrangebyscore(self.index, "-inf", f"({now_ms() - self.ttl_s * 1000}")
-        names = sorted(m.decode() for m in self.r.zrange(self.index, 0, -1))
+        # Members only (no scores asked for): bytes, as our clients do not decode replies.
+        names = sorted(as_text(m) for m in self.r.zrange(self.index, 0, -1) if isinstance(m, bytes | str))
         if not names:
             return []
         beats = self.r.mget([self.prefix + name for name in names])

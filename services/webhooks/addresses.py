@@ -36,7 +36,8 @@ def system_resolver(host: str, port: int) -> list[str]:
         infos = socket.getaddrinfo(host, port, type=socket.SOCK_STREAM)
     except socket.gaierror as exc:
         raise UnresolvedTarget(f"{host} does not resolve ({exc.strerror})") from None
-    return [info[4][0] for info in infos]
+    # the host of an AF_INET or AF_INET6 sockaddr, the families a host name resolves to, is a str
+    return [str(info[4][0]) for info in infos]
 
 
 def check_target(url: str, allowed: list[Network], resolve: Resolver = system_resolver) -> list[Address]:

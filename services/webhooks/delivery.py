@@ -18,9 +18,9 @@ from datetime import UTC, datetime
 import httpx
 import redis
 
-from api_schemas.jobs import JobStatus
+from api_schemas.jobs import DeliveryState, JobStatus, WebhookEvent
 from services.settings import Settings
-from services.store.jobs import JobRecord, JobStore, now_ms
+from services.store.jobs import JobRecord, JobStore, WebhookAttemptEntry, WebhookState, now_ms
 from services.store.metrics import MetricsStore
 from services.store.public import public
 from services.webhooks.addresses import (
@@ -37,7 +37,7 @@ from services.webhooks.signing import headers
 
 log = logging.getLogger(__name__)
 LEASE_MS = 120_000  # a queued delivery is not queued again for this long (> any timeout)
-EVENTS = {JobStatus.succeeded: "job.succeeded", JobStatus.failed: "job.failed"}
+EVENTS = {JobStatus.succeeded: WebhookEvent.succeeded, JobStatus.failed: WebhookEvent.failed}
 
 
 class Webhooks:
@@ -70,18 +70,11 @@ class Webhooks:
         caller then queues the first attempt at once."""
         planned = []
 
-        def change(record: JobRecord) -> dict | None:
+        def change(record: JobRecord) -> dict[str, WebhookState] | None:
             if not record.webhook_url or record.webhook is not None or record.status not in EVENTS:
                 return None
             planned.append(True)
-            return {
-                "webhook": {
-                    "event": EVENTS[record.status],
-                    "state": "pending",
-                    "attempts": [],
-                    "next_attempt_at": now_ms(),
-                }
-            }
+            return {"webhook": WebhookState(event=EVENTS[record.status], next_attempt_at=now_ms())}
 
         self.jobs.update(job_id, change)
         if planned:
@@ -91,20 +84,25 @@ class Webhooks:
     def claim_due(self, limit: int = 100) -> list[str]:
         """The job ids whose next attempt is due, leased so the next scan skips them."""
         now = now_ms()
-        ids = [m.decode() for m in self.r.zrangebyscore(self.due_key, "-inf", now, start=0, num=limit)]
+        members = self.r.zrangebyscore(self.due_key, "-inf", now, start=0, num=limit)
+        # bytes, every one: no withscores, and the client does not decode replies
+        ids = [m.decode() for m in members if isinstance(m, bytes)]
         if ids:
             self.r.zadd(self.due_key, {job_id: now + LEASE_MS for job_id in ids}, xx=True)
         return ids
 
-    def deliver(self, job_id: str) -> str | None:
+    def deliver(self, job_id: str) -> DeliveryState | None:
         """One attempt; returns the delivery state after it (None if the job is gone)."""
         record = self.jobs.get(job_id)
-        if record is None or not record.webhook or record.webhook["state"] != "pending":
+        webhook = record.webhook if record is not None else None
+        if record is None or not record.webhook_url or webhook is None or webhook.state != DeliveryState.pending:
             self.r.zrem(self.due_key, job_id)
-            return record.webhook["state"] if record is not None and record.webhook else None
-        url, event = record.webhook_url, record.webhook["event"]
+            return webhook.state if webhook is not None else None
+        url, event = record.webhook_url, webhook.event
         if self.r.sismember(self.disabled_key(record.tenant), url):
-            return self._record(job_id, None, "the endpoint answered 410 Gone earlier; not called", "disabled")
+            return self._record(
+                job_id, None, "the endpoint answered 410 Gone earlier; not called", DeliveryState.disabled
+            )
         started = time.perf_counter()
         status_code, error, permanent = None, None, False
         try:
@@ -118,18 +116,19 @@ class Webhooks:
         except (UnresolvedTarget, httpx.HTTPError) as exc:
             error = f"{type(exc).__name__}: {exc}"
         duration = (time.perf_counter() - started) * 1e3
-        attempts = len(record.webhook["attempts"]) + 1
+        attempts = len(webhook.attempts) + 1
         if status_code is not None and 200 <= status_code < 300:
-            state = "delivered"
+            state = DeliveryState.delivered
         elif status_code == 410:
             self.r.sadd(self.disabled_key(record.tenant), url)
-            state, error = "disabled", "the endpoint answered 410 Gone; it gets no more events"
+            state, error = DeliveryState.disabled, "the endpoint answered 410 Gone; it gets no more events"
         else:
             if status_code is not None:
                 error = f"the endpoint answered {status_code}" + (
                     " (redirects are not followed)" if 300 <= status_code < 400 else ""
                 )
-            state = "failed" if permanent or attempts >= self.settings.webhook_max_attempts else "pending"
+            gave_up = permanent or attempts >= self.settings.webhook_max_attempts
+            state = DeliveryState.failed if gave_up else DeliveryState.pending
         return self._record(job_id, status_code, error, state, duration, attempts)
 
     def _record(
@@ -137,20 +136,21 @@ class Webhooks:
         job_id: str,
         status_code: int | None,
         error: str | None,
-        state: str,
+        state: DeliveryState,
         duration_ms: float = 0.0,
         attempts: int = 0,
-    ) -> str:
+    ) -> DeliveryState:
         """Append the attempt to the job, and plan the next one if the state stays pending."""
-        next_at = now_ms() + int(1000 * self.backoff_s(attempts)) if state == "pending" else None
+        next_at = now_ms() + int(1000 * self.backoff_s(attempts)) if state == DeliveryState.pending else None
+        attempt = WebhookAttemptEntry(
+            at=now_ms(), status_code=status_code, error=error, duration_ms=round(duration_ms, 1)
+        )
 
-        def change(record: JobRecord) -> dict:
-            webhook = dict(record.webhook)
-            webhook["attempts"] = webhook["attempts"] + [
-                {"at": now_ms(), "status_code": status_code, "error": error, "duration_ms": round(duration_ms, 1)}
-            ]
-            webhook.update(state=state, next_attempt_at=next_at)
-            return {"webhook": webhook}
+        def change(record: JobRecord) -> dict[str, WebhookState] | None:
+            if record.webhook is None:  # planned before this attempt; never removed
+                return None
+            update = {"attempts": [*record.webhook.attempts, attempt], "state": state, "next_attempt_at": next_at}
+            return {"webhook": record.webhook.model_copy(update=update)}
 
         self.jobs.update(job_id, change)
         self.metrics.count_webhook_attempt(state)

@@ -38,15 +38,18 @@ def post_pinned(
     target = httpx.URL(url)
     host = target.netloc.decode("ascii")  # host[:port] as the URL has it (IDNA-encoded)
     extensions = {"sni_hostname": target.raw_host.decode("ascii")} if target.scheme == "https" else {}
-    failure: httpx.ConnectError | None = None
-    for address in addresses:
+
+    def post(address: Address) -> httpx.Response:
+        return client.post(
+            target.copy_with(host=str(address)),
+            content=content,
+            headers={**headers, "Host": host},
+            extensions=extensions,
+        )
+
+    for address in addresses[:-1]:
         try:
-            return client.post(
-                target.copy_with(host=str(address)),
-                content=content,
-                headers={**headers, "Host": host},
-                extensions=extensions,
-            )
-        except httpx.ConnectError as exc:  # nothing was sent: the next address may answer
-            failure = exc
-    raise failure
+            return post(address)
+        except httpx.ConnectError:  # nothing was sent: the next address may answer
+            continue
+    return post(addresses[-1])  # the last one: its ConnectError is the caller's

@@ -13,7 +13,10 @@ class SecretStore:
     def get(self, tenant: str) -> str:
         """The tenant's secret, created on first use."""
         self.r.hsetnx(self.key, tenant, new_secret())
-        return self.r.hget(self.key, tenant).decode()
+        secret = self.r.hget(self.key, tenant)
+        if not isinstance(secret, bytes):  # None: the hash was deleted in between
+            raise RuntimeError(f"no webhook secret for tenant {tenant!r}")
+        return secret.decode()
 
     def rotate(self, tenant: str) -> str:
         secret = new_secret()

@@ -6,7 +6,7 @@ import time
 import pytest
 import redis
 
-from api_schemas.jobs import JobStatus
+from api_schemas.jobs import ArtifactEntry, InputArtifact, JobStatus
 from services.gateway.queue import JobQueue
 from services.store.artifacts import LocalArtifactStore
 from services.store.connection import redis_client, retries_within
@@ -14,6 +14,7 @@ from services.store.jobs import JobRecord, JobStore
 from tests.support.images import encode
 from tests.support.processes import free_port, wait_for_status, wait_until
 from workers.celery_app import make_celery
+from workers.queues import broker_config
 
 JPEG = encode("JPEG")
 
@@ -27,10 +28,9 @@ def stack(stack_factory, tmp_path_factory):
 def stored_job(stack, **fields) -> JobRecord:
     """A job put straight into the store, as the gateway leaves it (plus ``fields``), queued."""
     store = JobStore(redis_client(stack.settings), stack.settings.key_prefix, stack.settings.job_retention_s)
-    record = store.new_record(
-        "acme", "tshirt", artifacts=[{"name": "input_image", "content_type": "image/jpeg", "size": len(JPEG)}], **fields
-    )
-    LocalArtifactStore(stack.settings.storage_dir).put(record.id, "input_image", JPEG)
+    entry = ArtifactEntry(name=InputArtifact.image, content_type="image/jpeg", size=len(JPEG))
+    record = store.new_record("acme", "tshirt", artifacts=[entry], **fields)
+    LocalArtifactStore(stack.settings.storage_dir).put(record.id, InputArtifact.image, JPEG)
     return store.create(record)
 
 
@@ -80,6 +80,9 @@ def test_celery_settings(stack):
     # A broker outage never ends the worker, nor the task it runs (see test_redis_outage.py).
     assert conf.broker_connection_retry and conf.broker_connection_max_retries is None
     assert conf.worker_cancel_long_running_tasks_on_connection_loss is False
+    # The gateway's producer (no Celery app module) sends with the workers' broker settings.
+    producer = JobQueue(stack.settings).celery.conf
+    assert all(producer[name] == conf[name] for name in broker_config(stack.settings))
 
 
 def test_a_workers_job_store_waits_for_redis_and_the_gateways_does_not(stack):

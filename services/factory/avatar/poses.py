@@ -6,9 +6,10 @@ to the hair. Then continuous jitter on every joint used: uniform within the rang
 all angles in radians about world axes at the bone's head (glTF: X the wearer's left, Y up,
 Z forward; a positive Z rotation raises the left arm, a negative X rotation swings a limb
 forward). In the rest A-pose the forearms already point forward and down (elbows bent about
-45 degrees), so a positive X rotation of a forearm straightens it. Torso twist (up to ±0.52 rad = ±30° over three spine bones), head turn, weight
-shift onto one leg and a slight knee bend are added to every mode. Left and right are
-mirrored with equal probability, and the angles are clamped to joint limits.
+45 degrees), so a positive X rotation of a forearm straightens it. Torso twist (up to ±0.52 rad
+= ±30° over three spine bones), head turn, weight shift onto one leg and a slight knee bend are
+added to every mode. Left and right are mirrored with equal probability, and the angles are
+clamped to joint limits.
 """
 
 import numpy as np

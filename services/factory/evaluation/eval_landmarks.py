@@ -15,7 +15,7 @@ from pathlib import Path
 import cv2
 import numpy as np
 
-from api_schemas.garments import LANDMARK_NAMES, SEGMENTATION_CLASSES, GarmentType
+from api_schemas.garments import GARMENT_CLASS, LANDMARK_NAMES, SEGMENTATION_CLASSES, GarmentType
 from services.factory.synth.dataset import DatasetSplit
 from services.pipeline.landmarks import LandmarkModel
 
@@ -62,7 +62,7 @@ def evaluate(model: LandmarkModel, split: DatasetSplit, per_sample: list | None 
             "ne_per_landmark": {
                 n: float(np.mean(e)) if e else None for n, e in zip(LANDMARK_NAMES[g], errors[g], strict=True)
             },
-            f"iou_{g.value}": float(iou[SEGMENTATION_CLASSES.index(g.value)]),
+            f"iou_{g.value}": float(iou[GARMENT_CLASS[g]]),
         }
     report["all"] = {
         "miou": float(iou.mean()),

@@ -157,7 +157,7 @@ def mesh_pattern(pattern: Pattern, spacing: float, min_angle: float = 30.0) -> P
     pairs = set()
     for seam in pattern.seams:
         ia, ib = edge_vertices[seam.a], edge_vertices[seam.b][::-1]
-        for i, j in zip(ia, ib):
+        for i, j in zip(ia, ib, strict=True):
             pairs.add((int(min(i, j)), int(max(i, j))))
     return PatternMesh(
         pattern=pattern,
@@ -187,7 +187,7 @@ def pack_uv(mesh: PatternMesh, margin: float = 12 / 1024) -> tuple[np.ndarray, d
     names = [p.name for p in mesh.pattern.panels]
     lo = [mesh.points[mesh.vertex_panel == i].min(axis=0) for i in range(len(names))]
     hi = [mesh.points[mesh.vertex_panel == i].max(axis=0) for i in range(len(names))]
-    sizes = [h - l for l, h in zip(lo, hi)]
+    sizes = [top - bottom for bottom, top in zip(lo, hi, strict=True)]
 
     def layout(scale: float):
         x, y, row_h, pos = margin, margin, 0.0, []
@@ -197,7 +197,7 @@ def pack_uv(mesh: PatternMesh, margin: float = 12 / 1024) -> tuple[np.ndarray, d
                 x, y, row_h = margin, y + row_h + margin, 0.0
             pos.append((x, y))
             x, row_h = x + w + margin, max(row_h, h)
-        fits = all(px + w * scale + margin <= 1.0 + 1e-12 for (px, _), (w, _) in zip(pos, sizes))
+        fits = all(px + w * scale + margin <= 1.0 + 1e-12 for (px, _), (w, _) in zip(pos, sizes, strict=True))
         return pos, fits and y + row_h + margin <= 1.0
 
     low, high = 0.0, 10.0

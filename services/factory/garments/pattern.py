@@ -45,7 +45,7 @@ class Panel:
         xs = []
         for e in self.edges:
             p = e.points
-            for a, b in zip(p[:-1], p[1:]):
+            for a, b in zip(p[:-1], p[1:], strict=True):
                 if (a[1] - y) * (b[1] - y) <= 0 and a[1] != b[1]:
                     t = (y - a[1]) / (b[1] - a[1])
                     xs.append(a[0] + t * (b[0] - a[0]))

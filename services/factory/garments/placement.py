@@ -37,7 +37,7 @@ def quarter(sec: Section) -> float:
 
 def _wrap_rows(points2d: np.ndarray, sections, half_widths, centers, theta0: float) -> np.ndarray:
     out = np.empty((len(points2d), 3))
-    for i, ((x, y), sec, hw, xc) in enumerate(zip(points2d, sections, half_widths, centers)):
+    for i, ((x, y), sec, hw, xc) in enumerate(zip(points2d, sections, half_widths, centers, strict=True)):
         scale = max(hw / quarter(sec), 1.0 + MARGIN / min(sec.half_width, sec.half_depth))
         xz = ellipse_point(sec, scale, theta0, np.array([x - xc]))[0]
         out[i] = (xz[0], y, xz[1])

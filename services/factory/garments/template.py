@@ -180,7 +180,7 @@ def build_template(
     start = placement.push_out(place(mesh, avatar, body_t, bones_t), body_t, body_t_mesh.vertex_normals)
     rest = np.hstack([mesh.points, np.zeros((len(mesh.points), 1))])
     shrink = np.zeros(len(mesh.points))
-    for (panel_name, edge_name), ids in mesh.edge_vertices.items():
+    for (_, edge_name), ids in mesh.edge_vertices.items():
         if edge_name in shrink_edges:
             shrink[ids] = 0.06
     schedule, fabric = Schedule(), fabric or FABRIC[garment]
@@ -239,7 +239,7 @@ def build_template(
             }
         )
     panels = []
-    for i, p in enumerate(pat.panels):
+    for p in pat.panels:
         loop = np.concatenate([mesh.edge_vertices[(p.name, e.name)][:-1] for e in p.edges])
         panels.append(
             {

@@ -1,4 +1,4 @@
-"""Synthetic datasets on disk: writer (``make dataset``), loader and flip augmentation.
+"""Synthetic datasets on disk: writer (``make dataset``) and loader.
 
 Layout (see ``../shared/DESIGN.md``)::
 
@@ -28,7 +28,7 @@ import cv2
 import numpy as np
 from pydantic import BaseModel, Field
 
-from api_schemas.garments import LANDMARK_NAMES, SEGMENTATION_CLASSES, GarmentType, flip_permutation
+from api_schemas.garments import GARMENT_CLASS, LANDMARK_NAMES, SEGMENTATION_CLASSES, GarmentType
 
 GENERATOR_VERSION = 1
 SPLITS = {"train": 0, "val": 1, "test": 2, "holdout": 3}
@@ -232,30 +232,6 @@ class DatasetSplit:
             np.clip((uv[:, 1] * size).astype(int), 0, size - 1), np.clip((uv[:, 0] * size).astype(int), 0, size - 1)
         ] = True
         return seen
-
-
-GARMENT_CLASS = {
-    GarmentType.tshirt: SEGMENTATION_CLASSES.index("tshirt"),
-    GarmentType.trousers: SEGMENTATION_CLASSES.index("trousers"),
-}
-
-
-def flip_sample(sample: dict) -> dict:
-    """Horizontal flip of a loaded sample: pixels mirrored, landmark sides swapped.
-
-    A landmark at pixel x (pixel centres at +0.5) moves to ``width - x``.
-    """
-    width = sample["image"].shape[1]
-    out = dict(sample)
-    for key in ("image", "segmentation", "uv", "uv_garment"):
-        out[key] = sample[key][:, ::-1].copy()
-    landmarks = {}
-    for g, pts in sample["landmarks"].items():
-        flipped = pts[flip_permutation(g)].copy()
-        flipped[:, 0] = width - flipped[:, 0]
-        landmarks[g] = flipped
-    out["landmarks"] = landmarks
-    return out
 
 
 def main(argv: list[str] | None = None) -> None:

@@ -15,7 +15,7 @@ import cv2
 import numpy as np
 from scipy.spatial import cKDTree
 
-from api_schemas.garments import SEGMENTATION_CLASSES, GarmentType
+from api_schemas.garments import GARMENT_CLASS, GarmentType, SegmentationClass
 from services.factory.avatar import poses, props
 from services.factory.geometry import vertex_normals
 from services.factory.synth import textures
@@ -24,8 +24,6 @@ from services.pipeline.atlas import bleed_index
 from services.pipeline.avatar import Avatar, load_avatar
 from services.pipeline.template import load_template
 
-CLASS = {name: i for i, name in enumerate(SEGMENTATION_CLASSES)}
-GARMENT_ID = {GarmentType.tshirt: 1, GarmentType.trousers: 2}  # = their class ids
 SKIN_TONES = (
     np.array(
         [
@@ -102,7 +100,7 @@ class Generator:
     def _body_mix(self, rng: np.random.Generator) -> dict[str, float]:
         names = list(self.config.bodies)
         w = rng.dirichlet(np.full(len(names), 0.4))
-        return {n: float(x) for n, x in zip(names, w) if x > 1e-3}
+        return {n: float(x) for n, x in zip(names, w, strict=True) if x > 1e-3}
 
     def _blend(self, mix: dict[str, float]):
         total = sum(mix.values())
@@ -244,10 +242,10 @@ class Generator:
                 Mesh(
                     v,
                     t.faces,
-                    GARMENT_ID[g] if target else CLASS["other"],
+                    GARMENT_CLASS[g] if target else SegmentationClass.other,
                     uv=t.uv,
                     texture=self._texture(g, spec),
-                    garment_id=GARMENT_ID[g] if target else 0,
+                    garment_id=GARMENT_CLASS[g] if target else 0,  # the UV map's garment id is its class
                     gloss=0.03,
                 )
             )
@@ -255,14 +253,14 @@ class Generator:
         hair_style = str(rng.choice(props.HAIR_STYLES))
         hair_color = np.asarray(props.HAIR_COLORS[rng.integers(len(props.HAIR_COLORS))])
         if not product:
-            meshes.append(Mesh(body_posed, av.faces, CLASS["skin"], albedo=tuple(skin), gloss=0.08))
+            meshes.append(Mesh(body_posed, av.faces, SegmentationClass.skin, albedo=tuple(skin), gloss=0.08))
             hair = self.props.hair(body_rest, hair_style, rng)
             hv = self._pose(bone_rest, pose, hair.vertices, hair.joints, hair.weights)
-            meshes.append(Mesh(hv, hair.faces, CLASS["hair"], albedo=tuple(hair_color), gloss=0.3))
+            meshes.append(Mesh(hv, hair.faces, SegmentationClass.hair, albedo=tuple(hair_color), gloss=0.3))
             shoes = self.props.shoes(body_rest)
             sv = self._pose(bone_rest, pose, shoes.vertices, shoes.joints, shoes.weights)
             shoe_color = (textures.garment_color(rng) / 255.0) ** 2.2
-            meshes.append(Mesh(sv, shoes.faces, CLASS["other"], albedo=tuple(shoe_color)))
+            meshes.append(Mesh(sv, shoes.faces, SegmentationClass.other, albedo=tuple(shoe_color)))
         frame_pts = np.concatenate([posed_garments[g] for g in targets])
         lo, hi = frame_pts.min(axis=0), frame_pts.max(axis=0)
         if not product and GarmentType.trousers not in targets:  # tops: to mid-thigh
@@ -307,7 +305,7 @@ class Generator:
         xy, depth = project(pts, frame.mvp, c.width, c.height)
         out = np.zeros((len(pts), 3))
         out[:, :2] = xy
-        for i, ((x, y), d) in enumerate(zip(xy, depth)):
+        for i, ((x, y), d) in enumerate(zip(xy, depth, strict=True)):
             if not (0 <= x < c.width and 0 <= y < c.height) or not 0 < d < 1:
                 continue
             # Occluded when every pixel of its 3x3 neighbourhood shows a surface more than 1 cm

@@ -238,7 +238,7 @@ class Renderer:
             self.shadow_map.use(1)
             prog["shadow"].value = 1
             slot = 0
-            for m, (vao, _) in zip(meshes, vaos):
+            for m, (vao, _) in zip(meshes, vaos, strict=True):
                 prog["textured"].value = m.texture is not None
                 prog["albedo"].value = tuple(float(v) for v in m.albedo)
                 prog["class_id"].value = m.class_id

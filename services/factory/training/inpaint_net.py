@@ -15,9 +15,10 @@ diffusion the other way round). It only chooses: where a copy is exact it can re
 exactly (a correction term added noise to the many texels that a fill already gets right).
 
 Input ``(b, 5n + 1, h, w)`` for ``n`` candidates: their RGB in [0, 1], then their evidence,
-then their source distances, then the hole mask (1 = hole), as ``services.pipeline.candidates.network_input`` lays it out;
-``h`` and ``w`` multiples of 8. Output ``weights (b, n, h, w)``, a softmax over the
-candidates; :func:`blend` makes the fill from it.
+then their source distances, then the hole mask (1 = hole), as
+``services.pipeline.candidates.network_input`` lays it out; ``h`` and ``w`` multiples of 8.
+Output ``weights (b, n, h, w)``, a softmax over the candidates; :func:`blend` makes the fill
+from it.
 """
 
 import torch

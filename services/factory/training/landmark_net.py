@@ -15,10 +15,12 @@ import torch
 from torch import nn
 from torch.nn import functional as F
 
+from api_schemas.garments import SegmentationClass
+
 INPUT_HW = (256, 192)
 STRIDE = 4
 LANDMARKS = 22  # tshirt 14, then trousers 8
-CLASSES = 6
+CLASSES = len(SegmentationClass)  # the parsing head's channels
 MEAN = (0.5, 0.5, 0.5)
 STD = (0.25, 0.25, 0.25)
 

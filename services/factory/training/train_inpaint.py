@@ -130,7 +130,7 @@ class Crops(torch.utils.data.Dataset):
 
 
 def collate(batch):
-    return tuple(torch.cat(parts) for parts in zip(*batch))
+    return tuple(torch.cat(parts) for parts in zip(*batch, strict=True))
 
 
 CHUNK = 64  # atlases (of CROPS_PER_ATLAS crops) per cache file

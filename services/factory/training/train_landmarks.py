@@ -192,7 +192,7 @@ def export_onnx(model: LandmarkNet, path: Path) -> float:
     with torch.no_grad():
         ref = [t.numpy() for t in model(x)]
     got = session.run(None, {"image": x.numpy()})
-    return float(max(np.abs(a - b).max() for a, b in zip(ref, got)))
+    return float(max(np.abs(a - b).max() for a, b in zip(ref, got, strict=True)))
 
 
 def main() -> None:

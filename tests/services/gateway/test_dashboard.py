@@ -195,6 +195,8 @@ def test_the_job_page_shows_why_a_job_failed(page, gateway, blank_job, worker):
     assert done["status"] == "failed"
     expected = "no-garment" if MODEL.exists() else "model-missing"
     log_in(page, gateway, KEYS["ops"])
+    # The key is kept once the gateway has accepted it: leaving before would lose it.
+    sync_api.expect(page.locator("#app")).to_be_visible()
     page.goto(f"{gateway.base_url}/admin/jobs/{blank_job['id']}")  # the key stays in the tab's session
     sync_api.expect(page.locator("#app")).to_have_attribute("data-status", "failed")
     sync_api.expect(page.locator("#error-code")).to_have_text(expected)

@@ -4,7 +4,7 @@ cancel and artifacts; every error as problem+json."""
 import time
 from datetime import UTC, datetime, timedelta
 
-from api_schemas.jobs import JobStatus
+from api_schemas.jobs import JobError, JobStatus
 from services.store.connection import redis_client
 from services.store.jobs import JobStore
 from tests.support.images import encode
@@ -146,7 +146,7 @@ def test_cancel(gateway, settings):
         response = client.post(f"/v1/jobs/{running['id']}/cancel")
         assert response.status_code == 202
         assert response.json()["status"] == "running" and response.json()["cancel_requested"] is True
-        store.finish(running["id"], JobStatus.failed, error={"code": "x", "detail": "y"})
+        store.finish(running["id"], JobStatus.failed, error=JobError(code="x", detail="y"))
         response = client.post(f"/v1/jobs/{running['id']}/cancel")
         assert response.status_code == 409 and response.json()["type"].endswith(":job-finished")
 

@@ -6,7 +6,6 @@ from PIL import Image
 
 from services.pipeline.imageio import ImageError, decode_image, encode_png
 
-
 LIMITS = {"max_pixels": 1_000_000, "min_side": 64}
 
 

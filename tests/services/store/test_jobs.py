@@ -1,5 +1,6 @@
 """The job store and idempotency keys against a real Valkey server."""
 
+import json
 import threading
 import time
 import uuid
@@ -7,7 +8,7 @@ import uuid
 import pytest
 import redis
 
-from api_schemas.jobs import JobStatus
+from api_schemas.jobs import ArtifactEntry, DeliveryState, JobError, JobStatus
 from services.store.idempotency import IdempotencyStore
 from services.store.ids import id_time_ms, is_job_id, lowest_id, new_id
 from services.store.jobs import JobStore
@@ -38,14 +39,49 @@ def test_record_round_trip(store):
     assert store.get(new_id()) is None
 
 
+def test_a_record_stored_before_the_typed_fields_still_reads(store, client):
+    """A hash as the store wrote it when its structured fields were plain dicts: it reads into
+    the models, and what is written back keeps the same JSON keys."""
+    job_id = new_id()
+    t = id_time_ms(job_id)
+    artifacts = [
+        {"name": "input_image", "content_type": "image/jpeg", "size": 3},
+        {"name": "atlas.png", "content_type": "image/png", "size": 9},
+    ]
+    attempt = {"at": t + 10, "status_code": 503, "error": "the endpoint answered 503", "duration_ms": 4.2}
+    webhook = {"event": "job.succeeded", "state": "pending", "attempts": [attempt], "next_attempt_at": t + 20}
+    result = {"garments": ["tshirt"], "inpainting": "network", "timings_ms": {"total": 12.5}, "quality": {}}
+    old = {"id": job_id, "tenant": "acme", "status": "succeeded", "garment": "tshirt", "stage": "", "progress": "1.0"}
+    old |= {"attempts": "1", "cancel_requested": "0", "metadata": '{"sku":"A"}', "webhook_url": "https://x.test/h"}
+    old |= {"created_at": str(t), "updated_at": str(t), "started_at": str(t), "finished_at": str(t + 5)}
+    old |= {"error": "null", "result": json.dumps(result), "artifacts": json.dumps(artifacts)}
+    client.hset(store.job_key(job_id), mapping=old | {"webhook": json.dumps(webhook)})
+    record = store.get(job_id)
+    assert record.artifacts[1] == ArtifactEntry(name="atlas.png", content_type="image/png", size=9)
+    assert record.result.timings_ms == {"total": 12.5} and record.error is None and record.stage is None
+    assert record.webhook.state == DeliveryState.pending and record.webhook.attempts[0].status_code == 503
+    store.update(job_id, lambda r: {"webhook": r.webhook.model_copy(update={"state": DeliveryState.delivered})})
+    assert json.loads(client.hget(store.job_key(job_id), "webhook")) == webhook | {"state": "delivered"}
+    assert json.loads(client.hget(store.job_key(job_id), "artifacts")) == artifacts
+    with pytest.raises(ValueError, match="no field colour"):
+        store.update(job_id, lambda r: {"colour": "red"})
+
+
+def test_structured_fields_round_trip(store):
+    record = store.create(store.new_record("acme", "tshirt"))
+    store.start_attempt(record.id, 3)
+    failed = store.finish(record.id, JobStatus.failed, error={"code": "no-garment", "detail": "none found"})
+    assert failed.error == JobError(code="no-garment", detail="none found") and store.get(record.id) == failed
+
+
 def test_attempts_are_counted_and_capped(store):
     record = store.create(store.new_record("acme", "auto"))
     for attempt in (1, 2, 3):
         started = store.start_attempt(record.id, max_attempts=3)
         assert started.status == JobStatus.running and started.attempts == attempt
     gave_up = store.start_attempt(record.id, max_attempts=3)
-    assert gave_up.status == JobStatus.failed and gave_up.error["code"] == "worker-lost"
-    assert "started 3 times" in gave_up.error["detail"]
+    assert gave_up.status == JobStatus.failed and gave_up.error.code == "worker-lost"
+    assert "started 3 times" in gave_up.error.detail
     assert store.list("acme", status=JobStatus.failed).items[0].id == record.id
     assert store.list("acme", status=JobStatus.running).items == []
 

@@ -55,7 +55,7 @@ def test_a_signed_event_is_delivered(hooks, receiver):
     assert event["type"] == "job.failed" and event["data"]["id"] == job_id
     assert event["data"]["error"]["code"] == "model-missing" and "webhook" not in event["data"]
     webhook = hooks.jobs.get(job_id).webhook
-    assert webhook["state"] == "delivered" and webhook["attempts"][0]["status_code"] == 200
+    assert webhook.state == "delivered" and webhook.attempts[0].status_code == 200
     assert hooks.r.zscore(hooks.due_key, job_id) is None
     assert hooks.deliver(job_id) == "delivered" and len(receiver.requests) == 1  # a duplicate task does nothing
 
@@ -66,13 +66,13 @@ def test_failures_are_retried_with_backoff_then_given_up(hooks, receiver):
     assert hooks.deliver(job_id) == "pending"
     due = hooks.r.zscore(hooks.due_key, job_id)
     record = hooks.jobs.get(job_id).webhook
-    assert 29_000 <= record["next_attempt_at"] - record["attempts"][0]["at"] <= 61_000  # 60 s, jittered
-    assert due == record["next_attempt_at"] and hooks.claim_due() == []  # not due yet
+    assert 29_000 <= record.next_attempt_at - record.attempts[0].at <= 61_000  # 60 s, jittered
+    assert due == record.next_attempt_at and hooks.claim_due() == []  # not due yet
     assert hooks.deliver(job_id) == "pending"
     assert hooks.deliver(job_id) == "failed"
-    attempts = hooks.jobs.get(job_id).webhook["attempts"]
-    assert [a["status_code"] for a in attempts] == [500, 302, 503]
-    assert "redirects are not followed" in attempts[1]["error"]
+    attempts = hooks.jobs.get(job_id).webhook.attempts
+    assert [a.status_code for a in attempts] == [500, 302, 503]
+    assert "redirects are not followed" in attempts[1].error
     assert [r.path for r in receiver.requests] == ["/hook"] * 3  # the redirect was not followed
     assert len({r.headers["webhook-id"] for r in receiver.requests}) == 1  # the same message each time
 
@@ -94,14 +94,14 @@ def test_a_private_address_is_never_called(hooks, receiver):
     hooks.allowed = []
     job_id = ended_job(hooks, receiver.url())
     assert hooks.deliver(job_id) == "failed" and receiver.requests == []
-    assert "not a public address" in hooks.jobs.get(job_id).webhook["attempts"][0]["error"]
+    assert "not a public address" in hooks.jobs.get(job_id).webhook.attempts[0].error
 
 
 def test_an_unreachable_endpoint_is_retried(hooks):
     job_id = ended_job(hooks, "http://127.0.0.1:1/hook")
     assert hooks.deliver(job_id) == "pending"
-    attempt = hooks.jobs.get(job_id).webhook["attempts"][0]
-    assert attempt["status_code"] is None and "ConnectError" in attempt["error"]
+    attempt = hooks.jobs.get(job_id).webhook.attempts[0]
+    assert attempt.status_code is None and "ConnectError" in attempt.error
 
 
 def test_no_url_or_a_canceled_job_plans_nothing(hooks, receiver):

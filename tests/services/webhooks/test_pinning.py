@@ -53,14 +53,14 @@ def deliver(valkey, url: str, zone: Zone, verify: ssl.SSLContext | bool = True) 
     hooks.jobs.finish(record.id, JobStatus.failed, error={"code": "model-missing", "detail": "no model"})
     assert hooks.schedule(record.id)
     state = hooks.deliver(record.id)
-    return state, hooks.jobs.get(record.id).webhook["attempts"][-1]
+    return state, hooks.jobs.get(record.id).webhook.attempts[-1]
 
 
 def test_the_checked_address_is_called_even_if_the_name_rebinds(valkey):
     zone = Zone({HOST: ["127.0.0.1"]}, later=["169.254.169.254"])  # then: the metadata service
     with Receiver() as receiver:
         state, attempt = deliver(valkey, receiver.url(host=HOST), zone)
-    assert (state, attempt["status_code"]) == ("delivered", 200), attempt
+    assert (state, attempt.status_code) == ("delivered", 200), attempt
     assert zone.lookups == [HOST]  # one lookup, by the guard; the connection made none
     (request,) = receiver.requests
     assert request.headers["host"] == f"{HOST}:{receiver.port}" and request.path == "/hook"
@@ -75,7 +75,7 @@ def test_the_next_checked_address_is_tried(valkey):
 def test_a_name_with_one_unchecked_address_is_never_called(valkey):
     with Receiver() as receiver:
         state, attempt = deliver(valkey, receiver.url(host=HOST), Zone({HOST: ["127.0.0.1", "10.0.0.7"]}))
-    assert state == "failed" and "10.0.0.7, which is not a public address" in attempt["error"]
+    assert state == "failed" and "10.0.0.7, which is not a public address" in attempt.error
     assert receiver.requests == []
 
 
@@ -124,7 +124,7 @@ def test_tls_keeps_the_host_name_for_sni_and_the_certificate(valkey, tmp_path):
         state, attempt = deliver(
             valkey, receiver.url(host=HOST), Zone({HOST: ["127.0.0.1"]}), verify=trusting(tmp_path, HOST)
         )
-    assert (state, attempt["status_code"]) == ("delivered", 200), attempt
+    assert (state, attempt.status_code) == ("delivered", 200), attempt
     assert receiver.server_names == [HOST]
     assert receiver.requests[0].headers["host"] == f"{HOST}:{receiver.port}"
 
@@ -135,5 +135,5 @@ def test_a_certificate_for_another_name_is_refused(valkey, tmp_path):
         state, attempt = deliver(
             valkey, receiver.url(host=HOST), Zone({HOST: ["127.0.0.1"]}), verify=trusting(tmp_path, other)
         )
-    assert state == "pending" and "CERTIFICATE_VERIFY_FAILED" in attempt["error"], attempt
+    assert state == "pending" and "CERTIFICATE_VERIFY_FAILED" in attempt.error, attempt
     assert receiver.server_names == [HOST] and receiver.requests == []

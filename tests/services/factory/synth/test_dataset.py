@@ -7,8 +7,8 @@ import numpy as np
 import pytest
 from pydantic import ValidationError
 
-from api_schemas.garments import SEGMENTATION_CLASSES
-from services.factory.synth.dataset import GARMENT_CLASS, SPLITS, DatasetSplit, flip_sample, write_dataset
+from api_schemas.garments import GARMENT_CLASS, SEGMENTATION_CLASSES
+from services.factory.synth.dataset import SPLITS, DatasetSplit, write_dataset
 from tests.support.synthetic import dataset_args
 
 
@@ -52,21 +52,6 @@ def test_landmarks_lie_on_their_garment_or_under_an_occluder(data):
                     if not _near(own, x, y, radius=0):
                         by_other += 1
     assert visible > 20 and by_other >= 1
-
-
-def test_flip_maps_annotations_exactly(data):
-    ds = DatasetSplit(data, "train")
-    s = ds[1]
-    twice = flip_sample(flip_sample(s))
-    for g in s["landmarks"]:
-        assert np.allclose(twice["landmarks"][g], s["landmarks"][g])
-    assert np.array_equal(twice["image"], s["image"])
-    f = flip_sample(s)
-    for garment, pts in f["landmarks"].items():
-        own = f["segmentation"] == GARMENT_CLASS[garment]
-        for x, y, v in pts:
-            if v == 2:
-                assert _near(own, x, y)
 
 
 def _chromaticity(rgb: np.ndarray) -> np.ndarray:
