@@ -77,8 +77,10 @@ DEMO_OUT = $(if $(filter command line,$(origin OUT)),$(OUT),out)
 demo: setup
 	$(PY) -m services.demo.submit --out $(DEMO_OUT)
 
+# Every garment type unless GARMENT names one (its default "both" is the dataset's).
+ASSET_GARMENT = $(if $(filter command line,$(origin GARMENT)),$(GARMENT),all)
 assets: setup-factory
-	$(PY) -m services.factory.assets --garment $(GARMENT)
+	$(PY) -m services.factory.assets --garment $(ASSET_GARMENT)
 
 dataset: setup
 	$(PY) -m services.factory.synth.dataset --out $(OUT) --count $(COUNT) --seed $(SEED) --split $(SPLIT) \

@@ -38,11 +38,17 @@ class JobStatus(StrEnum):
 
 
 class JobGarment(StrEnum):
-    """The garment asked for; ``auto`` lets the landmark network decide."""
+    """The garment asked for: ``auto`` (every supported garment found), a category (``top``,
+    ``bottom``: its type is chosen) or a type (forced)."""
 
-    tshirt = "tshirt"
-    trousers = "trousers"
     auto = "auto"
+    top = "top"
+    bottom = "bottom"
+    tshirt = "tshirt"
+    long_sleeve = "long_sleeve"
+    tank_top = "tank_top"
+    trousers = "trousers"
+    shorts = "shorts"
 
 
 class JobCreate(BaseModel):
@@ -115,12 +121,28 @@ class Artifact(ArtifactEntry):
     href: str = Field(examples=["/v1/jobs/01JF2W3K5V6Q9R8T7Y6X5W4V3U/artifacts/atlas.png"])
 
 
+class GarmentInfo(BaseModel):
+    """A digitized garment's category and how its type was chosen."""
+
+    category: str = Field(examples=["top"])
+    type_source: str = Field(
+        "given",
+        examples=["default"],
+        description="`forced` (the job asked for the type), `default` (the category's default type: the network "
+        "does not tell types apart yet), `given` (landmarks supplied by the caller).",
+    )
+
+
 class JobResult(BaseModel):
     """What the pipeline reports: detected garments, stage timings and quality figures."""
 
-    garments: list[str] = Field(default_factory=list)
-    inpainting: str | None = Field(
-        None, examples=["network"], description="The hole fill that ran: `network`, or a classical one (`offset`, ...)."
+    garments: list[str] = Field(default_factory=list, description="The digitized garment types.")
+    types: dict[str, GarmentInfo] = Field(default_factory=dict, description="Each garment type's category.")
+    inpainting: dict[str, str] | str | None = Field(
+        None,
+        examples=[{"tshirt": "network", "trousers": "ring"}],
+        description="The hole fill that ran on each garment type: `network`, or a classical one (`ring`, `offset`, "
+        "...); a single name in jobs of earlier versions.",
     )
     timings_ms: dict[str, float] = Field(default_factory=dict)
     quality: dict[str, dict[str, float]] = Field(default_factory=dict)

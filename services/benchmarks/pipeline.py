@@ -19,9 +19,9 @@ Usage: ``python -m services.benchmarks.pipeline [--only tps,landmarks,inpaint,en
 
 import argparse
 import json
+import os
 import tempfile
 import time
-from argparse import Namespace
 from functools import partial
 from pathlib import Path
 
@@ -29,7 +29,7 @@ import cv2
 import numpy as np
 
 from api_schemas.garments import GarmentType
-from services.factory.synth.dataset import DatasetSplit, write_dataset
+from services.factory.synth.dataset import DatasetSplit, dataset_options, write_dataset
 from services.pipeline.transfer import TransferOptions, fit_warp
 from services.pipeline.views import canonical_views
 
@@ -51,22 +51,16 @@ def best_ms(fn, repeat: int) -> float:
     return round(min(times) * 1e3, 2)
 
 
+def machine(repeat: int) -> dict:
+    """How the times of a benchmark were taken: best of ``repeat``, on how many cores, under what
+    load (the 1-minute load average when it ended: other jobs on the machine slow every time)."""
+    return {"repeat": repeat, "cpus": os.cpu_count(), "load_1m": round(os.getloadavg()[0], 1)}
+
+
 def bench_dataset(count: int, workers: int, width: int, height: int, mode: str) -> dict:
     with tempfile.TemporaryDirectory() as tmp:
-        args = Namespace(
-            out=tmp,
-            count=count,
-            seed=0,
-            split="train",
-            garment="both",
-            mode=mode,
-            width=width,
-            height=height,
-            workers=workers,
-            texture_families="",
-            lighting="",
-            bodies="",
-            progress=False,
+        args = dataset_options(
+            tmp, count=count, seed=0, split="train", mode=mode, width=width, height=height, workers=workers
         )
         start = time.perf_counter()
         write_dataset(args)
@@ -82,23 +76,7 @@ def bench_dataset(count: int, workers: int, width: int, height: int, mode: str) 
 
 def photo_sample(tmp: str, width: int = 1024, height: int = 1365) -> dict:
     """A synthetic on-model photo that shows both garments."""
-    write_dataset(
-        Namespace(
-            out=tmp,
-            count=4,
-            seed=1,
-            split="test",
-            garment="both",
-            mode="model",
-            width=width,
-            height=height,
-            workers=1,
-            texture_families="",
-            lighting="",
-            bodies="",
-            progress=False,
-        )
-    )
+    write_dataset(dataset_options(tmp, count=4, seed=1, split="test", width=width, height=height, workers=1))
     split = DatasetSplit(Path(tmp), "test")
     return next(split[i] for i in range(len(split)) if len(split[i]["landmarks"]) == 2)
 
@@ -172,11 +150,11 @@ def bench_inpaint(sample: dict, repeat: int = 3) -> dict:
         out[f"{method}_ms"] = best_ms(partial(inpaint_classical, moved.atlas, holes, views.panel, method), repeat)
     ring = partial(inpaint_classical, moved.atlas, holes, views.panel, "ring", threads=THREADS)
     out[f"ring_threads_{THREADS}_ms"] = best_ms(ring, repeat)
-    return out
+    return out | machine(repeat)
 
 
 def bench_end_to_end(sample: dict, repeat: int = 3) -> dict:
-    """Per inpainting option of ``END_TO_END_INPAINTING`` and garment: the best total time,
+    """Per inpainting option of ``END_TO_END_INPAINTING`` and garment of the photo: the best total time,
     the stage timings of the last run and the fill that ran (``auto`` resolved)."""
     from services.pipeline.digitize import DigitizeOptions, Digitizer
     from services.pipeline.imageio import decode_image
@@ -195,16 +173,19 @@ def bench_end_to_end(sample: dict, repeat: int = 3) -> dict:
         decode = (time.perf_counter() - t) * 1e3
         result = digitizer.digitize(image, garment, options=options)
         last.clear()
-        last.update(last_stages_ms=dict(result.timings_ms, decode=round(decode, 1)), inpainting=result.inpainting)
+        last.update(
+            last_stages_ms=dict(result.timings_ms, decode=round(decode, 1)),
+            inpainting=result.result_json()["inpainting"],
+        )
 
     out: dict = {"photo": "x".join(map(str, sample["image"].shape[1::-1])), "threads": THREADS}
-    for garment in GarmentType:
+    for garment in map(GarmentType, sample["landmarks"]):  # the garments the photo shows
         digitizer.digitize(decode_image(data, **limits), garment)  # warm: canonical views, caches
         for inpaint in END_TO_END_INPAINTING:
             last: dict = {}
             total_ms = best_ms(partial(run, garment, DigitizeOptions(inpaint=inpaint), last), repeat)
             out.setdefault(inpaint, {})[garment.value] = {"total_ms": total_ms, **last}
-    return out
+    return out | machine(repeat)
 
 
 def main() -> None:

@@ -22,6 +22,7 @@ from pathlib import Path
 
 import httpx
 
+from api_schemas.jobs import JobGarment
 from services.run import Options, Stack, StartupError
 from services.settings import ROOT
 
@@ -131,7 +132,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--url", default=DEFAULT_URL, help="the service (default: the one of make run)")
     parser.add_argument("--out", type=Path, default=ROOT / "out")
     parser.add_argument("--photo", type=Path, default=PHOTO)
-    parser.add_argument("--garment", default="auto", choices=["auto", "tshirt", "trousers"])
+    parser.add_argument("--garment", default="auto", choices=list(JobGarment))
     parser.add_argument("--key", help="an API key (default: the development key)")
     parser.add_argument("--var", type=Path, default=ROOT / "var", help="the state folder of make run")
     parser.add_argument("--timeout", type=float, default=600, help="seconds to wait for the job")

@@ -1,6 +1,6 @@
 """``make assets``: rebuild the avatar, the garment templates, their GLBs and previews.
 
-Usage: ``python -m services.factory.assets [--garment tshirt|trousers|both] [--skip-avatar]``
+Usage: ``python -m services.factory.assets [--garment all|<type>] [--skip-avatar]``
 """
 
 import argparse
@@ -40,7 +40,7 @@ def checker_atlas(template: GarmentTemplate, cells: int = 32) -> np.ndarray:
         color = np.asarray(PANEL_COLORS[i % len(PANEL_COLORS)], np.float32)
         shade = (0.55 + 0.45 * checker[..., None]) * color + (1 - checker[..., None]) * 40
         atlas[mask] = np.clip(shade[mask], 0, 255).astype(np.uint8)
-    for lm in template.meta["landmarks"]:
+    for lm in (lm for lm in template.meta["landmarks"] if not lm.get("absent")):
         u, v = (np.asarray(lm["uv"]) * size).astype(int)
         cv2.circle(atlas, (int(u), int(v)), size // 70, (0, 0, 0), -1)
         cv2.circle(atlas, (int(u), int(v)), size // 110, (255, 255, 255), -1)
@@ -82,16 +82,20 @@ def preview(templates: list[GarmentTemplate], atlases: list[np.ndarray], avatar:
     drawables += [Drawable(t.vertices, t.faces, uv=t.uv, texture=a) for t, a in zip(templates, atlases, strict=True)]
     top = max(float(t.vertices[:, 1].max()) for t in templates)
     bottom = min(float(t.vertices[:, 1].min()) for t in templates)
+    half_width = max(float(np.abs(t.vertices[:, 0]).max()) for t in templates)
     center = np.array([0.0, (top + bottom) / 2, 0.05])
-    distance = (top - bottom + 0.3) / (2 * np.tan(np.radians(15))) * 1.05
-    views = [render(drawables, center + [0, 0.1, s * distance], center, (480, 720)) for s in (1, -1)]
+    size = (480, 720)
+    # Fit the height and the width (long sleeves reach out) into a 30-degree view.
+    extent = max(top - bottom + 0.3, (2 * half_width + 0.2) * size[1] / size[0])
+    distance = extent / (2 * np.tan(np.radians(15))) * 1.05
+    views = [render(drawables, center + [0, 0.1, s * distance], center, size) for s in (1, -1)]
     IMAGES.mkdir(parents=True, exist_ok=True)
     Image.fromarray(np.hstack(views)).save(IMAGES / f"{name}.png")
 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__)
-    parser.add_argument("--garment", default="both", choices=["tshirt", "trousers", "both"])
+    parser.add_argument("--garment", default="all", choices=["all", *GarmentType])
     parser.add_argument("--skip-avatar", action="store_true", help="reuse models/avatars")
     args = parser.parse_args()
     start = time.perf_counter()
@@ -100,18 +104,18 @@ def main() -> None:
         print(f"avatar built in {time.perf_counter() - start:.0f} s")
     avatar = load_avatar()
     export_avatar(avatar, AVATAR_DIR)
-    garments = list(GarmentType) if args.garment == "both" else [GarmentType(args.garment)]
+    garments = list(GarmentType) if args.garment == "all" else [GarmentType(args.garment)]
     for garment in garments:
         build_template(garment, avatar, TEMPLATE_DIR / garment.value)
-    templates, atlases = [], []
+    built = {}
     for garment in GarmentType:
         if (TEMPLATE_DIR / garment.value / "template.json").exists():
             t = load_template(garment)
-            templates.append(t)
-            atlases.append(export_template(t, avatar, TEMPLATE_DIR / garment.value))
-            preview([t], [atlases[-1]], avatar, f"{garment.value}_preview")
-    if len(templates) == 2:
-        preview(templates, atlases, avatar, "outfit_preview")
+            built[garment] = (t, export_template(t, avatar, TEMPLATE_DIR / garment.value))
+            preview([t], [built[garment][1]], avatar, f"{garment.value}_preview")
+    outfit = [built[g] for g in (GarmentType.tshirt, GarmentType.trousers) if g in built]
+    if len(outfit) == 2:
+        preview([t for t, _ in outfit], [a for _, a in outfit], avatar, "outfit_preview")
     print(f"assets built in {time.perf_counter() - start:.0f} s")
 
 

@@ -3,13 +3,23 @@ evidence of how well each would do near each texel, and the network's input buil
 
 The candidates are :func:`offset_fill.offset_fill`'s fill, Navier-Stokes, and the copies along
 the other offsets of :func:`offset_fill.search_offsets`; the network (``inpaint_net``) weighs
-them texel by texel. Offsets are ``(dy, dx)`` in texels, as in ``offset_fill``.
+them texel by texel; :func:`ring_fill` takes, without a network, the one that does best on a
+ring of known texels around the holes. Offsets are ``(dy, dx)`` in texels, as in ``offset_fill``.
 """
 
 import cv2
 import numpy as np
 
-from services.pipeline.offset_fill import Search, colour_sum, copy_along, diffuse_rest, ring_diffusion, search_offsets
+from services.pipeline.offset_fill import (
+    Search,
+    colour_sum,
+    copy_along,
+    diffuse_rest,
+    refine_offsets,
+    ring_diffusion,
+    search_offsets,
+    shrink,
+)
 
 COPIES = 4  # copies along different offsets among the candidates
 DISTANCE_SCALE = 64.0  # texels: the candidates' source distances are given to the network over this
@@ -54,7 +64,7 @@ def shift_errors(image: np.ndarray, known: np.ndarray, offset: tuple[int, int]) 
     total, count = np.zeros((h, w), np.float32), np.zeros((h, w), np.float32)
     for sign in (1, -1):
         dy, dx = sign * offset[0], sign * offset[1]
-        shift = np.float32([[1, 0, -dx], [0, 1, -dy]])  # out(p) = in(p + offset)
+        shift = np.array([[1, 0, -dx], [0, 1, -dy]], np.float32)  # out(p) = in(p + offset)
         moved = cv2.warpAffine(colour, shift, (w, h), flags=cv2.INTER_NEAREST)
         both = known & (cv2.warpAffine(known.astype(np.uint8), shift, (w, h), flags=cv2.INTER_NEAREST) > 0)
         total += colour_sum((colour - moved) ** 2) / 3 * both
@@ -127,6 +137,8 @@ def ring_scores(image: np.ndarray, known: np.ndarray, search: Search, copies: in
     colour error ``(2 + copies,) float64`` (0-255 scale) on the ring of ``search.ring`` (which
     must be set), the ring filled as if it were part of the hole (the copies from beyond it,
     Navier-Stokes where they do not reach)."""
+    if search.ring is None:
+        raise ValueError("ring_scores needs search.ring (offset_fill.ring_diffusion)")
     band, diffused = search.ring
     sources = candidate_sources(search.offsets, search.trusted, copies)
     if not band.any():
@@ -142,6 +154,47 @@ def ring_scores(image: np.ndarray, known: np.ndarray, search: Search, copies: in
             filled = np.where(missed[band][:, None], filled, copied[band])
         scores[d] = float(colour_sum((filled.astype(np.float32) - truth) ** 2).mean() / 3)
     return np.array([scores[d] for d in sources])
+
+
+def scored_search(
+    image: np.ndarray, known: np.ndarray, hole: np.ndarray, copies: int = COPIES
+) -> tuple[Search, np.ndarray]:
+    """:func:`search_offsets` for the candidates of a crop ``(h, w, 3) uint8``, its ring made
+    here at the crop's resolution when the search did not make it, and the candidates'
+    :func:`ring_scores` ``(2 + copies,)`` on it."""
+    search = search_offsets(image, known, hole, copies)
+    if search.ring is None:
+        search = search._replace(ring=ring_diffusion(image, known, hole))
+    return search, ring_scores(image, known, search, copies)
+
+
+def full_size_offsets(
+    image: np.ndarray, known: np.ndarray, search: Search, keep: np.ndarray, factor: int
+) -> list[tuple[int, int]]:
+    """The offsets of a ``search`` made on ``image`` shrunk by ``factor``, at full size: scaled
+    up, and those the candidates kept (``keep (2 + copies,) bool``) copy along refined within
+    ``factor - 1`` texels (the others are not made, so not worth refining)."""
+    if factor == 1:
+        return search.offsets
+    sources = candidate_sources(search.offsets, search.trusted, len(keep) - 2)
+    used = list(dict.fromkeys(d for d, k in zip(sources, keep, strict=True) if k and d is not None))
+    scaled = {d: (d[0] * factor, d[1] * factor) for d in search.offsets}
+    refined = dict(zip(used, refine_offsets(image, known, [scaled[d] for d in used], factor - 1), strict=True))
+    return [refined.get(d, scaled[d]) for d in search.offsets]
+
+
+def ring_fill(image: np.ndarray, known: np.ndarray, hole: np.ndarray, factor: int = 1) -> np.ndarray:
+    """``image (h, w, 3) uint8`` (unknown texels nearest-filled) with ``hole (h, w) bool`` filled
+    by the one candidate that does best on the panel's ring (:func:`ring_scores`, the first
+    among equals: the offset fill): the network's choice without the network. Searched and
+    scored on the crop shrunk by ``factor``, then only that candidate made at full size, as
+    ``inpaint_net`` does, so the two differ only in how they choose."""
+    small, small_known, small_hole = shrink(image, known, hole, factor)
+    search, scores = scored_search(small, small_known & ~small_hole, small_hole)
+    best = int(np.argmin(scores))
+    keep = np.arange(len(scores)) == best
+    offsets = full_size_offsets(image, known, search, keep, factor)
+    return candidate_fills(image, known, hole, offsets, search.trusted, keep=keep)[0][best]
 
 
 def fill_candidates(

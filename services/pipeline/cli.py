@@ -1,4 +1,4 @@
-"""``garment-digitize PHOTO --garment tshirt|trousers|auto [--back PHOTO] --out DIR``
+"""``garment-digitize PHOTO --garment auto|<category>|<type> [--back PHOTO] --out DIR``
 
 Writes atlas.png, garment.glb, outfit.glb, landmarks.json, segmentation.png, overlay.png
 and result.json (timings and quality figures) into DIR; exits 2 with a message on bad input.
@@ -9,6 +9,7 @@ import json
 import sys
 from pathlib import Path
 
+from api_schemas.garments import Category, GarmentType
 from services.pipeline.digitize import INPAINT_METHODS, MODELS, DigitizeError, DigitizeOptions, Digitizer
 from services.pipeline.imageio import ImageError, decode_image
 from services.pipeline.transfer import TransferOptions
@@ -20,7 +21,7 @@ def main(argv: list[str] | None = None) -> int:
         prog="garment-digitize", description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
     )
     parser.add_argument("photo", type=Path)
-    parser.add_argument("--garment", default="auto", choices=["tshirt", "trousers", "auto"])
+    parser.add_argument("--garment", default="auto", choices=["auto", *Category, *GarmentType])
     parser.add_argument("--back", type=Path, help="a photo of the back")
     parser.add_argument("--out", type=Path, required=True)
     parser.add_argument("--inpaint", default="auto", choices=list(INPAINT_METHODS))

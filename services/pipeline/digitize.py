@@ -15,7 +15,7 @@ from typing import cast
 
 import numpy as np
 
-from api_schemas.garments import LANDMARK_NAMES, GarmentType
+from api_schemas.garments import LANDMARK_NAMES, Category, GarmentType
 from services.pipeline import atlas as codes
 from services.pipeline.avatar import Avatar, load_avatar
 from services.pipeline.export import garment_glb, outfit_glb
@@ -28,8 +28,11 @@ from services.pipeline.transfer import TransferError, TransferOptions, transfer
 from services.pipeline.views import canonical_views
 
 MODELS = Path(__file__).resolve().parents[2] / "models"
-# auto: the network when models/inpaint.onnx is there, else offset, the best classical fill.
 INPAINT_METHODS = ("auto", "network", *CLASSICAL)
+# What ``auto`` runs: the network where it earns its time, on tops (+0.5 dB hole PSNR over the
+# per-panel best ring score on the test split, for 2.3 times its CPU), ``ring`` on bottoms
+# (0.09 dB short of the network, at 2.7 times less CPU) and wherever no network is loaded.
+AUTO_INPAINT: dict[Category, str] = {Category.top: "network", Category.bottom: "ring"}
 
 
 class DigitizeError(ValueError):
@@ -62,7 +65,8 @@ class Digitization:
     overlay: np.ndarray  # (h, w, 3) uint8
     outfit_glb: bytes
     timings_ms: dict[str, float]
-    inpainting: str  # the hole fill that ran (``auto`` resolved)
+    inpainting: dict[GarmentType, str]  # the hole fill that ran on each garment (``auto`` resolved)
+    type_source: dict[GarmentType, str] = field(default_factory=dict)  # as in ``Prediction``
 
     def landmarks_json(self) -> dict:
         """``{garment: {names, points}}``, points ``[x, y, visibility, confidence]``."""
@@ -74,7 +78,11 @@ class Digitization:
     def result_json(self) -> dict:
         return {
             "garments": [g.value for g in self.garments],
-            "inpainting": self.inpainting,
+            "types": {
+                g.value: {"category": g.category.value, "type_source": self.type_source.get(g, "given")}
+                for g in self.garments
+            },
+            "inpainting": {g.value: m for g, m in self.inpainting.items()},
             "timings_ms": self.timings_ms,
             "quality": {g.value: r.quality for g, r in self.garments.items()},
         }
@@ -139,6 +147,7 @@ class Digitizer:
     ) -> None:
         """``landmark_model`` None: no network, only :meth:`from_prediction` works.
         ``inpaint_model`` None or missing: classical inpainting only."""
+        self.threads = threads
         self.landmarks = None
         if landmark_model is not None:
             path = Path(landmark_model)
@@ -154,22 +163,29 @@ class Digitizer:
         self.templates: dict[GarmentType, GarmentTemplate] = {g: load_template(g) for g in GarmentType}
 
     def predict(
-        self, image: np.ndarray, garment: GarmentType | str = "auto", back_image: np.ndarray | None = None
+        self, image: np.ndarray, garment: GarmentType | Category | str = "auto", back_image: np.ndarray | None = None
     ) -> tuple[Prediction, tuple[np.ndarray, Prediction] | None]:
         """Landmarks and segmentation of the photo, and of the back photo flipped left-right
         (so that it reads like a front view) with its prediction. Raises ``DigitizeError``
         when no garment is found."""
         if self.landmarks is None:
             raise DigitizeError("this digitizer has no landmark model")
-        prediction = self.landmarks.predict(image, garment)
+        prediction = self.without_absent(self.landmarks.predict(image, garment))
         if not prediction.garments:
-            raise DigitizeError("no T-shirt or trousers found in the photo")
+            raise DigitizeError("no top or bottom found in the photo")
         back = None
         if back_image is not None:
             flipped = np.ascontiguousarray(back_image[:, ::-1])
             hint = prediction.garments[0] if len(prediction.garments) == 1 else "auto"
-            back = (flipped, self.landmarks.predict(flipped, hint))
+            back = (flipped, self.without_absent(self.landmarks.predict(flipped, hint)))
         return prediction, back
+
+    def without_absent(self, prediction: Prediction) -> Prediction:
+        """The prediction with the landmarks each type lacks (a tank top's cuffs) marked not
+        present: visibility and confidence 0 (the network predicts every landmark of a category)."""
+        for g, points in prediction.landmarks.items():
+            points[~self.templates[g].landmark_present, 2:] = 0
+        return prediction
 
     def digitize(
         self,
@@ -198,9 +214,7 @@ class Digitizer:
         method = options.inpaint
         if method not in INPAINT_METHODS:
             raise DigitizeError(f"unknown inpainting method {method!r}; choose from {INPAINT_METHODS}")
-        if method == "auto":
-            method = "network" if self.inpainter is not None else "offset"
-        fill = self._hole_fill(method)
+        fills = {g: self._hole_fill(self._resolve(method, g)) for g in prediction.garments}
         if options.body not in self.avatar.bodies:
             raise DigitizeError(f"no avatar body {options.body!r}; choose from {sorted(self.avatar.bodies)}")
         results: dict[GarmentType, GarmentResult] = {}
@@ -224,7 +238,7 @@ class Digitizer:
             timings["transfer"] += (time.perf_counter() - t) * 1e3
             t = time.perf_counter()
             holes = moved.source == codes.HOLE
-            filled = fill(moved.atlas, holes, views.panel)
+            filled = fills[g][1](moved.atlas, holes, views.panel)
             source = np.where(holes, codes.INPAINTED, moved.source).astype(np.uint8)
             filled = codes.bleed(filled, bleed_cache(g, options.atlas_size))
             timings["inpaint"] += (time.perf_counter() - t) * 1e3
@@ -249,16 +263,24 @@ class Digitizer:
             overlay=overlay,
             outfit_glb=outfit,
             timings_ms=timings,
-            inpainting=method,
+            inpainting={g: name for g, (name, _) in fills.items()},
+            type_source=dict(prediction.type_source),
         )
 
-    def _hole_fill(self, method: str) -> Callable[[np.ndarray, np.ndarray, np.ndarray], np.ndarray]:
-        """``fill(atlas, holes, panel)`` of an inpainting method (``auto`` already resolved)."""
+    def _resolve(self, method: str, garment: GarmentType) -> str:
+        """The inpainting method that ``method`` means for ``garment`` (``auto`` resolved)."""
+        if method != "auto":
+            return method
+        auto = AUTO_INPAINT[garment.category]
+        return auto if auto != "network" or self.inpainter is not None else "ring"
+
+    def _hole_fill(self, method: str) -> tuple[str, Callable[[np.ndarray, np.ndarray, np.ndarray], np.ndarray]]:
+        """The method and its ``fill(atlas, holes, panel)`` (``auto`` already resolved)."""
         if method != "network":
-            return partial(inpaint_classical, method=cast(ClassicalMethod, method))
+            return method, partial(inpaint_classical, method=cast(ClassicalMethod, method), threads=self.threads)
         if self.inpainter is None:
             raise DigitizeError("inpainting method 'network' needs models/inpaint.onnx; run `make train-inpaint`")
-        return self.inpainter.inpaint
+        return method, self.inpainter.inpaint
 
 
 @lru_cache(maxsize=4)

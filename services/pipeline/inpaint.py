@@ -1,7 +1,8 @@
-"""Filling the atlas holes: classical methods (OpenCV's Telea, Navier-Stokes and FSR, and
-the copy from the texture's repeats of ``offset_fill``; the learned network is in
-``inpaint_net``). Each panel is filled on its own, from its own texels only, so colours never
-leak across the gaps between panels; known texels are never altered.
+"""Filling the atlas holes: classical methods (OpenCV's Telea, Navier-Stokes and FSR, the
+copy from the texture's repeats of ``offset_fill``, and ``ring``: of the network's candidate
+fills, the one that does best on a ring of known texels, ``candidates.ring_fill``; the learned
+network is in ``inpaint_net``). Each panel is filled on its own, from its own texels only, so
+colours never leak across the gaps between panels; known texels are never altered.
 """
 
 from collections.abc import Callable
@@ -11,10 +12,11 @@ from typing import Literal
 import cv2
 import numpy as np
 
+from services.pipeline.candidates import ring_fill
 from services.pipeline.offset_fill import offset_fill
 
-ClassicalMethod = Literal["telea", "ns", "fsr", "offset"]
-CLASSICAL: tuple[str, ...] = ("telea", "ns", "fsr", "offset")
+ClassicalMethod = Literal["telea", "ns", "fsr", "offset", "ring"]
+CLASSICAL: tuple[str, ...] = ("telea", "ns", "fsr", "offset", "ring")
 
 
 def panel_boxes(panel: np.ndarray) -> list[tuple[int, slice, slice]]:
@@ -57,9 +59,21 @@ def _fsr(image: np.ndarray, known: np.ndarray, block: int = 16) -> np.ndarray:
     return out[block : block + h, block : block + w]
 
 
-def _classical(crop: np.ndarray, hole: np.ndarray, known: np.ndarray, method: str, radius: int) -> np.ndarray:
+def ring_factor(size: int) -> int:
+    """How many times smaller than an atlas of side ``size`` the ``ring`` candidates are
+    searched and scored: at the network's working resolution, as the network does."""
+    from services.pipeline.inpaint_net import WORK_ATLAS  # not at the top: inpaint_net imports this module
+
+    return max(1, size // WORK_ATLAS)
+
+
+def _classical(
+    crop: np.ndarray, hole: np.ndarray, known: np.ndarray, method: str, radius: int, factor: int
+) -> np.ndarray:
     if method == "offset":
         return offset_fill(crop, known, hole)
+    if method == "ring":
+        return ring_fill(crop, known, hole, factor)
     if method == "telea":
         return cv2.inpaint(crop, hole.astype(np.uint8), radius, cv2.INPAINT_TELEA)
     if method == "ns":
@@ -110,19 +124,28 @@ def fill_panels(
             filled = list(pool.map(run, jobs))
     else:
         filled = [run(job) for job in jobs]
-    for (rows, cols, hole, _), crop in zip(jobs, filled):
+    for (rows, cols, hole, _), crop in zip(jobs, filled, strict=True):
         out[rows, cols][hole] = crop[hole]
     return out
 
 
 def inpaint_classical(
-    atlas: np.ndarray, holes: np.ndarray, panel: np.ndarray, method: ClassicalMethod = "telea", radius: int = 3
+    atlas: np.ndarray,
+    holes: np.ndarray,
+    panel: np.ndarray,
+    method: ClassicalMethod = "telea",
+    radius: int = 3,
+    threads: int = 1,
 ) -> np.ndarray:
-    """Fill ``holes (s, s) bool`` of ``atlas (s, s, 3) uint8`` panel by panel.
+    """Fill ``holes (s, s) bool`` of ``atlas (s, s, 3) uint8`` panel by panel, on ``threads``
+    threads (:func:`fill_panels`).
 
     ``panel (s, s) int16`` is the texel's panel (-1 between panels). A panel with no known
     texel at all is left as it is. Texels outside ``holes`` are returned unchanged.
     """
     if method not in CLASSICAL:
         raise ValueError(f"unknown inpainting method {method!r}; choose from {CLASSICAL}")
-    return fill_panels(atlas, holes, panel, lambda crop, hole, known: _classical(crop, hole, known, method, radius))
+    factor = ring_factor(atlas.shape[0]) if method == "ring" else 1
+    return fill_panels(
+        atlas, holes, panel, lambda crop, hole, known: _classical(crop, hole, known, method, radius, factor), threads
+    )

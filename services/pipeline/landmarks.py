@@ -5,20 +5,18 @@ The network sees the photo letterboxed to its input size; heatmaps are decoded w
 soft-argmax of training and mapped back through the letterbox.
 """
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import cv2
 import numpy as np
 
-from api_schemas.garments import GARMENT_CLASS, LANDMARK_NAMES, GarmentType
+from api_schemas.garments import CATEGORY_CLASS, CATEGORY_LANDMARKS, DEFAULT_TYPE, Category, GarmentType
 
-# Heatmap channels: the T-shirt's landmarks, then the trousers'.
+# Heatmap channels: the top's landmarks, then the bottom's.
+_TOP = len(CATEGORY_LANDMARKS[Category.top])
 CHANNELS = {
-    GarmentType.tshirt: slice(0, len(LANDMARK_NAMES[GarmentType.tshirt])),
-    GarmentType.trousers: slice(
-        len(LANDMARK_NAMES[GarmentType.tshirt]),
-        len(LANDMARK_NAMES[GarmentType.tshirt]) + len(LANDMARK_NAMES[GarmentType.trousers]),
-    ),
+    Category.top: slice(0, _TOP),
+    Category.bottom: slice(_TOP, _TOP + len(CATEGORY_LANDMARKS[Category.bottom])),
 }
 SOFT_ARGMAX_BETA = 20.0  # sharpness of the soft-argmax on heatmaps in [0, 1], shared with training
 
@@ -84,7 +82,10 @@ def flip_heatmaps(heatmaps: np.ndarray) -> np.ndarray:
 class Prediction:
     landmarks: dict[GarmentType, np.ndarray]  # (l, 4): x, y, visibility 0/1/2, confidence
     segmentation: np.ndarray  # (h, w) uint8 class ids at the photo's resolution
-    garments: list[GarmentType]  # garments found in the photo (by parse area)
+    garments: list[GarmentType]  # one type per category found in the photo (by parse area)
+    # How each type was chosen: "forced" (asked for) or "default" (the category's default
+    # type; the network predicts categories and does not tell their types apart yet).
+    type_source: dict[GarmentType, str] = field(default_factory=dict)
 
 
 class LandmarkModel:
@@ -132,8 +133,9 @@ class LandmarkModel:
             parse = (parse + flipped_parse[..., ::-1]) / 2
         return heatmaps, parse, box
 
-    def predict(self, image: np.ndarray, garment: GarmentType | str = "auto") -> Prediction:
-        """Landmarks and segmentation of an RGB photo ``(h, w, 3) uint8``."""
+    def predict(self, image: np.ndarray, garment: GarmentType | Category | str = "auto") -> Prediction:
+        """Landmarks and segmentation of an RGB photo ``(h, w, 3) uint8``. ``garment``: ``auto``
+        (every category found), a category (its type is the category's default) or a type."""
         h, w = image.shape[:2]
         heatmaps, parse, box = self.run(image)
         stride = self.input_hw[0] / heatmaps.shape[1]
@@ -144,27 +146,36 @@ class LandmarkModel:
         x0, y0 = int(round(box.offset_x)), int(round(box.offset_y))
         x1, y1 = x0 + int(round(w * box.scale)), y0 + int(round(h * box.scale))
         segmentation = cv2.resize(seg_input[y0:y1, x0:x1], (w, h), interpolation=cv2.INTER_NEAREST)
+        forced: GarmentType | None = None
         if garment == "auto":
-            # The parse alone calls a plain backdrop trousers (no training photo lacks a
+            # The parse alone calls a plain backdrop a bottom (no training photo lacks a
             # garment); the garment's landmarks are unsure there (median peak 0.36, against
             # at least 0.50 on 300 validation photos), so they must agree.
-            area = {g: float((labels == GARMENT_CLASS[g]).mean()) for g in GarmentType}
-            sure = {
-                g: float(np.median(heatmaps[CHANNELS[g]].reshape(CHANNELS[g].stop - CHANNELS[g].start, -1).max(axis=1)))
-                for g in GarmentType
-            }
-            garments = [g for g in GarmentType if area[g] >= self.min_area and sure[g] >= self.min_garment_confidence]
+            categories = [c for c in Category if self._found(c, labels, heatmaps)]
+        elif garment in set(Category):
+            categories = [Category(garment)]
         else:
-            garments = [GarmentType(garment)]
-        landmarks = {}
-        for g in garments:
-            xy, peak = decode_heatmaps(heatmaps[CHANNELS[g]], stride)
+            forced = GarmentType(garment)
+            categories = [forced.category]
+        landmarks, types = {}, {}
+        for c in categories:
+            g = forced or DEFAULT_TYPE[c]
+            types[g] = "forced" if forced else "default"
+            xy, peak = decode_heatmaps(heatmaps[CHANNELS[c]], stride)
             photo = box.to_photo(xy)
             conf = np.clip(peak, 0.0, 1.0)
             vis = np.zeros(len(xy))
             for i, (x, y) in enumerate(photo):
                 if conf[i] < self.min_confidence or not (0 <= x < w and 0 <= y < h):
                     continue
-                vis[i] = 2 if segmentation[int(y), int(x)] == GARMENT_CLASS[g] else 1
+                vis[i] = 2 if segmentation[int(y), int(x)] == CATEGORY_CLASS[c] else 1
             landmarks[g] = np.column_stack([photo, vis, conf])
-        return Prediction(landmarks=landmarks, segmentation=segmentation, garments=garments)
+        return Prediction(landmarks=landmarks, segmentation=segmentation, garments=list(landmarks), type_source=types)
+
+    def _found(self, category: Category, labels: np.ndarray, heatmaps: np.ndarray) -> bool:
+        """Whether ``auto`` finds a garment of ``category``: enough of the parse is of its class
+        and the median peak of its landmark heatmaps is high enough."""
+        channels = heatmaps[CHANNELS[category]]
+        sure = float(np.median(channels.reshape(len(channels), -1).max(axis=1)))
+        area = float((labels == CATEGORY_CLASS[category]).mean())
+        return area >= self.min_area and sure >= self.min_garment_confidence

@@ -10,36 +10,48 @@ of the edge makes the contour run around the occluder).
 import cv2
 import numpy as np
 
-from api_schemas.garments import LANDMARK_NAMES, GarmentType
+from api_schemas.garments import LANDMARK_NAMES, Category, GarmentType
 
-# Consecutive silhouette landmarks. The neckline is left out: in a photo the neck hides the
-# back collar that the canonical view (garment alone) shows.
-SEGMENTS = {
-    GarmentType.tshirt: [
-        ("neck_left", "shoulder_left"),
-        ("shoulder_left", "cuff_left_outer"),
-        ("cuff_left_outer", "cuff_left_inner"),
-        ("cuff_left_inner", "armpit_left"),
-        ("armpit_left", "hem_left"),
-        ("hem_left", "hem_center"),
-        ("hem_center", "hem_right"),
-        ("hem_right", "armpit_right"),
-        ("armpit_right", "cuff_right_inner"),
-        ("cuff_right_inner", "cuff_right_outer"),
-        ("cuff_right_outer", "shoulder_right"),
-        ("shoulder_right", "neck_right"),
-    ],
-    GarmentType.trousers: [
-        ("waist_left", "hem_left_outer"),
-        ("hem_left_outer", "hem_left_inner"),
-        ("hem_left_inner", "crotch"),
-        ("crotch", "hem_right_inner"),
-        ("hem_right_inner", "hem_right_outer"),
-        ("hem_right_outer", "waist_right"),
-        ("waist_right", "waist_center"),
-        ("waist_center", "waist_left"),
-    ],
+# The silhouette landmarks in order along the outline. The neckline is left out: in a photo
+# the neck hides the back collar that the canonical view (garment alone) shows. A type's
+# absent landmarks drop out of the chain (a tank top's armhole runs from shoulder to armpit).
+CHAINS = {
+    Category.top: (
+        "neck_left",
+        "shoulder_left",
+        "cuff_left_outer",
+        "cuff_left_inner",
+        "armpit_left",
+        "hem_left",
+        "hem_center",
+        "hem_right",
+        "armpit_right",
+        "cuff_right_inner",
+        "cuff_right_outer",
+        "shoulder_right",
+        "neck_right",
+    ),
+    # closed: back to its first landmark
+    Category.bottom: (
+        "waist_left",
+        "hem_left_outer",
+        "hem_left_inner",
+        "crotch",
+        "hem_right_inner",
+        "hem_right_outer",
+        "waist_right",
+        "waist_center",
+        "waist_left",
+    ),
 }
+
+
+def segments(garment: GarmentType, present: np.ndarray) -> list[tuple[int, int]]:
+    """Landmark index pairs ``(a, b)`` that follow each other along the garment's outline,
+    for the landmarks the type has (``present (l,) bool``, the category's order)."""
+    names = LANDMARK_NAMES[garment]
+    chain = [names.index(n) for n in CHAINS[garment.category] if present[names.index(n)]]
+    return list(zip(chain[:-1], chain[1:], strict=True))
 
 
 def outer_contour(mask: np.ndarray, near: np.ndarray | None = None) -> np.ndarray:
@@ -100,7 +112,6 @@ def outline_correspondences(
     fraction of the contour's bounding-box diagonal. ``detour``: the largest ratio of the
     photo's arc/chord to the canonical arc/chord before a segment counts as occluded.
     """
-    names = LANDMARK_NAMES[garment]
     canon_out, photo_out = [], []
     if len(canon_contour) < 8 or len(photo_contour) < 8:
         return np.zeros((0, 2)), np.zeros((0, 2))
@@ -112,8 +123,7 @@ def outline_correspondences(
         return k, d[k]
 
     limits = [snap * np.linalg.norm(c.max(0) - c.min(0)) for c in (canon_contour, photo_contour)]
-    for a, b in SEGMENTS[garment]:
-        ia, ib = names.index(a), names.index(b)
+    for ia, ib in segments(garment, np.isfinite(canon_landmarks).all(1)):
         if not (usable[ia] and usable[ib]):
             continue
         (ca, da), (cb, db) = nearest(canon_contour, canon_landmarks[ia]), nearest(canon_contour, canon_landmarks[ib])

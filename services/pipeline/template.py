@@ -46,9 +46,15 @@ class GarmentTemplate:
 
     @property
     def landmark_vertices(self) -> np.ndarray:
-        """Vertex id of every landmark, in the design's order, ``(l,) int``."""
-        by_name = {lm["name"]: lm["vertex"] for lm in self.meta["landmarks"]}
+        """Vertex id of every landmark, in the category's order, ``(l,) int``; -1 where the
+        type has no such landmark (``"absent": true`` in ``template.json``: a tank top's cuffs)."""
+        by_name = {lm["name"]: lm.get("vertex", -1) for lm in self.meta["landmarks"]}
         return np.array([by_name[n] for n in LANDMARK_NAMES[self.garment]])
+
+    @property
+    def landmark_present(self) -> np.ndarray:
+        """Which of the category's landmarks the type has ``(l,) bool``."""
+        return self.landmark_vertices >= 0
 
     def panel_masks(self, size: int | None = None) -> np.ndarray:
         """Panel index of every atlas texel ``(size, size) int16``, -1 between panels."""

@@ -82,7 +82,10 @@ def fit_warp(
     landmarks = np.asarray(landmarks, np.float64)
     if landmarks.shape != (len(views.landmarks), 4):
         raise TransferError(f"expected landmarks of shape ({len(views.landmarks)}, 4), got {landmarks.shape}")
-    usable = (landmarks[:, 2] > 0) & (landmarks[:, 3] >= options.min_confidence) & np.isfinite(landmarks[:, :2]).all(1)
+    # The type's absent landmarks (a tank top's cuffs) have no canonical position.
+    present = np.isfinite(views.landmarks).all(1)
+    confident = (landmarks[:, 2] > 0) & (landmarks[:, 3] >= options.min_confidence)
+    usable = present & confident & np.isfinite(landmarks[:, :2]).all(1)
     if usable.sum() < 3:
         raise TransferError(f"only {int(usable.sum())} usable landmarks for {views.garment.value}; at least 3 needed")
     src, dst = views.landmarks[usable], landmarks[usable, :2]
@@ -124,7 +127,7 @@ def sample(
 def mirrored_positions(views: CanonicalViews) -> np.ndarray:
     """Texel canonical ``cv2.remap`` coordinates mirrored about the garment's centre line."""
     out = views.texel_xy.copy()
-    center = views.landmarks[:, 0].mean()  # the landmarks come in mirrored pairs (and centre points)
+    center = np.nanmean(views.landmarks[:, 0])  # the landmarks come in mirrored pairs (and centre points)
     out[..., 0] = 2 * center - out[..., 0]
     return remap_coordinates(out)
 

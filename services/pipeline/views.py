@@ -37,7 +37,7 @@ class CanonicalViews:
     seen: dict[str, np.ndarray]  # side -> (s, s) bool, texel visible from that side
     panel: np.ndarray  # (s, s) int16 panel index of every texel, -1 between panels
     silhouette: np.ndarray  # (h, w) uint8 0/1, the garment's outline in the canonical view
-    landmarks: np.ndarray  # (l, 2) float canonical pixel of each landmark, design order
+    landmarks: np.ndarray  # (l, 2) float canonical pixel of each landmark, category order; NaN where absent
 
 
 def smoothed_vertices(template: GarmentTemplate, iterations: int = SMOOTHING) -> np.ndarray:
@@ -126,7 +126,7 @@ def build_views(template: GarmentTemplate, size: int | None = None, smoothing: i
         seen=seen,
         panel=template.panel_masks(size),
         silhouette=silhouette,
-        landmarks=project(vertices[template.landmark_vertices]),
+        landmarks=np.where(template.landmark_present[:, None], project(vertices[template.landmark_vertices]), np.nan),
     )
 
 

@@ -7,9 +7,11 @@ true landmarks and (when the model exists) the predicted ones; TPS on the landma
 and with the outline points.
 
 Inpainting: holes of the real shapes (front-facing texels the photo did not show: arms,
-hair, folds) cut into the ground-truth atlas and filled; PSNR / SSIM over the front-facing
+hair, folds) cut into the ground-truth atlas and filled by the network and by every classical
+method (``ring`` among them: the network's candidates, the best on the ring of known texels
+chosen without the network), each on ``THREADS`` threads; PSNR / SSIM over the front-facing
 texels (the paper's whole-panel protocol) and over the hole texels only, with the hole
-fraction.
+fraction and the time per atlas.
 
 Prints a table and writes ``reports/eval-texture.json`` keyed split -> garment -> metric.
 Usage: ``python -m services.factory.evaluation.eval_texture --data DIR [--split test] [--size 512]``
@@ -23,17 +25,20 @@ from pathlib import Path
 import cv2
 import numpy as np
 
-from api_schemas.garments import GarmentType
+from api_schemas.garments import GARMENT_CLASS, GarmentType
 from services.factory.evaluation.image_metrics import psnr, ssim
 from services.factory.synth.dataset import DatasetSplit
 from services.pipeline import atlas as codes
 from services.pipeline.inpaint import CLASSICAL, inpaint_classical
+from services.pipeline.inpaint_net import WORK_ATLAS
 from services.pipeline.transfer import TransferOptions, transfer
 from services.pipeline.views import canonical_views
 
-ROOT = Path(__file__).resolve().parents[2]
+ROOT = Path(__file__).resolve().parents[3]
 MODEL = ROOT / "models" / "landmarks.onnx"
 INPAINT_MODEL = ROOT / "models" / "inpaint.onnx"
+BENCH = ROOT / "reports" / "bench.json"
+THREADS = 2  # the inpainted panels' threads, every method alike
 
 
 def seen_texels(split: DatasetSplit, sample: dict, garment: GarmentType, size: int) -> np.ndarray:
@@ -44,8 +49,6 @@ def seen_texels(split: DatasetSplit, sample: dict, garment: GarmentType, size: i
 
 def true_photo_positions(sample: dict, garment: GarmentType, size: int) -> np.ndarray:
     """Mean photo position (pixel centres) of every texel the photo shows ``(s, s, 2)``, NaN elsewhere."""
-    from services.factory.synth.dataset import GARMENT_CLASS
-
     hit = sample["uv_garment"] == GARMENT_CLASS[garment]
     ys, xs = np.nonzero(hit)
     uv = sample["uv"][hit]
@@ -85,12 +88,12 @@ def inpaint_metrics(views, truth, seen, method: str, network=None) -> dict:
     holes = front & ~seen
     damaged = truth.copy()
     damaged[holes] = 0
-    t = time.perf_counter()
+    t, cpu = time.perf_counter(), time.process_time()
     if method == "network":
         filled = network.inpaint(damaged, holes, views.panel)
     else:
-        filled = inpaint_classical(damaged, holes, views.panel, method)
-    ms = (time.perf_counter() - t) * 1e3
+        filled = inpaint_classical(damaged, holes, views.panel, method, threads=THREADS)
+    ms, cpu_ms = (time.perf_counter() - t) * 1e3, (time.process_time() - cpu) * 1e3
     return {
         "psnr_panel": psnr(filled, truth, front),
         "ssim_panel": ssim(filled, truth, front),
@@ -98,6 +101,7 @@ def inpaint_metrics(views, truth, seen, method: str, network=None) -> dict:
         "ssim_hole": ssim(filled, truth, holes),
         "hole_fraction": float(holes.sum() / max(front.sum(), 1)),
         "ms": ms,
+        "cpu_ms": cpu_ms,  # all threads; rises less than the wall time with the machine's load
     }
 
 
@@ -155,7 +159,10 @@ def print_table(report: dict) -> None:
                         f"  {key:<28}{m[key + '_psnr']:>7.2f}{m[key + '_ssim']:>7.3f}{m[key + '_warp_error']:>10.4f}"
                         f"{m[key + '_seen_fraction']:>7.2f}"
                     )
-            print(f"  {'inpainting':<28}{'PSNR':>7}{'SSIM':>7}{'hole PSNR':>10}{'hole SSIM':>10}{'holes':>7}{'ms':>7}")
+            print(
+                f"  {'inpainting':<28}{'PSNR':>7}{'SSIM':>7}{'hole PSNR':>10}{'hole SSIM':>10}{'holes':>7}{'ms':>7}"
+                f"{'cpu ms':>8}"
+            )
             for method in ("network", *CLASSICAL):
                 p = f"inpaint_{method}_"
                 if p + "psnr_panel" not in m:
@@ -163,6 +170,7 @@ def print_table(report: dict) -> None:
                 print(
                     f"  {method:<28}{m[p + 'psnr_panel']:>7.2f}{m[p + 'ssim_panel']:>7.3f}{m[p + 'psnr_hole']:>10.2f}"
                     f"{m[p + 'ssim_hole']:>10.3f}{m[p + 'hole_fraction']:>7.3f}{m[p + 'ms']:>7.0f}"
+                    f"{m[p + 'cpu_ms']:>8.0f}"
                 )
 
 
@@ -187,7 +195,7 @@ def main() -> None:
     if Path(args.inpaint_model).exists():
         from services.pipeline.inpaint_net import InpaintModel
 
-        network = InpaintModel(args.inpaint_model, threads=2)
+        network = InpaintModel(args.inpaint_model, threads=THREADS)
     report = {
         s: evaluate(DatasetSplit(Path(args.data), s), args.size, args.count, model, network)
         for s in args.split or ["test"]
@@ -199,34 +207,13 @@ def main() -> None:
     if args.card:
         if network is None:
             raise SystemExit(f"no inpainting network at {args.inpaint_model}: no card to write")
-        write_card(Path(args.inpaint_model), report, Path(args.card), Path(args.log), args.size)
+        write_card(Path(args.inpaint_model), report, Path(args.card), Path(args.log), args.size, BENCH)
 
 
-def write_card(model_path: Path, report: dict, card: Path, log: Path, size: int) -> None:
-    """The model card next to ``inpaint.onnx``: data, command, input, output, metrics, size."""
-    rows = []
-    for split, r in report.items():
-        for g, m in r.items():
-            for method in ("network", *CLASSICAL):
-                p = f"inpaint_{method}_"
-                if p + "psnr_hole" in m:
-                    rows.append(
-                        f"| {split} | {g} | {method} | {m[p + 'psnr_hole']:.2f} | {m[p + 'ssim_hole']:.3f} | "
-                        f"{m[p + 'psnr_panel']:.2f} | {m[p + 'ssim_panel']:.3f} | {m[p + 'hole_fraction']:.3f} | "
-                        f"{m[p + 'ms']:.0f} |"
-                    )
-    training = ""
-    if log.exists():
-        entries = [json.loads(line) for line in log.read_text().splitlines() if line.strip()]
-        curve = ", ".join(f"{e['step']}: {e['val_hole_psnr']:.2f}" for e in entries)
-        minutes = sum(e["seconds"] for e in entries) / 60
-        training = (
-            f"\nTraining log (`{log.relative_to(ROOT) if log.is_relative_to(ROOT) else log}`), hole PSNR of the "
-            f"validation crops by step (each texel its likeliest candidate): {curve} (Navier-Stokes on the same crops: "
-            f"{entries[-1]['val_hole_psnr_ns']:.2f}, offset {entries[-1]['val_hole_psnr_offset']:.2f}, each on the "
-            f"crop alone); "
-            f"{minutes:.0f} minutes of training on this machine.\n"
-        )
+def write_card(model_path: Path, report: dict, card: Path, log: Path, size: int, bench: Path) -> None:
+    """The model card next to ``inpaint.onnx``: data, command, input, output, metrics, size.
+    Every figure is measured: this run's ``report``, ``bench`` (``make bench``) when it is there
+    and the training ``log`` when it is there, each named where it is quoted."""
     card.write_text(
         f"""# {model_path.name}: atlas inpainting
 
@@ -237,8 +224,8 @@ def write_card(model_path: Path, report: dict, card: Path, log: Path, size: int)
   does near every texel and how far its colours come from, and
   predicts per texel a softmax over them (`weights`); known texels are put back exactly.
   Exported as float ONNX, then quantized to int8 (`services/factory/training/quantize.py`: weights per
-  channel, activations calibrated on the validation crops, the softmax kept float): 1.5 times
-  as fast, validation hole PSNR within 0.05 dB of the float network.
+  channel, activations calibrated on the validation crops, the softmax kept float); `make train-inpaint`
+  prints the validation hole PSNR of both.
 - Data: the atlases of the synthetic photos of `make train-landmarks` (their textures regenerated
   at 512x512) with real hole shapes: the front-facing texels that other photos of the same garment
   did not show (arms, hair, folds), from the generator's visibility maps; 128x128 crops inside
@@ -247,28 +234,133 @@ def write_card(model_path: Path, report: dict, card: Path, log: Path, size: int)
   `make eval-texture` (holes of the test photos, never seen in training).
 - Input: `input (1, 5n + 1, h, w)` float for `n` candidates, `h` and `w` multiples of 8: their RGB
   in [0, 1], then their evidence (root mean squared error nearby, in [0, 1]), then how far their
-  colours come from (texels / 64, at most 1), then the hole mask (1 = hole) (`services.pipeline.candidates.network_input`). Output: `weights (1, n, h, w)`, a
+  colours come from (texels / 64, at most 1), then the hole mask (1 = hole)
+  (`services.pipeline.candidates.network_input`). Output: `weights (1, n, h, w)`, a
   softmax over the candidates; the pipeline scales each candidate's weights by how it does on a
   ring of known texels around the panel's holes (`candidates.ring_scores`), counts the `offset`
   fill (candidate 0) `PRIOR` times, sharpens the weights (`inpaint_net.calibrate`) and blends
-  the candidates with them.
-  It runs per panel at atlas {size} (`services/pipeline/inpaint_net.py`; larger atlases at half
-  size, the weights upsampled and applied to the full-resolution fills).
+  the candidates with them. The classical `ring` fill takes, per panel, the one candidate with
+  the best ring score instead (`candidates.ring_fill`): the same candidates without the network.
+  It runs per panel at atlas {WORK_ATLAS} (`services/pipeline/inpaint_net.py`; a larger atlas shrunk
+  by its side over {WORK_ATLAS}, the weights upsampled and applied to the full-resolution fills;
+  `ring` scores its candidates there too).
 - Size: {model_path.stat().st_size / 1e6:.2f} MB.
-- Use: the default inpainting (`auto`) whenever this file is there (`--inpaint offset` and the
-  other classical fills by name). A 1024² T-shirt atlas takes 0.3-0.5 s, as the machine's load
-  varies, with the panels on 2 threads (`make bench`; `GD_MODEL_THREADS` in the workers).
+- Use: the default inpainting (`auto`) whenever this file is there (`--inpaint offset`, `--inpaint ring`
+  and the other classical fills by name).
 
 Hole-only and whole-panel PSNR/SSIM against the true texture, atlas {size}, with the hole fraction
-of the front panels and the time per atlas:
+of the front panels and the time per atlas (`make eval-texture`, this card's run; every method's
+panels on {THREADS} threads; `ms` is wall time, which rises with the load of the machine, `cpu ms` the
+CPU time of all the threads, which rises much less):
 
-| split | garment | method | hole PSNR | hole SSIM | panel PSNR | panel SSIM | holes | ms |
-| --- | --- | --- | --- | --- | --- | --- | --- | --- |
+| split | garment | method | hole PSNR | hole SSIM | panel PSNR | panel SSIM | holes | ms | cpu ms |
+| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |
 """
-        + "\n".join(rows)
-        + "\n"
-        + training
+        + "\n".join(_metric_rows(report))
+        + "\n\n"
+        + _gain_note(report)
+        + _timing_note(bench)
+        + _training_note(log)
     )
+
+
+def _metric_rows(report: dict) -> list[str]:
+    """The card's table rows, one per split, garment and inpainting method."""
+    rows = []
+    for split, r in report.items():
+        for g, m in r.items():
+            for method in ("network", *CLASSICAL):
+                p = f"inpaint_{method}_"
+                if p + "psnr_hole" in m:
+                    rows.append(
+                        f"| {split} | {g} | {method} | {m[p + 'psnr_hole']:.2f} | {m[p + 'ssim_hole']:.3f} | "
+                        f"{m[p + 'psnr_panel']:.2f} | {m[p + 'ssim_panel']:.3f} | {m[p + 'hole_fraction']:.3f} | "
+                        f"{m[p + 'ms']:.0f} | {m[p + 'cpu_ms']:.0f} |"
+                    )
+    return rows
+
+
+def _gain_note(report: dict) -> str:
+    """What the network adds over ``ring`` and ``offset`` in this run: hole PSNR, and CPU time."""
+    lines = []
+    for split, r in report.items():
+        for g, m in r.items():
+            if "inpaint_network_psnr_hole" not in m:
+                continue
+            cells = [
+                f"{m['inpaint_network_psnr_hole'] - m[f'inpaint_{b}_psnr_hole']:+.2f} dB hole PSNR over `{b}` "
+                f"for {m['inpaint_network_cpu_ms'] / m[f'inpaint_{b}_cpu_ms']:.1f} times its CPU time"
+                for b in ("ring", "offset")
+                if f"inpaint_{b}_psnr_hole" in m
+            ]
+            lines.append(f"- {split} / {g}: " + "; ".join(cells) + ".\n")
+    return "The network against the fills without it, in this run:\n\n" + "".join(lines) if lines else ""
+
+
+def _timing_note(bench: Path) -> str:
+    """The 1024² times of ``make bench`` (``inpaint`` and ``end_to_end``), when ``bench`` has them."""
+    report = json.loads(bench.read_text()) if bench.exists() else {}
+    if "inpaint" not in report:
+        return (
+            f"\nNo `{_shown(bench)}` when this card was written: `make bench` measures the 1024² times, and the "
+            f"card quotes them when it is there.\n"
+        )
+    r = report["inpaint"]
+    written = time.strftime("%Y-%m-%d %H:%M", time.localtime(bench.stat().st_mtime))
+    threads = r.get("threads", "?")
+    times = ", ".join(f"{_bench_label(k, threads)} {v:.0f} ms" for k, v in r.items() if k.endswith("_ms"))
+    note = (
+        f"\nTimes from `{_shown(bench)}` (`make bench`, written {written}{_taken(r)}): the holes of a 1024² "
+        f"T-shirt atlas ({r['hole_fraction']:.1%} of its panels): {times}.\n"
+    )
+    end = report.get("end_to_end", {})
+    runs = [(k, g, e) for k, v in end.items() if isinstance(v, dict) for g, e in v.items() if "last_stages_ms" in e]
+    if runs:
+        cells = "; ".join(
+            f"{g} `--inpaint {k}` ({e['inpainting']}) {e['total_ms']:.0f} ms, the inpainting "
+            f"{e['last_stages_ms']['inpaint'] / e['last_stages_ms']['total']:.0%} of the last run"
+            for k, g, e in runs
+        )
+        note += (
+            f"End to end from the decoded {end['photo']} photo to the GLBs (model threads {end.get('threads', '?')}, "
+            f"the classical fills on one{_taken(end)}): {cells}.\n"
+        )
+    return note
+
+
+def _taken(r: dict) -> str:
+    """How a ``bench.json`` section was measured, when it says: best of how many, cores, load."""
+    if "repeat" not in r:
+        return ""
+    return f", best of {r['repeat']}, {r['cpus']} cores, 1-minute load average {r['load_1m']} at its end"
+
+
+def _bench_label(key: str, threads: object) -> str:
+    """A time's name in ``bench.json`` as the card says it: ``network_ms`` (its panels on the
+    bench's ``threads``), ``offset_ms`` (one thread), ``ring_threads_2_ms`` (2 threads)."""
+    name, _, on = key.removesuffix("_ms").partition("_threads_")
+    count = on or str(threads if name == "network" else 1)
+    return f"`{name}` on {count} thread{'' if count == '1' else 's'}"
+
+
+def _training_note(log: Path) -> str:
+    """The validation curve and the training time from the training ``log``, when it is there."""
+    if not log.exists():
+        return f"\nNo training log at `{_shown(log)}` when this card was written.\n"
+    entries = [json.loads(line) for line in log.read_text().splitlines() if line.strip()]
+    curve = ", ".join(f"{e['step']}: {e['val_hole_psnr']:.2f}" for e in entries)
+    minutes = sum(e["seconds"] for e in entries) / 60
+    return (
+        f"\nTraining log (`{_shown(log)}`), hole PSNR of the validation crops by step (each texel its likeliest "
+        f"candidate): {curve} (Navier-Stokes on the same crops: {entries[-1]['val_hole_psnr_ns']:.2f}, offset "
+        f"{entries[-1]['val_hole_psnr_offset']:.2f}, each on the crop alone); {minutes:.0f} minutes of training "
+        f"on this machine.\n"
+    )
+
+
+def _shown(path: Path) -> Path:
+    """``path`` relative to the repository when it is inside it."""
+    return path.relative_to(ROOT) if path.is_relative_to(ROOT) else path
 
 
 if __name__ == "__main__":

@@ -3,7 +3,8 @@
 Images are ``(h, w, 3) uint8``; ``mask (h, w) bool`` selects the pixels scored. PSNR is
 capped at 60 dB (a flat colour filled exactly would otherwise be infinite and swamp the
 averages). SSIM is the usual one (Gaussian window, sigma 1.5, on luma), its map averaged over
-the mask.
+the mask. An empty mask gives NaN, not an error: the evaluations average with ``np.nanmean``,
+so a garment with nothing to score (no hole texels, say) drops out of that average.
 """
 
 import cv2
@@ -13,7 +14,9 @@ PSNR_CAP = 60.0
 
 
 def psnr(a: np.ndarray, b: np.ndarray, mask: np.ndarray) -> float:
-    """Peak signal-to-noise ratio in dB over ``mask``; NaN for an empty mask."""
+    """Peak signal-to-noise ratio in dB of ``a`` against ``b`` (``(h, w, 3) uint8``) over
+    ``mask (h, w) bool``, every colour of every masked pixel counted alike: ``10 log10(255² /
+    MSE)``, at most ``PSNR_CAP``; NaN for an empty mask."""
     if not mask.any():
         return float("nan")
     mse = np.mean((a[mask].astype(np.float64) - b[mask].astype(np.float64)) ** 2)
@@ -21,7 +24,8 @@ def psnr(a: np.ndarray, b: np.ndarray, mask: np.ndarray) -> float:
 
 
 def ssim(a: np.ndarray, b: np.ndarray, mask: np.ndarray) -> float:
-    """Structural similarity on luma, averaged over ``mask``; NaN for an empty mask."""
+    """Structural similarity of ``a`` and ``b`` (``(h, w, 3) uint8``) on luma, its map averaged
+    over ``mask (h, w) bool``; NaN for an empty mask."""
     if not mask.any():
         return float("nan")
     x = cv2.cvtColor(a, cv2.COLOR_RGB2GRAY).astype(np.float64)

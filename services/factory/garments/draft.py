@@ -2,6 +2,7 @@
 
 import numpy as np
 
+from api_schemas.garments import GarmentType
 from services.factory.avatar.measure import (
     ARM_BONES,
     HEAD_BONES,
@@ -15,6 +16,8 @@ from services.pipeline.avatar import Avatar
 
 EASE_CHEST = 0.03  # per quarter of the girth
 EASE_HIP = 0.02
+WRIST_CLEARANCE = 0.01  # a long sleeve's cuff ends this far short of the wrist joint
+SHORTS_INSEAM = 0.18  # metres below the crotch: mid-thigh
 LIFT = 0.012  # collar and shoulder seams sit this far above the skin
 # The simulation keeps cloth 8 mm off the skin (4 mm body + 4 mm cloth collision distance),
 # which adds this much to every girth the garment has to go around.
@@ -28,8 +31,8 @@ def _parts(avatar: Avatar) -> tuple[np.ndarray, np.ndarray]:
     return arm, head
 
 
-def tshirt_measurements(avatar: Avatar, body: np.ndarray, bones: np.ndarray) -> dict[str, float]:
-    """Measurements for ``tshirt_pattern`` from the T-posed ``body (n, 3)`` and ``bones``."""
+def top_measurements(garment: GarmentType, avatar: Avatar, body: np.ndarray, bones: np.ndarray) -> dict[str, float]:
+    """Measurements for ``top_pattern`` from the T-posed ``body (n, 3)`` and ``bones``."""
     arm, head = _parts(avatar)
     torso = body[~arm & ~head]
     joint = bones[avatar.bone_index["upperarm01.L"], :3, 3]
@@ -56,7 +59,7 @@ def tshirt_measurements(avatar: Avatar, body: np.ndarray, bones: np.ndarray) -> 
     while 2 * np.hypot(chest_half - shoulder_x, shoulder_y - armpit_y) * 1.07 < arm_girth:
         armpit_y -= 0.005
     sleeve_width = 2 * np.hypot(chest_half - shoulder_x, shoulder_y - armpit_y) * 1.07
-    return {
+    m = {
         "armpit_y": armpit_y,
         "hem_y": hem_y,
         "neck_x": neck_x,
@@ -74,10 +77,35 @@ def tshirt_measurements(avatar: Avatar, body: np.ndarray, bones: np.ndarray) -> 
         "chest_girth_body": chest.perimeter,
         "hip_girth_body": hip.perimeter,
     }
+    if garment is GarmentType.long_sleeve:
+        m |= _long_sleeve(avatar, bones, left_arm, m)
+    elif garment is GarmentType.tank_top:
+        # A scooped neck 2 cm wider, straps 5 cm wide, an armhole 3 cm deeper than a sleeve's.
+        neck = neck_x + 0.02
+        m |= {"neck_x": neck, "shoulder_x": neck + 0.05, "armpit_y": armpit_y - 0.03}
+        m |= {"front_neck_drop": 0.11, "back_neck_drop": 0.04}
+        m["neck_y"] = top_surface(body[~head], neck) + LIFT
+        m["shoulder_y"] = top_surface(body, m["shoulder_x"]) + LIFT
+    return m
 
 
-def trousers_measurements(avatar: Avatar, body: np.ndarray, bones: np.ndarray) -> dict[str, float]:
-    """Measurements for ``trousers_pattern`` from the posed ``body (n, 3)``."""
+def _long_sleeve(avatar: Avatar, bones: np.ndarray, left_arm: np.ndarray, m: dict[str, float]) -> dict[str, float]:
+    """Sleeve length and cuff of a long sleeve: to the wrist, along the upper arm and the
+    forearm (which the T-pose bends forward), with the cuff around the wrist."""
+    shoulder, elbow, wrist = (bones[avatar.bone_index[f"{b}.L"], :3, 3] for b in ("upperarm01", "lowerarm01", "wrist"))
+    forearm = np.linalg.norm(wrist - elbow)
+    reach = np.linalg.norm(elbow - shoulder) + forearm - (m["shoulder_x"] - shoulder[0])
+    r_wrist = arm_radius(left_arm, elbow, (wrist - elbow) / forearm, forearm - 0.03)
+    return {
+        "sleeve_length": float(reach - m["cap_height"] - WRIST_CLEARANCE),
+        "cuff_width": float(2 * np.pi * (r_wrist + 0.015)),
+        "elbow_along": float(np.linalg.norm(elbow - shoulder) - (m["shoulder_x"] - shoulder[0])),
+    }
+
+
+def bottom_measurements(garment: GarmentType, avatar: Avatar, body: np.ndarray, bones: np.ndarray) -> dict[str, float]:
+    """Measurements for ``bottom_pattern`` from the posed ``body (n, 3)``: trousers to the
+    ankle, shorts to mid-thigh."""
     arm, _ = _parts(avatar)
     lower = body[~arm]
     hip_joint = float(bones[avatar.bone_index["upperleg01.L"], 1, 3])
@@ -93,6 +121,11 @@ def trousers_measurements(avatar: Avatar, body: np.ndarray, bones: np.ndarray) -
     thigh = section(left, crotch_y - 0.03).perimeter
     knee = max(section(left, y).perimeter for y in np.linspace(knee_y - 0.2, knee_y, 5))  # knee or calf
     hem_y = ankle_y + 0.03
+    if garment is GarmentType.shorts:
+        hem_y = crotch_y - SHORTS_INSEAM
+        # The hem goes around the thigh there; the "knee" of the outseam sits just above it.
+        knee = section(left, hem_y).perimeter + 0.04
+        knee_y = hem_y + 0.03
     m = {
         "waist_y": waist_y,
         "hip_y": hip_y,

@@ -1,4 +1,4 @@
-"""Parametric sewing patterns of the T-shirt and the trousers, drafted from body measurements.
+"""Parametric sewing patterns of the tops and bottoms, drafted from body measurements.
 
 A panel is a closed outline of named edges, listed counter-clockwise as seen from the
 outside of the garment, in pattern coordinates (metres; x to the right, y up). Front
@@ -160,38 +160,47 @@ def _sleeve_panel(name: str, m: dict[str, float], plus: str) -> Panel:
     )
 
 
-def tshirt_pattern(m: dict[str, float]) -> Pattern:
+def top_pattern(garment: GarmentType, m: dict[str, float]) -> Pattern:
+    """A T-shirt or long sleeve (front, back, two sleeves; the measurements set the sleeve's
+    length and cuff) or a tank top (front and back only: its armholes are open edges, so it
+    has no cuff landmarks)."""
     front = _torso_panel("front", "front", m, m["front_neck_drop"], plus_side="l")
     back = _torso_panel("back", "back", m, m["back_neck_drop"], plus_side="r")
-    # Seen from outside with the cap up, the left sleeve has the back at +x, the right the front.
-    sleeve_l = _sleeve_panel("sleeve_l", m, plus="back")
-    sleeve_r = mirror_panel(sleeve_l, "sleeve_r", "front")
-    seams = []
-    for s in ("l", "r"):
-        seams += [
-            Seam(("front", f"shoulder_{s}"), ("back", f"shoulder_{s}")),
-            Seam(("front", f"side_{s}"), ("back", f"side_{s}")),
-            Seam(("front", f"armhole_{s}"), (f"sleeve_{s}", "cap_front")),
-            Seam(("back", f"armhole_{s}"), (f"sleeve_{s}", "cap_back")),
-            Seam((f"sleeve_{s}", "under_front"), (f"sleeve_{s}", "under_back")),
-        ]
-    landmarks = (
+    seams = [
+        Seam((a, f"{edge}_{s}"), (b, f"{edge}_{s}"))
+        for s in ("l", "r")
+        for edge, a, b in (("shoulder", "front", "back"), ("side", "front", "back"))
+    ]
+    landmarks = [
         Landmark("neck_left", "front", "shoulder_l", "end"),
         Landmark("neck_front", "front", "neck_l", "end"),
         Landmark("neck_right", "front", "shoulder_r", "start"),
         Landmark("shoulder_left", "front", "shoulder_l", "start"),
-        Landmark("cuff_left_outer", "sleeve_l", "cuff_back", "start"),
-        Landmark("cuff_left_inner", "sleeve_l", "cuff_front", "start"),
         Landmark("armpit_left", "front", "side_l", "end"),
         Landmark("hem_left", "front", "hem_l", "end"),
         Landmark("hem_center", "front", "hem_l", "start"),
         Landmark("hem_right", "front", "hem_r", "start"),
         Landmark("armpit_right", "front", "side_r", "start"),
+        Landmark("shoulder_right", "front", "shoulder_r", "end"),
+    ]
+    if garment is GarmentType.tank_top:
+        return Pattern(garment, (front, back), tuple(seams), tuple(landmarks), dict(m))
+    # Seen from outside with the cap up, the left sleeve has the back at +x, the right the front.
+    sleeve_l = _sleeve_panel("sleeve_l", m, plus="back")
+    sleeve_r = mirror_panel(sleeve_l, "sleeve_r", "front")
+    for s in ("l", "r"):
+        seams += [
+            Seam(("front", f"armhole_{s}"), (f"sleeve_{s}", "cap_front")),
+            Seam(("back", f"armhole_{s}"), (f"sleeve_{s}", "cap_back")),
+            Seam((f"sleeve_{s}", "under_front"), (f"sleeve_{s}", "under_back")),
+        ]
+    landmarks += [
+        Landmark("cuff_left_outer", "sleeve_l", "cuff_back", "start"),
+        Landmark("cuff_left_inner", "sleeve_l", "cuff_front", "start"),
         Landmark("cuff_right_inner", "sleeve_r", "cuff_front", "end"),
         Landmark("cuff_right_outer", "sleeve_r", "cuff_front", "start"),
-        Landmark("shoulder_right", "front", "shoulder_r", "end"),
-    )
-    return Pattern(GarmentType.tshirt, (front, back, sleeve_l, sleeve_r), tuple(seams), landmarks, dict(m))
+    ]
+    return Pattern(garment, (front, back, sleeve_l, sleeve_r), tuple(seams), tuple(landmarks), dict(m))
 
 
 # --- Trousers -----------------------------------------------------------------------------
@@ -252,7 +261,8 @@ def _trouser_half(name: str, facing: str, m: dict[str, float], kind: str) -> Pan
     )
 
 
-def trousers_pattern(m: dict[str, float]) -> Pattern:
+def bottom_pattern(garment: GarmentType, m: dict[str, float]) -> Pattern:
+    """Trousers or shorts: front and back of each leg (the measurements set the hem)."""
     front_l = _trouser_half("front_l", "front", m, "front")
     back_r = _trouser_half("back_r", "back", m, "back")
     front_r = mirror_panel(front_l, "front_r", "front")
@@ -277,4 +287,4 @@ def trousers_pattern(m: dict[str, float]) -> Pattern:
         Landmark("hem_right_inner", "front_r", "hem", "end"),
         Landmark("hem_right_outer", "front_r", "hem", "start"),
     )
-    return Pattern(GarmentType.trousers, (front_l, front_r, back_l, back_r), tuple(seams), landmarks, dict(m))
+    return Pattern(garment, (front_l, front_r, back_l, back_r), tuple(seams), landmarks, dict(m))

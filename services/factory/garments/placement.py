@@ -62,11 +62,16 @@ def place_tshirt(mesh: PatternMesh, avatar: Avatar, body: np.ndarray, bones: np.
     dom = dominant_bones(avatar.bone_names, avatar.joints, avatar.weights)
     torso = body[~np.array([d.startswith(ARM_BONES + HEAD_BONES) for d in dom])]
     ya = m["armpit_y"]
+    # Without sleeves, nothing holds the shoulders down while the seams close over them: the
+    # rows above the armpit are wrapped around the body at their own height, so that the
+    # shoulder seams start close (around the chest, they lift the panels as they close).
+    sleeveless = not any(p.name.startswith("sleeve") for p in mesh.pattern.panels)
+    top = m["shoulder_y"] - 0.02 if sleeveless else ya - 0.02
     out = np.empty((len(mesh.points), 3))
     cache: dict[float, Section] = {}
 
     def sec_at(y: float) -> Section:
-        key = round(float(np.clip(y, m["hem_y"], ya - 0.02)), 2)
+        key = round(float(np.clip(y, m["hem_y"], top)), 2)
         if key not in cache:
             cache[key] = section(torso, key, band=0.015)
         return cache[key]
@@ -79,12 +84,14 @@ def place_tshirt(mesh: PatternMesh, avatar: Avatar, body: np.ndarray, bones: np.
             continue
         theta0 = 0.0 if panel.facing == "front" else np.pi
         secs = [sec_at(y) for y in pts[:, 1]]
-        hws = [panel.extent(min(y, ya))[1] for y in pts[:, 1]]
+        hws = [panel.extent(y if sleeveless else min(y, ya))[1] for y in pts[:, 1]]
         out[sel] = _wrap_rows(pts, secs, hws, np.zeros(len(pts)), theta0)
     return out
 
 
 def _place_sleeve(pts: np.ndarray, side: str, m: dict, avatar: Avatar, bones: np.ndarray) -> np.ndarray:
+    """Sleeve points around the upper arm's axis; a long sleeve (``elbow_along`` in its
+    measurements) turns at the elbow to follow the forearm, which the T-pose bends forward."""
     bone = bones[avatar.bone_index[f"upperarm01.{side.upper()}"]]
     joint, axis = bone[:3, 3], bone[:3, 1] / np.linalg.norm(bone[:3, 1])
     up = np.array([0.0, 1.0, 0.0])
@@ -97,14 +104,30 @@ def _place_sleeve(pts: np.ndarray, side: str, m: dict, avatar: Avatar, bones: np
     around = back if side == "l" else -back
     top = m["sleeve_length"] + m["cap_height"]
     start = abs(m["shoulder_x"] - abs(joint[0]))
+    elbow_at = m.get("elbow_along", np.inf) + start
+    if np.isfinite(elbow_at):
+        elbow = joint + elbow_at * axis
+        wrist = bones[avatar.bone_index[f"wrist.{side.upper()}"], :3, 3]
+        turn = _rotation(axis, (wrist - elbow) / np.linalg.norm(wrist - elbow))
     out = np.empty((len(pts), 3))
     for i, (x, y) in enumerate(pts):
         width = m["cuff_width"] + (m["sleeve_width"] - m["cuff_width"]) * min(y / m["sleeve_length"], 1.0)
         r = width / (2 * np.pi) + 0.004
         phi = x / r
         along = start + (top - y)
-        out[i] = joint + along * axis + r * (np.cos(phi) * up + np.sin(phi) * around)
+        ring = r * (np.cos(phi) * up + np.sin(phi) * around)
+        if along <= elbow_at:
+            out[i] = joint + along * axis + ring
+        else:
+            out[i] = elbow + turn @ ((along - elbow_at) * axis + ring)
     return out
+
+
+def _rotation(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """The rotation ``(3, 3)`` that turns unit vector ``a`` onto unit vector ``b`` (Rodrigues)."""
+    v, c = np.cross(a, b), float(a @ b)
+    k = np.array([[0.0, -v[2], v[1]], [v[2], 0.0, -v[0]], [-v[1], v[0], 0.0]])
+    return np.eye(3) + k + k @ k / (1.0 + c)
 
 
 def place_trousers(mesh: PatternMesh, avatar: Avatar, body: np.ndarray, bones: np.ndarray) -> np.ndarray:

@@ -14,7 +14,7 @@ import numpy as np
 import trimesh
 from scipy.spatial import cKDTree
 
-from api_schemas.garments import GarmentType, flip_name
+from api_schemas.garments import LANDMARK_NAMES, Category, GarmentType, flip_name
 from services.factory import geometry
 from services.factory.garments import draft, pattern, placement
 from services.factory.garments.drape import Fabric, Schedule, drape
@@ -24,9 +24,10 @@ from services.pipeline.avatar import Avatar
 
 VERSION = 1
 ATLAS_SIZE = 1024
-SPACING = {GarmentType.tshirt: 0.02, GarmentType.trousers: 0.022}
+SPACING = {Category.top: 0.02, Category.bottom: 0.022}
 PRESET_SCHEDULE = Schedule(sew=1, settle=30, morph=0, final=0)
-FABRIC = {GarmentType.tshirt: Fabric(), GarmentType.trousers: Fabric()}
+# A long sleeve hangs twice the cloth from its cap: a stiffer, lighter knit keeps the cap in shape.
+FABRIC = {GarmentType.long_sleeve: Fabric(mass=0.02, tension=80.0)}
 SKIN_MARGIN = 0.006  # clear of the skin, so LBS posing does not sink cloth into it
 
 
@@ -165,16 +166,16 @@ def build_template(
     body_t = avatar.pose_body(tpose)
     bones_t = avatar.posed_bones(tpose)
     body_a = avatar.bodies["default"].vertices.astype(np.float64)
-    if garment is GarmentType.tshirt:
-        measure, draw, place = draft.tshirt_measurements, pattern.tshirt_pattern, placement.place_tshirt
-        shrink_edges = ()
+    if garment.category is Category.top:
+        measure, draw, place = draft.top_measurements, pattern.top_pattern, placement.place_tshirt
+        shrink_edges: tuple[str, ...] = ()
     else:
-        measure, draw, place = draft.trousers_measurements, pattern.trousers_pattern, placement.place_trousers
-        shrink_edges = ("waist",)  # an elastic waistband holds the trousers up
+        measure, draw, place = draft.bottom_measurements, pattern.bottom_pattern, placement.place_trousers
+        shrink_edges = ("waist",)  # an elastic waistband holds them up
     # Rounded to 0.01 mm so that template.json holds exactly what the pattern was drawn from.
-    m = {k: round(float(v), 5) for k, v in measure(avatar, body_t, bones_t).items()}
-    pat = draw(m)
-    mesh = mesh_pattern(pat, SPACING[garment])
+    m = {k: round(float(v), 5) for k, v in measure(garment, avatar, body_t, bones_t).items()}
+    pat = draw(garment, m)
+    mesh = mesh_pattern(pat, SPACING[garment.category])
     uv, boxes = pack_uv(mesh)
     body_t_mesh = trimesh.Trimesh(body_t, avatar.faces, process=False)
     start = placement.push_out(place(mesh, avatar, body_t, bones_t), body_t, body_t_mesh.vertex_normals)
@@ -183,7 +184,7 @@ def build_template(
     for (_, edge_name), ids in mesh.edge_vertices.items():
         if edge_name in shrink_edges:
             shrink[ids] = 0.06
-    schedule, fabric = Schedule(), fabric or FABRIC[garment]
+    schedule, fabric = Schedule(), fabric or FABRIC.get(garment, Fabric())
     snaps, seconds = drape(
         np.stack([body_t, body_a]), avatar.faces, start, rest, mesh.faces, mesh.seam_pairs, shrink, schedule, fabric
     )
@@ -226,8 +227,13 @@ def build_template(
         log(f"  {name}: settled in {sec:.0f} s, {quality[name]}")
 
     names = [p.name for p in pat.panels]
-    landmarks = []
-    for lm in pat.landmarks:
+    placed = {lm.name: lm for lm in pat.landmarks}
+    landmarks: list[dict] = []
+    for name in LANDMARK_NAMES[garment]:  # the category's order; absent where the type has none
+        if name not in placed:
+            landmarks.append({"name": name, "absent": True, "flip": flip_name(name)})
+            continue
+        lm = placed[name]
         vid = mesh.corner(lm.panel, lm.edge, lm.at)
         landmarks.append(
             {
@@ -253,6 +259,7 @@ def build_template(
         )
     meta = {
         "garment": garment.value,
+        "category": garment.category.value,
         "version": VERSION,
         "atlas_size": ATLAS_SIZE,
         "coordinates": "glTF: metres, Y up, facing +Z; uv origin top-left, v down",

@@ -28,7 +28,14 @@ import cv2
 import numpy as np
 from pydantic import BaseModel, Field
 
-from api_schemas.garments import GARMENT_CLASS, LANDMARK_NAMES, SEGMENTATION_CLASSES, GarmentType
+from api_schemas.garments import (
+    GARMENT_CLASS,
+    LANDMARK_NAMES,
+    LEGACY_CLASS_NAMES,
+    SEGMENTATION_CLASSES,
+    Category,
+    GarmentType,
+)
 
 GENERATOR_VERSION = 1
 SPLITS = {"train": 0, "val": 1, "test": 2, "holdout": 3}
@@ -76,7 +83,7 @@ def _config(args):
     from services.factory.synth.generator import Config
 
     kwargs = dict(width=args.width, height=args.height, garment=args.garment, mode=args.mode)
-    for name in ("texture_families", "lighting", "bodies"):
+    for name in ("texture_families", "lighting", "bodies", "tops", "bottoms"):
         value = getattr(args, name)
         if value:
             kwargs[name] = tuple(value.split(","))
@@ -178,7 +185,8 @@ class DatasetSplit:
         self.meta = json.loads((self.root / "dataset.json").read_text())
         if self.meta.get("generator_version") != GENERATOR_VERSION:
             raise ValueError(f"dataset version {self.meta.get('generator_version')!r}, expected {GENERATOR_VERSION}")
-        if list(self.meta["classes"]) != list(SEGMENTATION_CLASSES):
+        classes = [LEGACY_CLASS_NAMES.get(c, c) for c in self.meta["classes"]]
+        if classes != list(SEGMENTATION_CLASSES):
             raise ValueError(f"dataset classes {self.meta['classes']} differ from {SEGMENTATION_CLASSES}")
         self.dir = self.root / split
         lines = (self.dir / "samples.jsonl").read_text().splitlines()
@@ -234,13 +242,15 @@ class DatasetSplit:
         return seen
 
 
-def main(argv: list[str] | None = None) -> None:
+def _parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(description="Generate a synthetic catalog-photo split.")
     parser.add_argument("--out", required=True)
     parser.add_argument("--count", type=int, default=100)
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--split", default="train", choices=list(SPLITS))
-    parser.add_argument("--garment", default="both", choices=["tshirt", "trousers", "both"])
+    parser.add_argument("--garment", default="both", choices=["both", *Category, *GarmentType], help="the targets")
+    parser.add_argument("--tops", default="", help="top types worn, comma separated (default tshirt)")
+    parser.add_argument("--bottoms", default="", help="bottom types worn, comma separated (default trousers)")
     parser.add_argument("--mode", default="model", choices=["model", "product"])
     parser.add_argument("--width", type=int, default=384)
     parser.add_argument("--height", type=int, default=512)
@@ -249,7 +259,22 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--lighting", default="")
     parser.add_argument("--bodies", default="")
     parser.add_argument("--no-progress", dest="progress", action="store_false")
-    args = parser.parse_args(argv)
+    return parser
+
+
+def dataset_options(out: str | Path, **values: object) -> argparse.Namespace:
+    """The command line's options for writing a split into ``out``: its defaults, then ``values``
+    (for callers in Python: benchmarks, tests)."""
+    args = _parser().parse_args(["--out", str(out), "--no-progress"])
+    for name, value in values.items():
+        if not hasattr(args, name):
+            raise TypeError(f"no dataset option {name!r}")
+        setattr(args, name, value)
+    return args
+
+
+def main(argv: list[str] | None = None) -> None:
+    args = _parser().parse_args(argv)
     rate = write_dataset(args)
     print(f"{args.count} samples in {args.out}/{args.split}, {rate:.1f} samples/s")
 

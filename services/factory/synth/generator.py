@@ -15,7 +15,7 @@ import cv2
 import numpy as np
 from scipy.spatial import cKDTree
 
-from api_schemas.garments import GARMENT_CLASS, GarmentType, SegmentationClass
+from api_schemas.garments import GARMENT_CLASS, Category, GarmentType, SegmentationClass
 from services.factory.avatar import poses, props
 from services.factory.geometry import vertex_normals
 from services.factory.synth import textures
@@ -55,7 +55,9 @@ class Config:
     width: int = 384
     height: int = 512
     atlas_size: int = 512
-    garment: str = "both"  # tshirt | trousers | both: which garments are targets
+    garment: str = "both"  # both, a category or a type: which garments are targets
+    tops: tuple[str, ...] = ("tshirt",)  # the top types worn, drawn uniformly
+    bottoms: tuple[str, ...] = ("trousers",)
     mode: str = "model"  # model | product
     texture_families: tuple[str, ...] = textures.FAMILIES
     lighting: tuple[str, ...] = tuple(LIGHTING_PRESETS)
@@ -89,7 +91,8 @@ class Generator:
     def __init__(self, config: Config) -> None:
         self.config = config
         self.avatar: Avatar = load_avatar()
-        self.templates = {g: load_template(g) for g in GarmentType}
+        worn = {*config.tops, *config.bottoms} | ({config.garment} & set(GarmentType))
+        self.templates = {g: load_template(g) for g in GarmentType if g in worn}  # only what is worn
         self.texels = {g: t.texel_pattern(config.atlas_size) for g, t in self.templates.items()}
         self.bleed = {g: bleed_index(panel) for g, (_, _, panel) in self.texels.items()}
         self.props = props.PropKit(self.avatar)
@@ -185,13 +188,24 @@ class Generator:
 
     # --- sample -------------------------------------------------------------------------------
 
-    def targets(self, rng) -> list[GarmentType]:
+    def outfit(self, rng) -> dict[Category, GarmentType]:
+        """The types worn: one top and one bottom (a single choice draws nothing from ``rng``,
+        so that such streams stay as they were)."""
+        c = self.config
+        if c.garment in set(GarmentType):  # a forced type is always the one worn
+            forced = GarmentType(c.garment)
+            types = {Category.top: c.tops, Category.bottom: c.bottoms} | {forced.category: (forced.value,)}
+        else:
+            types = {Category.top: c.tops, Category.bottom: c.bottoms}
+        return {k: GarmentType(v[0] if len(v) == 1 else rng.choice(list(v))) for k, v in types.items()}
+
+    def targets(self, rng, outfit: dict[Category, GarmentType]) -> list[GarmentType]:
         g = self.config.garment
         if g == "both":
-            return [[GarmentType.tshirt], [GarmentType.trousers], list(GarmentType)][
+            return [[outfit[Category.top]], [outfit[Category.bottom]], list(outfit.values())][
                 int(rng.choice(3, p=[0.35, 0.35, 0.3]))
             ]
-        return [GarmentType(g)]
+        return [outfit[Category(g) if g in set(Category) else GarmentType(g).category]]
 
     def sample(self, seed: int, index: int) -> Sample:
         """Sample ``index`` of the stream ``seed``; ``seed % 4`` is the split code, which the
@@ -199,7 +213,8 @@ class Generator:
         rng = np.random.default_rng([seed, index])
         c = self.config
         product = c.mode == "product"
-        targets = self.targets(rng)
+        outfit = self.outfit(rng)
+        targets = self.targets(rng, outfit)
         if product:  # one garment per product shot
             targets = [targets[int(rng.integers(len(targets)))]]
         mix = self._body_mix(rng)
@@ -214,15 +229,15 @@ class Generator:
         body_normals = vertex_normals(body_posed, av.faces)
         tree = cKDTree(body_posed)
         flat = product and rng.random() < 0.4
-        wear = list(targets) if product else list(GarmentType)
+        wear = list(targets) if product else list(outfit.values())
         for g in wear:
             t = self.templates[g]
             rest = drapes[g]
-            if g is GarmentType.tshirt:  # the T-shirt hem lies over the trousers' waistband
+            if g.category is Category.top:  # the top's hem lies over the bottom's waistband
                 band = rest[:, 1] < t.meta["measurements"]["hem_y"] + 0.08
                 rest = rest + band[:, None] * 0.007 * vertex_normals(rest, t.faces)
             if flat:
-                v = (t.vertices_tpose if g is GarmentType.tshirt else t.vertices).astype(np.float64)
+                v = (t.vertices_tpose if g.category is Category.top else t.vertices).astype(np.float64)
                 v = v.copy()
                 v[:, 2] = v[:, 2] * 0.04
             else:
@@ -263,7 +278,7 @@ class Generator:
             meshes.append(Mesh(sv, shoes.faces, SegmentationClass.other, albedo=tuple(shoe_color)))
         frame_pts = np.concatenate([posed_garments[g] for g in targets])
         lo, hi = frame_pts.min(axis=0), frame_pts.max(axis=0)
-        if not product and GarmentType.trousers not in targets:  # tops: to mid-thigh
+        if not product and all(g.category is Category.top for g in targets):  # tops: to mid-thigh
             lo[1] -= rng.uniform(0.05, 0.25)
             hi[1] += rng.uniform(0.02, 0.15)
         camera = self._camera(rng, lo, hi, product)
@@ -299,13 +314,18 @@ class Generator:
         return Sample(image=image, segmentation=frame.classes, uv=uv, record=record)
 
     def _landmarks(self, garment: GarmentType, vertices: np.ndarray, frame: Frame) -> np.ndarray:
-        """``(l, 3)`` pixel x, y and visibility (2 visible, 1 occluded, 0 outside the frame)."""
+        """``(l, 3)`` pixel x, y and visibility (2 visible, 1 occluded, 0 outside the frame or
+        absent from the type, at 0, 0)."""
         c = self.config
-        pts = vertices[self.templates[garment].landmark_vertices]
+        template = self.templates[garment]
+        pts = vertices[template.landmark_vertices]
         xy, depth = project(pts, frame.mvp, c.width, c.height)
         out = np.zeros((len(pts), 3))
         out[:, :2] = xy
         for i, ((x, y), d) in enumerate(zip(xy, depth, strict=True)):
+            if not template.landmark_present[i]:  # the type has none (a tank top's cuffs)
+                out[i, :2] = 0
+                continue
             if not (0 <= x < c.width and 0 <= y < c.height) or not 0 < d < 1:
                 continue
             # Occluded when every pixel of its 3x3 neighbourhood shows a surface more than 1 cm

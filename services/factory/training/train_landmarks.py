@@ -28,7 +28,7 @@ def combined_landmarks(sample: dict) -> np.ndarray:
     """All 22 landmarks ``(22, 3)`` of a sample; garments that are not targets get v = 0."""
     out = np.zeros((LANDMARKS, 3))
     for g, pts in sample["landmarks"].items():
-        out[CHANNELS[GarmentType(g)]] = pts
+        out[CHANNELS[GarmentType(g).category]] = pts
     return out
 
 

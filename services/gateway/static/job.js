@@ -7,12 +7,15 @@ import { duration, el, fillRows, jobDuration, number, showError, statusBadge, ti
 const POLL_MS = 2000;
 const TERMINAL = new Set(["succeeded", "failed", "canceled"]);
 // Shown when present, in this order: the photo, what the network saw, what was made of it.
-const IMAGES = [
-  ["input_image", "Photo"], ["input_back_image", "Back photo"], ["overlay.png", "Landmarks and segmentation"],
-  ["tshirt_atlas.png", "T-shirt atlas"],
-  ["trousers_atlas.png", "Trousers atlas"], ["tshirt_atlas_raw.png", "T-shirt atlas before inpainting"],
-  ["trousers_atlas_raw.png", "Trousers atlas before inpainting"]];
-const MODELS = [["tshirt_garment.glb", "T-shirt"], ["trousers_garment.glb", "Trousers"],
+const TYPE_NAMES = { tshirt: "T-shirt", long_sleeve: "Long sleeve", tank_top: "Tank top", trousers: "Trousers",
+  shorts: "Shorts" };
+const typeName = (type) => TYPE_NAMES[type] ?? type;
+// Every garment type's artifacts, in the order of the types.
+const IMAGES = [["input_image", "Photo"], ["input_back_image", "Back photo"],
+  ["overlay.png", "Landmarks and segmentation"],
+  ...Object.keys(TYPE_NAMES).flatMap((type) => [[`${type}_atlas.png`, `${typeName(type)} atlas`],
+    [`${type}_atlas_raw.png`, `${typeName(type)} atlas before inpainting`]])];
+const MODELS = [...Object.keys(TYPE_NAMES).map((type) => [`${type}_garment.glb`, typeName(type)]),
   ["outfit.glb", "Outfit on the avatar"]];
 const jobId = decodeURIComponent(location.pathname.split("/").pop());
 const blobs = new Map(); // artifact name -> Promise of a blob: URL, each fetched once
@@ -21,6 +24,15 @@ let viewerStarted = false;
 function artifactUrl(name) {
   if (!blobs.has(name)) blobs.set(name, getBlobUrl(`/v1/jobs/${encodeURIComponent(jobId)}/artifacts/${name}`));
   return blobs.get(name);
+}
+
+// "Long sleeve (top, forced)": each digitized type, its category and how its type was chosen.
+function detected(result) {
+  if (!result) return null;
+  return result.garments.map((type) => {
+    const info = result.types?.[type];
+    return info ? `${typeName(type)} (${info.category}, ${info.type_source})` : typeName(type);
+  }).join(", ");
 }
 
 function renderHeader(job) {
@@ -35,7 +47,7 @@ function renderHeader(job) {
   document.getElementById("job-error").hidden = !job.error;
   document.getElementById("error-code").textContent = job.error?.code ?? "";
   document.getElementById("error-detail").textContent = job.error?.detail ?? "";
-  const facts = [["Tenant", job.tenant], ["Garment", job.garment], ["Detected", job.result?.garments.join(", ")],
+  const facts = [["Tenant", job.tenant], ["Garment", job.garment], ["Detected", detected(job.result)],
     ["Attempts", job.attempts], ["Created", time(job.created_at)], ["Started", time(job.started_at)],
     ["Finished", time(job.finished_at)], ["Duration", duration(jobDuration(job))],
     ["Cancel requested", job.cancel_requested ? "yes" : null], ["Webhook URL", job.webhook_url],

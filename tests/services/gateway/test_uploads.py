@@ -85,7 +85,10 @@ def test_form_fields(gateway):
     jpeg = encode("JPEG")
     with gateway.client() as client:
         body = assert_problem(post(client, jpeg, garment="dress"), 422, "validation-error", "garment")
-        assert body["errors"] == [{"loc": ["garment"], "msg": "Input should be 'tshirt', 'trousers' or 'auto'"}]
+        choices = "'auto', 'top', 'bottom', 'tshirt', 'long_sleeve', 'tank_top', 'trousers' or 'shorts'"
+        assert body["errors"] == [{"loc": ["garment"], "msg": f"Input should be {choices}"}]
+        job = post(client, jpeg, garment="shorts").json()
+        assert job["status"] == "queued" and job["garment"] == "shorts"
         body = assert_problem(
             post(client, jpeg, metadata="{sku: 1"), 422, "validation-error", "metadata: not valid JSON"
         )

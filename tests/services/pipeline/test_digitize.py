@@ -5,7 +5,7 @@ import json
 import numpy as np
 import pytest
 
-from api_schemas.garments import GarmentType
+from api_schemas.garments import LANDMARK_NAMES, Category, GarmentType
 from services.pipeline import atlas as codes
 from services.pipeline.digitize import DigitizeError, DigitizeOptions, Digitizer
 from services.pipeline.landmarks import Prediction
@@ -86,10 +86,10 @@ def test_a_bug_inside_the_transfer_is_not_reported_as_the_photo_s_fault(photos, 
     assert not isinstance(caught.value, DigitizeError)
 
 
-def test_auto_is_the_network_when_loaded_else_the_offset_fill(photos, tmp_path):
-    """With an inpainting network loaded, ``auto`` is the network: it fills the same holes as
-    the classical offset fill and keeps every seen texel; without one, ``auto`` is ``offset``
-    and asking for the network is an error."""
+def test_auto_is_the_network_on_tops_when_loaded_else_the_ring_fill(photos, tmp_path):
+    """With an inpainting network loaded, ``auto`` is the network on tops and ``ring`` on
+    bottoms; without one, ``ring`` everywhere, and asking for the network is an error. Every
+    fill fills the same holes and keeps every seen texel."""
     import torch
 
     from services.factory.training.inpaint_net import InpaintNet
@@ -99,23 +99,47 @@ def test_auto_is_the_network_when_loaded_else_the_offset_fill(photos, tmp_path):
     export_onnx(InpaintNet(width=8), tmp_path / "inpaint.onnx")
     with_network = Digitizer(landmark_model=None, inpaint_model=tmp_path / "inpaint.onnx")
     classical = Digitizer(landmark_model=None, inpaint_model=None)
-    sample = photos[0]
+    sample = next(photos[i] for i in range(len(photos)) if len(photos[i]["landmarks"]) == 2)
     runs = {
         name: d.from_prediction(sample["image"], truth(sample), options=DigitizeOptions(atlas_size=512, inpaint=m))
         for name, d, m in (
             ("auto", with_network, "auto"),
-            ("offset", classical, "offset"),
+            ("ring", classical, "ring"),
             ("network", with_network, "network"),
             ("classical auto", classical, "auto"),
         )
     }
+    top, bottom = GarmentType.tshirt, GarmentType.trousers
+    assert np.array_equal(runs["auto"].garments[top].atlas, runs["network"].garments[top].atlas)
+    assert np.array_equal(runs["auto"].garments[bottom].atlas, runs["ring"].garments[bottom].atlas)
     for g, r in runs["network"].garments.items():
-        assert np.array_equal(runs["auto"].garments[g].atlas, r.atlas)
-        assert np.array_equal(runs["classical auto"].garments[g].atlas, runs["offset"].garments[g].atlas)
-        assert np.array_equal(r.source, runs["offset"].garments[g].source)
+        assert np.array_equal(runs["classical auto"].garments[g].atlas, runs["ring"].garments[g].atlas)
+        assert np.array_equal(r.source, runs["ring"].garments[g].source)
         seen = r.source == codes.SEEN
         assert np.array_equal(r.atlas[seen], r.raw_atlas[seen])
-    assert [runs[k].inpainting for k in ("auto", "network", "classical auto")] == ["network", "network", "offset"]
-    assert runs["auto"].result_json()["inpainting"] == "network"
+    assert runs["auto"].inpainting == {top: "network", bottom: "ring"}
+    assert runs["classical auto"].result_json()["inpainting"] == {"tshirt": "ring", "trousers": "ring"}
     with pytest.raises(DigitizeError, match="needs models/inpaint.onnx"):
         classical.from_prediction(sample["image"], truth(sample), options=DigitizeOptions(inpaint="network"))
+
+
+def test_the_type_is_forced_or_the_category_s_default_and_absent_landmarks_are_dropped(photos):
+    """A category stands for its default type (types are not told apart yet); a forced type is
+    kept as asked; a tank top's cuffs, which it lacks, are neither visible nor confident."""
+    digitizer = Digitizer()
+    image = next(s["image"] for s in (photos[i] for i in range(len(photos))) if "tshirt" in s["landmarks"])
+    top, _ = digitizer.predict(image, "top")
+    assert top.garments == [GarmentType.tshirt] and top.type_source == {GarmentType.tshirt: "default"}
+    bottom, _ = digitizer.predict(image, Category.bottom)
+    assert bottom.garments == [GarmentType.trousers] and bottom.type_source == {GarmentType.trousers: "default"}
+    forced, _ = digitizer.predict(image, "long_sleeve")
+    assert forced.garments == [GarmentType.long_sleeve] and forced.type_source == {GarmentType.long_sleeve: "forced"}
+    assert np.array_equal(forced.landmarks[GarmentType.long_sleeve], top.landmarks[GarmentType.tshirt])
+    tank, _ = digitizer.predict(image, "tank_top")
+    points = tank.landmarks[GarmentType.tank_top]
+    cuffs = np.array([n.startswith("cuff") for n in LANDMARK_NAMES[GarmentType.tank_top]])
+    assert (points[cuffs, 2:] == 0).all() and (points[~cuffs, 3] > 0).all()
+    result = digitizer.from_prediction(image, tank, options=DigitizeOptions(atlas_size=256))
+    assert result.result_json()["types"] == {"tank_top": {"category": "top", "type_source": "forced"}}
+    marks = result.landmarks_json()["tank_top"]
+    assert [p[2] for p, n in zip(marks["points"], marks["names"], strict=True) if n.startswith("cuff")] == [0] * 4

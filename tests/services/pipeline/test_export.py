@@ -40,12 +40,12 @@ def test_garment_glb_validates_and_keeps_the_uv_convention(tmp_path, garment):
 
 def test_outfit_glb_holds_the_avatar_and_both_garments(tmp_path):
     avatar = load_avatar()
-    garments = {g: (load_template(g), quadrant_atlas()) for g in GarmentType}
+    garments = {g: (load_template(g), quadrant_atlas()) for g in (GarmentType.long_sleeve, GarmentType.shorts)}
     path = tmp_path / "outfit.glb"
     path.write_bytes(outfit_glb(avatar, garments, body="female_average"))
     (report,) = validate(path)
     assert report["numErrors"] == 0, report["errors"]
     scene = trimesh.load(path, process=False)
-    assert set(scene.geometry) == {"avatar", "tshirt", "trousers"}
+    assert set(scene.geometry) == {"avatar", "long_sleeve", "shorts"}
     with pytest.raises(KeyError, match="no body"):
         outfit_glb(avatar, garments, body="giant")

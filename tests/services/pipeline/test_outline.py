@@ -1,7 +1,7 @@
 import numpy as np
 
-from api_schemas.garments import LANDMARK_NAMES, GarmentType
-from services.pipeline.outline import SEGMENTS, outer_contour, outline_correspondences
+from api_schemas.garments import CATEGORY_LANDMARKS, LANDMARK_NAMES, GarmentType
+from services.pipeline.outline import CHAINS, outer_contour, outline_correspondences, segments
 from services.pipeline.views import canonical_views
 
 
@@ -15,10 +15,16 @@ def test_contour_orientation_does_not_depend_on_the_shape_drawn():
     assert outer_contour(np.zeros((5, 5), np.uint8)).shape == (0, 2)
 
 
-def test_segments_name_real_landmarks():
-    for garment, segments in SEGMENTS.items():
-        for a, b in segments:
-            assert a in LANDMARK_NAMES[garment] and b in LANDMARK_NAMES[garment]
+def test_chains_name_real_landmarks_and_absent_ones_drop_out():
+    for category, chain in CHAINS.items():
+        assert set(chain) <= set(CATEGORY_LANDMARKS[category])
+    names = LANDMARK_NAMES[GarmentType.tank_top]
+    every = segments(GarmentType.tshirt, np.ones(len(names), bool))
+    assert (names.index("shoulder_left"), names.index("cuff_left_outer")) in every and len(every) == 12
+    no_cuffs = np.array(["cuff" not in n for n in names])
+    armhole = (names.index("shoulder_left"), names.index("armpit_left"))
+    assert armhole in segments(GarmentType.tank_top, no_cuffs) and len(segments(GarmentType.tank_top, no_cuffs)) == 8
+    assert len(segments(GarmentType.shorts, np.ones(8, bool))) == 8  # a closed loop
 
 
 def test_an_affine_copy_of_the_outline_matches_point_for_point():

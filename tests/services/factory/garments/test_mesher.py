@@ -2,21 +2,21 @@ import numpy as np
 import pytest
 from scipy.spatial import cKDTree
 
-from api_schemas.garments import GarmentType
+from api_schemas.garments import Category, GarmentType
 from services.factory.garments.mesher import mesh_pattern, pack_uv, resample
-from services.factory.garments.pattern import trousers_pattern, tshirt_pattern
+from services.factory.garments.pattern import bottom_pattern, top_pattern
 from services.factory.garments.template import SPACING
 from services.pipeline.template import load_template
 
-DRAFT = {GarmentType.tshirt: tshirt_pattern, GarmentType.trousers: trousers_pattern}
+DRAFT = {Category.top: top_pattern, Category.bottom: bottom_pattern}
 
 
 @pytest.fixture(scope="module", params=list(GarmentType), ids=lambda g: g.value)
 def rebuilt(request):
     garment = request.param
     template = load_template(garment)
-    pattern = DRAFT[garment](template.meta["measurements"])
-    return template, mesh_pattern(pattern, SPACING[garment])
+    pattern = DRAFT[garment.category](garment, template.meta["measurements"])
+    return template, mesh_pattern(pattern, SPACING[garment.category])
 
 
 def test_resample_keeps_ends_and_spacing():

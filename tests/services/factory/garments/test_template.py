@@ -53,17 +53,32 @@ def test_triangles_keep_one_orientation_in_uv(template):
     assert (signed < 0).all()  # counter-clockwise pattern, flipped by v pointing down
 
 
+def placed(template) -> list[dict]:
+    return [lm for lm in template.meta["landmarks"] if not lm.get("absent")]
+
+
+def test_category_and_absent_landmarks(template):
+    """A type has its category's landmarks; only a tank top lacks some: its cuffs."""
+    assert template.meta["category"] == template.garment.category.value
+    absent = {lm["name"] for lm in template.meta["landmarks"] if lm.get("absent")}
+    if template.garment is GarmentType.tank_top:
+        assert absent == {n for n in LANDMARK_NAMES[template.garment] if n.startswith("cuff")}
+    else:
+        assert absent == set()
+    assert (template.landmark_vertices >= 0).tolist() == [lm["name"] not in absent for lm in template.meta["landmarks"]]
+
+
 def test_landmarks_are_boundary_vertices_of_their_panel(template):
     panels = {p["name"]: p for p in template.meta["panels"]}
-    assert [lm["vertex"] for lm in template.meta["landmarks"]] == template.landmark_vertices.tolist()
-    for lm in template.meta["landmarks"]:
+    assert [lm.get("vertex", -1) for lm in template.meta["landmarks"]] == template.landmark_vertices.tolist()
+    for lm in placed(template):
         assert lm["vertex"] in panels[lm["panel"]]["boundary_vertices"], lm["name"]
         assert np.allclose(template.uv[lm["vertex"]], lm["uv"], atol=1e-5)
         assert template.meta["panels"][template.vertex_panel[lm["vertex"]]]["name"] == lm["panel"]
 
 
 def test_flip_partners_are_mirror_images(template):
-    by_name = {lm["name"]: lm for lm in template.meta["landmarks"]}
+    by_name = {lm["name"]: lm for lm in placed(template)}
     for lm in by_name.values():
         partner = by_name[lm["flip"]]
         assert partner["flip"] == lm["name"] and lm["flip"] == flip_name(lm["name"])

@@ -1,0 +1,408 @@
+"""``make eval-real``: the shipped pipeline on real development photos (evaluation only).
+
+Three sets, each run through ``Digitizer`` as the product runs it:
+
+- ``model``: VITON model photos with LIP parsing maps (``--data``): IoU / precision / recall of
+  our T-shirt class against upper clothes and of our trousers class against pants, and leak, the
+  share of pixels we call garment that the reference calls background, skin, face or hair.
+- ``product``: the VITON flat product photos with their garment masks: IoU / precision / recall
+  of the garment (T-shirt or trousers pixels) against the mask.
+- ``landmarks``: FashionAI photos with hand-placed landmarks (``--landmarks``), by category:
+  NE / PCK@0.05 with the garment forced (``blouse`` -> tshirt, all sleeve lengths; ``trousers``),
+  and for every category what ``auto`` finds (skirts, dresses and coats should find nothing).
+
+Every photo is also digitized end to end (``auto``, as a client would, except for the FashionAI
+blouses and trousers, whose garment is forced as for their NE) and the failures are counted and
+listed. Prints tables, writes ``reports/eval-real.json`` keyed set -> garment or category ->
+metric, and contact sheets of the worst photos (ours left of each pair, the reference right) to
+``build/eval-real/<set>.jpg``.
+The photos are research-licensed: nothing made from them may be committed.
+
+Usage: ``python -m services.factory.evaluation.eval_real --data data/real-dev --landmarks data/real-landmarks
+[--count N]``
+"""
+
+import argparse
+import csv
+import heapq
+import json
+import re
+import time
+from collections import Counter
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import cv2
+import numpy as np
+from PIL import Image
+
+from api_schemas.garments import GARMENT_CLASS, LANDMARK_NAMES, GarmentType, SegmentationClass
+from services.pipeline.digitize import DigitizeError, DigitizeOptions, Digitizer
+from services.pipeline.imageio import decode_image
+from services.pipeline.landmarks import Prediction, letterbox
+from services.pipeline.overlay import draw_overlay
+from services.settings import get_settings
+
+ROOT = Path(__file__).resolve().parents[3]
+GARMENT_CLASSES = list(GARMENT_CLASS.values())
+
+# LIP parsing ids -> our classes: upper clothes 5 -> tshirt, pants 9 -> trousers, face 13 and
+# arms / legs 14-17 -> skin, hair 2; hat, glove, sunglasses, dress, coat, socks, jumpsuit, scarf,
+# skirt and shoes are garments we do not digitize (other).
+LIP_TO_CLASS = np.full(256, SegmentationClass.other, np.uint8)
+LIP_TO_CLASS[[0, 2, 5, 9]] = [
+    SegmentationClass.background,
+    SegmentationClass.hair,
+    SegmentationClass.top,
+    SegmentationClass.bottom,
+]
+LIP_TO_CLASS[[13, 14, 15, 16, 17]] = SegmentationClass.skin
+LEAK_CLASSES = [SegmentationClass.background, SegmentationClass.skin, SegmentationClass.hair]
+
+# Our landmark -> FashionAI's column. FashionAI's sides are the image's, ours the wearer's, so
+# every pair swaps; hem_center and waist_center have no FashionAI point.
+FASHIONAI_NAMES: dict[GarmentType, dict[str, str]] = {
+    GarmentType.tshirt: {
+        "neck_left": "neckline_right",
+        "neck_front": "center_front",
+        "neck_right": "neckline_left",
+        "shoulder_left": "shoulder_right",
+        "cuff_left_outer": "cuff_right_out",
+        "cuff_left_inner": "cuff_right_in",
+        "armpit_left": "armpit_right",
+        "hem_left": "top_hem_right",
+        "hem_right": "top_hem_left",
+        "armpit_right": "armpit_left",
+        "cuff_right_inner": "cuff_left_in",
+        "cuff_right_outer": "cuff_left_out",
+        "shoulder_right": "shoulder_left",
+    },
+    GarmentType.trousers: {
+        "waist_left": "waistband_right",
+        "waist_right": "waistband_left",
+        "crotch": "crotch",
+        "hem_left_outer": "bottom_right_out",
+        "hem_left_inner": "bottom_right_in",
+        "hem_right_inner": "bottom_left_in",
+        "hem_right_outer": "bottom_left_out",
+    },
+}
+CATEGORY_GARMENT = {"blouse": GarmentType.tshirt, "trousers": GarmentType.trousers}
+CATEGORIES = ("blouse", "trousers", "skirt", "dress", "outwear")
+
+
+@dataclass(frozen=True)
+class LandmarkPhoto:
+    path: Path
+    category: str
+    landmarks: dict[GarmentType, np.ndarray]  # (l, 3) x, y, visibility 2/1/0 in our order; x, y nan where 0
+
+
+def parse_point(cell: str) -> tuple[float, float, int]:
+    """A FashionAI ``x_y_v`` cell (v 1 visible, 0 occluded, -1 absent) as x, y and our visibility
+    (2 visible, 1 occluded, 0 absent; x, y nan then)."""
+    x, y, v = (int(t) for t in cell.split("_"))
+    return (float(x), float(y), v + 1) if v >= 0 else (np.nan, np.nan, 0)
+
+
+def read_annotations(root: Path) -> list[LandmarkPhoto]:
+    """``root/annotations.csv`` (FashionAI's format, image paths under ``root``) in our landmark order."""
+    photos = []
+    with open(root / "annotations.csv", newline="") as f:
+        for row in csv.DictReader(f):
+            marks = {}
+            for g, names in FASHIONAI_NAMES.items():
+                cells = [parse_point(row[names[n]]) if n in names else (np.nan, np.nan, 0) for n in LANDMARK_NAMES[g]]
+                marks[g] = np.array(cells, float)
+            photos.append(LandmarkPhoto(root / row["image_id"], row["image_category"], marks))
+    return photos
+
+
+def landmark_errors(predicted: np.ndarray, truth: np.ndarray, width: int, height: int) -> np.ndarray:
+    """NE of each landmark ``(l,) float``: predicted ``(l, >=2)`` against truth ``(l, 3)``, x over
+    the width and y over the height; nan where the truth is not visible."""
+    d = np.hypot((predicted[:, 0] - truth[:, 0]) / width, (predicted[:, 1] - truth[:, 1]) / height)
+    return np.where(truth[:, 2] == 2, d, np.nan)
+
+
+def summarize_errors(errors: np.ndarray, names: tuple[str, ...]) -> dict:
+    """NE, PCK@0.05 and NE per landmark of errors ``(n, l) float`` (nan: not visible)."""
+    flat = errors[~np.isnan(errors)]
+    per = [column[~np.isnan(column)] for column in errors.T]
+    return {
+        "ne": float(flat.mean()) if flat.size else None,
+        "pck05": float((flat < 0.05).mean()) if flat.size else None,
+        "count": int(flat.size),
+        "ne_per_landmark": {n: float(e.mean()) if e.size else None for n, e in zip(names, per, strict=True)},
+    }
+
+
+def mask_counts(predicted: np.ndarray, reference: np.ndarray) -> np.ndarray:
+    """Intersection, predicted and reference pixel counts ``(3,) int`` of two ``(h, w) bool`` masks."""
+    return np.array([np.sum(predicted & reference), np.sum(predicted), np.sum(reference)])
+
+
+def mask_scores(counts: np.ndarray) -> dict:
+    """IoU, precision and recall of summed :func:`mask_counts` (0 where a denominator is 0)."""
+    inter, pred, ref = (int(c) for c in counts)
+    return {
+        "iou": inter / max(pred + ref - inter, 1),
+        "precision": inter / max(pred, 1),
+        "recall": inter / max(ref, 1),
+    }
+
+
+def leak_counts(segmentation: np.ndarray, reference: np.ndarray) -> np.ndarray:
+    """Pixels we call garment that the reference (our classes) calls background, skin or hair,
+    and all pixels we call garment ``(2,) int``; both ``(h, w)`` class ids."""
+    garment = np.isin(segmentation, GARMENT_CLASSES)
+    return np.array([np.sum(garment & np.isin(reference, LEAK_CLASSES)), np.sum(garment)])
+
+
+def auto_shares(found: list[list[GarmentType]]) -> dict:
+    """Shares of photos where ``auto`` found a T-shirt, trousers, nothing."""
+    n = max(len(found), 1)
+    return {
+        "auto_tshirt": sum(GarmentType.tshirt in f for f in found) / n,
+        "auto_trousers": sum(GarmentType.trousers in f for f in found) / n,
+        "auto_nothing": sum(not f for f in found) / n,
+    }
+
+
+@dataclass
+class Outcomes:
+    """End-to-end digitizations of a set: successes, refusals (``auto`` found nothing, which
+    ``Digitizer`` answers with a ``DigitizeError``) and failures (any other error)."""
+
+    garment: str
+    digitized: int = 0
+    refused: int = 0
+    failed: list[dict] = field(default_factory=list)
+
+    def run(
+        self, digitizer: Digitizer, name: str, image: np.ndarray, auto: Prediction, options: DigitizeOptions
+    ) -> None:
+        try:
+            digitizer.digitize(image, self.garment, options=options)
+            self.digitized += 1
+        except DigitizeError as exc:
+            if self.garment == "auto" and not auto.garments:
+                self.refused += 1
+            else:
+                self.failed.append({"photo": name, "error": f"DigitizeError: {exc}"})
+        except Exception as exc:  # a bug, not the photo's fault: counted with its type, not fatal here
+            self.failed.append({"photo": name, "error": f"{type(exc).__name__}: {exc}"})
+
+    def report(self) -> dict:
+        return {
+            "digitize_garment": self.garment,
+            "digitized": self.digitized,
+            "refused": self.refused,
+            "failures": len(self.failed),
+            "failed": self.failed,
+        }
+
+
+Drawing = tuple[np.ndarray, dict]  # (h, w) class ids, {garment: (l, >=3) x, y, visibility, ...}
+
+
+class WorstPhotos:
+    """The ``count`` lowest-scored photos of a set, each kept as ours beside the reference, fitted
+    in ``size`` x ``size`` with its label printed on ours (a bounded heap: sets can be large)."""
+
+    def __init__(self, count: int = 24, size: int = 256) -> None:
+        self.count, self.size, self.seen = count, size, 0
+        self.heap: list[tuple[float, int, np.ndarray]] = []  # (-score, arrival, (size, 2 * size + 8, 3))
+
+    def add(self, score: float, label: str, image: np.ndarray, ours: Drawing, reference: Drawing) -> None:
+        """``image (h, w, 3) uint8`` with our segmentation and landmarks, and with the reference's."""
+        if len(self.heap) == self.count and -score <= self.heap[0][0]:
+            return
+        left, right = (self.draw(image, *d) for d in (ours, reference))
+        for colour, width in (((0, 0, 0), 3), ((255, 255, 255), 1)):
+            cv2.putText(left, label, (3, 12), cv2.FONT_HERSHEY_SIMPLEX, 0.38, colour, width, cv2.LINE_AA)
+        pair = np.hstack([left, right, np.full((self.size, 8, 3), 255, np.uint8)])
+        self.seen += 1
+        item = (-score, self.seen, pair)  # the arrival breaks ties: arrays do not compare
+        if len(self.heap) < self.count:
+            heapq.heappush(self.heap, item)
+        else:
+            heapq.heapreplace(self.heap, item)
+
+    def draw(self, image: np.ndarray, segmentation: np.ndarray, landmarks: dict) -> np.ndarray:
+        """The overlay drawn at the tile's size (landmark dots stay visible on large photos)."""
+        h, w = image.shape[:2]
+        k = self.size / max(h, w)
+        small = cv2.resize(image, (round(w * k), round(h * k)), interpolation=cv2.INTER_AREA)
+        classes = cv2.resize(segmentation.astype(np.uint8), small.shape[1::-1], interpolation=cv2.INTER_NEAREST)
+        marks = {g: np.column_stack([pts[:, :2] * k, pts[:, 2:]]) for g, pts in landmarks.items()}
+        return letterbox(draw_overlay(small, classes, marks), (self.size, self.size))[0]
+
+    def sheet(self, columns: int = 4) -> np.ndarray:
+        """The photos, lowest score first, ``columns`` pairs a row:
+        ``(rows * size, columns * (2 * size + 8), 3) uint8``."""
+        pairs = [pair for _, _, pair in sorted(self.heap, key=lambda item: (-item[0], item[1]))]
+        pairs += [np.full_like(pairs[0], 255)] * (-len(pairs) % columns)
+        return np.vstack([np.hstack(pairs[r : r + columns]) for r in range(0, len(pairs), columns)])
+
+
+def read_rgb(path: Path) -> np.ndarray:
+    settings = get_settings()
+    return decode_image(path.read_bytes(), max_pixels=settings.max_pixels, min_side=settings.min_side)
+
+
+def evaluate_model(
+    digitizer: Digitizer, root: Path, ids: list[str], options: DigitizeOptions
+) -> tuple[dict, WorstPhotos]:
+    """The ``model`` set: segmentation against the LIP maps, auto detection, digitizations."""
+    counts = {g: np.zeros(3, int) for g in GarmentType}
+    leak = np.zeros(2, int)
+    found, worst = [], WorstPhotos()
+    outcomes = Outcomes("auto")
+    top = GARMENT_CLASS[GarmentType.tshirt]
+    for i in ids:
+        image = read_rgb(root / "image" / f"{i}_0.jpg")
+        reference = LIP_TO_CLASS[np.asarray(Image.open(root / "image-parse" / f"{i}_0.png"))]
+        pred = digitizer.landmarks.predict(image, "auto")
+        found.append(pred.garments)
+        for g in GarmentType:
+            counts[g] += mask_counts(pred.segmentation == GARMENT_CLASS[g], reference == GARMENT_CLASS[g])
+        photo_leak = leak_counts(pred.segmentation, reference)
+        leak += photo_leak
+        iou = mask_scores(mask_counts(pred.segmentation == top, reference == top))["iou"]
+        label = f"{i} IoU {iou:.2f} leak {photo_leak[0] / max(photo_leak[1], 1):.2f}"
+        worst.add(iou, label, image, (pred.segmentation, pred.landmarks), (reference, {}))
+        outcomes.run(digitizer, i, image, pred, options)
+    report: dict = {g.value: mask_scores(counts[g]) for g in GarmentType}
+    report["all"] = {"photos": len(ids), "leak": leak[0] / max(leak[1], 1), **auto_shares(found), **outcomes.report()}
+    return report, worst
+
+
+def evaluate_product(
+    digitizer: Digitizer, root: Path, ids: list[str], options: DigitizeOptions
+) -> tuple[dict, WorstPhotos]:
+    """The ``product`` set: garment pixels against the cloth masks, auto detection, digitizations."""
+    counts = np.zeros(3, int)
+    found, worst = [], WorstPhotos()
+    outcomes = Outcomes("auto")
+    for i in ids:
+        image = read_rgb(root / "cloth" / f"{i}_1.jpg")
+        mask = np.asarray(Image.open(root / "cloth-mask" / f"{i}_1.jpg").convert("L")) > 127
+        pred = digitizer.landmarks.predict(image, "auto")
+        found.append(pred.garments)
+        photo = mask_counts(np.isin(pred.segmentation, GARMENT_CLASSES), mask)
+        counts += photo
+        iou = mask_scores(photo)["iou"]
+        label = f"{i} IoU {iou:.2f}{'' if pred.garments else ' refused'}"
+        reference = np.where(mask, SegmentationClass.top, SegmentationClass.background)
+        worst.add(iou, label, image, (pred.segmentation, pred.landmarks), (reference, {}))
+        outcomes.run(digitizer, i, image, pred, options)
+    report = {
+        "garment": mask_scores(counts),
+        "all": {"photos": len(ids), **auto_shares(found), **outcomes.report()},
+    }
+    return report, worst
+
+
+def evaluate_landmarks(
+    digitizer: Digitizer, photos: list[LandmarkPhoto], options: DigitizeOptions
+) -> tuple[dict, WorstPhotos]:
+    """The ``landmarks`` set by category: NE with the garment forced, auto detection, digitizations."""
+    report, worst = {}, WorstPhotos()
+    for category in CATEGORIES:
+        mine = [p for p in photos if p.category == category]
+        if not mine:
+            continue
+        garment = CATEGORY_GARMENT.get(category)
+        errors, found = [], []
+        outcomes = Outcomes(garment.value if garment else "auto")
+        for p in mine:
+            image = read_rgb(p.path)
+            h, w = image.shape[:2]
+            auto = digitizer.landmarks.predict(image, "auto")
+            found.append(auto.garments)
+            if garment is not None:
+                guess = digitizer.landmarks.predict(image, garment).landmarks[garment]
+                errors.append(landmark_errors(guess, p.landmarks[garment], w, h))
+                if not np.isnan(errors[-1]).all():
+                    ne = float(np.nanmean(errors[-1]))
+                    worst.add(
+                        -ne,
+                        f"{category} NE {ne:.3f} auto {'+'.join(auto.garments) or 'nothing'}",
+                        image,
+                        (auto.segmentation, {garment: guess}),
+                        (np.zeros((h, w), np.uint8), {garment: p.landmarks[garment]}),
+                    )
+            outcomes.run(digitizer, p.path.name, image, auto, options)
+        entry = {"photos": len(mine), **auto_shares(found)}
+        if garment is not None:
+            entry = {"garment": garment.value, **summarize_errors(np.array(errors), LANDMARK_NAMES[garment]), **entry}
+        report[category] = entry | outcomes.report()
+    return report, worst
+
+
+def print_tables(report: dict) -> None:
+    print(f"\n{'set':<10}{'class':<10}{'IoU':>7}{'prec':>7}{'recall':>7}{'leak':>7}")
+    for s in ("model", "product"):
+        for name, m in report.get(s, {}).items():
+            if name != "all":
+                leak = f"{report[s]['all']['leak']:>7.3f}" if s == "model" else ""
+                print(f"{s:<10}{name:<10}{m['iou']:>7.3f}{m['precision']:>7.3f}{m['recall']:>7.3f}{leak}")
+    print(f"\n{'landmarks':<10}{'garment':<10}{'NE':>8}{'PCK@.05':>9}{'points':>8}")
+    for category, m in report.get("landmarks", {}).items():
+        if "ne" in m:
+            print(f"{category:<10}{m['garment']:<10}{m['ne']:>8.4f}{m['pck05']:>9.3f}{m['count']:>8}")
+            cells = ", ".join(f"{n} {v:.3f}" for n, v in m["ne_per_landmark"].items() if v is not None)
+            print(f"  per landmark: {cells}")
+    head = f"{'set':<20}{'photos':>7}{'tshirt':>8}{'trousers':>9}{'nothing':>8}{'garment':>10}{'done':>6}{'refused':>8}"
+    print(f"\nauto finds (share of photos); end-to-end digitization (photos)\n{head}{'failed':>7}")
+    rows = [(s, report[s]["all"]) for s in ("model", "product") if s in report]
+    rows += [(f"landmarks/{c}", m) for c, m in report.get("landmarks", {}).items()]
+    for name, m in rows:
+        print(
+            f"{name:<20}{m['photos']:>7}{m['auto_tshirt']:>8.3f}{m['auto_trousers']:>9.3f}{m['auto_nothing']:>8.3f}"
+            f"{m['digitize_garment']:>10}{m['digitized']:>6}{m['refused']:>8}{m['failures']:>7}"
+        )
+        kinds = Counter(re.sub(r"\d+(\.\d+)?", "N", f["error"]) for f in m["failed"])
+        for kind, n in kinds.most_common():
+            print(f"  {n:>4} x {kind}")
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__)
+    parser.add_argument("--data", type=Path, required=True, help="VITON photos (real_dev_set.sh)")
+    parser.add_argument("--landmarks", type=Path, required=True, help="FashionAI photos (real_landmarks_dev_set.sh)")
+    parser.add_argument("--count", type=int, default=None, help="at most this many photos a set / category")
+    parser.add_argument("--threads", type=int, default=2)
+    parser.add_argument("--sheets", type=Path, default=ROOT / "build" / "eval-real", help="contact sheets (JPEG)")
+    args = parser.parse_args()
+    digitizer = Digitizer(threads=args.threads)
+    options = DigitizeOptions()
+    ids = (args.data / "index.txt").read_text().split()[: args.count]
+    photos = read_annotations(args.landmarks)
+    if args.count is not None:
+        photos = [p for c in CATEGORIES for p in [p for p in photos if p.category == c][: args.count]]
+    report, sheets = {}, {}
+    for name, run in (
+        ("model", lambda: evaluate_model(digitizer, args.data, ids, options)),
+        ("product", lambda: evaluate_product(digitizer, args.data, ids, options)),
+        ("landmarks", lambda: evaluate_landmarks(digitizer, photos, options)),
+    ):
+        t = time.perf_counter()
+        report[name], sheets[name] = run()
+        print(f"{name}: {time.perf_counter() - t:.0f} s", flush=True)
+    print_tables(report)
+    out = ROOT / "reports" / "eval-real.json"
+    out.parent.mkdir(exist_ok=True)
+    out.write_text(json.dumps(report, indent=1) + "\n")
+    args.sheets.mkdir(parents=True, exist_ok=True)
+    for name, worst in sheets.items():
+        if worst.heap:
+            path = args.sheets / f"{name}.jpg"
+            cv2.imwrite(str(path), worst.sheet()[..., ::-1], [cv2.IMWRITE_JPEG_QUALITY, 88])
+            print(f"wrote {path}")
+    print(f"wrote {out}")
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,167 @@
+"""eval_real's metrics, FashionAI mapping and bookkeeping, on tiny synthetic arrays and CSVs."""
+
+import numpy as np
+import pytest
+
+from api_schemas.garments import LANDMARK_NAMES, GarmentType, SegmentationClass
+from services.factory.evaluation.eval_real import (
+    FASHIONAI_NAMES,
+    LIP_TO_CLASS,
+    Outcomes,
+    WorstPhotos,
+    auto_shares,
+    landmark_errors,
+    leak_counts,
+    mask_counts,
+    mask_scores,
+    parse_point,
+    read_annotations,
+    summarize_errors,
+)
+from services.pipeline.digitize import DigitizeError
+from services.pipeline.landmarks import Prediction
+
+FASHIONAI_COLUMNS = (
+    "neckline_left,neckline_right,center_front,shoulder_left,shoulder_right,armpit_left,armpit_right,"
+    "waistline_left,waistline_right,cuff_left_in,cuff_left_out,cuff_right_in,cuff_right_out,top_hem_left,"
+    "top_hem_right,waistband_left,waistband_right,hemline_left,hemline_right,crotch,bottom_left_in,"
+    "bottom_left_out,bottom_right_in,bottom_right_out"
+).split(",")
+C = SegmentationClass
+
+
+def test_parse_point_converts_visibility_to_ours():
+    assert parse_point("270_55_1") == (270.0, 55.0, 2)
+    assert parse_point("3_4_0") == (3.0, 4.0, 1)
+    x, y, v = parse_point("-1_-1_-1")
+    assert np.isnan(x) and np.isnan(y) and v == 0
+
+
+def test_mapping_swaps_every_side_and_skips_the_centres():
+    for g, names in FASHIONAI_NAMES.items():
+        assert set(LANDMARK_NAMES[g]) - set(names) == {"hem_center" if g == GarmentType.tshirt else "waist_center"}
+        assert len(set(names.values())) == len(names) and set(names.values()) <= set(FASHIONAI_COLUMNS)
+        for ours, theirs in names.items():
+            side = "left" if "left" in ours else "right" if "right" in ours else None
+            assert side is None or ("right" if side == "left" else "left") in theirs, (ours, theirs)
+    assert FASHIONAI_NAMES[GarmentType.tshirt]["hem_left"] == "top_hem_right"
+    assert FASHIONAI_NAMES[GarmentType.trousers]["hem_right_inner"] == "bottom_left_in"
+
+
+def test_read_annotations_puts_fashionai_points_in_our_order(tmp_path):
+    # Column k holds the point (k, 100 + k), visible; waistband_left is absent, crotch occluded.
+    cells = [f"{k}_{100 + k}_1" for k in range(len(FASHIONAI_COLUMNS))]
+    cells[FASHIONAI_COLUMNS.index("waistband_left")] = "-1_-1_-1"
+    cells[FASHIONAI_COLUMNS.index("crotch")] = "7_8_0"
+    header = ",".join(["image_id", "image_category", *FASHIONAI_COLUMNS, "category"])
+    rows = [f"train/blouse/a.jpg,blouse,{','.join(cells)},blouse", f"train/trousers/b.jpg,trousers,{','.join(cells)},x"]
+    (tmp_path / "annotations.csv").write_text("\n".join([header, *rows]) + "\n")
+    photos = read_annotations(tmp_path)
+    assert [(p.path, p.category) for p in photos] == [
+        (tmp_path / "train/blouse/a.jpg", "blouse"),
+        (tmp_path / "train/trousers/b.jpg", "trousers"),
+    ]
+    top, bottom = photos[0].landmarks[GarmentType.tshirt], photos[1].landmarks[GarmentType.trousers]
+    assert top.shape == (14, 3) and bottom.shape == (8, 3)
+    k = FASHIONAI_COLUMNS.index("neckline_right")
+    np.testing.assert_array_equal(top[0], [k, 100 + k, 2])  # neck_left, the wearer's left
+    k = FASHIONAI_COLUMNS.index("cuff_left_out")
+    np.testing.assert_array_equal(top[LANDMARK_NAMES[GarmentType.tshirt].index("cuff_right_outer")], [k, 100 + k, 2])
+    assert top[8, 2] == 0 and np.isnan(top[8, :2]).all()  # hem_center: no FashionAI point
+    assert bottom[1, 2] == 0 and bottom[2, 2] == 0  # waist_center (none), waist_right (absent)
+    np.testing.assert_array_equal(bottom[3], [7, 8, 1])  # crotch, occluded
+    k = FASHIONAI_COLUMNS.index("waistband_right")
+    np.testing.assert_array_equal(bottom[0], [k, 100 + k, 2])
+
+
+def test_landmark_errors_normalize_x_and_y_separately_and_skip_hidden_truth():
+    predicted = np.array([[10.0, 20.0, 2, 0.9], [0.0, 0.0, 2, 0.9], [5.0, 5.0, 0, 0.1]])
+    truth = np.array([[13.0, 24.0, 2], [1.0, 1.0, 1], [np.nan, np.nan, 0]])
+    errors = landmark_errors(predicted, truth, width=100, height=200)
+    assert errors[0] == pytest.approx(np.hypot(0.03, 0.02))
+    assert np.isnan(errors[1:]).all()
+
+
+def test_summarize_errors_pools_visible_landmarks():
+    errors = np.array([[0.01, np.nan, np.nan], [0.07, 0.03, np.nan]])
+    report = summarize_errors(errors, ("a", "b", "c"))
+    assert report["ne"] == pytest.approx(0.11 / 3)
+    assert report["pck05"] == pytest.approx(2 / 3)
+    assert report["count"] == 3
+    assert report["ne_per_landmark"] == {"a": pytest.approx(0.04), "b": pytest.approx(0.03), "c": None}
+
+
+def test_mask_scores_exact_values():
+    predicted = np.array([[1, 1, 1], [0, 0, 0]], bool)
+    reference = np.array([[0, 1, 1], [1, 0, 0]], bool)
+    counts = mask_counts(predicted, reference)
+    np.testing.assert_array_equal(counts, [2, 3, 3])
+    assert mask_scores(counts) == {"iou": 0.5, "precision": pytest.approx(2 / 3), "recall": pytest.approx(2 / 3)}
+    assert mask_scores(counts + mask_counts(np.zeros_like(predicted), reference)) == {
+        "iou": pytest.approx(2 / 7),
+        "precision": pytest.approx(2 / 3),
+        "recall": pytest.approx(2 / 6),
+    }
+    assert mask_scores(np.zeros(3, int)) == {"iou": 0.0, "precision": 0.0, "recall": 0.0}
+
+
+def test_lip_ids_map_to_our_classes():
+    lip = [0, 1, 2, 5, 6, 7, 9, 12, 13, 14, 15, 16, 17, 18]
+    expected = ["background", "other", "hair", "tshirt", "other", "other", "trousers", "other"] + ["skin"] * 5
+    assert LIP_TO_CLASS[lip].tolist() == [C[c] for c in [*expected, "other"]]
+
+
+def test_leak_counts_garment_pixels_on_skin_hair_and_background():
+    ours = np.array([[C["tshirt"], C["tshirt"], C["trousers"], C["other"], C["tshirt"], C["skin"]]])
+    reference = np.array([[C["tshirt"], C["skin"], C["background"], C["background"], C["hair"], C["skin"]]])
+    np.testing.assert_array_equal(leak_counts(ours, reference), [3, 4])
+    reference = LIP_TO_CLASS[np.array([[5, 7, 13, 0, 12, 2]])]  # a coat or skirt under a garment is no leak
+    np.testing.assert_array_equal(leak_counts(ours, reference), [1, 4])
+
+
+def test_auto_shares():
+    t, b = GarmentType.tshirt, GarmentType.trousers
+    assert auto_shares([[t], [t, b], [], []]) == {"auto_tshirt": 0.5, "auto_trousers": 0.25, "auto_nothing": 0.5}
+
+
+class FakeDigitizer:
+    def __init__(self, error: Exception | None) -> None:
+        self.error = error
+
+    def digitize(self, image, garment, options=None):
+        if self.error is not None:
+            raise self.error
+
+
+def test_outcomes_tell_refusals_from_failures():
+    image = np.zeros((4, 4, 3), np.uint8)
+    nothing = Prediction(landmarks={}, segmentation=np.zeros((4, 4), np.uint8), garments=[])
+    found = Prediction(landmarks={}, segmentation=np.zeros((4, 4), np.uint8), garments=[GarmentType.tshirt])
+    auto, forced = Outcomes("auto"), Outcomes("tshirt")
+    auto.run(FakeDigitizer(None), "a", image, found, None)
+    auto.run(FakeDigitizer(DigitizeError("no T-shirt or trousers found")), "b", image, nothing, None)
+    auto.run(FakeDigitizer(DigitizeError("tshirt: only 3 usable landmarks")), "c", image, found, None)
+    forced.run(FakeDigitizer(DigitizeError("tshirt: only 2 usable landmarks")), "d", image, nothing, None)
+    forced.run(FakeDigitizer(KeyError("x")), "e", image, found, None)
+    assert auto.report() == {
+        "digitize_garment": "auto",
+        "digitized": 1,
+        "refused": 1,
+        "failures": 1,
+        "failed": [{"photo": "c", "error": "DigitizeError: tshirt: only 3 usable landmarks"}],
+    }
+    assert forced.report()["refused"] == 0 and forced.report()["failed"] == [
+        {"photo": "d", "error": "DigitizeError: tshirt: only 2 usable landmarks"},
+        {"photo": "e", "error": "KeyError: 'x'"},
+    ]
+
+
+def test_worst_photos_keep_the_lowest_scores_in_order():
+    worst = WorstPhotos(count=2, size=16)
+    empty = (np.zeros((16, 16), np.uint8), {})
+    for score, grey in ((0.5, 50), (0.1, 10), (0.9, 90), (0.3, 30)):
+        worst.add(score, "", np.full((16, 16, 3), grey, np.uint8), empty, empty)
+    sheet = worst.sheet(columns=3)
+    assert sheet.shape == (16, 3 * 40, 3)
+    # The reference (right) half of each pair shows the plain photo: 0.1 first, then 0.3, then padding.
+    assert [int(sheet[15, x, 0]) for x in (20, 60, 100)] == [10, 30, 255]
