@@ -3,10 +3,10 @@
 Three sets, each run through ``Digitizer`` as the product runs it:
 
 - ``model``: VITON model photos with LIP parsing maps (``--data``): IoU / precision / recall of
-  our T-shirt class against upper clothes and of our trousers class against pants, and leak, the
+  our top class against upper clothes and of our bottom class against pants, and leak, the
   share of pixels we call garment that the reference calls background, skin, face or hair.
 - ``product``: the VITON flat product photos with their garment masks: IoU / precision / recall
-  of the garment (T-shirt or trousers pixels) against the mask.
+  of the garment (top or bottom pixels) against the mask.
 - ``landmarks``: FashionAI photos with hand-placed landmarks (``--landmarks``), by category:
   NE / PCK@0.05 with the garment forced (``blouse`` -> tshirt, all sleeve lengths; ``trousers``),
   and for every category what ``auto`` finds (skirts, dresses and coats should find nothing).
@@ -36,7 +36,7 @@ import cv2
 import numpy as np
 from PIL import Image
 
-from api_schemas.garments import GARMENT_CLASS, LANDMARK_NAMES, GarmentType, SegmentationClass
+from api_schemas.garments import CATEGORY_CLASS, CATEGORY_LANDMARKS, Category, GarmentType, SegmentationClass
 from services.pipeline.digitize import DigitizeError, DigitizeOptions, Digitizer
 from services.pipeline.imageio import decode_image
 from services.pipeline.landmarks import Prediction, letterbox
@@ -44,9 +44,9 @@ from services.pipeline.overlay import draw_overlay
 from services.settings import get_settings
 
 ROOT = Path(__file__).resolve().parents[3]
-GARMENT_CLASSES = list(GARMENT_CLASS.values())
+GARMENT_CLASSES = list(CATEGORY_CLASS.values())
 
-# LIP parsing ids -> our classes: upper clothes 5 -> tshirt, pants 9 -> trousers, face 13 and
+# LIP parsing ids -> our classes: upper clothes 5 -> top, pants 9 -> bottom, face 13 and
 # arms / legs 14-17 -> skin, hair 2; hat, glove, sunglasses, dress, coat, socks, jumpsuit, scarf,
 # skirt and shoes are garments we do not digitize (other).
 LIP_TO_CLASS = np.full(256, SegmentationClass.other, np.uint8)
@@ -61,8 +61,8 @@ LEAK_CLASSES = [SegmentationClass.background, SegmentationClass.skin, Segmentati
 
 # Our landmark -> FashionAI's column. FashionAI's sides are the image's, ours the wearer's, so
 # every pair swaps; hem_center and waist_center have no FashionAI point.
-FASHIONAI_NAMES: dict[GarmentType, dict[str, str]] = {
-    GarmentType.tshirt: {
+FASHIONAI_NAMES: dict[Category, dict[str, str]] = {
+    Category.top: {
         "neck_left": "neckline_right",
         "neck_front": "center_front",
         "neck_right": "neckline_left",
@@ -77,7 +77,7 @@ FASHIONAI_NAMES: dict[GarmentType, dict[str, str]] = {
         "cuff_right_outer": "cuff_left_out",
         "shoulder_right": "shoulder_left",
     },
-    GarmentType.trousers: {
+    Category.bottom: {
         "waist_left": "waistband_right",
         "waist_right": "waistband_left",
         "crotch": "crotch",
@@ -87,6 +87,8 @@ FASHIONAI_NAMES: dict[GarmentType, dict[str, str]] = {
         "hem_right_outer": "bottom_left_out",
     },
 }
+# The type each FashionAI category is forced to (its landmarks are its category's: the type only
+# picks the template; "blouse" holds every top, "trousers" shorts and culottes too).
 CATEGORY_GARMENT = {"blouse": GarmentType.tshirt, "trousers": GarmentType.trousers}
 CATEGORIES = ("blouse", "trousers", "skirt", "dress", "outwear")
 
@@ -95,7 +97,7 @@ CATEGORIES = ("blouse", "trousers", "skirt", "dress", "outwear")
 class LandmarkPhoto:
     path: Path
     category: str
-    landmarks: dict[GarmentType, np.ndarray]  # (l, 3) x, y, visibility 2/1/0 in our order; x, y nan where 0
+    landmarks: dict[Category, np.ndarray]  # (l, 3) x, y, visibility 2/1/0 in our order; x, y nan where 0
 
 
 def parse_point(cell: str) -> tuple[float, float, int]:
@@ -111,9 +113,11 @@ def read_annotations(root: Path) -> list[LandmarkPhoto]:
     with open(root / "annotations.csv", newline="") as f:
         for row in csv.DictReader(f):
             marks = {}
-            for g, names in FASHIONAI_NAMES.items():
-                cells = [parse_point(row[names[n]]) if n in names else (np.nan, np.nan, 0) for n in LANDMARK_NAMES[g]]
-                marks[g] = np.array(cells, float)
+            for c, names in FASHIONAI_NAMES.items():
+                cells = [
+                    parse_point(row[names[n]]) if n in names else (np.nan, np.nan, 0) for n in CATEGORY_LANDMARKS[c]
+                ]
+                marks[c] = np.array(cells, float)
             photos.append(LandmarkPhoto(root / row["image_id"], row["image_category"], marks))
     return photos
 
@@ -160,11 +164,11 @@ def leak_counts(segmentation: np.ndarray, reference: np.ndarray) -> np.ndarray:
 
 
 def auto_shares(found: list[list[GarmentType]]) -> dict:
-    """Shares of photos where ``auto`` found a T-shirt, trousers, nothing."""
+    """Shares of photos where ``auto`` found a top, a bottom, nothing (``found``: the types of each photo)."""
     n = max(len(found), 1)
     return {
-        "auto_tshirt": sum(GarmentType.tshirt in f for f in found) / n,
-        "auto_trousers": sum(GarmentType.trousers in f for f in found) / n,
+        "auto_top": sum(any(g.category == Category.top for g in f) for f in found) / n,
+        "auto_bottom": sum(any(g.category == Category.bottom for g in f) for f in found) / n,
         "auto_nothing": sum(not f for f in found) / n,
     }
 
@@ -255,25 +259,25 @@ def evaluate_model(
     digitizer: Digitizer, root: Path, ids: list[str], options: DigitizeOptions
 ) -> tuple[dict, WorstPhotos]:
     """The ``model`` set: segmentation against the LIP maps, auto detection, digitizations."""
-    counts = {g: np.zeros(3, int) for g in GarmentType}
+    counts = {c: np.zeros(3, int) for c in Category}
     leak = np.zeros(2, int)
     found, worst = [], WorstPhotos()
     outcomes = Outcomes("auto")
-    top = GARMENT_CLASS[GarmentType.tshirt]
+    top = CATEGORY_CLASS[Category.top]
     for i in ids:
         image = read_rgb(root / "image" / f"{i}_0.jpg")
         reference = LIP_TO_CLASS[np.asarray(Image.open(root / "image-parse" / f"{i}_0.png"))]
         pred = digitizer.landmarks.predict(image, "auto")
         found.append(pred.garments)
-        for g in GarmentType:
-            counts[g] += mask_counts(pred.segmentation == GARMENT_CLASS[g], reference == GARMENT_CLASS[g])
+        for c in Category:
+            counts[c] += mask_counts(pred.segmentation == CATEGORY_CLASS[c], reference == CATEGORY_CLASS[c])
         photo_leak = leak_counts(pred.segmentation, reference)
         leak += photo_leak
         iou = mask_scores(mask_counts(pred.segmentation == top, reference == top))["iou"]
         label = f"{i} IoU {iou:.2f} leak {photo_leak[0] / max(photo_leak[1], 1):.2f}"
         worst.add(iou, label, image, (pred.segmentation, pred.landmarks), (reference, {}))
         outcomes.run(digitizer, i, image, pred, options)
-    report: dict = {g.value: mask_scores(counts[g]) for g in GarmentType}
+    report: dict = {c.value: mask_scores(counts[c]) for c in Category}
     report["all"] = {"photos": len(ids), "leak": leak[0] / max(leak[1], 1), **auto_shares(found), **outcomes.report()}
     return report, worst
 
@@ -323,20 +327,22 @@ def evaluate_landmarks(
             found.append(auto.garments)
             if garment is not None:
                 guess = digitizer.landmarks.predict(image, garment).landmarks[garment]
-                errors.append(landmark_errors(guess, p.landmarks[garment], w, h))
+                truth = p.landmarks[garment.category]
+                errors.append(landmark_errors(guess, truth, w, h))
                 if not np.isnan(errors[-1]).all():
                     ne = float(np.nanmean(errors[-1]))
                     worst.add(
                         -ne,
-                        f"{category} NE {ne:.3f} auto {'+'.join(auto.garments) or 'nothing'}",
+                        f"{category} NE {ne:.3f} auto {'+'.join(g.category for g in auto.garments) or 'nothing'}",
                         image,
                         (auto.segmentation, {garment: guess}),
-                        (np.zeros((h, w), np.uint8), {garment: p.landmarks[garment]}),
+                        (np.zeros((h, w), np.uint8), {garment: truth}),
                     )
             outcomes.run(digitizer, p.path.name, image, auto, options)
         entry = {"photos": len(mine), **auto_shares(found)}
         if garment is not None:
-            entry = {"garment": garment.value, **summarize_errors(np.array(errors), LANDMARK_NAMES[garment]), **entry}
+            names = CATEGORY_LANDMARKS[garment.category]
+            entry = {"garment": garment.value, **summarize_errors(np.array(errors), names), **entry}
         report[category] = entry | outcomes.report()
     return report, worst
 
@@ -354,13 +360,13 @@ def print_tables(report: dict) -> None:
             print(f"{category:<10}{m['garment']:<10}{m['ne']:>8.4f}{m['pck05']:>9.3f}{m['count']:>8}")
             cells = ", ".join(f"{n} {v:.3f}" for n, v in m["ne_per_landmark"].items() if v is not None)
             print(f"  per landmark: {cells}")
-    head = f"{'set':<20}{'photos':>7}{'tshirt':>8}{'trousers':>9}{'nothing':>8}{'garment':>10}{'done':>6}{'refused':>8}"
+    head = f"{'set':<20}{'photos':>7}{'top':>8}{'bottom':>8}{'nothing':>8}{'garment':>10}{'done':>6}{'refused':>8}"
     print(f"\nauto finds (share of photos); end-to-end digitization (photos)\n{head}{'failed':>7}")
     rows = [(s, report[s]["all"]) for s in ("model", "product") if s in report]
     rows += [(f"landmarks/{c}", m) for c, m in report.get("landmarks", {}).items()]
     for name, m in rows:
         print(
-            f"{name:<20}{m['photos']:>7}{m['auto_tshirt']:>8.3f}{m['auto_trousers']:>9.3f}{m['auto_nothing']:>8.3f}"
+            f"{name:<20}{m['photos']:>7}{m['auto_top']:>8.3f}{m['auto_bottom']:>8.3f}{m['auto_nothing']:>8.3f}"
             f"{m['digitize_garment']:>10}{m['digitized']:>6}{m['refused']:>8}{m['failures']:>7}"
         )
         kinds = Counter(re.sub(r"\d+(\.\d+)?", "N", f["error"]) for f in m["failed"])

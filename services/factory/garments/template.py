@@ -26,8 +26,6 @@ VERSION = 1
 ATLAS_SIZE = 1024
 SPACING = {Category.top: 0.02, Category.bottom: 0.022}
 PRESET_SCHEDULE = Schedule(sew=1, settle=30, morph=0, final=0)
-# A long sleeve hangs twice the cloth from its cap: a stiffer, lighter knit keeps the cap in shape.
-FABRIC = {GarmentType.long_sleeve: Fabric(mass=0.02, tension=80.0)}
 SKIN_MARGIN = 0.006  # clear of the skin, so LBS posing does not sink cloth into it
 
 
@@ -184,7 +182,7 @@ def build_template(
     for (_, edge_name), ids in mesh.edge_vertices.items():
         if edge_name in shrink_edges:
             shrink[ids] = 0.06
-    schedule, fabric = Schedule(), fabric or FABRIC.get(garment, Fabric())
+    schedule, fabric = Schedule(), fabric or Fabric()
     snaps, seconds = drape(
         np.stack([body_t, body_a]), avatar.faces, start, rest, mesh.faces, mesh.seam_pairs, shrink, schedule, fabric
     )

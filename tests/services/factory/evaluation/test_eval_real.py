@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from api_schemas.garments import LANDMARK_NAMES, GarmentType, SegmentationClass
+from api_schemas.garments import CATEGORY_LANDMARKS, Category, GarmentType, SegmentationClass
 from services.factory.evaluation.eval_real import (
     FASHIONAI_NAMES,
     LIP_TO_CLASS,
@@ -39,13 +39,13 @@ def test_parse_point_converts_visibility_to_ours():
 
 def test_mapping_swaps_every_side_and_skips_the_centres():
     for g, names in FASHIONAI_NAMES.items():
-        assert set(LANDMARK_NAMES[g]) - set(names) == {"hem_center" if g == GarmentType.tshirt else "waist_center"}
+        assert set(CATEGORY_LANDMARKS[g]) - set(names) == {"hem_center" if g == Category.top else "waist_center"}
         assert len(set(names.values())) == len(names) and set(names.values()) <= set(FASHIONAI_COLUMNS)
         for ours, theirs in names.items():
             side = "left" if "left" in ours else "right" if "right" in ours else None
             assert side is None or ("right" if side == "left" else "left") in theirs, (ours, theirs)
-    assert FASHIONAI_NAMES[GarmentType.tshirt]["hem_left"] == "top_hem_right"
-    assert FASHIONAI_NAMES[GarmentType.trousers]["hem_right_inner"] == "bottom_left_in"
+    assert FASHIONAI_NAMES[Category.top]["hem_left"] == "top_hem_right"
+    assert FASHIONAI_NAMES[Category.bottom]["hem_right_inner"] == "bottom_left_in"
 
 
 def test_read_annotations_puts_fashionai_points_in_our_order(tmp_path):
@@ -61,12 +61,12 @@ def test_read_annotations_puts_fashionai_points_in_our_order(tmp_path):
         (tmp_path / "train/blouse/a.jpg", "blouse"),
         (tmp_path / "train/trousers/b.jpg", "trousers"),
     ]
-    top, bottom = photos[0].landmarks[GarmentType.tshirt], photos[1].landmarks[GarmentType.trousers]
+    top, bottom = photos[0].landmarks[Category.top], photos[1].landmarks[Category.bottom]
     assert top.shape == (14, 3) and bottom.shape == (8, 3)
     k = FASHIONAI_COLUMNS.index("neckline_right")
     np.testing.assert_array_equal(top[0], [k, 100 + k, 2])  # neck_left, the wearer's left
     k = FASHIONAI_COLUMNS.index("cuff_left_out")
-    np.testing.assert_array_equal(top[LANDMARK_NAMES[GarmentType.tshirt].index("cuff_right_outer")], [k, 100 + k, 2])
+    np.testing.assert_array_equal(top[CATEGORY_LANDMARKS[Category.top].index("cuff_right_outer")], [k, 100 + k, 2])
     assert top[8, 2] == 0 and np.isnan(top[8, :2]).all()  # hem_center: no FashionAI point
     assert bottom[1, 2] == 0 and bottom[2, 2] == 0  # waist_center (none), waist_right (absent)
     np.testing.assert_array_equal(bottom[3], [7, 8, 1])  # crotch, occluded
@@ -107,21 +107,21 @@ def test_mask_scores_exact_values():
 
 def test_lip_ids_map_to_our_classes():
     lip = [0, 1, 2, 5, 6, 7, 9, 12, 13, 14, 15, 16, 17, 18]
-    expected = ["background", "other", "hair", "tshirt", "other", "other", "trousers", "other"] + ["skin"] * 5
+    expected = ["background", "other", "hair", "top", "other", "other", "bottom", "other"] + ["skin"] * 5
     assert LIP_TO_CLASS[lip].tolist() == [C[c] for c in [*expected, "other"]]
 
 
 def test_leak_counts_garment_pixels_on_skin_hair_and_background():
-    ours = np.array([[C["tshirt"], C["tshirt"], C["trousers"], C["other"], C["tshirt"], C["skin"]]])
-    reference = np.array([[C["tshirt"], C["skin"], C["background"], C["background"], C["hair"], C["skin"]]])
+    ours = np.array([[C.top, C.top, C.bottom, C.other, C.top, C.skin]])
+    reference = np.array([[C.top, C.skin, C.background, C.background, C.hair, C.skin]])
     np.testing.assert_array_equal(leak_counts(ours, reference), [3, 4])
     reference = LIP_TO_CLASS[np.array([[5, 7, 13, 0, 12, 2]])]  # a coat or skirt under a garment is no leak
     np.testing.assert_array_equal(leak_counts(ours, reference), [1, 4])
 
 
-def test_auto_shares():
-    t, b = GarmentType.tshirt, GarmentType.trousers
-    assert auto_shares([[t], [t, b], [], []]) == {"auto_tshirt": 0.5, "auto_trousers": 0.25, "auto_nothing": 0.5}
+def test_auto_shares_count_photos_by_category():
+    t, s, b = GarmentType.tshirt, GarmentType.long_sleeve, GarmentType.shorts
+    assert auto_shares([[t], [s, b], [], []]) == {"auto_top": 0.5, "auto_bottom": 0.25, "auto_nothing": 0.5}
 
 
 class FakeDigitizer:
