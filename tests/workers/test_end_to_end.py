@@ -103,7 +103,7 @@ def test_a_photo_with_no_garment_fails_with_the_reason(stack):
             client, submit(client, buffer.getvalue())["id"], {"succeeded", "failed", "canceled"}, timeout=120
         )
     assert done["status"] == "failed" and done["error"]["code"] == "no-garment", done
-    assert done["error"]["detail"] == "no T-shirt or trousers found in the photo"
+    assert done["error"]["detail"] == "no top or bottom found in the photo"
 
 
 def test_the_soft_time_limit_fails_the_job(stack_factory, photo):
