@@ -146,6 +146,9 @@ class JobResult(BaseModel):
     )
     timings_ms: dict[str, float] = Field(default_factory=dict)
     quality: dict[str, dict[str, float]] = Field(default_factory=dict)
+    warnings: list[str] = Field(
+        default_factory=list, examples=[["tshirt: back photo not used: only 2 usable landmarks for tshirt"]]
+    )
 
 
 class WebhookEvent(StrEnum):

@@ -55,7 +55,8 @@ class GarmentResult:
     source: np.ndarray  # (s, s) uint8 codes of ``services.pipeline.atlas``
     landmarks: np.ndarray  # (l, 4) x, y, visibility, confidence in photo pixels
     glb: bytes
-    quality: dict
+    quality: dict[str, float]
+    warnings: list[str] = field(default_factory=list)  # what the client should know (a back photo not used)
 
 
 @dataclass
@@ -85,6 +86,7 @@ class Digitization:
             "inpainting": {g.value: m for g, m in self.inpainting.items()},
             "timings_ms": self.timings_ms,
             "quality": {g.value: r.quality for g, r in self.garments.items()},
+            "warnings": [f"{g.value}: {w}" for g, r in self.garments.items() for w in r.warnings],
         }
 
     def artifacts(self) -> dict[str, bytes]:
@@ -119,7 +121,7 @@ class Digitization:
         return paths
 
 
-def quality(source: np.ndarray, landmarks: np.ndarray) -> dict:
+def quality(source: np.ndarray, landmarks: np.ndarray) -> dict[str, float]:
     """Fractions of the panel texels by source, and the landmark confidence."""
     panel = source != codes.OUTSIDE
     total = max(int(panel.sum()), 1)
@@ -245,11 +247,15 @@ class Digitizer:
             t = time.perf_counter()
             glb = garment_glb(self.templates[g], filled)
             timings["export"] += (time.perf_counter() - t) * 1e3
-            figures = quality(source, lm)
-            if moved.back_error:
-                figures["warning"] = moved.back_error
             results[g] = GarmentResult(
-                garment=g, atlas=filled, raw_atlas=moved.atlas, source=source, landmarks=lm, glb=glb, quality=figures
+                garment=g,
+                atlas=filled,
+                raw_atlas=moved.atlas,
+                source=source,
+                landmarks=lm,
+                glb=glb,
+                quality=quality(source, lm),
+                warnings=[moved.back_error] if moved.back_error else [],
             )
         t = time.perf_counter()
         outfit = outfit_glb(self.avatar, {g: (self.templates[g], r.atlas) for g, r in results.items()}, options.body)

@@ -48,6 +48,7 @@ function renderHeader(job) {
   document.getElementById("error-code").textContent = job.error?.code ?? "";
   document.getElementById("error-detail").textContent = job.error?.detail ?? "";
   const facts = [["Tenant", job.tenant], ["Garment", job.garment], ["Detected", detected(job.result)],
+    ["Warnings", job.result?.warnings?.length ? job.result.warnings.join("; ") : null],
     ["Attempts", job.attempts], ["Created", time(job.created_at)], ["Started", time(job.started_at)],
     ["Finished", time(job.finished_at)], ["Duration", duration(jobDuration(job))],
     ["Cancel requested", job.cancel_requested ? "yes" : null], ["Webhook URL", job.webhook_url],

@@ -143,3 +143,24 @@ def test_the_type_is_forced_or_the_category_s_default_and_absent_landmarks_are_d
     assert result.result_json()["types"] == {"tank_top": {"category": "top", "type_source": "forced"}}
     marks = result.landmarks_json()["tank_top"]
     assert [p[2] for p, n in zip(marks["points"], marks["names"], strict=True) if n.startswith("cuff")] == [0] * 4
+
+
+def test_an_unusable_back_photo_is_a_warning_the_job_result_can_hold(photos, digitizer):
+    """A back photo without usable landmarks is not used; the result says so in ``warnings``,
+    which the stored job result (``JobResult``) validates."""
+    from api_schemas.jobs import JobResult
+
+    sample = photos[0]
+    front = truth(sample)
+    blind = Prediction(
+        landmarks={g: np.zeros_like(p) for g, p in front.landmarks.items()},
+        segmentation=np.zeros_like(sample["segmentation"]),
+        garments=front.garments,
+    )
+    result = digitizer.from_prediction(
+        sample["image"], front, back=(sample["image"], blind), options=DigitizeOptions(atlas_size=256)
+    )
+    summary = result.result_json()
+    assert len(summary["warnings"]) == len(front.garments)
+    assert all("back photo not used" in w for w in summary["warnings"])
+    assert JobResult.model_validate(summary).warnings == summary["warnings"]
