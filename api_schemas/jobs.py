@@ -10,6 +10,7 @@ from typing import Annotated, Any
 from pydantic import BaseModel, BeforeValidator, ConfigDict, Field, HttpUrl, field_validator
 
 MAX_METADATA_BYTES = 16 * 1024
+MAX_METADATA_DEPTH = 32  # nesting of objects and arrays; far deeper cannot be stored or served back
 _ISO_DATETIME = re.compile(r"\d{4}-\d{2}-\d{2}[Tt ]\d{2}:\d{2}")
 
 
@@ -71,15 +72,46 @@ class JobCreate(BaseModel):
         if value is None or value == "":
             return {}
         if isinstance(value, (str, bytes)):
-            if len(value) > MAX_METADATA_BYTES:
-                raise ValueError(f"{len(value)} bytes of JSON; at most {MAX_METADATA_BYTES} are allowed")
+            text = value.encode() if isinstance(value, str) else value
+            if len(text) > MAX_METADATA_BYTES:
+                raise ValueError(f"{len(text)} bytes of JSON; at most {MAX_METADATA_BYTES} are allowed")
+            depth = json_depth(text)
+            if depth > MAX_METADATA_DEPTH:
+                raise ValueError(f"nested {depth} levels deep; at most {MAX_METADATA_DEPTH} are allowed")
             try:
-                value = json.loads(value)
-            except json.JSONDecodeError as exc:
+                value = json.loads(text, parse_constant=_refuse_constant)
+            except (json.JSONDecodeError, UnicodeDecodeError) as exc:
                 raise ValueError(f"not valid JSON ({exc})") from exc
             if not isinstance(value, dict):
                 raise ValueError(f"must be a JSON object, not {type(value).__name__}")
         return value
+
+
+def _refuse_constant(name: str) -> Any:
+    raise ValueError(f"not valid JSON ({name} is not a JSON number)")
+
+
+def json_depth(text: bytes) -> int:
+    """How deeply the objects and arrays of JSON ``text`` nest, found by scanning (no parser's
+    recursion): brackets inside strings do not count."""
+    depth = deepest = 0
+    in_string = escaped = False
+    for byte in text:
+        if in_string:
+            if escaped:
+                escaped = False
+            elif byte == 0x5C:  # backslash
+                escaped = True
+            elif byte == 0x22:  # quote
+                in_string = False
+        elif byte == 0x22:
+            in_string = True
+        elif byte in (0x7B, 0x5B):  # { [
+            depth += 1
+            deepest = max(deepest, depth)
+        elif byte in (0x7D, 0x5D):  # } ]
+            depth -= 1
+    return deepest
 
 
 class JobError(BaseModel):

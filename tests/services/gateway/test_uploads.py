@@ -93,6 +93,13 @@ def test_form_fields(gateway):
             post(client, jpeg, metadata="{sku: 1"), 422, "validation-error", "metadata: not valid JSON"
         )
         assert body["errors"][0]["loc"] == ["metadata"]
+        deep = '{"a": ' * 300 + "1" + "}" * 300
+        assert_problem(post(client, jpeg, metadata=deep), 422, "validation-error", "nested 300 levels deep; at most 32")
+        assert_problem(post(client, jpeg, metadata='{"x": NaN}'), 422, "validation-error", "NaN is not a JSON number")
+        wide = '{"k": "' + "é" * 9000 + '"}'  # 9009 characters, 18009 bytes
+        assert_problem(post(client, jpeg, metadata=wide), 422, "validation-error", "18009 bytes of JSON")
+        nested = '{"a": [{"b": "[[[{{{"}]}'  # brackets inside strings do not nest
+        assert post(client, jpeg, metadata=nested).json()["metadata"] == {"a": [{"b": "[[[{{{"}]}
         assert_problem(
             post(client, jpeg, metadata="[1, 2]"), 422, "validation-error", "metadata: must be a JSON object, not list"
         )
