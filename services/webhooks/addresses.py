@@ -40,6 +40,27 @@ def system_resolver(host: str, port: int) -> list[str]:
     return [str(info[4][0]) for info in infos]
 
 
+NAT64 = ipaddress.ip_network("64:ff9b::/96")  # the well-known prefix: the IPv4 address in the last 32 bits
+NAT64_LOCAL = ipaddress.ip_network("64:ff9b:1::/48")  # a network's own translators
+SIX_TO_FOUR = ipaddress.ip_network("2002::/16")  # the IPv4 address in bits 16-48
+
+
+def is_public(address: Address) -> bool:
+    """Whether ``address`` is a public unicast address. Python's ``is_global`` also passes
+    multicast, and IPv6 addresses that carry an IPv4 one (NAT64, 6to4) whatever that is: those
+    are public only when the IPv4 address inside is."""
+    if not address.is_global or address.is_multicast:
+        return False
+    if isinstance(address, ipaddress.IPv6Address):
+        if address in NAT64_LOCAL:
+            return False
+        if address in NAT64:
+            return is_public(ipaddress.IPv4Address(int(address) & 0xFFFFFFFF))
+        if address in SIX_TO_FOUR:
+            return is_public(ipaddress.IPv4Address((int(address) >> 80) & 0xFFFFFFFF))
+    return True
+
+
 def check_target(url: str, allowed: list[Network], resolve: Resolver = system_resolver) -> list[Address]:
     """The addresses that ``url`` may be called at, in the resolver's order; raises
     ``BlockedTarget`` unless every address of the URL's host may be called."""
@@ -57,7 +78,7 @@ def check_target(url: str, allowed: list[Network], resolve: Resolver = system_re
         raise UnresolvedTarget(f"{parts.hostname} resolves to no address")
     listed = {a for a in addresses if any(a in net for net in allowed)}
     for address in addresses:
-        if address not in listed and not address.is_global:
+        if address not in listed and not is_public(address):
             raise BlockedTarget(f"{parts.hostname} resolves to {address}, which is not a public address")
     if parts.scheme != "https" and len(listed) != len(addresses):
         raise BlockedTarget("webhooks to public addresses must use https")

@@ -39,6 +39,11 @@ LOOPBACK = parse_networks("127.0.0.0/8")
         ("https://[fd00::1]/hook", [], "not a public address"),
         ("http://8.8.8.8/hook", [], "must use https"),
         ("ftp://8.8.8.8/x", [], "not an http(s) URL"),
+        ("https://[64:ff9b::a00:1]/hook", [], "not a public address"),  # NAT64 of 10.0.0.1
+        ("https://[2002:a9fe:a9fe::1]/hook", [], "not a public address"),  # 6to4 of 169.254.169.254
+        ("https://[64:ff9b:1::808:808]/hook", [], "not a public address"),  # a local NAT64
+        ("https://[ff0e::1]/hook", [], "not a public address"),  # multicast
+        ("https://224.0.0.251/hook", [], "not a public address"),
     ],
 )
 def test_blocked_targets(url, allowed, message):
@@ -48,6 +53,8 @@ def test_blocked_targets(url, allowed, message):
 
 def test_allowed_targets():
     check_target("https://8.8.8.8/hook", [])  # public, https: checked, never called here
+    check_target("https://[64:ff9b::808:808]/hook", [])  # NAT64 and 6to4 of a public address
+    check_target("https://[2002:808:808::1]/hook", [])
     check_target("http://127.0.0.1:8080/hook", LOOPBACK)  # allowlisted: plain http too
     assert parse_networks(" 127.0.0.0/8, ::1/128 ") == [
         ipaddress.ip_network("127.0.0.0/8"),
