@@ -65,6 +65,14 @@ class JobCreate(BaseModel):
         examples=[{"sku": "TS-1042", "color": "navy"}],
     )
 
+    @field_validator("webhook_url")
+    @classmethod
+    def _no_credentials(cls, value: HttpUrl | None) -> HttpUrl | None:
+        """Credentials in the URL would be shown back in every read of the job and the dashboard."""
+        if value is not None and (value.username or value.password):
+            raise ValueError("must not carry credentials (user:password@); the webhook signature authenticates us")
+        return value
+
     @field_validator("metadata", mode="before")
     @classmethod
     def _parse_metadata(cls, value: Any) -> Any:

@@ -121,7 +121,8 @@ def create_job(
         str | None, Form(description="A JSON object stored with the job.", examples=['{"sku": "TS-1042"}'])
     ] = None,
     idempotency_key: Annotated[
-        str | None, Header(max_length=MAX_KEY_LENGTH, description="Same key and payload: the same job.")
+        str | None,
+        Header(min_length=1, max_length=MAX_KEY_LENGTH, description="Same key and payload: the same job."),
     ] = None,
 ) -> JobPublic:
     """Queue a digitization. Answers `202` with the job, `Location` (where to poll) and

@@ -93,6 +93,17 @@ def test_form_fields(gateway):
             post(client, jpeg, metadata="{sku: 1"), 422, "validation-error", "metadata: not valid JSON"
         )
         assert body["errors"][0]["loc"] == ["metadata"]
+        body = assert_problem(
+            post(client, jpeg, webhook_url="https://user:secret@hooks.example.com/h"),
+            422,
+            "validation-error",
+            "must not carry credentials",
+        )
+        assert "secret" not in str(body["errors"])
+        empty_key = client.post(
+            "/v1/jobs", files={"image": ("a.jpg", jpeg, "image/jpeg")}, headers={"Idempotency-Key": ""}
+        )
+        assert_problem(empty_key, 422, "validation-error")
         deep = '{"a": ' * 300 + "1" + "}" * 300
         assert_problem(post(client, jpeg, metadata=deep), 422, "validation-error", "nested 300 levels deep; at most 32")
         assert_problem(post(client, jpeg, metadata='{"x": NaN}'), 422, "validation-error", "NaN is not a JSON number")
