@@ -177,7 +177,8 @@ class Stack:
             data = self.var / "valkey"
             data.mkdir(exist_ok=True)
             port = self.redis_url.rsplit(":", 1)[1].split("/")[0]
-            # Snapshots (and one at shutdown) keep the jobs next to their artifacts in var/.
+            # An append-only file (flushed every second) and snapshots keep the jobs next to their
+            # artifacts in var/: a crash of Valkey loses at most the last second, not the last minute.
             self._launch(
                 self._child(
                     "valkey",
@@ -192,7 +193,9 @@ class Stack:
                         "--save",
                         "60 1",
                         "--appendonly",
-                        "no",
+                        "yes",
+                        "--appendfsync",
+                        "everysec",
                     ],
                     env,
                     10,

@@ -7,6 +7,7 @@ import signal
 import socket
 import subprocess
 import sys
+import time
 from pathlib import Path
 
 import httpx
@@ -72,6 +73,38 @@ def test_run_serves_and_stops_everything_on_ctrl_c(tmp_path):
         assert leftovers(tmp_path / "var") == [], log.read_text()
         assert "Stopped." in log.read_text()
         assert (tmp_path / "var" / "valkey" / "dump.rdb").exists()  # Valkey saved on its way out
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+
+
+def test_the_embedded_valkey_keeps_what_it_acknowledged_through_a_crash(tmp_path):
+    """Valkey killed with SIGKILL: what was written a second before is there after a restart
+    (an append-only file, not only the minute's snapshot)."""
+    import redis
+
+    def banner_url(proc, log) -> str:
+        wait_until(lambda: proc.poll() is not None or "Ctrl-C stops everything." in log.read_text(), 90, "the banner")
+        assert proc.poll() is None, log.read_text()
+        return re.search(r"redis://127\.0\.0\.1:\d+/0", log.read_text()).group(0)
+
+    proc, log = start(tmp_path, free_port())
+    try:
+        url = banner_url(proc, log)
+        client = redis.Redis.from_url(url)
+        client.set("gd-durability-probe", "kept")
+        time.sleep(1.5)  # appendfsync everysec
+        os.kill(int(client.info("server")["process_id"]), signal.SIGKILL)
+        proc.wait(60)  # the launcher stops when a child dies
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+    proc, log = start(tmp_path, free_port())
+    try:
+        url = banner_url(proc, log)
+        assert redis.Redis.from_url(url).get("gd-durability-probe") == b"kept"
+        proc.send_signal(signal.SIGINT)
+        proc.wait(60)
     finally:
         if proc.poll() is None:
             proc.kill()
