@@ -23,9 +23,9 @@ from pathlib import Path
 import cv2
 import numpy as np
 
-from services.pipeline.candidates import COPIES, candidate_fills, candidate_sources, network_input, ring_scores
+from services.pipeline.candidates import candidate_fills, full_size_offsets, network_input, scored_search
 from services.pipeline.inpaint import fill_panels
-from services.pipeline.offset_fill import refine_offsets, ring_diffusion, search_offsets, shrink
+from services.pipeline.offset_fill import shrink
 
 WORK_ATLAS = 512  # the atlas resolution the network was trained at
 PRIOR = 8.0  # weight of the classical offset fill (candidate 0) relative to the network's
@@ -78,28 +78,21 @@ class InpaintModel:
         out = crop.copy()
         small, small_known, small_hole = shrink(crop, known, hole, factor)
         small_known = small_known & ~small_hole
-        search = search_offsets(small, small_known, small_hole, COPIES)
-        if search.ring is None:  # made here, at the network's resolution, for the evidence and the ring scores
-            search = search._replace(ring=ring_diffusion(small, small_known, small_hole))
-        ring = ring_scores(small, small_known, search)
+        # the ring at the network's resolution, for the evidence and the ring scores
+        search, ring = scored_search(small, small_known, small_hole)
         x = network_input(small, small_hole, small_known, search)
         n = (len(x) - 1) // 5
         if factor == 1:
             weights = calibrate(self.weights(x)[hole], ring)
             fills = x[: 3 * n, hole].T.reshape(-1, n, 3)
         else:
-            offsets, trusted, _ = search
             weights = cv2.resize(self.weights(x), (w, h), interpolation=cv2.INTER_LINEAR).reshape(h, w, n)
             weights = calibrate(weights[hole], ring)
             keep = weights.max(axis=0) >= MIN_WEIGHT
             weights = weights * keep
             weights /= weights.sum(axis=-1, keepdims=True)
-            sources = candidate_sources(offsets, trusted)
-            used = list(dict.fromkeys(d for d, k in zip(sources, keep, strict=True) if k and d is not None))
-            scaled = {d: (d[0] * factor, d[1] * factor) for d in offsets}
-            refined = dict(zip(used, refine_offsets(crop, known, [scaled[d] for d in used], factor - 1), strict=True))
-            offsets = [refined.get(d, scaled[d]) for d in offsets]
-            fills = candidate_fills(crop, known, hole, offsets, trusted, keep=keep)[0][:, hole].transpose(
+            offsets = full_size_offsets(crop, known, search, keep, factor)
+            fills = candidate_fills(crop, known, hole, offsets, search.trusted, keep=keep)[0][:, hole].transpose(
                 1, 0, 2
             ) / np.float32(255)
         blended = (weights[..., None] * fills).sum(axis=1)  # hole texels only
