@@ -98,10 +98,11 @@ contact-sheet: setup
 LM_DATA ?= data/landmarks
 LM_EPOCHS ?= 9
 LM_RESTART_EPOCHS ?= 4  # then a warm restart: a cosine from 5e-4 down to zero
+LM_WORLD := --tops tshirt,long_sleeve,tank_top --bottoms trousers,shorts --outfits separates,skirt,dress,jacket
 LM_TRAIN := --texture-families solid,stripes,checks,plaid,dots,floral,noise,gradient,colorblock,chest_print \
 	--lighting softbox_front,key_left,key_right,high_key,dramatic \
-	--bodies default,female_slim,female_average,male_average,male_heavy
-LM_HOLD := --texture-families camouflage,text --lighting warm_window --bodies female_heavy,male_slim
+	--bodies default,female_slim,female_average,male_average,male_heavy $(LM_WORLD)
+LM_HOLD := --texture-families camouflage,text --lighting warm_window --bodies female_heavy,male_slim $(LM_WORLD)
 LM_GEN = $(PY) -m services.factory.synth.dataset --width 192 --height 256 --workers $(WORKERS) --no-progress
 
 train-landmarks: setup-factory

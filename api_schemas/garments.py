@@ -38,8 +38,12 @@ CATEGORY_OF: dict[GarmentType, Category] = {
     GarmentType.trousers: Category.bottom,
     GarmentType.shorts: Category.bottom,
 }
-# The type a category stands for where nothing tells its types apart (the landmark network
-# of today predicts categories, not types).
+# A category's types, in the order of the landmark network's type logits.
+CATEGORY_TYPES: dict[Category, tuple[GarmentType, ...]] = {
+    c: tuple(g for g in GarmentType if CATEGORY_OF[g] is c) for c in Category
+}
+# The type a category stands for where nothing tells its types apart (a landmark network
+# without a type head).
 DEFAULT_TYPE: dict[Category, GarmentType] = {Category.top: GarmentType.tshirt, Category.bottom: GarmentType.trousers}
 
 CATEGORY_LANDMARKS: dict[Category, tuple[str, ...]] = {

@@ -125,7 +125,7 @@ def json_depth(text: bytes) -> int:
 class JobError(BaseModel):
     """Why a job failed: a stable code and a sentence for people."""
 
-    code: str = Field(examples=["model-missing", "no-garment", "worker-lost", "timeout"])
+    code: str = Field(examples=["model-missing", "no-garment", "unsupported-garment", "worker-lost", "timeout"])
     detail: str
 
 
@@ -162,14 +162,18 @@ class Artifact(ArtifactEntry):
 
 
 class GarmentInfo(BaseModel):
-    """A digitized garment's category and how its type was chosen."""
+    """A digitized garment's category, how its type was chosen and how sure the network is."""
 
     category: str = Field(examples=["top"])
     type_source: str = Field(
         "given",
-        examples=["default"],
-        description="`forced` (the job asked for the type), `default` (the category's default type: the network "
-        "does not tell types apart yet), `given` (landmarks supplied by the caller).",
+        examples=["network"],
+        description="`network` (the landmark network's type head chose it), `forced` (the job asked for the "
+        "type), `default` (the category's default type, from a network without a type head), `given` "
+        "(landmarks supplied by the caller).",
+    )
+    confidence: float | None = Field(
+        None, examples=[0.97], description="The network's probability of this type within its category."
     )
 
 

@@ -98,14 +98,14 @@ class JobRunner:
         try:
             prediction, back_input = digitizer.predict(image, record.garment, back)
         except DigitizeError as exc:
-            raise JobFailed("no-garment", str(exc)) from None
+            raise JobFailed(exc.code, str(exc)) from None
         timings["landmarks"] = (time.perf_counter() - t) * 1e3
 
         self._stage(job_id, "texture", 0.45)
         try:
             result = digitizer.from_prediction(image, prediction, back_input, DigitizeOptions(), timings)
         except DigitizeError as exc:
-            raise JobFailed("digitize-failed", str(exc)) from None
+            raise JobFailed(exc.code, str(exc)) from None
 
         self._stage(job_id, "store", 0.9)
         t = time.perf_counter()

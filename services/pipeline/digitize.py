@@ -35,8 +35,19 @@ INPAINT_METHODS = ("auto", "network", *CLASSICAL)
 AUTO_INPAINT: dict[Category, str] = {Category.top: "network", Category.bottom: "ring"}
 
 
+# The share of a photo parsed as other clothing over which a photo without a top or bottom is
+# refused as unsupported (a dress, a skirt, a coat over everything) rather than as empty, and a
+# digitized photo says that clothing was skipped. Shoes and a belt stay below it.
+OTHER_SHARE = 0.04
+
+
 class DigitizeError(ValueError):
-    """The photo cannot be digitized; the message says why (shown to the client)."""
+    """The photo cannot be digitized; the message says why (shown to the client) and ``code``
+    names the failure for machines (``no-garment``, ``unsupported-garment``, ...)."""
+
+    def __init__(self, message: str, code: str = "digitize-failed") -> None:
+        super().__init__(message)
+        self.code = code
 
 
 @dataclass(frozen=True)
@@ -68,6 +79,8 @@ class Digitization:
     timings_ms: dict[str, float]
     inpainting: dict[GarmentType, str]  # the hole fill that ran on each garment (``auto`` resolved)
     type_source: dict[GarmentType, str] = field(default_factory=dict)  # as in ``Prediction``
+    type_confidence: dict[GarmentType, float] = field(default_factory=dict)
+    warnings: list[str] = field(default_factory=list)  # the photo's, besides each garment's
 
     def landmarks_json(self) -> dict:
         """``{garment: {names, points}}``, points ``[x, y, visibility, confidence]``."""
@@ -80,13 +93,17 @@ class Digitization:
         return {
             "garments": [g.value for g in self.garments],
             "types": {
-                g.value: {"category": g.category.value, "type_source": self.type_source.get(g, "given")}
+                g.value: {
+                    "category": g.category.value,
+                    "type_source": self.type_source.get(g, "given"),
+                    "confidence": self.type_confidence.get(g),
+                }
                 for g in self.garments
             },
             "inpainting": {g.value: m for g, m in self.inpainting.items()},
             "timings_ms": self.timings_ms,
             "quality": {g.value: r.quality for g, r in self.garments.items()},
-            "warnings": [f"{g.value}: {w}" for g, r in self.garments.items() for w in r.warnings],
+            "warnings": self.warnings + [f"{g.value}: {w}" for g, r in self.garments.items() for w in r.warnings],
         }
 
     def artifacts(self) -> dict[str, bytes]:
@@ -171,10 +188,21 @@ class Digitizer:
         (so that it reads like a front view) with its prediction. Raises ``DigitizeError``
         when no garment is found."""
         if self.landmarks is None:
-            raise DigitizeError("this digitizer has no landmark model")
+            raise DigitizeError("this digitizer has no landmark model", code="model-missing")
         prediction = self.without_absent(self.landmarks.predict(image, garment))
+        if not prediction.garments and prediction.other_share >= OTHER_SHARE:
+            raise DigitizeError(
+                "the photo shows only clothing this service does not digitize (a dress, skirt, coat or "
+                f"other garment: {prediction.other_share:.0%} of the photo); supported: tops and bottoms",
+                code="unsupported-garment",
+            )
         if not prediction.garments:
-            raise DigitizeError("no top or bottom found in the photo")
+            raise DigitizeError("no top or bottom found in the photo", code="no-garment")
+        if prediction.other_share >= OTHER_SHARE:
+            prediction.warnings.append(
+                f"other clothing skipped (a skirt, dress, jacket or other garment: {prediction.other_share:.0%} "
+                "of the photo)"
+            )
         back = None
         if back_image is not None:
             flipped = np.ascontiguousarray(back_image[:, ::-1])
@@ -271,6 +299,8 @@ class Digitizer:
             timings_ms=timings,
             inpainting={g: name for g, (name, _) in fills.items()},
             type_source=dict(prediction.type_source),
+            type_confidence=dict(prediction.type_confidence),
+            warnings=list(prediction.warnings),
         )
 
     def _resolve(self, method: str, garment: GarmentType) -> str:

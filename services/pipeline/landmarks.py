@@ -10,7 +10,15 @@ from dataclasses import dataclass, field
 import cv2
 import numpy as np
 
-from api_schemas.garments import CATEGORY_CLASS, CATEGORY_LANDMARKS, DEFAULT_TYPE, Category, GarmentType
+from api_schemas.garments import (
+    CATEGORY_CLASS,
+    CATEGORY_LANDMARKS,
+    CATEGORY_TYPES,
+    DEFAULT_TYPE,
+    Category,
+    GarmentType,
+    SegmentationClass,
+)
 
 # Heatmap channels: the top's landmarks, then the bottom's.
 _TOP = len(CATEGORY_LANDMARKS[Category.top])
@@ -19,6 +27,21 @@ CHANNELS = {
     Category.bottom: slice(_TOP, _TOP + len(CATEGORY_LANDMARKS[Category.bottom])),
 }
 SOFT_ARGMAX_BETA = 20.0  # sharpness of the soft-argmax on heatmaps in [0, 1], shared with training
+# The type logits of each category: its types in ``CATEGORY_TYPES`` order, categories in turn.
+TYPE_LOGITS = {
+    Category.top: slice(0, len(CATEGORY_TYPES[Category.top])),
+    Category.bottom: slice(len(CATEGORY_TYPES[Category.top]), sum(len(t) for t in CATEGORY_TYPES.values())),
+}
+# A forced type is questioned (a warning) when the network gives another type at least this.
+CONTRADICT_CONFIDENCE = 0.9
+
+
+def type_probabilities(logits: np.ndarray, category: Category) -> dict[GarmentType, float]:
+    """Softmax of ``logits (5,)`` within ``category``'s types."""
+    z = logits[TYPE_LOGITS[category]].astype(np.float64)
+    p = np.exp(z - z.max())
+    p /= p.sum()
+    return {g: float(q) for g, q in zip(CATEGORY_TYPES[category], p, strict=True)}
 
 
 @dataclass(frozen=True)
@@ -83,9 +106,12 @@ class Prediction:
     landmarks: dict[GarmentType, np.ndarray]  # (l, 4): x, y, visibility 0/1/2, confidence
     segmentation: np.ndarray  # (h, w) uint8 class ids at the photo's resolution
     garments: list[GarmentType]  # one type per category found in the photo (by parse area)
-    # How each type was chosen: "forced" (asked for) or "default" (the category's default
-    # type; the network predicts categories and does not tell their types apart yet).
+    # How each type was chosen: "forced" (asked for), "network" (the type head's choice) or
+    # "default" (the category's default type, with a network that has no type head).
     type_source: dict[GarmentType, str] = field(default_factory=dict)
+    type_confidence: dict[GarmentType, float] = field(default_factory=dict)  # the network's, for that type
+    warnings: list[str] = field(default_factory=list)  # a forced type contradicted, clothing skipped
+    other_share: float = 0.0  # share of the photo parsed as other clothing (skirts, dresses, coats)
 
 
 class LandmarkModel:
@@ -118,26 +144,28 @@ class LandmarkModel:
         self.min_garment_confidence = min_garment_confidence
         self.flip_test = flip_test
 
-    def run(self, image: np.ndarray) -> tuple[np.ndarray, np.ndarray, Letterbox]:
-        """Raw outputs for an RGB photo: heatmaps ``(22, h, w)``, parse logits ``(6, h, w)``."""
+    def run(self, image: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray | None, Letterbox]:
+        """Raw outputs for an RGB photo: heatmaps ``(22, h, w)``, parse logits ``(6, h, w)``
+        and type logits ``(5,)`` (None from a network without a type head)."""
         boxed, box = letterbox(image, self.input_hw)
         x = (boxed.astype(np.float32) / 255.0).transpose(2, 0, 1)[None]
         name = self.session.get_inputs()[0].name
-        heatmaps, parse = (a[0] for a in self.session.run(None, {name: x}))
+        heatmaps, parse, *types = (a[0] for a in self.session.run(None, {name: x}))
         if self.flip_test:
             # The mirrored network input: its outputs mirror back onto the same cells exactly.
-            flipped_heat, flipped_parse = (
+            flipped_heat, flipped_parse, *flipped_types = (
                 a[0] for a in self.session.run(None, {name: np.ascontiguousarray(x[..., ::-1])})
             )
             heatmaps = (heatmaps + flip_heatmaps(flipped_heat)) / 2
             parse = (parse + flipped_parse[..., ::-1]) / 2
-        return heatmaps, parse, box
+            types = [(t + f) / 2 for t, f in zip(types, flipped_types, strict=True)]
+        return heatmaps, parse, (types[0] if types else None), box
 
     def predict(self, image: np.ndarray, garment: GarmentType | Category | str = "auto") -> Prediction:
         """Landmarks and segmentation of an RGB photo ``(h, w, 3) uint8``. ``garment``: ``auto``
-        (every category found), a category (its type is the category's default) or a type."""
+        (every category found), a category (its type detected) or a type (forced)."""
         h, w = image.shape[:2]
-        heatmaps, parse, box = self.run(image)
+        heatmaps, parse, type_logits, box = self.run(image)
         stride = self.input_hw[0] / heatmaps.shape[1]
         labels = parse.argmax(axis=0).astype(np.uint8)
         # Logits are upsampled before the argmax: smoother class edges than upsampled labels.
@@ -157,10 +185,20 @@ class LandmarkModel:
         else:
             forced = GarmentType(garment)
             categories = [forced.category]
-        landmarks, types = {}, {}
+        landmarks, types, confidence, warnings = {}, {}, {}, []
         for c in categories:
-            g = forced or DEFAULT_TYPE[c]
-            types[g] = "forced" if forced else "default"
+            probs = type_probabilities(type_logits, c) if type_logits is not None else None
+            best = max(probs, key=probs.__getitem__) if probs else None
+            if forced:
+                g, types[forced] = forced, "forced"
+            elif best:
+                g, types[best] = best, "network"
+            else:
+                g, types[DEFAULT_TYPE[c]] = DEFAULT_TYPE[c], "default"
+            if probs and best:
+                confidence[g] = round(probs[g], 3)
+                if best != g and probs[best] >= CONTRADICT_CONFIDENCE:
+                    warnings.append(f"{g.value}: the photo looks like a {best.value} ({probs[best]:.2f})")
             xy, peak = decode_heatmaps(heatmaps[CHANNELS[c]], stride)
             photo = box.to_photo(xy)
             conf = np.clip(peak, 0.0, 1.0)
@@ -170,7 +208,16 @@ class LandmarkModel:
                     continue
                 vis[i] = 2 if segmentation[int(y), int(x)] == CATEGORY_CLASS[c] else 1
             landmarks[g] = np.column_stack([photo, vis, conf])
-        return Prediction(landmarks=landmarks, segmentation=segmentation, garments=list(landmarks), type_source=types)
+        other = float((labels == SegmentationClass.other).mean())
+        return Prediction(
+            landmarks=landmarks,
+            segmentation=segmentation,
+            garments=list(landmarks),
+            type_source=types,
+            type_confidence=confidence,
+            warnings=warnings,
+            other_share=other,
+        )
 
     def _found(self, category: Category, labels: np.ndarray, heatmaps: np.ndarray) -> bool:
         """Whether ``auto`` finds a garment of ``category``: enough of the parse is of its class

@@ -15,17 +15,32 @@ from pathlib import Path
 import cv2
 import numpy as np
 
-from api_schemas.garments import GARMENT_CLASS, LANDMARK_NAMES, SEGMENTATION_CLASSES, GarmentType
+from api_schemas.garments import (
+    CATEGORY_TYPES,
+    GARMENT_CLASS,
+    LANDMARK_NAMES,
+    SEGMENTATION_CLASSES,
+    Category,
+    GarmentType,
+)
 from services.factory.synth.dataset import DatasetSplit
+from services.pipeline.digitize import OTHER_SHARE
 from services.pipeline.landmarks import LandmarkModel
 
 ROOT = Path(__file__).resolve().parents[3]
 
 
 def evaluate(model: LandmarkModel, split: DatasetSplit, per_sample: list | None = None) -> dict:
-    """Metrics of one split; ``per_sample`` (if given) receives ``(index, mean NE)``."""
+    """Metrics of one split; ``per_sample`` (if given) receives ``(index, mean NE)``.
+
+    Types: each target's category is asked for and the type the network chooses is scored
+    (``confusion[category][true][chosen]``). Refusal: photos without a target (a dress) must
+    find nothing under ``auto`` and show other clothing over ``OTHER_SHARE`` of the photo.
+    """
     errors = {g: [[] for _ in LANDMARK_NAMES[g]] for g in GarmentType}
     auto_right = 0
+    confusion = {c: {t: dict.fromkeys(CATEGORY_TYPES[c], 0) for t in CATEGORY_TYPES[c]} for c in Category}
+    refusals, unsupported = 0, 0
     inter = np.zeros(len(SEGMENTATION_CLASSES))
     union = np.zeros(len(SEGMENTATION_CLASSES))
     for i in range(len(split)):
@@ -36,14 +51,17 @@ def evaluate(model: LandmarkModel, split: DatasetSplit, per_sample: list | None 
         for c in range(len(SEGMENTATION_CLASSES)):
             inter[c] += np.sum((pred.segmentation == c) & (truth == c))
             union[c] += np.sum((pred.segmentation == c) | (truth == c))
-        # auto finds categories (their types are not told apart yet)
         auto_right += {g.category for g in pred.garments} == {GarmentType(g).category for g in sample["landmarks"]}
+        if not sample["landmarks"]:
+            unsupported += 1
+            refusals += not pred.garments and pred.other_share >= OTHER_SHARE
         mine = []
         for g, pts in sample["landmarks"].items():
             g = GarmentType(g)
-            guess = (
-                model.predict(sample["image"], garment=g).landmarks[g] if g not in pred.landmarks else pred.landmarks[g]
-            )
+            asked = model.predict(sample["image"], garment=g.category)
+            (chosen,) = asked.garments
+            confusion[g.category][g][chosen] += 1
+            guess = asked.landmarks[chosen]
             for k, ((x, y, v), (px, py, _, _)) in enumerate(zip(pts, guess, strict=True)):
                 if v == 2:
                     errors[g][k].append(np.hypot((px - x) / w, (py - y) / h))
@@ -69,7 +87,16 @@ def evaluate(model: LandmarkModel, split: DatasetSplit, per_sample: list | None 
         "miou": float(iou.mean()),
         **{f"iou_{c}": float(v) for c, v in zip(SEGMENTATION_CLASSES, iou, strict=True)},
         "auto_accuracy": auto_right / max(len(split), 1),
+        "unsupported_photos": unsupported,
+        "unsupported_refused": refusals / unsupported if unsupported else None,
     }
+    for c in Category:
+        table = confusion[c]
+        total = sum(sum(row.values()) for row in table.values())
+        report["all"][f"type_accuracy_{c.value}"] = sum(table[t][t] for t in table) / total if total else None
+        report["all"][f"type_confusion_{c.value}"] = {
+            t.value: {k.value: n for k, n in row.items()} for t, row in table.items()
+        }
     return report
 
 
@@ -86,9 +113,9 @@ def figure(model: LandmarkModel, split: DatasetSplit, per_sample: list, count: i
         sample = split[i]
         pred = model.predict(sample["image"], garment="auto")
         marks = {
-            g: model.predict(sample["image"], garment=GarmentType(g)).landmarks[GarmentType(g)]
-            for g in sample["landmarks"]
+            g: model.predict(sample["image"], garment=GarmentType(g).category).landmarks for g in sample["landmarks"]
         }
+        marks = {g: next(iter(m.values())) for g, m in marks.items()}
         truth = draw_overlay(sample["image"], sample["segmentation"], sample["landmarks"])
         guess = draw_overlay(sample["image"], pred.segmentation, marks)
         cv2.putText(guess, f"NE {ne:.3f}", (4, 14), cv2.FONT_HERSHEY_SIMPLEX, 0.45, (0, 0, 0), 2, cv2.LINE_AA)
@@ -156,19 +183,30 @@ def write_card(model_path: Path, report: dict, card: Path, log: Path) -> None:
             )
             per_landmark.append(f"- {g.value}: {cells}")
     auto = ", ".join(f"{split} {r['all']['auto_accuracy']:.3f}" for split, r in report.items())
+    refused = ", ".join(
+        f"{split} {r['all']['unsupported_refused']:.3f} of {r['all']['unsupported_photos']}"
+        for split, r in report.items()
+        if r["all"]["unsupported_refused"] is not None
+    )
+    types = "\n".join(_type_table(split, r["all"], c) for split, r in report.items() for c in Category)
     card.write_text(
         f"""# {model_path.name}: garment landmarks and parsing
 
 - Network: `services/factory/training/landmark_net.py` (JPPNet-style: shared encoder, parsing head, landmark
-  heatmaps, refinement fed with both), trained from scratch, {epochs} epochs (a one-cycle schedule,
-  then a warm restart: `--restart-epochs`).
+  heatmaps, refinement fed with both, a type head fed with all three), trained from scratch, {epochs}
+  epochs (a one-cycle schedule, then a warm restart: `--restart-epochs`).
 - Data: `make train-landmarks` generates 7000 on-model and 1500 product-shot synthetic photos
-  (192x256) with 10 texture families, 5 lighting presets and 5 body shapes; the `holdout` split uses
-  the 2 other families (camouflage, text), the warm-window light and the other 2 bodies.
-- Command: `make train-landmarks` (data, training, ONNX export, evaluation); `make eval-landmarks`.
+  (192x256) with 10 texture families, 5 lighting presets and 5 body shapes, every top type
+  (T-shirt, long sleeve, tank top) and bottom type (trousers, shorts), and outfits with skirts,
+  dresses and open jackets as class `other`; the `holdout` split uses the 2 other families
+  (camouflage, text), the warm-window light and the other 2 bodies.
+- Command: `make train-landmarks` (data, training, ONNX export, evaluation); `make eval-landmarks`;
+  on real photos `make eval-real` (`models/landmarks-real.md`).
 - Input: `image (1, 3, 256, 192)` float RGB in [0, 1], the photo letterboxed (white) to 3:4.
-- Outputs: `heatmaps (1, 22, 64, 48)` (T-shirt 14 then trousers 8, order of the design) and
-  `parse (1, 6, 64, 48)` logits of the design's classes. Decoding: `services/pipeline/landmarks.py`.
+- Outputs: `heatmaps (1, 22, 64, 48)` (top 14 then bottom 8, order of the design),
+  `parse (1, 6, 64, 48)` logits of the design's classes and `types (1, 5)` logits (tshirt,
+  long_sleeve, tank_top | trousers, shorts; a softmax within each category). Decoding:
+  `services/pipeline/landmarks.py`.
 - Size: {model_path.stat().st_size / 1e6:.2f} MB.
 
 | split | garment | NE | PCK@0.05 | garment IoU | mIoU |
@@ -177,7 +215,12 @@ def write_card(model_path: Path, report: dict, card: Path, log: Path) -> None:
         + "\n".join(rows)
         + f"""
 
-`auto` garment detection (the set of garments found equals the photo's): {auto}.
+`auto` garment detection (the set of categories found equals the photo's): {auto}.
+Photos whose only garments are unsupported (dresses) refused as `unsupported-garment`: {refused}.
+
+Type accuracy (the category asked for, the type chosen); rows are the truth:
+
+{types}
 
 NE per landmark ({first} split):
 
@@ -187,6 +230,15 @@ NE per landmark ({first} split):
         + _inference_note()
         + _training_note(log)
     )
+
+
+def _type_table(split: str, overall: dict, category: Category) -> str:
+    confusion = overall[f"type_confusion_{category.value}"]
+    names = list(confusion)
+    head = f"| {split}: {category.value} ({overall[f'type_accuracy_{category.value}'] or 0:.3f}) | " + " | ".join(names)
+    lines = [head + " |", "| --- " * (len(names) + 1) + "|"]
+    lines += [f"| {t} | " + " | ".join(str(confusion[t][k]) for k in names) + " |" for t in names]
+    return "\n".join(lines) + "\n"
 
 
 def _inference_note() -> str:

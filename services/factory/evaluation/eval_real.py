@@ -8,14 +8,16 @@ Three sets, each run through ``Digitizer`` as the product runs it:
 - ``product``: the VITON flat product photos with their garment masks: IoU / precision / recall
   of the garment (top or bottom pixels) against the mask.
 - ``landmarks``: FashionAI photos with hand-placed landmarks (``--landmarks``), by category:
-  NE / PCK@0.05 with the garment forced (``blouse`` -> tshirt, all sleeve lengths; ``trousers``),
-  and for every category what ``auto`` finds (skirts, dresses and coats should find nothing).
+  NE / PCK@0.05 with the category asked for (``blouse`` -> top, all sleeve lengths; ``trousers``
+  -> bottom, shorts too), the type the network chooses against a reference type read from the
+  hand-placed points (``reference_type``), and for every category what ``auto`` finds (dresses
+  and coats should be refused as unsupported, skirts should find no bottom).
 
 Every photo is also digitized end to end (``auto``, as a client would, except for the FashionAI
-blouses and trousers, whose garment is forced as for their NE) and the failures are counted and
-listed. Prints tables, writes ``reports/eval-real.json`` keyed set -> garment or category ->
-metric, and contact sheets of the worst photos (ours left of each pair, the reference right) to
-``build/eval-real/<set>.jpg``.
+blouses and trousers, whose category is asked for as for their NE) and the failures are counted
+and listed; refusals (``no-garment``, ``unsupported-garment``) are counted apart. Prints tables,
+writes ``reports/eval-real.json`` keyed set -> garment or category -> metric, and contact sheets
+of the worst photos (ours left of each pair, the reference right) to ``build/eval-real/<set>.jpg``.
 The photos are research-licensed: nothing made from them may be committed.
 
 Usage: ``python -m services.factory.evaluation.eval_real --data data/real-dev --landmarks data/real-landmarks
@@ -87,10 +89,15 @@ FASHIONAI_NAMES: dict[Category, dict[str, str]] = {
         "hem_right_outer": "bottom_left_out",
     },
 }
-# The type each FashionAI category is forced to (its landmarks are its category's: the type only
-# picks the template; "blouse" holds every top, "trousers" shorts and culottes too).
-CATEGORY_GARMENT = {"blouse": GarmentType.tshirt, "trousers": GarmentType.trousers}
+# The category each FashionAI category is asked as ("blouse" holds every top, "trousers" shorts
+# and culottes too: the network chooses the type).
+CATEGORY_ASKED = {"blouse": Category.top, "trousers": Category.bottom}
 CATEGORIES = ("blouse", "trousers", "skirt", "dress", "outwear")
+# Reference types from the hand-placed points: sleeve (shoulder to outer cuff) over torso
+# (shoulders to hem) for tops, leg (waist to outer hem) over rise (waist to crotch) for bottoms;
+# between the bounds (three-quarter sleeves, culottes) no reference.
+SLEEVE_RATIO = {GarmentType.tshirt: (0.0, 0.55), GarmentType.long_sleeve: (0.75, np.inf)}
+LEG_RATIO = {GarmentType.shorts: (0.0, 2.6), GarmentType.trousers: (3.0, np.inf)}
 
 
 @dataclass(frozen=True)
@@ -120,6 +127,55 @@ def read_annotations(root: Path) -> list[LandmarkPhoto]:
                 marks[c] = np.array(cells, float)
             photos.append(LandmarkPhoto(root / row["image_id"], row["image_category"], marks))
     return photos
+
+
+def reference_type(category: Category, points: np.ndarray) -> GarmentType | None:
+    """The type that hand-placed points ``(l, 3)`` (our order, visibility 0 absent) describe, or
+    None where they do not tell (a point missing, a length between the types)."""
+    names = CATEGORY_LANDMARKS[category]
+    at = {n: points[i] for i, n in enumerate(names)}
+    here = {n for n, p in at.items() if p[2] > 0}
+
+    def dist(a: np.ndarray, b: np.ndarray) -> float:
+        return float(np.hypot(*(a[:2] - b[:2])))
+
+    if category is Category.top:
+        cuffs = {n for n in names if n.startswith("cuff")}
+        if not cuffs & here and {"shoulder_left", "shoulder_right", "armpit_left", "armpit_right"} <= here:
+            return GarmentType.tank_top
+        if not {"shoulder_left", "shoulder_right", "hem_left", "hem_right"} <= here:
+            return None
+        torso = dist((at["shoulder_left"] + at["shoulder_right"]) / 2, (at["hem_left"] + at["hem_right"]) / 2)
+        sleeves = [
+            dist(at[f"shoulder_{s}"], at[f"cuff_{s}_outer"]) for s in ("left", "right") if f"cuff_{s}_outer" in here
+        ]
+        ratio, bounds = (max(sleeves) / torso if sleeves and torso > 0 else None), SLEEVE_RATIO
+    else:
+        if not {"waist_left", "waist_right", "crotch"} <= here:
+            return None
+        waist = (at["waist_left"] + at["waist_right"]) / 2
+        rise = dist(waist, at["crotch"])
+        legs = [dist(waist, at[f"hem_{s}_outer"]) for s in ("left", "right") if f"hem_{s}_outer" in here]
+        ratio, bounds = (max(legs) / rise if legs and rise > 0 else None), LEG_RATIO
+    if ratio is None:
+        return None
+    return next((g for g, (lo, hi) in bounds.items() if lo <= ratio < hi), None)
+
+
+def type_scores(pairs: list[tuple[GarmentType | None, GarmentType]]) -> dict:
+    """Type accuracy over ``(reference, chosen)`` pairs with a reference, the confusion
+    ``{reference: {chosen: n}}`` and the share of each chosen type over all photos."""
+    known = [(r, c) for r, c in pairs if r is not None]
+    confusion: dict[str, Counter] = {}
+    for r, c in known:
+        confusion.setdefault(r.value, Counter())[c.value] += 1
+    chosen = Counter(c.value for _, c in pairs)
+    return {
+        "type_accuracy": sum(r == c for r, c in known) / len(known) if known else None,
+        "type_reference_photos": len(known),
+        "type_confusion": {r: dict(row) for r, row in sorted(confusion.items())},
+        "types_chosen": {t: n / max(len(pairs), 1) for t, n in sorted(chosen.items())},
+    }
 
 
 def landmark_errors(predicted: np.ndarray, truth: np.ndarray, width: int, height: int) -> np.ndarray:
@@ -176,11 +232,13 @@ def auto_shares(found: list[list[GarmentType]]) -> dict:
 @dataclass
 class Outcomes:
     """End-to-end digitizations of a set: successes, refusals (``auto`` found nothing, which
-    ``Digitizer`` answers with a ``DigitizeError``) and failures (any other error)."""
+    ``Digitizer`` answers with a ``DigitizeError`` coded ``no-garment`` or ``unsupported-garment``;
+    ``unsupported`` counts the latter) and failures (any other error)."""
 
     garment: str
     digitized: int = 0
     refused: int = 0
+    unsupported: int = 0
     failed: list[dict] = field(default_factory=list)
 
     def run(
@@ -192,6 +250,7 @@ class Outcomes:
         except DigitizeError as exc:
             if self.garment == "auto" and not auto.garments:
                 self.refused += 1
+                self.unsupported += exc.code == "unsupported-garment"
             else:
                 self.failed.append({"photo": name, "error": f"DigitizeError: {exc}"})
         except Exception as exc:  # a bug, not the photo's fault: counted with its type, not fatal here
@@ -202,6 +261,7 @@ class Outcomes:
             "digitize_garment": self.garment,
             "digitized": self.digitized,
             "refused": self.refused,
+            "unsupported": self.unsupported,
             "failures": len(self.failed),
             "failed": self.failed,
         }
@@ -317,17 +377,18 @@ def evaluate_landmarks(
         mine = [p for p in photos if p.category == category]
         if not mine:
             continue
-        garment = CATEGORY_GARMENT.get(category)
-        errors, found = [], []
-        outcomes = Outcomes(garment.value if garment else "auto")
+        asked = CATEGORY_ASKED.get(category)
+        errors, found, types = [], [], []
+        outcomes = Outcomes(asked.value if asked else "auto")
         for p in mine:
             image = read_rgb(p.path)
             h, w = image.shape[:2]
             auto = digitizer.landmarks.predict(image, "auto")
             found.append(auto.garments)
-            if garment is not None:
-                guess = digitizer.landmarks.predict(image, garment).landmarks[garment]
-                truth = p.landmarks[garment.category]
+            if asked is not None:
+                (garment, guess), *_ = digitizer.landmarks.predict(image, asked).landmarks.items()
+                truth = p.landmarks[asked]
+                types.append((reference_type(asked, truth), garment))
                 errors.append(landmark_errors(guess, truth, w, h))
                 if not np.isnan(errors[-1]).all():
                     ne = float(np.nanmean(errors[-1]))
@@ -340,9 +401,9 @@ def evaluate_landmarks(
                     )
             outcomes.run(digitizer, p.path.name, image, auto, options)
         entry = {"photos": len(mine), **auto_shares(found)}
-        if garment is not None:
-            names = CATEGORY_LANDMARKS[garment.category]
-            entry = {"garment": garment.value, **summarize_errors(np.array(errors), names), **entry}
+        if asked is not None:
+            names = CATEGORY_LANDMARKS[asked]
+            entry = {"garment": asked.value, **summarize_errors(np.array(errors), names), **type_scores(types), **entry}
         report[category] = entry | outcomes.report()
     return report, worst
 
@@ -358,16 +419,21 @@ def print_tables(report: dict) -> None:
     for category, m in report.get("landmarks", {}).items():
         if "ne" in m:
             print(f"{category:<10}{m['garment']:<10}{m['ne']:>8.4f}{m['pck05']:>9.3f}{m['count']:>8}")
+            accuracy = "-" if m["type_accuracy"] is None else f"{m['type_accuracy']:.3f}"
+            print(
+                f"  type accuracy {accuracy} on {m['type_reference_photos']} photos with a reference type; "
+                f"confusion {m['type_confusion']}; chosen {m['types_chosen']}"
+            )
             cells = ", ".join(f"{n} {v:.3f}" for n, v in m["ne_per_landmark"].items() if v is not None)
             print(f"  per landmark: {cells}")
     head = f"{'set':<20}{'photos':>7}{'top':>8}{'bottom':>8}{'nothing':>8}{'garment':>10}{'done':>6}{'refused':>8}"
-    print(f"\nauto finds (share of photos); end-to-end digitization (photos)\n{head}{'failed':>7}")
+    print(f"\nauto finds (share of photos); end-to-end digitization (photos)\n{head}{'unsupp':>7}{'failed':>7}")
     rows = [(s, report[s]["all"]) for s in ("model", "product") if s in report]
     rows += [(f"landmarks/{c}", m) for c, m in report.get("landmarks", {}).items()]
     for name, m in rows:
         print(
             f"{name:<20}{m['photos']:>7}{m['auto_top']:>8.3f}{m['auto_bottom']:>8.3f}{m['auto_nothing']:>8.3f}"
-            f"{m['digitize_garment']:>10}{m['digitized']:>6}{m['refused']:>8}{m['failures']:>7}"
+            f"{m['digitize_garment']:>10}{m['digitized']:>6}{m['refused']:>8}{m['unsupported']:>7}{m['failures']:>7}"
         )
         kinds = Counter(re.sub(r"\d+(\.\d+)?", "N", f["error"]) for f in m["failed"])
         for kind, n in kinds.most_common():

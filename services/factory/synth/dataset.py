@@ -37,7 +37,7 @@ from api_schemas.garments import (
     GarmentType,
 )
 
-GENERATOR_VERSION = 1
+GENERATOR_VERSION = 2  # 2: outfits (skirts, dresses, jackets as other), every worn supported garment a target
 SPLITS = {"train": 0, "val": 1, "test": 2, "holdout": 3}
 
 
@@ -56,7 +56,7 @@ class SampleRecord(BaseModel):
     index: int = Field(ge=0)
     mode: str
     garments: dict[GarmentType, GarmentRecord]
-    other: dict[GarmentType, TextureRecord] = {}
+    other: dict[str, TextureRecord] = {}  # garments worn as class other: a type, skirt, dress or jacket
     camera: dict
     pose: str
     body: dict[str, float]
@@ -65,6 +65,8 @@ class SampleRecord(BaseModel):
     lighting: str
     background: str
     pushed_out: dict[str, float] = {}
+    outfit: str = "separates"
+    framing: str = "garments"
 
 
 def sample_paths(split_dir: Path, index: int) -> dict[str, Path]:
@@ -83,7 +85,7 @@ def _config(args):
     from services.factory.synth.generator import Config
 
     kwargs = dict(width=args.width, height=args.height, garment=args.garment, mode=args.mode)
-    for name in ("texture_families", "lighting", "bodies", "tops", "bottoms"):
+    for name in ("texture_families", "lighting", "bodies", "tops", "bottoms", "outfits"):
         value = getattr(args, name)
         if value:
             kwargs[name] = tuple(value.split(","))
@@ -251,6 +253,9 @@ def _parser() -> argparse.ArgumentParser:
     parser.add_argument("--garment", default="both", choices=["both", *Category, *GarmentType], help="the targets")
     parser.add_argument("--tops", default="", help="top types worn, comma separated (default tshirt)")
     parser.add_argument("--bottoms", default="", help="bottom types worn, comma separated (default trousers)")
+    parser.add_argument(
+        "--outfits", default="", help="outfit styles of on-model photos, comma separated (default separates)"
+    )
     parser.add_argument("--mode", default="model", choices=["model", "product"])
     parser.add_argument("--width", type=int, default=384)
     parser.add_argument("--height", type=int, default=512)

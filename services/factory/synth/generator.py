@@ -2,11 +2,15 @@
 
 Every sample is drawn from its own generator seeded by ``(seed, index)``, so samples are
 reproducible one by one (shards and resumed runs give the same files). A sample is an
-on-model photo (the avatar wearing the T-shirt and the trousers, posed by LBS, with hair and
-shoes) or a product shot (the garment alone on a ghost mannequin, or laid flat).
+on-model photo (the avatar wearing an outfit, posed by LBS, with hair and shoes) or a
+product shot (the garment alone on a ghost mannequin, or laid flat).
 
-Labels: the target garments carry their class, landmarks and atlas coordinates; the other
-garment of the outfit is rendered as class ``other``.
+Outfits (``Config.outfits``): ``separates`` (a top and a bottom), ``skirt`` (a top over a
+skirt, bare legs), ``dress`` (no supported garment at all), ``jacket`` (separates under an
+open jacket). Labels: with ``garment="both"`` every supported garment worn is a target and
+carries its class, landmarks and atlas coordinates; skirts, dresses and jackets
+(``others``) are class ``other``. With a category or type as ``garment`` only that one is a
+target and the rest of the outfit is ``other``.
 """
 
 from dataclasses import dataclass, field
@@ -17,8 +21,9 @@ from scipy.spatial import cKDTree
 
 from api_schemas.garments import GARMENT_CLASS, Category, GarmentType, SegmentationClass
 from services.factory.avatar import poses, props
+from services.factory.avatar.measure import dominant_bones
 from services.factory.geometry import vertex_normals
-from services.factory.synth import textures
+from services.factory.synth import others, textures
 from services.factory.synth.render import Camera, Frame, Lighting, Mesh, Renderer, project
 from services.pipeline.atlas import bleed_index
 from services.pipeline.avatar import Avatar, load_avatar
@@ -48,6 +53,13 @@ LIGHTING_PRESETS = {
 }
 WARMTH = {"warm_window": (1.0, 0.88, 0.72), "dramatic": (1.0, 0.95, 0.9)}
 BACKGROUNDS = ("sweep_white", "sweep_grey", "sweep_color", "gradient", "textured")
+OUTFITS = {"separates": 0.55, "skirt": 0.15, "dress": 0.12, "jacket": 0.18}  # drawn among Config.outfits
+# How on-model photos are framed: the targets (tops to mid-thigh), the whole body, or head
+# to mid-thigh; any of them with the head cut off at the chin, as many shops crop.
+FRAMINGS = {"garments": 0.5, "full_body": 0.25, "upper_body": 0.25}
+HEADLESS = 0.25
+# Bones that hold a skirt: its vertices take the skinning of the nearest vertex on these.
+SKIRT_BONES = ("root", "pelvis", "spine05", "spine04", "upperleg", "lowerleg")
 
 
 @dataclass(frozen=True)
@@ -58,6 +70,7 @@ class Config:
     garment: str = "both"  # both, a category or a type: which garments are targets
     tops: tuple[str, ...] = ("tshirt",)  # the top types worn, drawn uniformly
     bottoms: tuple[str, ...] = ("trousers",)
+    outfits: tuple[str, ...] = ("separates",)  # keys of OUTFITS; on-model photos only
     mode: str = "model"  # model | product
     texture_families: tuple[str, ...] = textures.FAMILIES
     lighting: tuple[str, ...] = tuple(LIGHTING_PRESETS)
@@ -92,11 +105,15 @@ class Generator:
         self.config = config
         self.avatar: Avatar = load_avatar()
         worn = {*config.tops, *config.bottoms} | ({config.garment} & set(GarmentType))
+        if "jacket" in config.outfits:
+            worn.add(GarmentType.long_sleeve)  # an open jacket is a long sleeve, opened
         self.templates = {g: load_template(g) for g in GarmentType if g in worn}  # only what is worn
         self.texels = {g: t.texel_pattern(config.atlas_size) for g, t in self.templates.items()}
         self.bleed = {g: bleed_index(panel) for g, (_, _, panel) in self.texels.items()}
         self.props = props.PropKit(self.avatar)
         self.renderer = Renderer(config.width, config.height)
+        dom = dominant_bones(self.avatar.bone_names, self.avatar.joints, self.avatar.weights)
+        self.skirt_holders = np.flatnonzero([d.startswith(SKIRT_BONES) for d in dom])
 
     # --- scene ------------------------------------------------------------------------------
 
@@ -183,7 +200,9 @@ class Generator:
             spec = textures.sample_spec(rng, ("noise", "camouflage", "stripes", "checks", "floral"))
             xx, y2 = np.meshgrid(np.linspace(0, 1.2, size), np.linspace(0, 1.6, size))
             img = textures.render_texture(spec, xx, y2, np.zeros((size, size), int), -1, (0, 0)).astype(float)
-            img = cv2.GaussianBlur(img, (0, 0), rng.uniform(1, 6)) * rng.uniform(0.5, 0.9) + 40
+            if rng.random() < 0.6:  # out of focus; else sharp, as prints and posters behind models are
+                img = cv2.GaussianBlur(img, (0, 0), rng.uniform(1, 6))
+            img = img * rng.uniform(0.5, 0.9) + 40
         return kind, np.clip(img, 0, 255).astype(np.uint8)
 
     # --- sample -------------------------------------------------------------------------------
@@ -199,13 +218,40 @@ class Generator:
             types = {Category.top: c.tops, Category.bottom: c.bottoms}
         return {k: GarmentType(v[0] if len(v) == 1 else rng.choice(list(v))) for k, v in types.items()}
 
-    def targets(self, rng, outfit: dict[Category, GarmentType]) -> list[GarmentType]:
+    def style(self, rng) -> str:
+        """The outfit's style, one of ``Config.outfits`` (a single one draws nothing)."""
+        names = [o for o in OUTFITS if o in self.config.outfits]
+        if self.config.mode == "product" or self.config.garment != "both" or len(names) == 1:
+            return "separates"
+        p = np.array([OUTFITS[o] for o in names])
+        return names[int(rng.choice(len(names), p=p / p.sum()))]
+
+    def targets(self, outfit: dict[Category, GarmentType]) -> list[GarmentType]:
         g = self.config.garment
         if g == "both":
-            return [[outfit[Category.top]], [outfit[Category.bottom]], list(outfit.values())][
-                int(rng.choice(3, p=[0.35, 0.35, 0.3]))
-            ]
+            return list(outfit.values())
         return [outfit[Category(g) if g in set(Category) else GarmentType(g).category]]
+
+    def _others(self, style, outfit, body_rest, bone_rest, drapes, rng) -> list[tuple[str, others.Piece]]:
+        """The unsupported garments of an outfit style, in rest pose on the sample's body."""
+        waist = bone_rest[self.avatar.bone_index["spine04"], 1, 3] - rng.uniform(0.0, 0.04)
+        holders = body_rest[self.skirt_holders]
+        av = self.avatar
+        out = []
+        if style == "jacket":
+            t = self.templates[GarmentType.long_sleeve]
+            v = others.inflate(drapes[GarmentType.long_sleeve], t.faces, rng.uniform(0.012, 0.022))
+            faces = others.open_front(v, t.faces, rng.uniform(0.04, 0.1))
+            out.append(("jacket", others.Piece(v, faces, t.uv, t.joints, t.weights)))
+        if style == "dress":
+            t = self.templates[outfit[Category.top]]
+            out.append(("dress", others.Piece(drapes[outfit[Category.top]], t.faces, t.uv, t.joints, t.weights)))
+        if style in ("skirt", "dress"):
+            lo, hi = others.SKIRT_LENGTHS[str(rng.choice(list(others.SKIRT_LENGTHS)))]
+            v, faces, uv = others.skirt(holders, waist, rng.uniform(lo, hi), rng.uniform(0.0, 0.35), rng)
+            j, w = others.bind(v, holders, av.joints[self.skirt_holders], av.weights[self.skirt_holders])
+            out.append(("skirt", others.Piece(v, faces, uv, j, w)))
+        return out
 
     def sample(self, seed: int, index: int) -> Sample:
         """Sample ``index`` of the stream ``seed``; ``seed % 4`` is the split code, which the
@@ -214,7 +260,14 @@ class Generator:
         c = self.config
         product = c.mode == "product"
         outfit = self.outfit(rng)
-        targets = self.targets(rng, outfit)
+        style = self.style(rng)
+        worn = {
+            "separates": outfit,
+            "jacket": outfit,
+            "skirt": {Category.top: outfit[Category.top]},
+            "dress": {},
+        }[style]
+        targets = self.targets(worn)
         if product:  # one garment per product shot
             targets = [targets[int(rng.integers(len(targets)))]]
         mix = self._body_mix(rng)
@@ -229,7 +282,7 @@ class Generator:
         body_normals = vertex_normals(body_posed, av.faces)
         tree = cKDTree(body_posed)
         flat = product and rng.random() < 0.4
-        wear = list(targets) if product else list(outfit.values())
+        wear = list(targets) if product else list(worn.values())
         for g in wear:
             t = self.templates[g]
             rest = drapes[g]
@@ -264,11 +317,26 @@ class Generator:
                     gloss=0.03,
                 )
             )
+        other_specs = {}
+        pieces = [] if product else self._others(style, outfit, body_rest, bone_rest, drapes, rng)
+        fabric = textures.sample_spec(rng, c.texture_families, residue=seed % 4)  # a dress is one fabric
+        for name, piece in pieces:
+            v = self._pose(bone_rest, pose, piece.vertices, piece.joints, piece.weights)
+            v, sunk[name] = _push_out(v, body_posed, body_normals, tree, 0.006)
+            spec = fabric if style == "dress" else textures.sample_spec(rng, c.texture_families, residue=seed % 4)
+            other_specs[name] = spec
+            if name in ("jacket", "dress"):  # a template's uv: its own atlas
+                kind = GarmentType.long_sleeve if name == "jacket" else outfit[Category.top]
+                texture = self._texture(kind, spec)
+            else:
+                texture = _tiled_texture(spec)
+            meshes.append(Mesh(v, piece.faces, SegmentationClass.other, uv=piece.uv, texture=texture, gloss=0.03))
+            posed_garments[name] = v
         skin = SKIN_TONES[rng.integers(len(SKIN_TONES))] * rng.uniform(0.9, 1.1)
         hair_style = str(rng.choice(props.HAIR_STYLES))
         hair_color = np.asarray(props.HAIR_COLORS[rng.integers(len(props.HAIR_COLORS))])
         if not product:
-            meshes.append(Mesh(body_posed, av.faces, SegmentationClass.skin, albedo=tuple(skin), gloss=0.08))
+            meshes.append(Mesh(body_posed, av.faces, SegmentationClass.skin, albedo=tuple(skin), gloss=0.12, wrap=0.35))
             hair = self.props.hair(body_rest, hair_style, rng)
             hv = self._pose(bone_rest, pose, hair.vertices, hair.joints, hair.weights)
             meshes.append(Mesh(hv, hair.faces, SegmentationClass.hair, albedo=tuple(hair_color), gloss=0.3))
@@ -276,11 +344,28 @@ class Generator:
             sv = self._pose(bone_rest, pose, shoes.vertices, shoes.joints, shoes.weights)
             shoe_color = (textures.garment_color(rng) / 255.0) ** 2.2
             meshes.append(Mesh(sv, shoes.faces, SegmentationClass.other, albedo=tuple(shoe_color)))
-        frame_pts = np.concatenate([posed_garments[g] for g in targets])
+        framing = "garments"
+        if product:
+            frame_pts = np.concatenate([posed_garments[g] for g in targets])
+        else:
+            names = list(FRAMINGS) if targets else ["full_body", "upper_body"]
+            p = np.array([FRAMINGS[f] for f in names])
+            framing = names[int(rng.choice(len(names), p=p / p.sum()))]
+            frame_pts = np.concatenate([posed_garments[g] for g in targets]) if framing == "garments" else body_posed
         lo, hi = frame_pts.min(axis=0), frame_pts.max(axis=0)
-        if not product and all(g.category is Category.top for g in targets):  # tops: to mid-thigh
-            lo[1] -= rng.uniform(0.05, 0.25)
+        if framing == "garments" and not product and all(g.category is Category.top for g in targets):
+            lo[1] -= rng.uniform(0.05, 0.25)  # tops: to mid-thigh
             hi[1] += rng.uniform(0.02, 0.15)
+        elif framing == "upper_body":
+            crotch = bone_rest[av.bone_index["upperleg01.L"], 1, 3]
+            lo[1] = crotch - rng.uniform(0.05, 0.3)
+        if not product and rng.random() < HEADLESS:  # cut at the chin
+            chin = self._pose(bone_rest, pose, bone_rest[av.bone_index["head"], :3, 3][None], *_rigid("head", av))
+            # The camera adds a margin of about a tenth of the box above it: the frame's top
+            # edge lands between the nose and the collarbones.
+            top = float(chin[0, 1]) - rng.uniform(0.0, 0.06)
+            hi[1] = min(hi[1], top - 0.1 * (top - lo[1]))
+            framing += "_headless"
         camera = self._camera(rng, lo, hi, product)
         light_name, lighting = self._lighting(rng)
         bg_name, background = self._background(rng, product)
@@ -295,7 +380,10 @@ class Generator:
             "index": index,
             "mode": "product_flat" if flat else c.mode,
             "garments": {g.value: {"landmarks": landmarks[g.value], "texture": specs[g].to_json()} for g in targets},
-            "other": {g.value: specs[g].to_json() for g in wear if g not in targets},
+            "other": {g.value: specs[g].to_json() for g in wear if g not in targets}
+            | {name: spec.to_json() for name, spec in other_specs.items()},
+            "outfit": style,
+            "framing": framing,
             "camera": {
                 "eye": camera.eye.round(4).tolist(),
                 "target": camera.target.round(4).tolist(),
@@ -328,11 +416,14 @@ class Generator:
                 continue
             if not (0 <= x < c.width and 0 <= y < c.height) or not 0 < d < 1:
                 continue
-            # Occluded when every pixel of its 3x3 neighbourhood shows a surface more than 1 cm
-            # in front of it; landmarks sit on garment outlines, so one clear pixel suffices.
+            # Visible when its 3x3 neighbourhood shows its own garment and a surface no more
+            # than 1 cm in front of it: landmarks sit on garment outlines, so one clear pixel
+            # suffices, but the backdrop beside a hand that covers a hem is not the garment.
             window = frame.depth_at(int(x), int(y))
             front = _linear_depth(window.max()) >= _linear_depth(d) - 0.01
-            out[i, 2] = 2 if front else 1
+            ix, iy = int(x), int(y)
+            own = frame.classes[max(iy - 1, 0) : iy + 2, max(ix - 1, 0) : ix + 2] == GARMENT_CLASS[garment]
+            out[i, 2] = 2 if front and own.any() else 1
         return np.round(out, 3)
 
 
@@ -361,11 +452,34 @@ def render_atlas(spec, x, y, panel, chest, bleed: np.ndarray) -> np.ndarray:
     return atlas.reshape(-1, 3)[bleed]
 
 
+def _rigid(bone: str, avatar: Avatar) -> tuple[np.ndarray, np.ndarray]:
+    """Skinning ``(joints (1, 4), weights (1, 4))`` of a point moved by ``bone`` alone."""
+    return np.array([[avatar.bone_index[bone], 0, 0, 0]]), np.array([[1.0, 0.0, 0.0, 0.0]])
+
+
+def _tiled_texture(spec: textures.TextureSpec, size: int = 256) -> np.ndarray:
+    """A fabric texture ``(size, size, 3) uint8`` over a 1.2 x 0.9 m pattern, for a tube uv."""
+    xx, yy = np.meshgrid(np.linspace(0, 1.2, size), np.linspace(0, 0.9, size))
+    tex = textures.render_texture(spec, xx, yy, np.zeros((size, size), int), -1, (0, 0))
+    return np.clip(tex * textures.fabric_detail(tex.shape[:2], spec.seed)[..., None], 0, 255).astype(np.uint8)
+
+
 def _camera_effects(image: np.ndarray, rng) -> np.ndarray:
-    """Sensor noise and a little blur, as in real photos."""
+    """What cameras and shops do to photos: a colour cast, blur or sharpening, sensor noise,
+    and JPEG with chroma subsampling."""
+    img = image.astype(np.float32)
+    if rng.random() < 0.5:
+        img *= rng.uniform(0.93, 1.07, 3)
     if rng.random() < 0.3:
-        image = cv2.GaussianBlur(image, (0, 0), rng.uniform(0.3, 0.8))
-    noise = np.empty(image.shape, np.int16)
+        img = cv2.GaussianBlur(img, (0, 0), rng.uniform(0.3, 0.8))
+    elif rng.random() < 0.3:  # unsharp masking
+        img += rng.uniform(0.3, 1.0) * (img - cv2.GaussianBlur(img, (0, 0), rng.uniform(0.8, 1.6)))
+    noise = np.empty(image.shape, np.float32)
     cv2.setRNGSeed(int(rng.integers(2**31 - 1)))
     cv2.randn(noise, 0, rng.uniform(0.5, 2.5))
-    return cv2.add(image.astype(np.int16), noise).clip(0, 255).astype(np.uint8)
+    out = np.clip(img + noise, 0, 255).astype(np.uint8)
+    if rng.random() < 0.5:  # OpenCV's encoder subsamples chroma 4:2:0 by default
+        bgr = cv2.cvtColor(out, cv2.COLOR_RGB2BGR)
+        _, buf = cv2.imencode(".jpg", bgr, [cv2.IMWRITE_JPEG_QUALITY, int(rng.integers(60, 96))])
+        out = cv2.cvtColor(cv2.imdecode(buf, cv2.IMREAD_COLOR), cv2.COLOR_BGR2RGB)
+    return out

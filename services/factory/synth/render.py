@@ -30,7 +30,7 @@ _FRAGMENT = """
 uniform sampler2D tex; uniform sampler2DShadow shadow;
 uniform bool textured; uniform vec3 albedo; uniform int class_id; uniform int garment_id;
 uniform vec3 key_dir; uniform vec3 key_color; uniform vec3 fill_dir; uniform vec3 fill_color;
-uniform vec3 ambient; uniform vec3 eye; uniform float shadow_texel; uniform float gloss;
+uniform vec3 ambient; uniform vec3 eye; uniform float shadow_texel; uniform float gloss; uniform float wrap;
 in vec3 v_normal; in vec2 v_uv; in vec4 v_light; in vec3 v_pos;
 layout(location = 0) out vec4 frag;
 layout(location = 1) out uvec4 frag_label;  // u, v (x 65535), garment id, class id
@@ -45,8 +45,9 @@ void main() {
         for (int j = -2; j <= 2; ++j)
             lit += texture(shadow, vec3(p.xy + vec2(i, j) * shadow_texel, p.z - 0.002));
     lit /= 25.0;
-    float key = max(dot(n, key_dir), 0.0) * lit;
-    float fill = max(dot(n, fill_dir), 0.0);
+    // Wrap lighting lets light reach past the terminator, as light scattered under skin does.
+    float key = max((dot(n, key_dir) + wrap) / (1.0 + wrap), 0.0) * lit;
+    float fill = max((dot(n, fill_dir) + wrap) / (1.0 + wrap), 0.0);
     float spec = pow(max(dot(reflect(-key_dir, n), view), 0.0), 24.0) * gloss * lit;
     vec3 color = base * (ambient + key * key_color + fill * fill_color) + spec * key_color;
     frag = vec4(pow(clamp(color, 0.0, 1.0), vec3(1.0 / 2.2)), 1.0);
@@ -86,6 +87,7 @@ class Mesh:
     texture: np.ndarray | None = None  # (h, w, 3) uint8, sRGB
     garment_id: int = 0  # 1-based id written to the UV target for garment pixels
     gloss: float = 0.05
+    wrap: float = 0.0  # wrap lighting, 0 (cloth) to about 0.5 (skin)
 
 
 @dataclass
@@ -244,6 +246,7 @@ class Renderer:
                 prog["class_id"].value = m.class_id
                 prog["garment_id"].value = m.garment_id
                 prog["gloss"].value = m.gloss
+                prog["wrap"].value = m.wrap
                 if m.texture is not None:
                     tex = self._texture(slot, m.texture)
                     slot += 1

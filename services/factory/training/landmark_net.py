@@ -7,20 +7,26 @@ features, the first heatmaps and the parse, so the parse guides the landmarks. W
 network: catalog photos often show both garments, the parse is needed for both anyway,
 and ``auto`` garment detection falls out of it; two networks would double the time.
 
+A type head sees the decoder features, the parse and the refined heatmaps (where the cuffs
+and hems are against the shoulders and waist is what tells a long sleeve from a T-shirt) and
+gives each category's type logits.
+
 Input ``(b, 3, 256, 192)`` RGB in [0, 1] normalised inside the network; outputs
-``heatmaps (b, 22, 64, 48)`` (refined) and ``parse (b, 6, 64, 48)`` logits.
+``heatmaps (b, 22, 64, 48)`` (refined), ``parse (b, 6, 64, 48)`` logits and ``types (b, 5)``
+logits (the top's types, then the bottom's: ``CATEGORY_TYPES``; a softmax within each).
 """
 
 import torch
 from torch import nn
 from torch.nn import functional as F
 
-from api_schemas.garments import SegmentationClass
+from api_schemas.garments import CATEGORY_TYPES, SegmentationClass
 
 INPUT_HW = (256, 192)
 STRIDE = 4
 LANDMARKS = 22  # tshirt 14, then trousers 8
 CLASSES = len(SegmentationClass)  # the parsing head's channels
+TYPES = sum(len(t) for t in CATEGORY_TYPES.values())  # type logits, category by category
 MEAN = (0.5, 0.5, 0.5)
 STD = (0.25, 0.25, 0.25)
 
@@ -82,6 +88,12 @@ class LandmarkNet(nn.Module):
             conv_bn(feat, feat, 3),
             nn.Conv2d(feat, LANDMARKS, 1),
         )
+        self.type_features = nn.Sequential(
+            conv_bn(feat + LANDMARKS + CLASSES, feat, 3, 2),  # /8
+            conv_bn(feat, 2 * feat, 3, 2),  # /16
+            conv_bn(2 * feat, 2 * feat, 3, 2),  # /32
+        )
+        self.type_logits = nn.Linear(4 * feat, TYPES)
 
     def forward(self, image: torch.Tensor, intermediate: bool = False):
         x = (image - self.mean) / self.std
@@ -94,7 +106,10 @@ class LandmarkNet(nn.Module):
         feat = self.fuse4(torch.cat([u, f4], 1))
         parse = self.parse(feat)
         heat1 = self.heat1(feat)
-        heat2 = heat1 + self.refine(torch.cat([feat, heat1, torch.softmax(parse, 1)], 1))
+        probs = torch.softmax(parse, 1)
+        heat2 = heat1 + self.refine(torch.cat([feat, heat1, probs], 1))
+        t = self.type_features(torch.cat([feat, heat2, probs], 1))
+        types = self.type_logits(torch.cat([t.mean((2, 3)), t.amax((2, 3))], 1))
         if intermediate:
-            return heat1, heat2, parse
-        return heat2, parse
+            return heat1, heat2, parse, types
+        return heat2, parse, types

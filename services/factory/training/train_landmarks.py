@@ -14,7 +14,7 @@ import numpy as np
 import torch
 from torch.nn import functional as F
 
-from api_schemas.garments import GarmentType, flip_permutation
+from api_schemas.garments import CATEGORY_TYPES, Category, GarmentType, flip_permutation
 from services.factory.synth.dataset import DatasetSplit
 from services.factory.training.checkpoints import load_checkpoint, log_entry, save_checkpoint
 from services.factory.training.landmark_net import INPUT_HW, LANDMARKS, STRIDE, LandmarkNet
@@ -22,6 +22,8 @@ from services.pipeline.landmarks import CHANNELS, SOFT_ARGMAX_BETA
 
 SIGMA = 1.5  # heatmap Gaussian, in heatmap cells
 COORD_WEIGHT = 10.0
+TYPE_WEIGHT = 0.5
+CATEGORIES = tuple(Category)  # the type targets' order, and the type logits' groups
 
 
 def combined_landmarks(sample: dict) -> np.ndarray:
@@ -29,6 +31,24 @@ def combined_landmarks(sample: dict) -> np.ndarray:
     out = np.zeros((LANDMARKS, 3))
     for g, pts in sample["landmarks"].items():
         out[CHANNELS[GarmentType(g).category]] = pts
+    return out
+
+
+def type_targets(sample: dict) -> np.ndarray:
+    """``(2,)`` index of the target's type within its category's types, -1 without a target."""
+    out = np.full(len(CATEGORIES), -1, np.int64)
+    for g in sample["landmarks"]:
+        t = GarmentType(g)
+        out[CATEGORIES.index(t.category)] = CATEGORY_TYPES[t.category].index(t)
+    return out
+
+
+def type_groups() -> list[slice]:
+    """The type logits' slice of each category, in ``CATEGORIES`` order."""
+    out, start = [], 0
+    for c in CATEGORIES:
+        out.append(slice(start, start + len(CATEGORY_TYPES[c])))
+        start += len(CATEGORY_TYPES[c])
     return out
 
 
@@ -120,6 +140,7 @@ class Samples(torch.utils.data.Dataset):
             torch.from_numpy(heatmap_targets(pts)),
             torch.from_numpy(seg.astype(np.int64)),
             torch.from_numpy(pts.astype(np.float32)),
+            torch.from_numpy(type_targets(sample)),
         )
 
 
@@ -132,12 +153,23 @@ def soft_argmax(heat: torch.Tensor) -> torch.Tensor:
     return torch.stack([(p.sum(2) * xs).sum(-1), (p.sum(3) * ys).sum(-1)], -1)
 
 
+def type_loss(types: torch.Tensor, targets: torch.Tensor) -> torch.Tensor:
+    """Cross-entropy within each category's logits, over the photos that have its target."""
+    total = types.new_zeros(())
+    for k, sl in enumerate(type_groups()):
+        has = targets[:, k] >= 0
+        if has.any():
+            total = total + F.cross_entropy(types[has, sl], targets[has, k])
+    return total
+
+
 def losses(model, batch):
     """Heatmap MSE on both stages, parse cross-entropy, and an L1 loss on the soft-argmax of
     the refined heatmaps: the MSE alone starts from flat maps and learns the peaks slowly,
-    the coordinate term pulls them to the right place from the first steps."""
-    image, heat, seg, pts = batch
-    h1, h2, parse = model(image, intermediate=True)
+    the coordinate term pulls them to the right place from the first steps. The type
+    cross-entropy is added at ``TYPE_WEIGHT``."""
+    image, heat, seg, pts, type_target = batch
+    h1, h2, parse, types = model(image, intermediate=True)
     hm = 100.0 * (F.mse_loss(h1, heat) + F.mse_loss(h2, heat))
     # The parse is scored at input resolution, as the pipeline upsamples it, for sharp edges.
     ce = F.cross_entropy(F.interpolate(parse, size=INPUT_HW, mode="bilinear", align_corners=False), seg)
@@ -145,18 +177,24 @@ def losses(model, batch):
     err = (soft_argmax(h2) - pts[..., :2] / STRIDE).abs().sum(-1)
     scale = INPUT_HW[1] / STRIDE
     coord = COORD_WEIGHT * (err * vis).sum() / vis.sum().clamp(min=1) / scale
-    return hm + ce + coord, hm.item(), ce.item(), coord.item()
+    kind = TYPE_WEIGHT * type_loss(types, type_target)
+    return hm + ce + coord + kind, hm.item(), ce.item(), coord.item(), kind.item()
 
 
 @torch.no_grad()
 def validate(model, loader) -> dict:
-    """Normalised error of visible landmarks (decoded as in the pipeline, input pixels) and parse mIoU."""
+    """Normalised error of visible landmarks (decoded as in the pipeline, input pixels), parse
+    mIoU and type accuracy."""
     from services.pipeline.landmarks import decode_heatmaps
 
     model.eval()
-    errors, inter, union = [], np.zeros(6), np.zeros(6)
-    for image, _, seg, pts in loader:
-        heat, parse = model(image)
+    errors, inter, union, right, count = [], np.zeros(6), np.zeros(6), 0, 0
+    for image, _, seg, pts, type_target in loader:
+        heat, parse, types = model(image)
+        for k, sl in enumerate(type_groups()):
+            has = type_target[:, k] >= 0
+            right += int((types[has, sl].argmax(1) == type_target[has, k]).sum())
+            count += int(has.sum())
         labels = F.interpolate(parse, size=INPUT_HW, mode="bilinear", align_corners=False).argmax(1).numpy()
         for b in range(len(image)):
             xy, _ = decode_heatmaps(heat[b].numpy(), STRIDE)
@@ -170,7 +208,12 @@ def validate(model, loader) -> dict:
                 union[c] += (a | t).sum()
     model.train()
     iou = inter / np.maximum(union, 1)
-    return {"ne": float(np.mean(errors)), "miou": float(iou.mean()), "iou": iou.round(4).tolist()}
+    return {
+        "ne": float(np.mean(errors)),
+        "miou": float(iou.mean()),
+        "iou": iou.round(4).tolist(),
+        "type_accuracy": right / max(count, 1),
+    }
 
 
 def export_onnx(model: LandmarkNet, path: Path) -> float:
@@ -184,7 +227,7 @@ def export_onnx(model: LandmarkNet, path: Path) -> float:
         (x,),
         str(path),
         input_names=["image"],
-        output_names=["heatmaps", "parse"],
+        output_names=["heatmaps", "parse", "types"],
         opset_version=17,
         dynamo=False,
     )
@@ -244,20 +287,20 @@ def main() -> None:
     log = (work / "log.jsonl").open("a")
     for epoch in range(start_epoch, args.epochs + args.restart_epochs):
         train.epoch = epoch
-        t0, sums, n = time.perf_counter(), np.zeros(4), 0
+        t0, sums, n = time.perf_counter(), np.zeros(5), 0
         for k, batch in enumerate(loader):
             if epoch >= args.epochs:  # a warm restart: from the step alone, so resuming needs no state
                 done = ((epoch - args.epochs) * len(loader) + k) / (args.restart_epochs * len(loader))
                 for group in opt.param_groups:
                     group["lr"] = args.restart_lr * 0.5 * (1 + np.cos(np.pi * done))
             batch[0] = batch[0].contiguous(memory_format=torch.channels_last)
-            loss, hm, ce, coord = losses(model, batch)
+            loss, hm, ce, coord, kind = losses(model, batch)
             opt.zero_grad()
             loss.backward()
             opt.step()
             if epoch < args.epochs:
                 sched.step()
-            sums += (loss.item(), hm, ce, coord)
+            sums += (loss.item(), hm, ce, coord, kind)
             n += 1
         metrics = validate(model, val_loader)
         entry = {
@@ -266,8 +309,10 @@ def main() -> None:
             "heatmap": sums[1] / n,
             "parse": sums[2] / n,
             "coord": sums[3] / n,
+            "type": sums[4] / n,
             "val_ne": metrics["ne"],
             "val_miou": metrics["miou"],
+            "val_type_accuracy": metrics["type_accuracy"],
             "seconds": round(time.perf_counter() - t0, 1),
         }
         log_entry(log, entry)

@@ -26,12 +26,15 @@ function artifactUrl(name) {
   return blobs.get(name);
 }
 
-// "Long sleeve (top, forced)": each digitized type, its category and how its type was chosen.
+// "Long sleeve (top, network 0.97)": each digitized type, its category, how its type was chosen
+// and the network's confidence in it.
 function detected(result) {
   if (!result) return null;
   return result.garments.map((type) => {
     const info = result.types?.[type];
-    return info ? `${typeName(type)} (${info.category}, ${info.type_source})` : typeName(type);
+    if (!info) return typeName(type);
+    const sure = typeof info.confidence === "number" ? ` ${info.confidence.toFixed(2)}` : "";
+    return `${typeName(type)} (${info.category}, ${info.type_source}${sure})`;
   }).join(", ");
 }
 

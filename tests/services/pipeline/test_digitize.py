@@ -140,7 +140,9 @@ def test_the_type_is_forced_or_the_category_s_default_and_absent_landmarks_are_d
     cuffs = np.array([n.startswith("cuff") for n in LANDMARK_NAMES[GarmentType.tank_top]])
     assert (points[cuffs, 2:] == 0).all() and (points[~cuffs, 3] > 0).all()
     result = digitizer.from_prediction(image, tank, options=DigitizeOptions(atlas_size=256))
-    assert result.result_json()["types"] == {"tank_top": {"category": "top", "type_source": "forced"}}
+    (info,) = result.result_json()["types"].values()
+    assert list(result.result_json()["types"]) == ["tank_top"] and info["type_source"] == "forced"
+    assert info["category"] == "top" and (info["confidence"] is None or 0 <= info["confidence"] <= 1)
     marks = result.landmarks_json()["tank_top"]
     assert [p[2] for p, n in zip(marks["points"], marks["names"], strict=True) if n.startswith("cuff")] == [0] * 4
 
@@ -164,3 +166,38 @@ def test_an_unusable_back_photo_is_a_warning_the_job_result_can_hold(photos, dig
     assert len(summary["warnings"]) == len(front.garments)
     assert all("back photo not used" in w for w in summary["warnings"])
     assert JobResult.model_validate(summary).warnings == summary["warnings"]
+
+
+class _Parsed:
+    """A landmark model that answers one prediction (the refusal rules, not the network, are tested)."""
+
+    def __init__(self, prediction: Prediction) -> None:
+        self.prediction = prediction
+
+    def predict(self, image, garment="auto") -> Prediction:
+        return self.prediction
+
+
+def test_a_photo_of_only_unsupported_clothing_is_refused_as_such(photos):
+    """Nothing found and a large share parsed as other clothing (a dress): ``unsupported-garment``;
+    nothing found on an empty photo: ``no-garment``; a top found beside a skirt: digitized, with
+    the skirt's skipping in the warnings."""
+    sample = photos[0]
+    digitizer = Digitizer(landmark_model=None)
+    empty = np.zeros_like(sample["segmentation"])
+    digitizer.landmarks = _Parsed(Prediction(landmarks={}, segmentation=empty, garments=[], other_share=0.3))
+    with pytest.raises(DigitizeError, match="does not digitize") as refused:
+        digitizer.predict(sample["image"])
+    assert refused.value.code == "unsupported-garment"
+    digitizer.landmarks = _Parsed(Prediction(landmarks={}, segmentation=empty, garments=[], other_share=0.01))
+    with pytest.raises(DigitizeError, match="no top or bottom") as nothing:
+        digitizer.predict(sample["image"])
+    assert nothing.value.code == "no-garment"
+    top = truth(sample)
+    top.landmarks = {GarmentType.tshirt: top.landmarks[GarmentType.tshirt]}
+    top.garments, top.other_share = [GarmentType.tshirt], 0.2
+    digitizer.landmarks = _Parsed(top)
+    prediction, _ = digitizer.predict(sample["image"])
+    result = digitizer.from_prediction(sample["image"], prediction, options=DigitizeOptions(atlas_size=256))
+    assert list(result.garments) == [GarmentType.tshirt]
+    assert result.result_json()["warnings"][0].startswith("other clothing skipped")

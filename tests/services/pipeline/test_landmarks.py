@@ -1,6 +1,6 @@
 import numpy as np
 
-from api_schemas.garments import flip_permutation
+from api_schemas.garments import Category, flip_permutation
 from services.pipeline.landmarks import CHANNELS, SOFT_ARGMAX_BETA, decode_heatmaps, flip_heatmaps, letterbox
 
 
@@ -76,3 +76,88 @@ def test_flip_test_makes_any_network_mirror_equivariant(tmp_path):
     a = model.run(image)[0]
     b = model.run(np.ascontiguousarray(image[:, ::-1]))[0]
     assert np.allclose(flip_heatmaps(b), a, atol=1e-5)
+
+
+def _random_network(tmp_path, type_head: bool = True):
+    """A width-8 network with random weights (for the decoding's properties), with or without
+    its type head."""
+    import torch
+
+    from services.factory.training.landmark_net import INPUT_HW, LandmarkNet
+    from services.factory.training.train_landmarks import export_onnx
+
+    torch.manual_seed(0)
+    net = LandmarkNet(width=8)
+    path = tmp_path / ("net.onnx" if type_head else "net-no-types.onnx")
+    if type_head:
+        export_onnx(net, path)
+        return path
+
+    class WithoutTypes(torch.nn.Module):
+        def __init__(self) -> None:
+            super().__init__()
+            self.net = net
+
+        def forward(self, x):
+            return self.net(x)[:2]
+
+    torch.onnx.export(
+        WithoutTypes().eval(),
+        (torch.rand(1, 3, *INPUT_HW),),
+        str(path),
+        input_names=["image"],
+        output_names=["heatmaps", "parse"],
+        opset_version=17,
+        dynamo=False,
+    )
+    return path
+
+
+def _with_type_logits(model, logits):
+    """``model`` whose type head answers ``logits (5,)`` (the rest is the network's own)."""
+    run = model.run
+
+    def fixed(image):
+        heat, parse, _, box = run(image)
+        return heat, parse, np.asarray(logits, np.float32), box
+
+    model.run = fixed
+    return model
+
+
+def test_the_type_head_chooses_the_type_a_forced_type_is_kept_and_questioned(tmp_path):
+    from api_schemas.garments import GarmentType
+    from services.pipeline.landmarks import LandmarkModel, type_probabilities
+
+    image = np.random.default_rng(1).integers(0, 255, (320, 240, 3), dtype=np.uint8)
+    model = LandmarkModel(_random_network(tmp_path), flip_test=False)
+    _, _, logits, _ = model.run(image)
+    assert logits is not None and logits.shape == (5,)
+    probs = type_probabilities(logits, Category.top)
+    assert np.isclose(sum(probs.values()), 1.0) and set(probs) == {"tshirt", "long_sleeve", "tank_top"}
+    top = model.predict(image, "top")
+    (g,) = top.garments
+    assert top.type_source == {g: "network"} and top.type_confidence[g] == round(max(probs.values()), 3)
+
+    sure = _with_type_logits(model, [0.0, 9.0, 0.0, 0.0, 9.0])  # a long sleeve and shorts
+    found = sure.predict(image, "top")
+    assert found.garments == [GarmentType.long_sleeve] and found.warnings == []
+    assert sure.predict(image, "bottom").garments == [GarmentType.shorts]
+    forced = sure.predict(image, "tshirt")
+    assert forced.garments == [GarmentType.tshirt] and forced.type_source == {GarmentType.tshirt: "forced"}
+    assert forced.type_confidence[GarmentType.tshirt] < 0.01
+    assert forced.warnings == ["tshirt: the photo looks like a long_sleeve (1.00)"]
+    unsure = _with_type_logits(model, [0.0, 1.0, 0.0, 0.0, 0.0]).predict(image, "tshirt")
+    assert unsure.warnings == []  # only a confident network questions the client
+
+
+def test_a_network_without_a_type_head_gives_the_category_s_default(tmp_path):
+    from api_schemas.garments import GarmentType
+    from services.pipeline.landmarks import LandmarkModel
+
+    model = LandmarkModel(_random_network(tmp_path, type_head=False), flip_test=True)
+    image = np.random.default_rng(2).integers(0, 255, (256, 192, 3), dtype=np.uint8)
+    assert model.run(image)[2] is None
+    top = model.predict(image, "top")
+    assert top.garments == [GarmentType.tshirt] and top.type_source == {GarmentType.tshirt: "default"}
+    assert top.type_confidence == {}

@@ -16,7 +16,9 @@ from services.factory.evaluation.eval_real import (
     mask_scores,
     parse_point,
     read_annotations,
+    reference_type,
     summarize_errors,
+    type_scores,
 )
 from services.pipeline.digitize import DigitizeError
 from services.pipeline.landmarks import Prediction
@@ -139,14 +141,16 @@ def test_outcomes_tell_refusals_from_failures():
     found = Prediction(landmarks={}, segmentation=np.zeros((4, 4), np.uint8), garments=[GarmentType.tshirt])
     auto, forced = Outcomes("auto"), Outcomes("tshirt")
     auto.run(FakeDigitizer(None), "a", image, found, None)
-    auto.run(FakeDigitizer(DigitizeError("no T-shirt or trousers found")), "b", image, nothing, None)
+    auto.run(FakeDigitizer(DigitizeError("no top or bottom found", code="no-garment")), "b", image, nothing, None)
+    auto.run(FakeDigitizer(DigitizeError("a dress", code="unsupported-garment")), "b2", image, nothing, None)
     auto.run(FakeDigitizer(DigitizeError("tshirt: only 3 usable landmarks")), "c", image, found, None)
     forced.run(FakeDigitizer(DigitizeError("tshirt: only 2 usable landmarks")), "d", image, nothing, None)
     forced.run(FakeDigitizer(KeyError("x")), "e", image, found, None)
     assert auto.report() == {
         "digitize_garment": "auto",
         "digitized": 1,
-        "refused": 1,
+        "refused": 2,
+        "unsupported": 1,
         "failures": 1,
         "failed": [{"photo": "c", "error": "DigitizeError: tshirt: only 3 usable landmarks"}],
     }
@@ -165,3 +169,36 @@ def test_worst_photos_keep_the_lowest_scores_in_order():
     assert sheet.shape == (16, 3 * 40, 3)
     # The reference (right) half of each pair shows the plain photo: 0.1 first, then 0.3, then padding.
     assert [int(sheet[15, x, 0]) for x in (20, 60, 100)] == [10, 30, 255]
+
+
+def _points(category, **at):
+    """Hand-placed points ``(l, 3)`` in our order: the named ones visible, the rest absent."""
+    names = CATEGORY_LANDMARKS[category]
+    out = np.zeros((len(names), 3))
+    out[:, :2] = np.nan
+    for name, (x, y) in at.items():
+        out[names.index(name)] = (x, y, 2)
+    return out
+
+
+def test_reference_types_come_from_sleeve_and_leg_lengths():
+    top = dict(shoulder_left=(60, 20), shoulder_right=(20, 20), hem_left=(60, 100), hem_right=(20, 100))
+    arms = dict(armpit_left=(58, 40), armpit_right=(22, 40))
+    assert reference_type(Category.top, _points(Category.top, **top, cuff_left_outer=(75, 40))) == "tshirt"
+    assert reference_type(Category.top, _points(Category.top, **top, cuff_left_outer=(70, 95))) == "long_sleeve"
+    assert reference_type(Category.top, _points(Category.top, **top, cuff_left_outer=(70, 70))) is None  # 3/4
+    assert reference_type(Category.top, _points(Category.top, **top, **arms)) == "tank_top"
+    assert reference_type(Category.top, _points(Category.top, shoulder_left=(60, 20))) is None
+    waist = dict(waist_left=(60, 0), waist_right=(20, 0), crotch=(40, 25))
+    assert reference_type(Category.bottom, _points(Category.bottom, **waist, hem_left_outer=(62, 50))) == "shorts"
+    assert reference_type(Category.bottom, _points(Category.bottom, **waist, hem_left_outer=(62, 100))) == "trousers"
+    assert reference_type(Category.bottom, _points(Category.bottom, crotch=(40, 25))) is None
+
+
+def test_type_scores_count_only_photos_with_a_reference():
+    t, ls, tank = GarmentType.tshirt, GarmentType.long_sleeve, GarmentType.tank_top
+    scores = type_scores([(t, t), (t, ls), (None, tank), (ls, ls)])
+    assert scores["type_accuracy"] == 2 / 3 and scores["type_reference_photos"] == 3
+    assert scores["type_confusion"] == {"long_sleeve": {"long_sleeve": 1}, "tshirt": {"tshirt": 1, "long_sleeve": 1}}
+    assert scores["types_chosen"] == {"long_sleeve": 0.5, "tank_top": 0.25, "tshirt": 0.25}
+    assert type_scores([(None, t)])["type_accuracy"] is None

@@ -69,13 +69,14 @@ def test_uv_map_reproduces_the_atlas_up_to_shading(data):
             hit = s["uv_garment"] == GARMENT_CLASS[garment]
             if hit.sum() < 300:
                 continue
-            # The photo is about 4x smaller than the 512 atlas: compare at its footprint.
-            atlas = cv2.resize(ds.atlas(i, garment), (128, 128), interpolation=cv2.INTER_AREA)
-            uv = (s["uv"][hit] * 128).astype(int).clip(0, 127)
+            # The photo is about 4x smaller than the 512 atlas and its chroma may be subsampled
+            # (JPEG 4:2:0): compare at twice its footprint, the photo blurred to match.
+            atlas = cv2.resize(ds.atlas(i, garment), (64, 64), interpolation=cv2.INTER_AREA)
+            uv = (s["uv"][hit] * 64).astype(int).clip(0, 63)
             texel = _chromaticity(atlas[uv[:, 1], uv[:, 0]])
             if texel.std(axis=0).max() < 0.03:  # (nearly) one hue: nothing to correlate
                 continue
-            pixel = _chromaticity(s["image"][hit])
+            pixel = _chromaticity(cv2.blur(s["image"], (3, 3))[hit])
             scores.append(np.corrcoef(texel.ravel(), pixel.ravel())[0, 1])
     assert len(scores) >= 3
     assert min(scores) > 0.5 and np.median(scores) > 0.8, scores

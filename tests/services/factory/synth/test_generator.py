@@ -13,3 +13,37 @@ def test_a_sample_does_not_depend_on_the_samples_before_it():
     assert np.array_equal(a.image, b.image)
     assert np.array_equal(a.uv, b.uv)
     assert a.record == b.record
+
+
+def test_outfit_styles_label_what_is_worn():
+    """Every supported garment worn is a target; skirts, dresses and jackets are class other,
+    and a dress leaves no target at all."""
+    from api_schemas.garments import Category, GarmentType, SegmentationClass
+
+    config = Config(
+        width=96,
+        height=128,
+        tops=("tshirt", "long_sleeve", "tank_top"),
+        bottoms=("trousers", "shorts"),
+        outfits=("separates", "skirt", "dress", "jacket"),
+    )
+    generator = Generator(config)
+    seen = {}
+    for i in range(60):
+        sample = generator.sample(9, i)
+        seen.setdefault(sample.record["outfit"], sample)
+        if len(seen) == 4:
+            break
+    assert set(seen) == {"separates", "skirt", "dress", "jacket"}
+    categories = {k: {GarmentType(g).category for g in s.record["garments"]} for k, s in seen.items()}
+    assert categories == {
+        "separates": {Category.top, Category.bottom},
+        "jacket": {Category.top, Category.bottom},
+        "skirt": {Category.top},
+        "dress": set(),
+    }
+    assert set(seen["skirt"].record["other"]) == {"skirt"} and "jacket" in seen["jacket"].record["other"]
+    dress = seen["dress"].segmentation
+    assert not np.isin(dress, [SegmentationClass.top, SegmentationClass.bottom]).any()
+    assert (dress == SegmentationClass.other).mean() > 0.05
+    assert (seen["skirt"].segmentation == SegmentationClass.bottom).sum() == 0

@@ -2,8 +2,15 @@ import numpy as np
 import onnxruntime as ort
 import torch
 
-from services.factory.training.landmark_net import CLASSES, INPUT_HW, LANDMARKS, STRIDE, LandmarkNet
-from services.factory.training.train_landmarks import export_onnx, flip_combined, heatmap_targets, soft_argmax
+from services.factory.training.landmark_net import CLASSES, INPUT_HW, LANDMARKS, STRIDE, TYPES, LandmarkNet
+from services.factory.training.train_landmarks import (
+    export_onnx,
+    flip_combined,
+    heatmap_targets,
+    soft_argmax,
+    type_loss,
+    type_targets,
+)
 from services.pipeline.landmarks import decode_heatmaps
 
 
@@ -13,9 +20,10 @@ def test_onnx_export_matches_torch_on_a_batch(tmp_path):
     path = tmp_path / "net.onnx"
     assert export_onnx(model, path) < 1e-4
     session = ort.InferenceSession(str(path), providers=["CPUExecutionProvider"])
-    heat, parse = session.run(None, {"image": np.random.default_rng(0).random((1, 3, *INPUT_HW), np.float32)})
+    heat, parse, types = session.run(None, {"image": np.random.default_rng(0).random((1, 3, *INPUT_HW), np.float32)})
     assert heat.shape == (1, LANDMARKS, INPUT_HW[0] // STRIDE, INPUT_HW[1] // STRIDE)
     assert parse.shape == (1, CLASSES, INPUT_HW[0] // STRIDE, INPUT_HW[1] // STRIDE)
+    assert types.shape == (1, TYPES)
 
 
 def test_heatmap_targets_decode_back_to_their_points():
@@ -52,3 +60,18 @@ def test_pipeline_decoding_is_the_training_soft_argmax():
     heat = rng.random((LANDMARKS, INPUT_HW[0] // STRIDE, INPUT_HW[1] // STRIDE)).astype(np.float32) ** 4
     xy, _ = decode_heatmaps(heat, STRIDE)
     assert np.allclose(xy, soft_argmax(torch.from_numpy(heat)[None])[0].numpy() * STRIDE, atol=1e-3)
+
+
+def test_type_targets_index_each_category_s_types():
+    assert type_targets({"landmarks": {"tank_top": [], "shorts": []}}).tolist() == [2, 1]
+    assert type_targets({"landmarks": {"long_sleeve": []}}).tolist() == [1, -1]
+    assert type_targets({"landmarks": {}}).tolist() == [-1, -1]  # a dress: nothing to learn a type from
+
+
+def test_the_type_loss_skips_categories_without_a_target():
+    logits = torch.zeros(3, TYPES)
+    logits[0, 2] = logits[1, 0] = 8.0  # sure: a tank top, then a T-shirt
+    targets = torch.tensor([[2, -1], [0, -1], [-1, -1]])
+    assert type_loss(logits, targets).item() < 0.01  # right, and no bottoms to be wrong about
+    assert type_loss(logits, torch.tensor([[0, -1], [0, -1], [-1, -1]])).item() > 3.0
+    assert type_loss(logits, torch.full((3, 2), -1)).item() == 0.0

@@ -1,0 +1,60 @@
+import cv2
+import numpy as np
+
+from services.factory.synth import others
+from services.pipeline.avatar import load_avatar
+
+
+def _body():
+    """The avatar and its trunk and legs (what holds a skirt) in the rest pose."""
+    from services.factory.avatar.measure import dominant_bones
+    from services.factory.synth.generator import SKIRT_BONES
+
+    avatar = load_avatar()
+    dom = dominant_bones(avatar.bone_names, avatar.joints, avatar.weights)
+    keep = [d.startswith(SKIRT_BONES) for d in dom]
+    return avatar, avatar.bodies["default"].vertices.astype(np.float64)[keep]
+
+
+def test_a_skirt_hangs_from_the_waist_outside_the_body():
+    avatar, body = _body()
+    v, faces, uv = others.skirt(body, 1.05, 0.5, 0.2, np.random.default_rng(0), rings=10, around=32)
+    assert v.shape == (320, 3) and faces.max() < len(v) and uv.shape == (320, 2)
+    assert np.isclose(v[:, 1].max(), 1.05) and np.isclose(v[:, 1].min(), 0.55)
+    for h in (1.0, 0.8, 0.6):  # every ring encloses the trunk and thighs at its height
+        ring = v[np.isclose(v[:, 1], v[np.argmin(np.abs(v[:, 1] - h)), 1])]
+        slab = body[np.abs(body[:, 1] - ring[0, 1]) < 0.015]
+        contour = ring[:, [0, 2]].astype(np.float32)[:, None]
+        inside = [cv2.pointPolygonTest(contour, (float(x), float(z)), False) > 0 for x, _, z in slab]
+        assert len(slab) > 10 and all(inside)
+
+
+def test_a_skirt_flares_outwards_down_its_length():
+    _, body = _body()
+    v, _, _ = others.skirt(body, 1.05, 0.6, 0.4, np.random.default_rng(1), rings=12, around=32)
+    radius = np.hypot(v[:, 0], v[:, 2]).reshape(12, 32).mean(axis=1)
+    assert (np.diff(radius) >= -1e-9).all() and radius[-1] > radius[0] + 0.2
+
+
+def test_an_open_front_removes_only_the_front_centre():
+    rng = np.random.default_rng(2)
+    v = rng.uniform(-0.3, 0.3, (2000, 3))
+    v[:, 1] += 1.2
+    faces = rng.integers(0, 2000, (3000, 3))
+    kept = others.open_front(v, faces, 0.08)
+    centroid = v[kept].mean(axis=1)
+    front = centroid[:, 2] > np.median(v[:, 2])
+    assert 0 < len(kept) < len(faces)
+    assert not (front & (np.abs(centroid[:, 0]) < 0.08) & (centroid[:, 1] < v[:, 1].max() - 0.04)).any()
+    every = v[faces].mean(axis=1)
+    strip = (every[:, 2] > np.median(v[:, 2])) & (np.abs(every[:, 0]) < 0.08) & (every[:, 1] < v[:, 1].max() - 0.04)
+    assert len(kept) == (~strip).sum()  # nothing else is cut: the back, the sides, the collar stay
+
+
+def test_pieces_take_the_skinning_of_the_nearest_body_vertex():
+    avatar = load_avatar()
+    body = avatar.bodies["default"].vertices.astype(np.float64)
+    points = body[[10, 500, 4000]] + 0.001
+    joints, weights = others.bind(points, body, avatar.joints, avatar.weights)
+    assert np.array_equal(joints, avatar.joints[[10, 500, 4000]])
+    assert np.allclose(weights, avatar.weights[[10, 500, 4000]])
