@@ -96,8 +96,8 @@ contact-sheet: setup
 # Landmark network: synthetic data (held-out texture families, light and bodies kept out of
 # training for the "holdout" split), training (resumable), ONNX export, evaluation.
 LM_DATA ?= data/landmarks
-LM_EPOCHS ?= 9
-LM_RESTART_EPOCHS ?= 4  # then a warm restart: a cosine from 5e-4 down to zero
+LM_EPOCHS ?= 8
+LM_RESTART_EPOCHS ?= 3  # then a warm restart: a cosine from 5e-4 down to zero
 LM_WORLD := --tops tshirt,long_sleeve,tank_top --bottoms trousers,shorts --outfits separates,skirt,dress,jacket
 LM_TRAIN := --texture-families solid,stripes,checks,plaid,dots,floral,noise,gradient,colorblock,chest_print \
 	--lighting softbox_front,key_left,key_right,high_key,dramatic \

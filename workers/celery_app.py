@@ -12,7 +12,8 @@ from celery.signals import setup_logging
 
 from services.logs import configure_logging
 from services.settings import Settings, get_settings
-from workers.queues import PURGE_TASK, WEBHOOK_SCAN_TASK, broker_config
+from services.store.reaper import REAP_INTERVAL_S
+from workers.queues import PURGE_TASK, REAP_TASK, WEBHOOK_SCAN_TASK, broker_config
 
 
 def make_celery(settings: Settings) -> Celery:
@@ -42,6 +43,7 @@ def make_celery(settings: Settings) -> Celery:
         beat_schedule={
             "purge-artifacts": {"task": PURGE_TASK, "schedule": 3600.0},
             "webhook-retries": {"task": WEBHOOK_SCAN_TASK, "schedule": settings.webhook_scan_interval_s},
+            "reap-orphaned-jobs": {"task": REAP_TASK, "schedule": REAP_INTERVAL_S},
         },
     )
     return app

@@ -18,8 +18,14 @@ DIGITIZE_TASK = "digitize.run"
 WEBHOOK_TASK = "webhooks.deliver"
 WEBHOOK_SCAN_TASK = "webhooks.scan"
 PURGE_TASK = "maintenance.purge"
+REAP_TASK = "maintenance.reap"
 
-TASK_ROUTES = {DIGITIZE_TASK: {"queue": DIGITIZE_QUEUE}, "webhooks.*": {"queue": WEBHOOK_QUEUE}}
+# Maintenance runs beside the webhooks: light, and never behind a queue of digitizations.
+TASK_ROUTES = {
+    DIGITIZE_TASK: {"queue": DIGITIZE_QUEUE},
+    "webhooks.*": {"queue": WEBHOOK_QUEUE},
+    "maintenance.*": {"queue": WEBHOOK_QUEUE},
+}
 
 
 def broker_config(settings: Settings) -> dict[str, Any]:

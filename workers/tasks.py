@@ -17,11 +17,21 @@ from services.store.artifact_store import artifact_store
 from services.store.connection import redis_client
 from services.store.jobs import JobStore
 from services.store.metrics import MetricsStore
+from services.store.reaper import reap
+from services.store.workers import WorkerRegistry
 from services.webhooks.delivery import Webhooks
 from workers import models
 from workers.celery_app import app
 from workers.digitize import JobRunner
-from workers.queues import DIGITIZE_TASK, PURGE_TASK, WEBHOOK_QUEUE, WEBHOOK_SCAN_TASK, WEBHOOK_TASK
+from workers.queues import (
+    DIGITIZE_QUEUE,
+    DIGITIZE_TASK,
+    PURGE_TASK,
+    REAP_TASK,
+    WEBHOOK_QUEUE,
+    WEBHOOK_SCAN_TASK,
+    WEBHOOK_TASK,
+)
 
 log = logging.getLogger(__name__)
 
@@ -116,3 +126,18 @@ def purge() -> int:
     removed = runner().artifacts.purge_before(int(time.time() * 1000) - settings.job_retention_s * 1000)
     log.info("purged the artifacts of %d jobs", removed)
     return removed
+
+
+@app.task(name=REAP_TASK)
+def reap_orphans() -> int:
+    """Requeue or end the running jobs whose worker is gone (``services.store.reaper``)."""
+    settings = get_settings()
+    jobs = runner().jobs
+    reaped = reap(jobs, WorkerRegistry(jobs.r, settings.key_prefix), settings.max_attempts)
+    for job in reaped:
+        log.warning("job %s had no live worker: %s", job.job_id, job.status.value)
+        if job.status == JobStatus.queued:
+            app.send_task(DIGITIZE_TASK, args=[job.job_id], queue=DIGITIZE_QUEUE)
+        else:
+            notify(job.job_id)
+    return len(reaped)

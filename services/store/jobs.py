@@ -128,6 +128,10 @@ class JobStore:
     def job_key(self, job_id: str) -> str:
         return f"{self.prefix}job:{job_id}"
 
+    def status_index(self, status: JobStatus, tenant: str | None = None) -> str:
+        """The sorted set of the job ids with ``status`` (of ``tenant``, or of every tenant)."""
+        return self._index(tenant, "status", status.value)
+
     def _index(self, tenant: str | None, kind: str | None = None, value: str | None = None) -> str:
         base = f"{self.prefix}idx:" + (f"t:{tenant}:" if tenant else "")
         return base + ("all" if kind is None else f"{kind}:{value}")

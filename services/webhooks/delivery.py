@@ -5,7 +5,8 @@ each job id by the time its next attempt is due, and the scheduler (``webhooks.s
 Celery beat; one beat per deployment) queues the due ones. Every attempt is appended to the
 job record. Redirects are not followed; a 410 disables the URL for the tenant. Each attempt
 checks the URL's addresses and connects to one of those (``pinning``), never to a second DNS
-answer.
+answer, reads the status line and headers only, and ends by ``webhook_deadline_s`` whatever the
+receiver does, so that it is always recorded (well inside the task's time limits).
 """
 
 import json
@@ -31,7 +32,7 @@ from services.webhooks.addresses import (
     parse_networks,
     system_resolver,
 )
-from services.webhooks.pinning import pinned_client, post_pinned
+from services.webhooks.pinning import DeadlineExceeded, pinned_client, status_within
 from services.webhooks.secrets import SecretStore
 from services.webhooks.signing import headers
 
@@ -60,7 +61,7 @@ class Webhooks:
         self.due_key = f"{settings.key_prefix}webhooks:due"
         self.allowed = parse_networks(settings.webhook_allow_networks)
         self.resolve = resolve
-        self.http = pinned_client(settings.webhook_timeout_s, verify)
+        self.verify = verify
 
     def disabled_key(self, tenant: str) -> str:
         return f"{self.settings.key_prefix}webhooks:disabled:{tenant}"
@@ -110,10 +111,14 @@ class Webhooks:
             data = public(record).model_dump(mode="json", exclude={"webhook"})
             body = json.dumps({"type": event, "timestamp": datetime.now(UTC).isoformat(), "data": data}).encode()
             signed = headers(self.secrets.get(record.tenant), f"msg_{job_id}_{event}", int(time.time()), body)
-            status_code = post_pinned(self.http, url, addresses, body, signed).status_code
+            # A client per attempt: the deadline closes it under a receiver that does not answer.
+            with pinned_client(
+                min(self.settings.webhook_timeout_s, self.settings.webhook_deadline_s), self.verify
+            ) as http:
+                status_code = status_within(self.settings.webhook_deadline_s, http, url, addresses, body, signed)
         except BlockedTarget as exc:
             error, permanent = str(exc), True
-        except (UnresolvedTarget, httpx.HTTPError) as exc:
+        except (UnresolvedTarget, httpx.HTTPError, DeadlineExceeded) as exc:
             error = f"{type(exc).__name__}: {exc}"
         duration = (time.perf_counter() - started) * 1e3
         attempts = len(webhook.attempts) + 1

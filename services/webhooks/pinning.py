@@ -5,9 +5,14 @@ the receiver sees it: the ``Host`` header and, over https, the TLS server name (
 which the certificate is verified as usual (httpcore's ``sni_hostname`` request extension).
 Connections are not kept alive: a pooled connection is keyed by address, so a later webhook of
 another host at the same address could otherwise reuse a TLS session verified for the first.
+
+Only the status line and headers are read: the body is discarded unread when the connection
+closes, and the whole exchange runs under a wall-clock deadline (``status_within``), since
+httpx's timeouts bound each read, not a receiver that trickles a byte at a time.
 """
 
 import ssl
+import threading
 from collections.abc import Mapping, Sequence
 
 import httpx
@@ -28,24 +33,68 @@ def pinned_client(timeout_s: float, verify: ssl.SSLContext | bool = True) -> htt
     )
 
 
+class DeadlineExceeded(Exception):
+    """The receiver did not answer within the attempt's wall-clock deadline."""
+
+
+def status_within(
+    deadline_s: float,
+    client: httpx.Client,
+    url: str,
+    addresses: Sequence[Address],
+    content: bytes,
+    headers: Mapping[str, str],
+) -> int:
+    """``post_pinned``'s status code, or ``DeadlineExceeded`` once ``deadline_s`` has passed.
+
+    The exchange runs in a thread; at the deadline the client is closed, which closes the
+    connection under it (its thread ends at its next read, within the client's read timeout),
+    so ``client`` must serve this one call."""
+    outcome: dict[str, int | BaseException] = {}
+
+    def exchange() -> None:
+        try:
+            outcome["status"] = post_pinned(client, url, addresses, content, headers)
+        except BaseException as exc:  # handed to the caller's thread
+            outcome["error"] = exc
+
+    thread = threading.Thread(target=exchange, name="webhook-attempt", daemon=True)
+    thread.start()
+    thread.join(deadline_s)
+    if thread.is_alive():
+        client.close()
+        raise DeadlineExceeded(f"no answer within the {deadline_s:g} s deadline")
+    error = outcome.get("error")
+    if isinstance(error, BaseException):
+        raise error
+    status = outcome["status"]
+    assert isinstance(status, int)
+    return status
+
+
 def post_pinned(
     client: httpx.Client, url: str, addresses: Sequence[Address], content: bytes, headers: Mapping[str, str]
-) -> httpx.Response:
+) -> int:
     """POST ``content`` to ``url`` through a connection to one of ``addresses``, tried in order
-    until one connects; raises the last ``httpx.ConnectError`` when none does."""
+    until one connects, and return the status code (the body is not read); raises the last
+    ``httpx.ConnectError`` when none connects."""
     if not addresses:
         raise ValueError(f"no checked address to call {url!r} at")
     target = httpx.URL(url)
     host = target.netloc.decode("ascii")  # host[:port] as the URL has it (IDNA-encoded)
     extensions = {"sni_hostname": target.raw_host.decode("ascii")} if target.scheme == "https" else {}
 
-    def post(address: Address) -> httpx.Response:
-        return client.post(
+    def post(address: Address) -> int:
+        request = client.build_request(
+            "POST",
             target.copy_with(host=str(address)),
             content=content,
             headers={**headers, "Host": host},
             extensions=extensions,
         )
+        response = client.send(request, stream=True)
+        response.close()  # the body is never read: a 400 MB answer costs nothing
+        return response.status_code
 
     for address in addresses[:-1]:
         try:

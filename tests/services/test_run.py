@@ -1,5 +1,6 @@
-"""``make run``'s launcher as a user meets it: a real subprocess that starts Valkey, a worker
-and the gateway, answers, and leaves nothing behind on Ctrl-C or when a child fails."""
+"""``make run``'s launcher as a user meets it: a real subprocess that starts Valkey, the workers
+and the gateway, answers, starts a crashed child again, and leaves nothing behind on Ctrl-C or
+when a child fails at start-up."""
 
 import os
 import re
@@ -67,7 +68,7 @@ def test_run_serves_and_stops_everything_on_ctrl_c(tmp_path):
         assert httpx.get(base + "/healthz").status_code == 200
         assert httpx.get(base + "/readyz").status_code == 200
         assert httpx.get(base + "/v1/jobs", headers={"Authorization": f"Bearer {key}"}).status_code == 200
-        assert len(leftovers(tmp_path / "var")) >= 4  # valkey, the worker and its pool, the gateway
+        assert len(leftovers(tmp_path / "var")) >= 5  # valkey, the workers and a pool, the gateway
         proc.send_signal(signal.SIGINT)
         assert proc.wait(60) == 0, log.read_text()
         assert leftovers(tmp_path / "var") == [], log.read_text()
@@ -78,33 +79,49 @@ def test_run_serves_and_stops_everything_on_ctrl_c(tmp_path):
             proc.kill()
 
 
-def test_the_embedded_valkey_keeps_what_it_acknowledged_through_a_crash(tmp_path):
-    """Valkey killed with SIGKILL: what was written a second before is there after a restart
-    (an append-only file, not only the minute's snapshot)."""
+def test_crashed_children_are_started_again_and_valkey_keeps_what_it_acknowledged(tmp_path):
+    """Valkey killed with SIGKILL: the launcher starts it again on its port and what was written
+    a second before is there (an append-only file, not only the minute's snapshot); the
+    digitize worker's main process killed: started again, and the service answers throughout."""
     import redis
-
-    def banner_url(proc, log) -> str:
-        wait_until(lambda: proc.poll() is not None or "Ctrl-C stops everything." in log.read_text(), 90, "the banner")
-        assert proc.poll() is None, log.read_text()
-        return re.search(r"redis://127\.0\.0\.1:\d+/0", log.read_text()).group(0)
 
     proc, log = start(tmp_path, free_port())
     try:
-        url = banner_url(proc, log)
+        wait_until(lambda: proc.poll() is not None or "Ctrl-C stops everything." in log.read_text(), 90, "the banner")
+        assert proc.poll() is None, log.read_text()
+        url = re.search(r"redis://127\.0\.0\.1:\d+/0", log.read_text()).group(0)
         client = redis.Redis.from_url(url)
         client.set("gd-durability-probe", "kept")
         time.sleep(1.5)  # appendfsync everysec
         os.kill(int(client.info("server")["process_id"]), signal.SIGKILL)
-        proc.wait(60)  # the launcher stops when a child dies
-    finally:
-        if proc.poll() is None:
-            proc.kill()
-    proc, log = start(tmp_path, free_port())
-    try:
-        url = banner_url(proc, log)
-        assert redis.Redis.from_url(url).get("gd-durability-probe") == b"kept"
+        wait_until(lambda: "the valkey exited with status" in log.read_text(), 10, "the launcher's notice")
+
+        def probe() -> bytes | None:
+            try:
+                return redis.Redis.from_url(url, socket_connect_timeout=0.5).get("gd-durability-probe")
+            except redis.ConnectionError:
+                return None
+
+        wait_until(lambda: probe() is not None, 30, "Valkey started again")
+        assert probe() == b"kept" and proc.poll() is None
+        worker = next(
+            p for p in leftovers(tmp_path / "var") if b"-Q\0digitize" in Path(f"/proc/{p}/cmdline").read_bytes()
+        )
+        os.kill(worker, signal.SIGKILL)
+        wait_until(lambda: "the worker exited with status" in log.read_text(), 10, "the launcher's notice")
+        wait_until(
+            lambda: any(
+                b"-Q\0digitize" in Path(f"/proc/{p}/cmdline").read_bytes() and p != worker
+                for p in leftovers(tmp_path / "var")
+            ),
+            30,
+            "a new digitize worker",
+        )
+        base = re.search(r"API:\s+(http://127\.0\.0\.1:\d+)", log.read_text()).group(1)
+        wait_until(lambda: httpx.get(base + "/readyz").status_code == 200, 30, "the gateway ready again")
         proc.send_signal(signal.SIGINT)
-        proc.wait(60)
+        assert proc.wait(60) == 0, log.read_text()
+        assert leftovers(tmp_path / "var") == []
     finally:
         if proc.poll() is None:
             proc.kill()

@@ -61,11 +61,14 @@ def flip_combined(points: np.ndarray, width: int) -> np.ndarray:
 
 
 def augment(image, seg, points, rng):
-    """Random crop/scale/rotation, flip with the landmark swap, colour jitter, blur, noise,
-    JPEG artefacts and random erasing; the photo ends at the network's input size."""
+    """Random crop/scale/rotation (a quarter zoomed in past the frame), flip with the landmark
+    swap, colour jitter, blur, noise, JPEG artefacts and random erasing; the photo ends at the
+    network's input size."""
     H, W = INPUT_HW
     h, w = image.shape[:2]
-    scale = rng.uniform(0.75, 1.25) * min(H / h, W / w)
+    # A quarter of the photos zoomed in past the frame: crops that cut the body, as shops crop.
+    zoom = rng.uniform(1.25, 1.7) if rng.random() < 0.25 else rng.uniform(0.75, 1.25)
+    scale = zoom * min(H / h, W / w)
     angle = rng.uniform(-15, 15)
     center = np.array([w / 2, h / 2]) + rng.uniform(-0.08, 0.08, 2) * [w, h]
     m = cv2.getRotationMatrix2D(tuple(center), angle, scale)

@@ -111,3 +111,86 @@ def test_no_url_or_a_canceled_job_plans_nothing(hooks, receiver):
     canceled = jobs.create(jobs.new_record("acme", "auto", webhook_url=receiver.url()))
     jobs.request_cancel(canceled.id)
     assert not hooks.schedule(plain.id) and not hooks.schedule(canceled.id)
+
+
+class Hostile:
+    """A raw TCP endpoint on 127.0.0.1 that answers every connection with ``script``: a list
+    of ``(bytes, seconds to wait after)`` (a trickle, or headers and then a huge body)."""
+
+    def __init__(self, script: list[tuple[bytes, float]]) -> None:
+        import socket
+        import threading
+
+        self.script = script
+        self.sock = socket.create_server(("127.0.0.1", 0))
+        self.closed = threading.Event()
+        threading.Thread(target=self._serve, daemon=True).start()
+
+    def _serve(self) -> None:
+        import threading
+        import time
+
+        while not self.closed.is_set():
+            try:
+                conn, _ = self.sock.accept()
+            except OSError:
+                return
+
+            def answer(conn=conn) -> None:
+                with conn:
+                    conn.settimeout(5)
+                    try:
+                        conn.recv(65536)
+                        for data, pause in self.script:
+                            conn.sendall(data)
+                            time.sleep(pause)
+                    except OSError:  # the client hung up: what the deadline is for
+                        pass
+
+            threading.Thread(target=answer, daemon=True).start()
+
+    def url(self) -> str:
+        return f"http://127.0.0.1:{self.sock.getsockname()[1]}/hook"
+
+    def close(self) -> None:
+        self.closed.set()
+        self.sock.close()
+
+
+@pytest.fixture
+def fast_hooks(hooks):
+    hooks.settings = hooks.settings.model_copy(update={"webhook_deadline_s": 1.5, "webhook_timeout_s": 1.0})
+    return hooks
+
+
+def test_a_receiver_that_trickles_its_answer_is_cut_off_at_the_deadline_and_recorded(fast_hooks):
+    """A byte every 0.4 s (each read within the read timeout, the answer never complete): the
+    attempt ends at the wall-clock deadline, is recorded, and is retried later."""
+    import time
+
+    trickle = Hostile([(b"HTTP/1.1 200 OK\r\n", 0.4)] + [(b"X", 0.4)] * 40)
+    try:
+        job_id = ended_job(fast_hooks, trickle.url())
+        started = time.perf_counter()
+        assert fast_hooks.deliver(job_id) == "pending"
+        assert time.perf_counter() - started < 3.0
+        (attempt,) = fast_hooks.jobs.get(job_id).webhook.attempts
+        assert attempt.status_code is None and "deadline" in attempt.error and attempt.duration_ms < 3000
+    finally:
+        trickle.close()
+
+
+def test_a_huge_answer_is_not_read(fast_hooks):
+    """200 and then a body announced as 400 MB, sent slowly: delivered from the status line,
+    without waiting for or holding the body."""
+    import time
+
+    headers = b"HTTP/1.1 200 OK\r\ncontent-length: 400000000\r\n\r\n"
+    big = Hostile([(headers, 0.0)] + [(b"x" * 65536, 0.2)] * 50)
+    try:
+        job_id = ended_job(fast_hooks, big.url())
+        started = time.perf_counter()
+        assert fast_hooks.deliver(job_id) == "delivered"
+        assert time.perf_counter() - started < 1.0
+    finally:
+        big.close()
