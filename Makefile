@@ -136,7 +136,8 @@ eval-real: setup
 		{ echo "eval-real: $(REAL_LANDMARKS) is missing and could not be extracted from $(FASHIONAI_GIT): fetch" \
 		"github:ATang0729/FashionAI-KeyPointsDetectionOfApparel and pass its git directory as FASHIONAI_GIT=," \
 		"or point REAL_LANDMARKS= at an extracted set" >&2; exit 1; }
-	$(PY) -m services.factory.evaluation.eval_real --data $(REAL_DATA) --landmarks $(REAL_LANDMARKS)
+	$(PY) -m services.factory.evaluation.eval_real --data $(REAL_DATA) --landmarks $(REAL_LANDMARKS) \
+		--card models/landmarks-real.md
 
 # Inpainting network: atlases of the landmark data's textures, holes from its visibility maps
 # (run after the data step of train-landmarks; generates that data when missing).
@@ -163,6 +164,10 @@ texture-figure: setup-factory
 bench: setup
 	$(PY) -m services.benchmarks.pipeline
 	$(PY) -m services.benchmarks.service
+
+# The worst accepted upload's memory above an idle worker (the pixel limit, 8- and 16-bit PNG).
+bench-memory: setup
+	$(PY) -m services.benchmarks.memory
 
 clean:
 	rm -rf $(VENV) $(BVENV) .pytest_cache node_modules

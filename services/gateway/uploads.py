@@ -4,6 +4,7 @@ content (format from the magic bytes, size from the header before any pixel is d
 Pillow reads headers here; the pipeline decodes the photo later, in a worker.
 """
 
+import asyncio
 import io
 from dataclasses import dataclass
 
@@ -20,6 +21,7 @@ PLUGINS: dict[str, type[ImageFile.ImageFile]] = {
     "WEBP": WebPImagePlugin.WebPImageFile,
 }
 DRAIN_FACTOR = 4  # read (and drop) up to this many limits of an oversized body so the client sees the 413
+DRAIN_S = 5.0  # and for at most this long: a client that declares a large body and sends nothing is not waited on
 
 
 class BodyLimitMiddleware:
@@ -61,9 +63,13 @@ class BodyLimitMiddleware:
         """Read the rest of a refused body (bounded): a client that is still sending would
         otherwise see a reset connection instead of the answer."""
         total = already
+        deadline = asyncio.get_running_loop().time() + DRAIN_S
         message: Message = {"more_body": True}
         while message.get("more_body") and total < DRAIN_FACTOR * self.max_bytes:
-            message = await receive()
+            try:
+                message = await asyncio.wait_for(receive(), deadline - asyncio.get_running_loop().time())
+            except TimeoutError:
+                return
             if message["type"] != "http.request":
                 return
             total += len(message.get("body", b""))

@@ -40,10 +40,11 @@ def decode_image(data: bytes, *, max_pixels: int, min_side: int) -> np.ndarray:
 def to_rgb(img: Image.Image) -> np.ndarray:
     """Any PIL mode to RGB ``(h, w, 3) uint8``; transparency composited on white."""
     if img.mode in ("I;16", "I;16B", "I;16L", "I"):
-        a = np.asarray(img, dtype=np.float64)
-        scale = 257.0 if a.max() > 255 or img.mode.startswith("I;16") else 1.0
-        gray = np.clip(a / scale + 0.5, 0, 255).astype(np.uint8)
-        return np.repeat(gray[..., None], 3, axis=2)
+        # Integers only: a float64 copy of a 40 MP 16-bit scan weighs 320 MB.
+        a = np.clip(np.asarray(img), 0, 65535).astype(np.uint32)
+        if a.max() > 255 or img.mode.startswith("I;16"):
+            a = (a * 255 + 32767) // 65535  # a / 257, rounded
+        return np.repeat(a.astype(np.uint8)[..., None], 3, axis=2)
     if img.mode == "P":
         img = img.convert("RGBA" if "transparency" in img.info else "RGB")
     if img.mode in ("RGBA", "LA", "PA") or (img.mode == "RGB" and "transparency" in img.info):

@@ -16,9 +16,16 @@ def draw_overlay(image: np.ndarray, segmentation: np.ndarray, landmarks: Mapping
     """``image (h, w, 3) uint8`` tinted by ``segmentation (h, w)`` class ids, with each
     garment's landmarks ``(l, >=3)`` (x, y, visibility, ...) drawn: green visible,
     magenta occluded, absent ones skipped."""
-    seg = CLASS_COLORS[np.clip(segmentation, 0, len(CLASS_COLORS) - 1)]
-    tinted = np.where(segmentation[..., None] > 0, (0.55 * image + 0.45 * seg).astype(np.uint8), image)
-    tinted = np.ascontiguousarray(tinted)
+    # uint8 (OpenCV's weighted sum), a band of rows at a time: float copies of a 16 MP photo
+    # weighed 0.9 GB, and whole-photo temporaries were most of a worker's peak on a large photo.
+    tinted = np.ascontiguousarray(image).copy()
+    for top in range(0, image.shape[0], 256):
+        rows = slice(top, top + 256)
+        classes = segmentation[rows]
+        colors = CLASS_COLORS[np.clip(classes, 0, len(CLASS_COLORS) - 1)]
+        blend = cv2.addWeighted(np.ascontiguousarray(image[rows]), 0.55, colors, 0.45, 0.0)
+        band = tinted[rows]
+        band[classes > 0] = blend[classes > 0]
     radius = max(3, round(max(image.shape[:2]) / 200))
     for pts in landmarks.values():
         for x, y, v, *_ in np.asarray(pts):

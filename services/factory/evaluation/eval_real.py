@@ -39,7 +39,7 @@ import numpy as np
 from PIL import Image
 
 from api_schemas.garments import CATEGORY_CLASS, CATEGORY_LANDMARKS, Category, GarmentType, SegmentationClass
-from services.pipeline.digitize import DigitizeError, DigitizeOptions, Digitizer
+from services.pipeline.digitize import MODELS, DigitizeError, DigitizeOptions, Digitizer
 from services.pipeline.imageio import decode_image
 from services.pipeline.landmarks import Prediction, letterbox
 from services.pipeline.overlay import draw_overlay
@@ -440,6 +440,49 @@ def print_tables(report: dict) -> None:
             print(f"  {n:>4} x {kind}")
 
 
+def write_card(report: dict, path: Path, model: Path) -> None:
+    """The real-photo figures of ``report`` as a markdown card (figures only: no photo, no
+    picture made from one, goes into the repository)."""
+    lines = [
+        f"# {model.name} on real photos (`make eval-real`)",
+        "",
+        "Development sets extracted by `../shared/tools/` (research licence: evaluation only, never",
+        "committed); `reports/eval-real.json` holds every figure. Segmentation against reference",
+        "parsing maps; leak is the share of the pixels we call garment that the reference calls",
+        "background, skin or hair.",
+        "",
+        "| set | class | IoU | precision | recall | leak |",
+        "| --- | --- | --- | --- | --- | --- |",
+    ]
+    for name in ("model", "product"):
+        for cls, m in report.get(name, {}).items():
+            if cls != "all":
+                leak = f"{report[name]['all']['leak']:.3f}" if name == "model" else "-"
+                lines.append(f"| {name} | {cls} | {m['iou']:.3f} | {m['precision']:.3f} | {m['recall']:.3f} | {leak} |")
+    lines += ["", "Landmarks (FashionAI, hand-placed), the category asked for:", ""]
+    lines += ["| category | NE | PCK@0.05 | points | type accuracy (photos with a reference) | types chosen |"]
+    lines += ["| --- | --- | --- | --- | --- | --- |"]
+    for category, m in report.get("landmarks", {}).items():
+        if m.get("ne") is not None:
+            accuracy = "-" if m["type_accuracy"] is None else f"{m['type_accuracy']:.3f}"
+            chosen = ", ".join(f"{t} {v:.2f}" for t, v in m["types_chosen"].items())
+            lines.append(
+                f"| {category} | {m['ne']:.4f} | {m['pck05']:.3f} | {m['count']} | "
+                f"{accuracy} ({m['type_reference_photos']}) | {chosen} |"
+            )
+    lines += ["", "What `auto` finds and what end-to-end digitization does (photos):", ""]
+    lines += ["| set | photos | top | bottom | nothing | digitized | refused | unsupported | failed |"]
+    lines += ["| --- | --- | --- | --- | --- | --- | --- | --- | --- |"]
+    rows = [(s, report[s]["all"]) for s in ("model", "product") if s in report]
+    rows += [(f"landmarks/{c}", m) for c, m in report.get("landmarks", {}).items()]
+    for name, m in rows:
+        lines.append(
+            f"| {name} | {m['photos']} | {m['auto_top']:.3f} | {m['auto_bottom']:.3f} | {m['auto_nothing']:.3f} | "
+            f"{m['digitized']} | {m['refused']} | {m['unsupported']} | {m['failures']} |"
+        )
+    path.write_text("\n".join(lines) + "\n")
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__)
     parser.add_argument("--data", type=Path, required=True, help="VITON photos (real_dev_set.sh)")
@@ -447,6 +490,7 @@ def main() -> None:
     parser.add_argument("--count", type=int, default=None, help="at most this many photos a set / category")
     parser.add_argument("--threads", type=int, default=2)
     parser.add_argument("--sheets", type=Path, default=ROOT / "build" / "eval-real", help="contact sheets (JPEG)")
+    parser.add_argument("--card", type=Path, default=None, help="also write the figures as a markdown card here")
     args = parser.parse_args()
     digitizer = Digitizer(threads=args.threads)
     options = DigitizeOptions()
@@ -474,6 +518,9 @@ def main() -> None:
             cv2.imwrite(str(path), worst.sheet()[..., ::-1], [cv2.IMWRITE_JPEG_QUALITY, 88])
             print(f"wrote {path}")
     print(f"wrote {out}")
+    if args.card is not None:
+        write_card(report, args.card, MODELS / "landmarks.onnx")
+        print(f"wrote {args.card}")
 
 
 if __name__ == "__main__":

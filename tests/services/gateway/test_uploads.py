@@ -81,6 +81,25 @@ def test_body_over_the_limit_streams_to_a_413(gateway):
         assert client.get("/healthz").status_code == 200
 
 
+def test_a_declared_large_body_that_never_comes_is_not_waited_on(gateway):
+    """Content-Length 40 MB (over the limit, under the drain bound) and not a byte sent: the 413
+    comes within the drain deadline instead of the connection being held forever."""
+    import socket
+    import time
+
+    from services.gateway.uploads import DRAIN_S
+
+    with socket.create_connection(("127.0.0.1", gateway.port), timeout=DRAIN_S + 10) as conn:
+        started = time.monotonic()
+        conn.sendall(
+            b"POST /v1/jobs HTTP/1.1\r\nHost: x\r\nContent-Type: multipart/form-data; boundary=b\r\n"
+            b"Content-Length: 40000000\r\n\r\n"
+        )
+        answer = conn.recv(4096)
+    assert answer.startswith(b"HTTP/1.1 413") and b"body-too-large" in answer
+    assert time.monotonic() - started < DRAIN_S + 3
+
+
 def test_form_fields(gateway):
     jpeg = encode("JPEG")
     with gateway.client() as client:

@@ -202,3 +202,23 @@ def test_type_scores_count_only_photos_with_a_reference():
     assert scores["type_confusion"] == {"long_sleeve": {"long_sleeve": 1}, "tshirt": {"tshirt": 1, "long_sleeve": 1}}
     assert scores["types_chosen"] == {"long_sleeve": 0.5, "tank_top": 0.25, "tshirt": 0.25}
     assert type_scores([(None, t)])["type_accuracy"] is None
+
+
+def test_the_card_holds_the_figures_of_every_set(tmp_path):
+    from services.factory.evaluation.eval_real import write_card
+
+    scores = {"iou": 0.8, "precision": 0.9, "recall": 0.85}
+    shares = {"auto_top": 1.0, "auto_bottom": 0.5, "auto_nothing": 0.0}
+    outcome = {"photos": 2, "digitized": 2, "refused": 0, "unsupported": 0, "failures": 0}
+    types = {"type_accuracy": 0.75, "type_reference_photos": 4, "types_chosen": {"tshirt": 1.0}}
+    report = {
+        "model": {"top": scores, "all": {"leak": 0.05, **shares, **outcome}},
+        "product": {"garment": scores, "all": {**shares, **outcome}},
+        "landmarks": {"blouse": {"ne": 0.05, "pck05": 0.6, "count": 10, **types, **shares, **outcome}},
+    }
+    path = tmp_path / "card.md"
+    write_card(report, path, tmp_path / "landmarks.onnx")
+    text = path.read_text()
+    assert "| model | top | 0.800 | 0.900 | 0.850 | 0.050 |" in text
+    assert "| blouse | 0.0500 | 0.600 | 10 | 0.750 (4) | tshirt 1.00 |" in text
+    assert "| landmarks/blouse | 2 | 1.000 | 0.500 | 0.000 | 2 | 0 | 0 | 0 |" in text
