@@ -52,6 +52,10 @@ class Settings(BaseSettings):
     job_retention_s: int = Field(7 * 24 * 3600, gt=0)
     idempotency_ttl_s: int = Field(24 * 3600, ge=24 * 3600)  # the IETF draft asks for at least 24 h
     retry_after_s: int = Field(2, ge=1)  # the polling interval suggested to clients
+    # Per tenant: job submissions per window, and jobs waiting in the queue at once.
+    rate_limit_jobs: int = Field(120, gt=0)
+    rate_limit_window_s: int = Field(60, gt=0)
+    max_queued_jobs: int = Field(500, gt=0)
 
     # API keys: ``tenant:sha256hex`` or ``tenant:sha256hex:admin``, comma separated. Keys
     # can also be added to Redis with ``python -m services.gateway.apikeys``.

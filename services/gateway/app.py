@@ -18,6 +18,7 @@ from services.store.artifact_store import artifact_store
 from services.store.connection import redis_client
 from services.store.idempotency import IdempotencyStore
 from services.store.jobs import JobStore
+from services.store.limits import TenantLimits
 from services.store.metrics import MetricsStore
 from services.store.workers import WorkerRegistry
 from services.webhooks.addresses import parse_networks
@@ -58,6 +59,14 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     app.state.redis = client
     app.state.jobs = JobStore(client, settings.key_prefix, settings.job_retention_s)
     app.state.idempotency = IdempotencyStore(client, settings.key_prefix, settings.idempotency_ttl_s)
+    app.state.limits = TenantLimits(
+        client,
+        app.state.jobs,
+        settings.key_prefix,
+        settings.rate_limit_jobs,
+        settings.rate_limit_window_s,
+        settings.max_queued_jobs,
+    )
     app.state.keys = KeyRegistry(client, settings)
     app.state.artifacts = artifact_store(settings)
     app.state.metrics = MetricsStore(client, settings.key_prefix)

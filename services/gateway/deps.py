@@ -20,6 +20,7 @@ from services.settings import Settings
 from services.store.artifacts import ArtifactStore
 from services.store.idempotency import IdempotencyStore
 from services.store.jobs import JobStore
+from services.store.limits import TenantLimits
 from services.store.metrics import MetricsStore
 from services.store.workers import WorkerRegistry
 from services.webhooks.addresses import Network
@@ -45,6 +46,10 @@ async def get_jobs(request: Request) -> JobStore:
 
 async def get_idempotency(request: Request) -> IdempotencyStore:
     return request.app.state.idempotency
+
+
+async def get_limits(request: Request) -> TenantLimits:
+    return request.app.state.limits
 
 
 async def get_keys(request: Request) -> KeyRegistry:
@@ -77,6 +82,7 @@ RedisDep = Annotated[redis.Redis, Depends(get_redis)]
 BrokerDep = Annotated[redis.Redis, Depends(get_broker)]
 JobStoreDep = Annotated[JobStore, Depends(get_jobs)]
 IdempotencyDep = Annotated[IdempotencyStore, Depends(get_idempotency)]
+LimitsDep = Annotated[TenantLimits, Depends(get_limits)]
 KeysDep = Annotated[KeyRegistry, Depends(get_keys)]
 ArtifactsDep = Annotated[ArtifactStore, Depends(get_artifacts)]
 MetricsDep = Annotated[MetricsStore, Depends(get_metrics)]

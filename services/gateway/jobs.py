@@ -30,6 +30,7 @@ from services.gateway.deps import (
     ArtifactsDep,
     IdempotencyDep,
     JobStoreDep,
+    LimitsDep,
     PrincipalDep,
     QueueDep,
     SettingsDep,
@@ -46,6 +47,7 @@ from services.store.artifacts import ArtifactNotFound
 from services.store.idempotency import MAX_KEY_LENGTH, IdempotencyStore
 from services.store.ids import ID_PATTERN, is_job_id
 from services.store.jobs import JobRecord, JobStore
+from services.store.limits import TenantLimits
 from services.store.public import public
 from services.webhooks.addresses import BlockedTarget, Network, UnresolvedTarget, check_target
 
@@ -102,12 +104,13 @@ def _fingerprint(form: JobCreate, files: dict[InputArtifact, bytes]) -> str:
     response_model=JobPublic,
     operation_id="createJob",
     summary="Submit a photo for digitization",
-    responses=_problems(400, 401, 409, 413, 415, 422, 503),
+    responses=_problems(400, 401, 409, 413, 415, 422, 429, 503),
 )
 def create_job(
     response: Response,
     principal: PrincipalDep,
     settings: SettingsDep,
+    limits: LimitsDep,
     jobs: JobStoreDep,
     artifacts: ArtifactsDep,
     queue: QueueDep,
@@ -126,7 +129,9 @@ def create_job(
     ] = None,
 ) -> JobPublic:
     """Queue a digitization. Answers `202` with the job, `Location` (where to poll) and
-    `Retry-After` (how long to wait before polling)."""
+    `Retry-After` (how long to wait before polling); `429` past the tenant's rate limit or
+    queued-jobs cap (`RateLimit` and `RateLimit-Policy` give the quota left)."""
+    _admit(limits, principal.tenant, response)
     form = _form(garment, webhook_url, metadata, networks)
     files = {InputArtifact.image: image.file.read()}
     if back_image is not None:
@@ -174,6 +179,19 @@ def create_job(
         ) from None
     log.info("job %s queued (garment %s, tenant %s)", record.id, record.garment, record.tenant)
     return _accepted(settings, response, record, replayed=False)
+
+
+def _admit(limits: TenantLimits, tenant: str, response: Response) -> None:
+    """Count the submission against the tenant's limits; raise a 429 problem past them."""
+    verdict = limits.admit(tenant)
+    headers = verdict.headers(limits.quota, limits.window_s)
+    if verdict.reason == "rate":
+        detail = f"more than {limits.quota} jobs in {limits.window_s} s; retry in {verdict.reset_s} s"
+        raise ProblemError(429, "rate-limited", detail, {**headers, "Retry-After": str(verdict.reset_s)})
+    if verdict.reason == "queue":
+        detail = f"{verdict.queued} of your jobs are waiting, the most allowed is {limits.max_queued}; retry later"
+        raise ProblemError(429, "too-many-queued-jobs", detail, {**headers, "Retry-After": "30"})
+    response.headers.update(headers)
 
 
 def _form(garment: JobGarment, webhook_url: str | None, metadata: str | None, networks: list[Network]) -> JobCreate:

@@ -196,9 +196,12 @@ def service_env(redis_url: str, storage: Path, **extra: str) -> dict[str, str]:
         GD_REDIS_URL=redis_url,
         GD_STORAGE_DIR=str(storage),
         GD_API_KEYS=keys,
+        # The suite submits many jobs a minute, and no worker drains the gateway tests' queue.
+        GD_RATE_LIMIT_JOBS="100000",
+        GD_MAX_QUEUED_JOBS="100000",
         PYTHONUNBUFFERED="1",
-        **extra,
     )
+    env.update(extra)
     return env
 
 
