@@ -17,7 +17,7 @@ from services.store.artifact_store import artifact_store
 from services.store.connection import redis_client
 from services.store.jobs import JobStore
 from services.store.metrics import MetricsStore
-from services.store.reaper import reap
+from services.store.reaper import reap, reap_phantoms
 from services.store.workers import WorkerRegistry
 from services.webhooks.delivery import Webhooks
 from workers import models
@@ -140,4 +140,11 @@ def reap_orphans() -> int:
             app.send_task(DIGITIZE_TASK, args=[job.job_id], queue=DIGITIZE_QUEUE)
         else:
             notify(job.job_id)
-    return len(reaped)
+    with app.connection_for_write() as connection:
+        broker = connection.default_channel.client  # the broker's own Redis client
+        phantoms = reap_phantoms(jobs, broker, DIGITIZE_QUEUE)
+    for job in phantoms:
+        log.warning("job %s never reached the queue: failed", job.job_id)
+        runner().artifacts.delete_job(job.job_id)
+        notify(job.job_id)
+    return len(reaped) + len(phantoms)

@@ -6,6 +6,7 @@ import logging
 from datetime import UTC, datetime
 from typing import Annotated
 
+import redis
 from fastapi import APIRouter, Depends, File, Form, Header, Path, Query, Request, Response, UploadFile
 from fastapi.responses import StreamingResponse
 from pydantic import ValidationError
@@ -43,7 +44,7 @@ from services.gateway.uploads import CONTENT_TYPES as UPLOAD_CONTENT_TYPES
 from services.gateway.uploads import inspect_image
 from services.logs import current_job
 from services.settings import Settings
-from services.store.artifacts import ArtifactNotFound
+from services.store.artifacts import ArtifactNotFound, ArtifactStore
 from services.store.idempotency import MAX_KEY_LENGTH, IdempotencyStore
 from services.store.ids import ID_PATTERN, is_job_id
 from services.store.jobs import JobRecord, JobStore
@@ -148,6 +149,7 @@ def create_job(
             ArtifactEntry(name=kind, content_type=infos[kind].content_type, size=len(data))
             for kind, data in files.items()
         ],
+        dispatched=False,
     )
     current_job.set(record.id)
     if idempotency_key is not None:
@@ -161,9 +163,9 @@ def create_job(
         jobs.create(record)
         queue.enqueue(record.id)
     except Exception as exc:
-        # Nothing was accepted: a retry with the same key must not replay this failure.
-        if idempotency_key is not None:
-            idempotency.release(principal.tenant, idempotency_key)
+        # Nothing was accepted: a retry with the same key must not replay this failure, and the
+        # photos go (a record written late by a frozen store is failed by the reaper).
+        _forget(artifacts, idempotency, record.id, principal.tenant, idempotency_key)
         if isinstance(exc, OSError):  # the artifact store (a folder or a bucket) refused the photo
             log.error("could not store the photos of job %s: %s", record.id, exc)
             raise ProblemError(
@@ -177,8 +179,28 @@ def create_job(
         raise ProblemError(
             503, "queue-unavailable", "the job queue is unavailable; retry later", {"Retry-After": "5"}
         ) from None
+    try:  # the job is queued whatever these answer: the reaper checks the queue before a phantom
+        record = jobs.mark_dispatched(record.id) or record
+        if idempotency_key is not None:
+            idempotency.confirm(principal.tenant, idempotency_key)
+    except redis.RedisError as exc:
+        log.warning("job %s queued but not marked so: %s", record.id, exc)
     log.info("job %s queued (garment %s, tenant %s)", record.id, record.garment, record.tenant)
     return _accepted(settings, response, record, replayed=False)
+
+
+def _forget(artifacts: ArtifactStore, idempotency: IdempotencyStore, job_id: str, tenant: str, key: str | None) -> None:
+    """Undo what a refused submission wrote, as far as the stores answer (best effort: the
+    answer to the client is the submission's own error)."""
+    try:
+        artifacts.delete_job(job_id)
+    except OSError as exc:
+        log.warning("could not delete the photos of refused job %s: %s", job_id, exc)
+    if key is not None:
+        try:
+            idempotency.release(tenant, key)
+        except redis.RedisError as exc:  # the claim then expires by itself (PENDING_TTL_S)
+            log.warning("could not release the idempotency key of refused job %s: %s", job_id, exc)
 
 
 def _admit(limits: TenantLimits, tenant: str, response: Response) -> None:

@@ -52,6 +52,10 @@ class ArtifactStore(ABC):
         """Delete every job created before ``cutoff_ms``; returns how many."""
 
     @abstractmethod
+    def delete_job(self, job_id: str) -> None:
+        """Delete every file of ``job_id`` (none is fine)."""
+
+    @abstractmethod
     def writable(self) -> bool:
         """Whether the store accepts writes now (for readiness checks)."""
 
@@ -107,6 +111,11 @@ class LocalArtifactStore(ArtifactStore):
                 shutil.rmtree(entry, ignore_errors=True)
                 count += 1
         return count
+
+    def delete_job(self, job_id: str) -> None:
+        if not is_job_id(job_id):
+            raise ArtifactNotFound(f"no job {job_id!r}")
+        shutil.rmtree(self.root / job_id, ignore_errors=True)
 
     def writable(self) -> bool:
         try:

@@ -77,6 +77,9 @@ class JobRecord(BaseModel):
     # The inputs from the start, the outputs once it succeeded.
     artifacts: list[ArtifactEntry] = Field(default_factory=list)
     webhook: WebhookState | None = None
+    # Whether the job's task reached the queue: False from the gateway until it did; None in
+    # records from before the field (never taken for phantoms).
+    dispatched: bool | None = None
 
     @classmethod
     def from_hash(cls, data: Mapping[bytes | str, bytes | str]) -> "JobRecord":
@@ -86,7 +89,7 @@ class JobRecord(BaseModel):
             key, value = as_text(raw_key), as_text(raw_value)
             fields[key] = json.loads(value) if key in JSON_FIELDS else value
         fields["cancel_requested"] = fields.get("cancel_requested") == "1"
-        for key in ("started_at", "finished_at", "stage", "webhook_url"):
+        for key in ("started_at", "finished_at", "stage", "webhook_url", "dispatched"):
             if fields.get(key) == "":
                 fields[key] = None
         return cls.model_validate(fields)
@@ -147,6 +150,11 @@ class JobStore:
         return keys
 
     # Records.
+    def mark_dispatched(self, job_id: str) -> JobRecord | None:
+        """Note that the job's task reached the queue (the reaper takes queued jobs without it
+        for phantoms: records whose request failed, written late by a frozen store)."""
+        return self.update(job_id, lambda r: None if r.dispatched else {"dispatched": True})
+
     def new_record(self, tenant: str, garment: str, **fields: Any) -> JobRecord:
         """A queued record with a fresh id (not yet stored)."""
         job_id = new_id()

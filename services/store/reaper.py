@@ -6,12 +6,21 @@ heartbeat yet). Celery would deliver its message again only after the visibility
 hour); the reaper, run by beat every ``REAP_INTERVAL_S``, ends the wait within a minute: a job
 whose cancel was asked is canceled, one that has attempts left is queued again (the caller sends
 its task), and the rest fail with ``worker-lost``.
+
+It also ends **phantoms**: queued records whose task never reached the queue (``dispatched``
+False past ``GRACE_MS``, and no message of the queue names them), written late by a store that
+froze while the gateway answered 503. They fail with ``queue-unavailable``, as the client was
+told, and their photos are the caller's to delete.
 """
 
 from dataclasses import dataclass
 from typing import Any
 
+import redis
+
 from api_schemas.jobs import JobError, JobStatus
+from services.store.connection import as_text
+from services.store.ids import lowest_id
 from services.store.jobs import JobRecord, JobStore, now_ms
 from services.store.workers import HEARTBEAT_TTL_S, WorkerRegistry
 
@@ -25,13 +34,35 @@ class Reaped:
     status: JobStatus  # after the reaper: queued (to be sent again), canceled or failed
 
 
+def reap_phantoms(
+    jobs: JobStore, broker: redis.Redis, queue: str, grace_ms: int = GRACE_MS, limit: int = 100
+) -> list[Reaped]:
+    """Fail the queued jobs whose task never reached ``queue`` (see the module's docstring)."""
+    out = []
+    cutoff = lowest_id(now_ms() - grace_ms)  # ids sort by creation time
+    members = jobs.r.zrangebylex(jobs.status_index(JobStatus.queued), "-", f"({cutoff}", start=0, num=limit)
+    messages: list[bytes] | None = None
+    for job_id in (as_text(m) for m in members if isinstance(m, bytes)):
+        record = jobs.get(job_id)
+        if record is None or record.status != JobStatus.queued or record.dispatched is not False:
+            continue
+        if messages is None:  # read once, and only when there is a candidate
+            messages = [m for m in broker.lrange(queue, 0, -1) if isinstance(m, bytes)]
+        if any(job_id.encode() in m for m in messages):
+            jobs.mark_dispatched(job_id)
+            continue
+        error = JobError(code="queue-unavailable", detail="the job could not be queued (its request failed)")
+        if jobs.finish(job_id, JobStatus.failed, error=error) is not None:
+            out.append(Reaped(job_id, JobStatus.failed))
+    return out
+
+
 def reap(jobs: JobStore, registry: WorkerRegistry, max_attempts: int, grace_ms: int = GRACE_MS) -> list[Reaped]:
     """End or requeue every orphaned running job; returns what became of each."""
     live = {t.job_id for w in registry.alive() for t in w.active if t.job_id}
-    running = jobs.r.zrange(jobs.status_index(JobStatus.running), 0, -1)
+    running = [as_text(m) for m in jobs.r.zrange(jobs.status_index(JobStatus.running), 0, -1) if isinstance(m, bytes)]
     out = []
-    for member in running:
-        job_id = member.decode() if isinstance(member, bytes) else str(member)
+    for job_id in running:
         if job_id in live:
             continue
         out += _reap_one(jobs, job_id, max_attempts, grace_ms)

@@ -131,6 +131,14 @@ class S3ArtifactStore(ArtifactStore):
             self._delete(batch)
         return len(jobs)
 
+    def delete_job(self, job_id: str) -> None:
+        if not is_job_id(job_id):
+            raise ArtifactNotFound(f"no job {job_id!r}")
+        prefix = f"{self.prefix}{job_id}/"
+        with failures(self.bucket, f"deleting the files under {prefix!r}"):
+            listing = self.client.list_objects_v2(Bucket=self.bucket, Prefix=prefix)
+            self._delete([entry["Key"] for entry in listing.get("Contents", [])])
+
     def _delete(self, keys: list[str]) -> None:
         """Delete ``keys`` (emptying the list); raises ``ArtifactStoreError`` naming a key
         that the bucket would not delete."""

@@ -1,6 +1,7 @@
 """The reaper against a real Valkey: running jobs that no live heartbeat lists are requeued,
 canceled or failed; the others are left alone."""
 
+import json
 import uuid
 from datetime import UTC, datetime
 
@@ -10,7 +11,7 @@ import redis
 from api_schemas.admin import ActiveTask, WorkerStatus
 from api_schemas.jobs import JobStatus
 from services.store.jobs import JobStore
-from services.store.reaper import reap
+from services.store.reaper import reap, reap_phantoms
 from services.store.workers import WorkerRegistry
 
 
@@ -62,3 +63,23 @@ def test_a_job_that_has_just_started_is_given_time_to_show_in_a_heartbeat(stores
     fresh = running(jobs)
     assert reap(jobs, registry, max_attempts=3, grace_ms=60_000) == []
     assert jobs.get(fresh).status == JobStatus.running
+
+
+def test_a_queued_record_whose_task_never_reached_the_queue_fails_and_one_that_did_is_kept(stores):
+    """Records written by a gateway whose enqueue failed (``dispatched`` False): failed as
+    ``queue-unavailable`` past the grace, unless a message of the queue names them (the mark was
+    lost, not the task); records from before the field (None) and dispatched ones are kept."""
+    jobs, _ = stores
+    broker, queue = jobs.r, f"{jobs.prefix}digitize-test"
+    phantom = jobs.create(jobs.new_record("acme", "tshirt", dispatched=False)).id
+    queued_unmarked = jobs.create(jobs.new_record("acme", "tshirt", dispatched=False)).id
+    legacy = jobs.create(jobs.new_record("acme", "tshirt")).id
+    sent = jobs.create(jobs.new_record("acme", "tshirt", dispatched=False)).id
+    jobs.mark_dispatched(sent)
+    broker.rpush(queue, json.dumps({"body": "x", "headers": {"argsrepr": repr([queued_unmarked])}}))
+    assert reap_phantoms(jobs, broker, queue, grace_ms=60_000) == []  # all too young
+    reaped = reap_phantoms(jobs, broker, queue, grace_ms=-1000)
+    assert [(r.job_id, r.status) for r in reaped] == [(phantom, JobStatus.failed)]
+    assert jobs.get(phantom).error.code == "queue-unavailable"
+    assert jobs.get(queued_unmarked).dispatched is True and jobs.get(queued_unmarked).status == JobStatus.queued
+    assert jobs.get(legacy).status == jobs.get(sent).status == JobStatus.queued
