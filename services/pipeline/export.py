@@ -43,8 +43,10 @@ def textured_mesh(template: GarmentTemplate, atlas: np.ndarray, body: str = "def
 
 
 def _glb(scene: trimesh.Scene) -> bytes:
+    """GLB bytes with smooth vertex normals (area-weighted; split where the UV seams already
+    split the vertices), so viewers do not shade the garments faceted."""
     buffer = io.BytesIO()
-    scene.export(buffer, file_type="glb")
+    scene.export(buffer, file_type="glb", include_normals=True)
     return buffer.getvalue()
 
 

@@ -36,6 +36,18 @@ def test_garment_glb_validates_and_keeps_the_uv_convention(tmp_path, garment):
     ]
     close = np.abs(texture[px[1], px[0]].astype(int) - expected).max(axis=1) < 60
     assert close.mean() > 0.97
+    assert _has_normals(path)
+
+
+def _has_normals(path) -> bool:
+    """Whether every primitive of a GLB carries a NORMAL attribute (read from its JSON chunk)."""
+    import json
+    import struct
+
+    data = path.read_bytes()
+    length = struct.unpack_from("<I", data, 12)[0]
+    tree = json.loads(data[20 : 20 + length])
+    return all("NORMAL" in p["attributes"] for m in tree["meshes"] for p in m["primitives"])
 
 
 def test_outfit_glb_holds_the_avatar_and_both_garments(tmp_path):
@@ -47,5 +59,9 @@ def test_outfit_glb_holds_the_avatar_and_both_garments(tmp_path):
     assert report["numErrors"] == 0, report["errors"]
     scene = trimesh.load(path, process=False)
     assert set(scene.geometry) == {"avatar", "long_sleeve", "shorts"}
+    assert _has_normals(path)
+    shorts = scene.geometry["shorts"]  # smooth: neighbouring faces share their vertices' normals
+    cosine = np.einsum("ij,ij->i", shorts.vertex_normals[shorts.faces[:, 0]], shorts.face_normals)
+    assert np.median(cosine) > 0.95
     with pytest.raises(KeyError, match="no body"):
         outfit_glb(avatar, garments, body="giant")
