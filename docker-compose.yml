@@ -1,16 +1,16 @@
 # Production: Valkey (job store and broker), the gateway, the workers (scalable:
-# `docker compose up -d --scale worker=4`), one beat (webhook retries, artifact purge), and
-# MinIO, which holds the artifacts (inputs and outputs, one key prefix per job).
+# `docker compose up -d --scale worker=4`), one beat (webhook retries, the reaper, artifact
+# purge), and SeaweedFS's S3 server, which holds the artifacts (inputs and outputs, one key
+# prefix per job). `.env.example` lists the settings; copy it to `.env`.
 #
 #   docker compose up -d --build      with, in .env or the environment:
 #   GD_API_KEYS=acme:<sha256 of the key>[,...]   (python -m services.gateway.apikeys hash TOKEN;
 #                 an entry ending in ":admin" lists every tenant and opens the dashboard)
-#   MINIO_ROOT_USER=...  MINIO_ROOT_PASSWORD=...          (MinIO's administrator: minio-init only)
-#   GD_S3_ACCESS_KEY_ID=...  GD_S3_SECRET_ACCESS_KEY=...  (the service's own MinIO user)
+#   GD_S3_ACCESS_KEY_ID=...  GD_S3_SECRET_ACCESS_KEY=...  (the service's S3 identity)
 #   GD_S3_BUCKET=garment-digitizer                        (optional)
 #
-# `minio-init` runs once MinIO is healthy: it creates the bucket and the service's user with a
-# policy limited to that bucket, and the gateway and the workers start after it. No container
+# `s3-init` runs once the S3 server is healthy: it creates the bucket, and the gateway and the
+# workers start after it; the server knows one identity, the service's, limited to that bucket. No container
 # shares a volume with another but for beat's schedule, so workers may run on other hosts.
 # Development needs only `docker compose up valkey` (127.0.0.1:6379) or `make run` (artifacts
 # in a local folder, GD_STORAGE_DIR).
@@ -24,15 +24,16 @@ x-service: &service
     GD_LOG_FORMAT: json
     GD_REDIS_URL: redis://valkey:6379/0
     GD_API_KEYS: ${GD_API_KEYS:?set GD_API_KEYS to tenant:sha256[:admin] entries, comma separated}
+    GD_METRICS_TOKEN: ${GD_METRICS_TOKEN:?set GD_METRICS_TOKEN (the bearer token for GET /metrics)}
     GD_WEBHOOK_ALLOW_NETWORKS: ${GD_WEBHOOK_ALLOW_NETWORKS:-}
-    GD_S3_ENDPOINT_URL: http://minio:9000
+    GD_S3_ENDPOINT_URL: http://s3:9000
     GD_S3_BUCKET: ${GD_S3_BUCKET:-garment-digitizer}
-    GD_S3_ACCESS_KEY_ID: ${GD_S3_ACCESS_KEY_ID:?set GD_S3_ACCESS_KEY_ID (the service's MinIO user)}
+    GD_S3_ACCESS_KEY_ID: ${GD_S3_ACCESS_KEY_ID:?set GD_S3_ACCESS_KEY_ID (the service's S3 identity)}
     GD_S3_SECRET_ACCESS_KEY: ${GD_S3_SECRET_ACCESS_KEY:?set GD_S3_SECRET_ACCESS_KEY (8 characters at least)}
   depends_on:
     valkey:
       condition: service_healthy
-    minio-init:
+    s3-init:
       condition: service_completed_successfully
 
 services:
@@ -97,53 +98,53 @@ services:
       retries: 3
       start_period: 30s
 
-  minio:
-    image: minio/minio:latest
-    command: ["server", "/data", "--console-address", ":9001"]
+  s3:
+    # SeaweedFS (Apache-2.0, actively released) serves the S3 API: MinIO's images left Docker
+    # Hub in September 2026 and its community edition is archived. One identity only, the
+    # service's, allowed to read, write and list its own bucket (no administrator key exists).
+    image: chrislusf/seaweedfs:4.47
     environment:
-      MINIO_ROOT_USER: ${MINIO_ROOT_USER:?set MINIO_ROOT_USER}
-      MINIO_ROOT_PASSWORD: ${MINIO_ROOT_PASSWORD:?set MINIO_ROOT_PASSWORD}
-    ports: ["127.0.0.1:9000:9000", "127.0.0.1:9001:9001"]
-    volumes:
-      - minio-data:/data
-    restart: unless-stopped
-    healthcheck:
-      test: ["CMD", "mc", "ready", "local"]
-      interval: 10s
-      timeout: 5s
-      retries: 5
-
-  minio-init:
-    # The bucket, and the service's user with a policy limited to it (the gateway and the
-    # workers never hold the root credentials). Idempotent: every `up` runs it again.
-    image: minio/mc:latest
-    depends_on:
-      minio:
-        condition: service_healthy
-    environment:
-      MINIO_ROOT_USER: ${MINIO_ROOT_USER:?set MINIO_ROOT_USER}
-      MINIO_ROOT_PASSWORD: ${MINIO_ROOT_PASSWORD:?set MINIO_ROOT_PASSWORD}
       GD_S3_BUCKET: ${GD_S3_BUCKET:-garment-digitizer}
       GD_S3_ACCESS_KEY_ID: ${GD_S3_ACCESS_KEY_ID:?set GD_S3_ACCESS_KEY_ID}
       GD_S3_SECRET_ACCESS_KEY: ${GD_S3_SECRET_ACCESS_KEY:?set GD_S3_SECRET_ACCESS_KEY}
     entrypoint: ["/bin/sh", "-ec"]
     command:
       - |
-        mc alias set local http://minio:9000 "$$MINIO_ROOT_USER" "$$MINIO_ROOT_PASSWORD"
-        mc mb --ignore-existing "local/$$GD_S3_BUCKET"
-        cat > /tmp/policy.json <<EOF
-        {"Version": "2012-10-17", "Statement": [
-          {"Effect": "Allow", "Action": ["s3:ListBucket"], "Resource": ["arn:aws:s3:::$$GD_S3_BUCKET"]},
-          {"Effect": "Allow", "Action": ["s3:GetObject", "s3:PutObject", "s3:DeleteObject"],
-           "Resource": ["arn:aws:s3:::$$GD_S3_BUCKET/*"]}]}
+        mkdir -p /data/config
+        cat > /data/config/s3.json <<EOF
+        {"identities": [{"name": "garment-digitizer",
+          "credentials": [{"accessKey": "$$GD_S3_ACCESS_KEY_ID", "secretKey": "$$GD_S3_SECRET_ACCESS_KEY"}],
+          "actions": ["Read:$$GD_S3_BUCKET", "Write:$$GD_S3_BUCKET", "List:$$GD_S3_BUCKET"]}]}
         EOF
-        mc admin policy create local garment-digitizer /tmp/policy.json
-        mc admin user add local "$$GD_S3_ACCESS_KEY_ID" "$$GD_S3_SECRET_ACCESS_KEY"
-        mc admin policy attach local garment-digitizer --user "$$GD_S3_ACCESS_KEY_ID" \
-          || mc admin user info local "$$GD_S3_ACCESS_KEY_ID" | grep -q garment-digitizer
+        exec weed server -dir=/data -s3 -s3.port=9000 -s3.config=/data/config/s3.json -master.volumeSizeLimitMB=1024
+    ports: ["127.0.0.1:9000:9000"]
+    volumes:
+      - s3-data:/data
+    restart: unless-stopped
+    healthcheck:
+      test: ["CMD-SHELL", "wget -q -O /dev/null http://127.0.0.1:9333/cluster/healthz && wget -q -O /dev/null http://127.0.0.1:9000/healthz"]
+      interval: 10s
+      timeout: 5s
+      retries: 6
+      start_period: 20s
+
+  s3-init:
+    # The bucket, created through the cluster's shell (no S3 credentials needed). Idempotent:
+    # every `up` runs it again.
+    image: chrislusf/seaweedfs:4.47
+    depends_on:
+      s3:
+        condition: service_healthy
+    environment:
+      GD_S3_BUCKET: ${GD_S3_BUCKET:-garment-digitizer}
+    entrypoint: ["/bin/sh", "-ec"]
+    command:
+      - |
+        if echo "s3.bucket.list" | weed shell -master=s3:9333 | grep -qx "  $$GD_S3_BUCKET"; then exit 0; fi
+        echo "s3.bucket.create -name $$GD_S3_BUCKET" | weed shell -master=s3:9333
     restart: "no"
 
 volumes:
   valkey-data:
   beat:
-  minio-data:
+  s3-data:

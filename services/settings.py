@@ -83,6 +83,10 @@ class Settings(BaseSettings):
     webhook_retry_max_s: float = Field(3600.0, gt=0)
     webhook_scan_interval_s: float = Field(15.0, gt=0)  # how often the scheduler looks for due retries
 
+    # A bearer token for GET /metrics (Prometheus' `authorization` credentials); the gateway
+    # will not start without one outside development and test, where /metrics is open.
+    metrics_token: SecretStr | None = None
+
     # Logs: "text" for a console, "json" (one object per line, with the job id) for collectors.
     log_format: Literal["text", "json"] = "text"
     log_level: str = "INFO"

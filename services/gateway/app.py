@@ -43,6 +43,8 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     """The gateway with its stores, queue and routes; ``services.gateway.deps`` reads the
     stores and the queue from ``app.state``."""
     settings = settings or get_settings()
+    if settings.metrics_token is None and settings.environment not in ("development", "test"):
+        raise ValueError(f"set GD_METRICS_TOKEN: GET /metrics needs a bearer token in {settings.environment}")
     configure_logging(settings, "gateway")
     app = Gateway(
         title="Garment digitizer",

@@ -2,17 +2,20 @@
 
 Everything is read from Redis at scrape time, so any gateway replica reports the whole
 deployment: jobs by status, the depth of the Celery queues, webhook attempts and the stage
-durations that the workers record (``services.store.metrics``). Like the probes, it needs no
-API key: expose it on the internal network only.
+durations that the workers record (``services.store.metrics``). No API key: a scraper sends
+``GD_METRICS_TOKEN`` as a bearer token, which every environment but development and test must
+set (open there, as the probes are).
 """
 
+import hmac
 from collections.abc import Iterable
 
 import redis
-from fastapi import APIRouter
+from fastapi import APIRouter, Request
 from fastapi.responses import PlainTextResponse
 
-from services.gateway.deps import BrokerDep, JobStoreDep, MetricsDep
+from services.gateway.deps import BrokerDep, JobStoreDep, MetricsDep, SettingsDep
+from services.gateway.problems import ProblemError
 from services.store.jobs import JobStore
 from services.store.metrics import MetricsStore
 from workers.queues import QUEUES
@@ -94,6 +97,19 @@ def render(jobs: JobStore, metrics: MetricsStore, broker: redis.Redis) -> str:
     response_class=PlainTextResponse,
     responses={200: {"content": {CONTENT_TYPE: {}}, "description": "The Prometheus text format."}},
 )
-def metrics(jobs: JobStoreDep, store: MetricsDep, broker: BrokerDep) -> PlainTextResponse:
-    """Jobs by status, queue depths, webhook attempts and stage durations."""
+def metrics(
+    request: Request, settings: SettingsDep, jobs: JobStoreDep, store: MetricsDep, broker: BrokerDep
+) -> PlainTextResponse:
+    """Jobs by status, queue depths, webhook attempts and stage durations (with
+    `Authorization: Bearer <GD_METRICS_TOKEN>` where a token is set)."""
+    if settings.metrics_token is not None:
+        sent = request.headers.get("authorization", "")
+        expected = "Bearer " + settings.metrics_token.get_secret_value()
+        if not hmac.compare_digest(sent.encode(), expected.encode()):
+            raise ProblemError(
+                401,
+                "unauthenticated",
+                "send GD_METRICS_TOKEN as `Authorization: Bearer <token>`",
+                {"WWW-Authenticate": 'Bearer realm="metrics"'},
+            )
     return PlainTextResponse(render(jobs, store, broker), media_type=CONTENT_TYPE)

@@ -63,3 +63,24 @@ def test_stage_durations_and_webhook_attempts(gateway, settings):
     assert samples["gd_stage_duration_seconds_count", frozenset({("stage", stage)})] == 2
     assert abs(samples["gd_stage_duration_seconds_sum", frozenset({("stage", stage)})] - 0.72) < 1e-9
     assert samples["gd_webhook_attempts_total", frozenset({("state", "delivered")})] == before + 1
+
+
+def test_with_a_token_metrics_needs_it_and_production_needs_a_token(valkey, storage, tmp_path):
+    from services.settings import Settings
+    from tests.support.processes import Gateway, service_env
+
+    server = Gateway(service_env(valkey.url(), storage, GD_METRICS_TOKEN="scrape-me"), tmp_path / "gw.log").start()
+    try:
+        with server.client(None) as anonymous:
+            refused = anonymous.get("/metrics")
+            assert refused.status_code == 401 and refused.headers["content-type"] == "application/problem+json"
+            assert anonymous.get("/metrics", headers={"Authorization": "Bearer wrong"}).status_code == 401
+            assert anonymous.get("/metrics", headers={"Authorization": "Bearer scrape-me"}).status_code == 200
+    finally:
+        server.stop()
+    import pytest
+
+    from services.gateway.app import create_app
+
+    with pytest.raises(ValueError, match="GD_METRICS_TOKEN"):
+        create_app(Settings(environment="production", redis_url=valkey.url()))
