@@ -97,7 +97,7 @@ contact-sheet: setup
 # training for the "holdout" split), training (resumable), ONNX export, evaluation.
 LM_DATA ?= data/landmarks
 LM_EPOCHS ?= 8
-LM_RESTART_EPOCHS ?= 3  # then a warm restart: a cosine from 5e-4 down to zero
+LM_RESTART_EPOCHS ?= 1  # then a warm restart: a cosine from 5e-4 down to zero
 LM_WORLD := --tops tshirt,long_sleeve,tank_top --bottoms trousers,shorts --outfits separates,skirt,dress,jacket
 LM_TRAIN := --texture-families solid,stripes,checks,plaid,dots,floral,noise,gradient,colorblock,chest_print \
 	--lighting softbox_front,key_left,key_right,high_key,dramatic \

@@ -193,6 +193,13 @@ class JobResult(BaseModel):
     warnings: list[str] = Field(
         default_factory=list, examples=[["tshirt: back photo not used: only 2 usable landmarks for tshirt"]]
     )
+    versions: dict[str, Any] = Field(
+        default_factory=dict,
+        examples=[
+            {"landmarks": "sha256:3f1c0a9e7b2d", "inpaint": None, "templates": {"tshirt": "sha256:9a8b7c6d5e4f"}}
+        ],
+        description="The models and templates that made the result (the start of each file's SHA-256).",
+    )
 
 
 class WebhookEvent(StrEnum):
@@ -251,6 +258,9 @@ class JobPublic(BaseModel):
     result: JobResult | None = None
     artifacts: list[Artifact] = Field(default_factory=list)
     webhook: WebhookStatus | None = None
+    deleted_at: datetime | None = Field(
+        None, description="When the job's photos, outputs and metadata were deleted (the record is a tombstone)."
+    )
 
 
 class JobList(BaseModel):

@@ -356,6 +356,34 @@ def cancel_job(
     return public(record)
 
 
+@router.delete(
+    "/{job_id}",
+    response_model=JobPublic,
+    operation_id="deleteJob",
+    summary="Delete a job's photos and outputs",
+    responses=_problems(401, 404, 409, 503),
+)
+def delete_job(job_id: JobId, principal: PrincipalDep, jobs: JobStoreDep, artifacts: ArtifactsDep) -> JobPublic:
+    """Delete the job's photos, outputs, metadata and webhook URL, leaving a tombstone (its id,
+    status, times and error, with `deleted_at`) until the retention period ends. A queued job is
+    canceled first; a running one answers 409 (cancel it, then delete it once it has stopped).
+    Deleting again answers the tombstone."""
+    record = load_job(jobs, job_id, principal)
+    # The record first: a queued job is canceled before its photos go, so no worker starts it.
+    after = jobs.tombstone(job_id) or record
+    if after.status == JobStatus.running:
+        raise ProblemError(409, "job-running", f"job {job_id} is running; cancel it and delete it once it has stopped")
+    try:
+        artifacts.delete_job(job_id)
+    except OSError as exc:  # the tombstone stands; deleting again deletes the files
+        log.error("could not delete the files of job %s: %s", job_id, exc)
+        raise ProblemError(
+            503, "storage-unavailable", "the artifact storage is unavailable; retry later", {"Retry-After": "5"}
+        ) from None
+    log.info("job %s deleted (tenant %s)", job_id, record.tenant)
+    return public(after)
+
+
 @router.get(
     "/{job_id}/artifacts/{name}",
     operation_id="getArtifact",

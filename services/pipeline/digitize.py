@@ -5,6 +5,7 @@ the holes -> bleeding past the panels -> GLB export. ``Digitizer`` holds the mod
 once per worker process); ``digitize`` uses a process-wide default one.
 """
 
+import hashlib
 import json
 import time
 from collections.abc import Callable
@@ -23,7 +24,7 @@ from services.pipeline.imageio import encode_png
 from services.pipeline.inpaint import CLASSICAL, ClassicalMethod, inpaint_classical
 from services.pipeline.landmarks import LandmarkModel, Prediction
 from services.pipeline.overlay import draw_overlay
-from services.pipeline.template import GarmentTemplate, load_template
+from services.pipeline.template import TEMPLATE_DIR, GarmentTemplate, load_template
 from services.pipeline.transfer import TransferError, TransferOptions, transfer
 from services.pipeline.views import canonical_views
 
@@ -39,6 +40,12 @@ AUTO_INPAINT: dict[Category, str] = {Category.top: "network", Category.bottom: "
 # refused as unsupported (a dress, a skirt, a coat over everything) rather than as empty, and a
 # digitized photo says that clothing was skipped. Shoes and a belt stay below it.
 OTHER_SHARE = 0.04
+
+
+def file_version(path: Path) -> str:
+    """A file's version as results name it: the start of its SHA-256 (models and templates
+    are rebuilt by make targets, not numbered)."""
+    return "sha256:" + hashlib.sha256(Path(path).read_bytes()).hexdigest()[:12]
 
 
 class DigitizeError(ValueError):
@@ -81,6 +88,7 @@ class Digitization:
     type_source: dict[GarmentType, str] = field(default_factory=dict)  # as in ``Prediction``
     type_confidence: dict[GarmentType, float] = field(default_factory=dict)
     warnings: list[str] = field(default_factory=list)  # the photo's, besides each garment's
+    versions: dict[str, object] = field(default_factory=dict)  # of the models and templates that made it
 
     def landmarks_json(self) -> dict:
         """``{garment: {names, points}}``, points ``[x, y, visibility, confidence]``."""
@@ -104,6 +112,7 @@ class Digitization:
             "timings_ms": self.timings_ms,
             "quality": {g.value: r.quality for g, r in self.garments.items()},
             "warnings": self.warnings + [f"{g.value}: {w}" for g, r in self.garments.items() for w in r.warnings],
+            "versions": self.versions,
         }
 
     def artifacts(self) -> dict[str, bytes]:
@@ -180,6 +189,11 @@ class Digitizer:
             self.inpainter = InpaintModel(inpaint_model, threads=threads)
         self.avatar: Avatar = load_avatar()
         self.templates: dict[GarmentType, GarmentTemplate] = {g: load_template(g) for g in GarmentType}
+        self.model_versions = {
+            "landmarks": file_version(Path(landmark_model)) if landmark_model is not None else None,
+            "inpaint": file_version(Path(inpaint_model)) if self.inpainter is not None and inpaint_model else None,
+        }
+        self.template_versions = {g: file_version(TEMPLATE_DIR / g.value / "template.npz") for g in GarmentType}
 
     def predict(
         self, image: np.ndarray, garment: GarmentType | Category | str = "auto", back_image: np.ndarray | None = None
@@ -301,6 +315,10 @@ class Digitizer:
             type_source=dict(prediction.type_source),
             type_confidence=dict(prediction.type_confidence),
             warnings=list(prediction.warnings),
+            versions={
+                **self.model_versions,
+                "templates": {g.value: self.template_versions[g] for g in results},
+            },
         )
 
     def _resolve(self, method: str, garment: GarmentType) -> str:

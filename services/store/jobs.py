@@ -80,6 +80,7 @@ class JobRecord(BaseModel):
     # Whether the job's task reached the queue: False from the gateway until it did; None in
     # records from before the field (never taken for phantoms).
     dispatched: bool | None = None
+    deleted_at: int | None = None  # photos, outputs and metadata deleted: a tombstone
 
     @classmethod
     def from_hash(cls, data: Mapping[bytes | str, bytes | str]) -> "JobRecord":
@@ -89,7 +90,7 @@ class JobRecord(BaseModel):
             key, value = as_text(raw_key), as_text(raw_value)
             fields[key] = json.loads(value) if key in JSON_FIELDS else value
         fields["cancel_requested"] = fields.get("cancel_requested") == "1"
-        for key in ("started_at", "finished_at", "stage", "webhook_url", "dispatched"):
+        for key in ("started_at", "finished_at", "stage", "webhook_url", "dispatched", "deleted_at"):
             if fields.get(key) == "":
                 fields[key] = None
         return cls.model_validate(fields)
@@ -285,6 +286,24 @@ class JobStore:
             if record.status == JobStatus.running and not record.cancel_requested:
                 return {"cancel_requested": True}
             return None
+
+        return self.update(job_id, change)
+
+    def tombstone(self, job_id: str) -> JobRecord | None:
+        """Forget what a job held (artifacts, metadata, result, webhook URL) once it has ended;
+        a queued job is canceled first. Returns the record after it (a running job unchanged)."""
+
+        def change(record: JobRecord) -> dict[str, Any] | None:
+            if record.status == JobStatus.running or record.deleted_at is not None:
+                return None
+            ended = {} if record.status.terminal else {"status": JobStatus.canceled, "finished_at": now_ms()}
+            return ended | {
+                "artifacts": [],
+                "metadata": {},
+                "result": None,
+                "webhook_url": None,
+                "deleted_at": now_ms(),
+            }
 
         return self.update(job_id, change)
 

@@ -151,6 +151,34 @@ def test_cancel(gateway, settings):
         assert response.status_code == 409 and response.json()["type"].endswith(":job-finished")
 
 
+def test_delete_leaves_a_tombstone_and_no_files(gateway, settings, storage):
+    """A finished job: its photo, outputs, metadata and webhook URL go, its status stays with
+    ``deleted_at``; a queued job is canceled and deleted; a running one answers 409; another
+    tenant's job is missing; deleting twice answers the tombstone."""
+    store = JobStore(redis_client(settings), settings.key_prefix, settings.job_retention_s)
+    with gateway.client() as client, gateway.client("globex") as other:
+        done = client.post("/v1/jobs", files={"image": ("a.jpg", JPEG)}, data={"metadata": '{"sku": "S-1"}'}).json()
+        store.start_attempt(done["id"], 3)
+        store.finish(done["id"], JobStatus.failed, error=JobError(code="x", detail="y"))
+        assert (storage / done["id"] / "input_image").exists()
+        assert other.delete(f"/v1/jobs/{done['id']}").status_code == 404
+        gone = client.delete(f"/v1/jobs/{done['id']}")
+        assert gone.status_code == 200, gone.text
+        tomb = gone.json()
+        assert tomb["status"] == "failed" and tomb["deleted_at"] is not None and tomb["error"]["code"] == "x"
+        assert tomb["artifacts"] == [] and tomb["metadata"] == {} and tomb["webhook_url"] is None
+        assert not (storage / done["id"]).exists()
+        assert client.get(f"/v1/jobs/{done['id']}/artifacts/input_image").status_code == 404
+        assert client.delete(f"/v1/jobs/{done['id']}").json() == tomb
+        queued = submit(client).json()
+        assert client.delete(f"/v1/jobs/{queued['id']}").json()["status"] == "canceled"
+        running = submit(client).json()
+        store.start_attempt(running["id"], 3)
+        refused = client.delete(f"/v1/jobs/{running['id']}")
+        assert refused.status_code == 409 and refused.json()["type"].endswith(":job-running")
+        assert (storage / running["id"] / "input_image").exists()
+
+
 def test_unknown_artifact(gateway):
     with gateway.client() as client:
         job = submit(client).json()
@@ -171,6 +199,7 @@ def test_health_and_openapi(gateway):
         "listJobs",
         "getJob",
         "cancelJob",
+        "deleteJob",
         "getArtifact",
         "healthz",
         "readyz",

@@ -120,10 +120,11 @@ def test_requests_on_an_existing_job_get_answers_the_schema_lists(api_schema, jo
     """The same, with the path's ``job_id`` that of a real job (generated ids are all 404s)."""
     operations = [result.ok() for result in api_schema.get_all_operations()]
     on_a_job = [op for op in operations if "{job_id}" in op.path]
-    assert len(on_a_job) == 3
+    assert len(on_a_job) == 4
     answered = {}
     for operation in on_a_job:
         with subtests.test(operation=operation.label):
             answered[operation.label] = conforms(operation, GenerationMode.POSITIVE, path_parameters={"job_id": job_id})
     assert set(answered["GET /v1/jobs/{job_id}"]) == {200}  # nothing left to generate: one request
     assert answered["POST /v1/jobs/{job_id}/cancel"][200] > 0  # canceled, then canceled again
+    assert set(answered["DELETE /v1/jobs/{job_id}"]) == {200}  # a tombstone, then the same tombstone

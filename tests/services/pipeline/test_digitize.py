@@ -140,6 +140,8 @@ def test_the_type_is_forced_or_the_category_s_default_and_absent_landmarks_are_d
     cuffs = np.array([n.startswith("cuff") for n in LANDMARK_NAMES[GarmentType.tank_top]])
     assert (points[cuffs, 2:] == 0).all() and (points[~cuffs, 3] > 0).all()
     result = digitizer.from_prediction(image, tank, options=DigitizeOptions(atlas_size=256))
+    versions = result.result_json()["versions"]
+    assert versions["landmarks"].startswith("sha256:") and list(versions["templates"]) == ["tank_top"]
     (info,) = result.result_json()["types"].values()
     assert list(result.result_json()["types"]) == ["tank_top"] and info["type_source"] == "forced"
     assert info["category"] == "top" and (info["confidence"] is None or 0 <= info["confidence"] <= 1)

@@ -90,6 +90,21 @@ def test_purge_deletes_the_jobs_created_before_the_cutoff(store):
     assert store.purge_before(cutoff) == 0
 
 
+def test_delete_job_removes_only_that_job(store):
+    gone, kept = new_id(), new_id()
+    for job in (gone, kept):
+        store.put(job, "input_image", b"photo")
+        store.put(job, "atlas.png", b"atlas")
+    store.delete_job(gone)
+    for name in ("input_image", "atlas.png"):
+        with pytest.raises(ArtifactNotFound):
+            store.read(gone, name)
+        assert store.read(kept, name)
+    store.delete_job(gone)  # nothing left: fine
+    with pytest.raises(ArtifactNotFound):
+        store.delete_job("../etc")
+
+
 def test_writable(store):
     assert store.writable()
 
