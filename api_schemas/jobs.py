@@ -5,7 +5,7 @@ import posixpath
 import re
 from datetime import datetime
 from enum import StrEnum
-from typing import Annotated, Any
+from typing import Annotated, Any, Literal
 
 from pydantic import BaseModel, BeforeValidator, ConfigDict, Field, HttpUrl, field_validator
 
@@ -52,6 +52,26 @@ class JobGarment(StrEnum):
     shorts = "shorts"
 
 
+AvatarBody = Literal[
+    "default", "female_slim", "female_average", "female_heavy", "male_slim", "male_average", "male_heavy"
+]
+InpaintMethod = Literal["auto", "network", "telea", "ns", "fsr", "offset", "ring"]
+BackStrategy = Literal["mirror", "copy", "tile", "inpaint"]
+
+
+class JobOptions(BaseModel):
+    """How a job is digitized (the CLI's options); every field has the service's default."""
+
+    model_config = ConfigDict(extra="forbid")
+
+    body: AvatarBody = Field("default", description="The avatar body preset that `outfit.glb` dresses.")
+    atlas_size: Literal[256, 512, 1024, 2048] = Field(1024, description="The atlas' side in pixels.")
+    inpaint: InpaintMethod = Field(
+        "auto", description="How hidden texels are filled: `auto` (the network on tops, `ring` on bottoms) or one."
+    )
+    back: BackStrategy = Field("mirror", description="The back panels without a back photo.")
+
+
 class JobCreate(BaseModel):
     """The form fields of ``POST /v1/jobs`` besides the image files."""
 
@@ -64,6 +84,7 @@ class JobCreate(BaseModel):
         description=f"A JSON object (at most {MAX_METADATA_BYTES} bytes) stored with the job and returned as is.",
         examples=[{"sku": "TS-1042", "color": "navy"}],
     )
+    options: JobOptions = Field(default_factory=JobOptions)
 
     @field_validator("webhook_url")
     @classmethod
@@ -258,6 +279,7 @@ class JobPublic(BaseModel):
     result: JobResult | None = None
     artifacts: list[Artifact] = Field(default_factory=list)
     webhook: WebhookStatus | None = None
+    options: JobOptions = Field(default_factory=JobOptions)
     deleted_at: datetime | None = Field(
         None, description="When the job's photos, outputs and metadata were deleted (the record is a tombstone)."
     )

@@ -12,9 +12,18 @@ import numpy as np
 import redis
 from celery.exceptions import SoftTimeLimitExceeded
 
-from api_schemas.jobs import ArtifactEntry, InputArtifact, JobError, JobResult, JobStatus, output_content_type
+from api_schemas.jobs import (
+    ArtifactEntry,
+    InputArtifact,
+    JobError,
+    JobOptions,
+    JobResult,
+    JobStatus,
+    output_content_type,
+)
 from services.pipeline.digitize import Digitization, DigitizeError, DigitizeOptions
 from services.pipeline.imageio import ImageError, decode_image
+from services.pipeline.transfer import TransferOptions
 from services.settings import Settings
 from services.store.artifacts import ArtifactStore
 from services.store.jobs import JobRecord, JobStore
@@ -22,6 +31,16 @@ from services.store.metrics import MetricsStore
 from workers import models
 
 log = logging.getLogger(__name__)
+
+
+def digitize_options(options: JobOptions) -> DigitizeOptions:
+    """The pipeline's options for a job's."""
+    return DigitizeOptions(
+        transfer=TransferOptions(back=options.back),
+        inpaint=options.inpaint,
+        atlas_size=options.atlas_size,
+        body=options.body,
+    )
 
 
 class Canceled(Exception):
@@ -103,7 +122,7 @@ class JobRunner:
 
         self._stage(job_id, "texture", 0.45)
         try:
-            result = digitizer.from_prediction(image, prediction, back_input, DigitizeOptions(), timings)
+            result = digitizer.from_prediction(image, prediction, back_input, digitize_options(record.options), timings)
         except DigitizeError as exc:
             raise JobFailed(exc.code, str(exc)) from None
 

@@ -4,7 +4,7 @@ import hashlib
 import json
 import logging
 from datetime import UTC, datetime
-from typing import Annotated
+from typing import Annotated, Any
 
 import redis
 from fastapi import APIRouter, Depends, File, Form, Header, Path, Query, Request, Response, UploadFile
@@ -15,7 +15,10 @@ from api_schemas.jobs import (
     DEFAULT_CONTENT_TYPE,
     OUTPUT_CONTENT_TYPES,
     ArtifactEntry,
+    AvatarBody,
+    BackStrategy,
     FieldError,
+    InpaintMethod,
     InputArtifact,
     IsoDateTime,
     JobCreate,
@@ -124,6 +127,10 @@ def create_job(
     metadata: Annotated[
         str | None, Form(description="A JSON object stored with the job.", examples=['{"sku": "TS-1042"}'])
     ] = None,
+    body: Annotated[AvatarBody, Form(description="The avatar body preset of `outfit.glb`.")] = "default",
+    atlas_size: Annotated[int, Form(description="The atlas' side in pixels: 256, 512, 1024 or 2048.")] = 1024,
+    inpaint: Annotated[InpaintMethod, Form(description="How hidden texels are filled.")] = "auto",
+    back: Annotated[BackStrategy, Form(description="The back panels without a back photo.")] = "mirror",
     idempotency_key: Annotated[
         str | None,
         Header(min_length=1, max_length=MAX_KEY_LENGTH, description="Same key and payload: the same job."),
@@ -133,7 +140,8 @@ def create_job(
     `Retry-After` (how long to wait before polling); `429` past the tenant's rate limit or
     queued-jobs cap (`RateLimit` and `RateLimit-Policy` give the quota left)."""
     _admit(limits, principal.tenant, response)
-    form = _form(garment, webhook_url, metadata, networks)
+    options = {"body": body, "atlas_size": atlas_size, "inpaint": inpaint, "back": back}
+    form = _form(garment, webhook_url, metadata, networks, options)
     files = {InputArtifact.image: image.file.read()}
     if back_image is not None:
         files[InputArtifact.back_image] = back_image.file.read()
@@ -144,6 +152,7 @@ def create_job(
         principal.tenant,
         form.garment.value,
         metadata=form.metadata,
+        options=form.options,
         webhook_url=str(form.webhook_url) if form.webhook_url else None,
         artifacts=[
             ArtifactEntry(name=kind, content_type=infos[kind].content_type, size=len(data))
@@ -216,13 +225,23 @@ def _admit(limits: TenantLimits, tenant: str, response: Response) -> None:
     response.headers.update(headers)
 
 
-def _form(garment: JobGarment, webhook_url: str | None, metadata: str | None, networks: list[Network]) -> JobCreate:
+def _form(
+    garment: JobGarment,
+    webhook_url: str | None,
+    metadata: str | None,
+    networks: list[Network],
+    options: dict[str, Any],
+) -> JobCreate:
     """The validated form fields; the webhook URL must pass the address guard now, not when
     the job ends."""
     try:
-        form = JobCreate(garment=garment, webhook_url=webhook_url or None, metadata=metadata)
+        form = JobCreate.model_validate(
+            {"garment": garment, "webhook_url": webhook_url or None, "metadata": metadata, "options": options}
+        )
     except ValidationError as exc:
-        raise validation_problem(list(exc.errors())) from None
+        # The options are form fields of their own: name them as the client sent them.
+        errors = [e | {"loc": e["loc"][1:]} if e["loc"][:1] == ("options",) else e for e in exc.errors()]
+        raise validation_problem(errors) from None
     if form.webhook_url is not None:
         try:
             check_target(str(form.webhook_url), networks)

@@ -23,11 +23,11 @@ import redis
 from pydantic import BaseModel, Field
 from redis.typing import EncodableT, FieldT
 
-from api_schemas.jobs import ArtifactEntry, DeliveryState, JobError, JobResult, JobStatus, WebhookEvent
+from api_schemas.jobs import ArtifactEntry, DeliveryState, JobError, JobOptions, JobResult, JobStatus, WebhookEvent
 from services.store.connection import as_text
 from services.store.ids import id_time_ms, lowest_id, new_id
 
-JSON_FIELDS = ("metadata", "error", "result", "artifacts", "webhook")
+JSON_FIELDS = ("metadata", "error", "result", "artifacts", "webhook", "options")
 SCAN_BUDGET = 1000  # index entries one listing call may read past the filters
 
 
@@ -68,6 +68,7 @@ class JobRecord(BaseModel):
     cancel_requested: bool = False
     metadata: dict[str, Any] = Field(default_factory=dict)
     webhook_url: str | None = None
+    options: JobOptions = Field(default_factory=JobOptions)
     created_at: int
     updated_at: int
     started_at: int | None = None

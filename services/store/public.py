@@ -38,6 +38,7 @@ def public(record: JobRecord) -> JobPublic:
             for entry in record.artifacts
         ],
         webhook=_webhook(record.webhook) if record.webhook else None,
+        options=record.options,
         deleted_at=_maybe_time(record.deleted_at),
     )
 

@@ -83,13 +83,16 @@ def test_with_a_back_view(stack, photos):
         response = client.post(
             "/v1/jobs",
             files={"image": ("front.jpg", photo), "back_image": ("back.jpg", back)},
-            data={"garment": "tshirt"},
+            data={"garment": "tshirt", "atlas_size": "256", "inpaint": "ring", "body": "male_heavy"},
         )
         assert response.status_code == 202, response.text
         assert {a["name"] for a in response.json()["artifacts"]} == {"input_image", "input_back_image"}
         done = wait_for_status(client, response.json()["id"], {"succeeded", "failed", "canceled"}, timeout=180)
+        atlas = client.get(f"/v1/jobs/{done['id']}/artifacts/atlas.png").content
     assert done["status"] == "succeeded", done["error"]
     assert done["result"]["garments"] == ["tshirt"]
+    # The job's options reached the pipeline.
+    assert Image.open(io.BytesIO(atlas)).size == (256, 256) and done["result"]["inpainting"] == {"tshirt": "ring"}
 
 
 def test_a_photo_with_no_garment_fails_with_the_reason(stack):

@@ -100,6 +100,25 @@ def test_a_declared_large_body_that_never_comes_is_not_waited_on(gateway):
     assert time.monotonic() - started < DRAIN_S + 3
 
 
+def test_job_options(gateway):
+    """The CLI's options as form fields: stored and shown with the job; a bad one is a 422 that
+    names it; none given: the defaults."""
+    jpeg = encode("JPEG")
+    with gateway.client() as client:
+        job = post(client, jpeg, body="male_heavy", atlas_size="512", inpaint="ring", back="copy").json()
+        assert job["options"] == {"body": "male_heavy", "atlas_size": 512, "inpaint": "ring", "back": "copy"}
+        assert client.get(f"/v1/jobs/{job['id']}").json()["options"] == job["options"]
+        assert post(client, jpeg).json()["options"] == {
+            "body": "default",
+            "atlas_size": 1024,
+            "inpaint": "auto",
+            "back": "mirror",
+        }
+        for field, value in (("body", "giant"), ("atlas_size", "300"), ("inpaint", "magic"), ("back", "none")):
+            problem = assert_problem(post(client, jpeg, **{field: value}), 422, "validation-error", field)
+            assert problem["errors"][0]["loc"] == [field]
+
+
 def test_form_fields(gateway):
     jpeg = encode("JPEG")
     with gateway.client() as client:
