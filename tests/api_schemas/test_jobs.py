@@ -1,3 +1,4 @@
+"""The job schemas against what the pipeline offers."""
 
 
 def test_job_options_name_what_the_pipeline_has():
