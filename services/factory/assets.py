@@ -14,9 +14,9 @@ from PIL import Image
 from api_schemas.garments import GarmentType
 from services.factory.avatar import body as body_factory
 from services.factory.garments.template import build_template
-from services.factory.gltf import MeshPart, Skeleton, write_glb
 from services.factory.preview import Drawable, render
 from services.pipeline.avatar import AVATAR_DIR, Avatar, load_avatar
+from services.pipeline.gltf import MeshPart, Skeleton, write_glb
 from services.pipeline.template import TEMPLATE_DIR, GarmentTemplate, load_template
 
 ROOT = Path(__file__).resolve().parents[2]

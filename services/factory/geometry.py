@@ -3,6 +3,10 @@
 import numpy as np
 import trimesh
 
+from services.pipeline.gltf import vertex_normals
+
+__all__ = ["face_areas", "look_at", "seam_gaps", "signed_distance", "vertex_neighbors", "vertex_normals"]
+
 
 def face_areas(vertices: np.ndarray, faces: np.ndarray) -> np.ndarray:
     """Triangle areas ``(m,)`` of ``vertices (n, 2|3)``."""
@@ -38,15 +42,6 @@ def vertex_neighbors(faces: np.ndarray, count: int) -> list[np.ndarray]:
     dst = np.concatenate([edges[:, 1], edges[:, 0]])[order]
     split = np.searchsorted(src, np.arange(count + 1))
     return [dst[split[i] : split[i + 1]] for i in range(count)]
-
-
-def vertex_normals(vertices: np.ndarray, faces: np.ndarray) -> np.ndarray:
-    """Area-weighted vertex normals ``(n, 3)``."""
-    v = np.asarray(vertices, dtype=np.float64)
-    fn = np.cross(v[faces[:, 1]] - v[faces[:, 0]], v[faces[:, 2]] - v[faces[:, 0]])
-    idx = faces.ravel()
-    normals = np.stack([np.bincount(idx, weights=np.repeat(fn[:, k], 3), minlength=len(v)) for k in range(3)], axis=1)
-    return normals / np.maximum(np.linalg.norm(normals, axis=1, keepdims=True), 1e-12)
 
 
 def look_at(eye: np.ndarray, target: np.ndarray, fov_deg: float, aspect: float) -> np.ndarray:

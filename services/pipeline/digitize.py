@@ -287,7 +287,7 @@ class Digitizer:
             filled = codes.bleed(filled, bleed_cache(g, options.atlas_size))
             timings["inpaint"] += (time.perf_counter() - t) * 1e3
             t = time.perf_counter()
-            glb = garment_glb(self.templates[g], filled)
+            glb = garment_glb(self.templates[g], filled, self.avatar)
             timings["export"] += (time.perf_counter() - t) * 1e3
             results[g] = GarmentResult(
                 garment=g,

@@ -1,79 +1,66 @@
-"""GLB export with trimesh: the textured garment, and an outfit on the avatar.
+"""GLB export: the textured garment, and an outfit on the avatar, both skinned to the avatar's
+skeleton (``services.pipeline.gltf``), so a try-on engine poses them with the avatar by LBS,
+as the paper drapes once and poses by skinning.
 
-trimesh keeps UVs with v up (OpenGL) and flips them on glTF export; our UVs follow glTF
-(v down), so they are flipped once on the way in. Textures are embedded as JPEG (trimesh
-keeps a JPEG-sourced image as JPEG): a tenth of the PNG's encoding time and size, and the
-lossless atlas is delivered as its own PNG.
+The bind pose is the body preset's rest pose (the avatar's A-pose), in which the template is
+draped; joints and weights are the template's. Our UVs follow glTF (v down) and go in as they
+are. Textures are embedded as JPEG; the lossless atlas is delivered as its own PNG.
 """
 
-import io
 from collections.abc import Mapping
 
-import cv2
 import numpy as np
-import trimesh
-from PIL import Image
 
 from api_schemas.garments import GarmentType
 from services.pipeline.avatar import Avatar
+from services.pipeline.gltf import MeshPart, Skeleton, glb_bytes
 from services.pipeline.template import GarmentTemplate
 
-SKIN_RGBA = (205, 160, 135, 255)
+SKIN_RGBA = (205 / 255, 160 / 255, 135 / 255, 1.0)
 
 
-def textured_mesh(template: GarmentTemplate, atlas: np.ndarray, body: str = "default") -> trimesh.Trimesh:
-    """The template draped on ``body`` with ``atlas (s, s, 3) uint8`` as base colour."""
-    uv = np.column_stack([template.uv[:, 0], 1.0 - template.uv[:, 1]])
-    ok, jpeg = cv2.imencode(".jpg", atlas[..., ::-1], [cv2.IMWRITE_JPEG_QUALITY, 92])
-    if not ok:
-        raise ValueError(f"cannot encode an atlas of shape {atlas.shape}")
-    material = trimesh.visual.material.PBRMaterial(
-        name=f"{template.garment.value}_fabric",
-        baseColorTexture=Image.open(io.BytesIO(jpeg.tobytes())),
-        metallicFactor=0.0,
-        roughnessFactor=0.9,
-        doubleSided=True,  # the inside of a hem or sleeve is seen from below
-    )
-    return trimesh.Trimesh(
+def skeleton(avatar: Avatar, body: str = "default") -> Skeleton:
+    """The avatar's skeleton in the rest pose of ``body``."""
+    if body not in avatar.bodies:
+        raise KeyError(f"no body {body!r}; have {sorted(avatar.bodies)}")
+    return Skeleton(avatar.bone_names, avatar.parents, avatar.bodies[body].bone_rest)
+
+
+def garment_part(template: GarmentTemplate, atlas: np.ndarray, body: str = "default") -> MeshPart:
+    """The template draped on ``body`` with ``atlas (s, s, 3) uint8`` as base colour, skinned."""
+    return MeshPart(
+        name=template.garment.value,
         vertices=template.draped(body),
         faces=template.faces,
-        visual=trimesh.visual.TextureVisuals(uv=uv, material=material),
-        process=False,
+        uv=template.uv,
+        texture=np.ascontiguousarray(atlas),
+        joints=template.joints,
+        weights=template.weights,
+        double_sided=True,  # the inside of a hem or sleeve is seen from below
+        texture_format="JPEG",
     )
 
 
-def _glb(scene: trimesh.Scene) -> bytes:
-    """GLB bytes with smooth vertex normals (area-weighted; split where the UV seams already
-    split the vertices), so viewers do not shade the garments faceted."""
-    buffer = io.BytesIO()
-    scene.export(buffer, file_type="glb", include_normals=True)
-    return buffer.getvalue()
-
-
-def garment_glb(template: GarmentTemplate, atlas: np.ndarray) -> bytes:
-    """GLB bytes of the textured garment on its own (default drape)."""
-    scene = trimesh.Scene()
-    scene.add_geometry(textured_mesh(template, atlas), geom_name=template.garment.value)
-    return _glb(scene)
+def garment_glb(template: GarmentTemplate, atlas: np.ndarray, avatar: Avatar) -> bytes:
+    """GLB bytes of the textured garment on its own (default drape), skinned to the avatar's
+    skeleton (which the file carries, without the body)."""
+    return glb_bytes([garment_part(template, atlas)], skeleton(avatar))
 
 
 def outfit_glb(
     avatar: Avatar, garments: Mapping[GarmentType, tuple[GarmentTemplate, np.ndarray]], body: str = "default"
 ) -> bytes:
-    """GLB bytes of the avatar's ``body`` preset wearing each ``garment -> (template, atlas)``."""
-    if body not in avatar.bodies:
-        raise KeyError(f"no body {body!r}; have {sorted(avatar.bodies)}")
-    scene = trimesh.Scene()
-    skin = trimesh.visual.material.PBRMaterial(
-        name="skin", baseColorFactor=SKIN_RGBA, metallicFactor=0.0, roughnessFactor=0.7
-    )
-    avatar_mesh = trimesh.Trimesh(
+    """GLB bytes of the avatar's ``body`` preset wearing each ``garment -> (template, atlas)``,
+    the body and the garments skinned to one skeleton."""
+    bones = skeleton(avatar, body)
+    skin = MeshPart(
+        name="avatar",
         vertices=avatar.bodies[body].vertices,
         faces=avatar.faces,
-        process=False,
-        visual=trimesh.visual.TextureVisuals(material=skin),
+        joints=avatar.joints,
+        weights=avatar.weights,
+        color=SKIN_RGBA,
+        roughness=0.7,
     )
-    scene.add_geometry(avatar_mesh, geom_name="avatar")
-    for garment, (template, atlas) in garments.items():
-        scene.add_geometry(textured_mesh(template, atlas, body), geom_name=garment.value)
-    return _glb(scene)
+    parts = [skin] + [garment_part(template, atlas, body) for template, atlas in garments.values()]
+    return glb_bytes(parts, bones)

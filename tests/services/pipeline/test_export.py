@@ -21,7 +21,7 @@ def quadrant_atlas(size: int = 256) -> np.ndarray:
 def test_garment_glb_validates_and_keeps_the_uv_convention(tmp_path, garment):
     template = load_template(garment)
     path = tmp_path / "garment.glb"
-    path.write_bytes(garment_glb(template, quadrant_atlas()))
+    path.write_bytes(garment_glb(template, quadrant_atlas(), load_avatar()))
     (report,) = validate(path)
     assert report["numErrors"] == 0, report["errors"]
     mesh = trimesh.load(path, force="mesh", process=False)
@@ -37,16 +37,27 @@ def test_garment_glb_validates_and_keeps_the_uv_convention(tmp_path, garment):
     close = np.abs(texture[px[1], px[0]].astype(int) - expected).max(axis=1) < 60
     assert close.mean() > 0.97
     assert _has_normals(path)
+    tree = _json(path)
+    assert len(tree["skins"]) == 1 and len(tree["skins"][0]["joints"]) == len(load_avatar().bone_names)
+    (mesh_node,) = [n for n in tree["nodes"] if "mesh" in n]
+    assert mesh_node["skin"] == 0
+    attributes = tree["meshes"][0]["primitives"][0]["attributes"]
+    assert {"JOINTS_0", "WEIGHTS_0", "NORMAL", "TEXCOORD_0"} <= set(attributes)
 
 
-def _has_normals(path) -> bool:
-    """Whether every primitive of a GLB carries a NORMAL attribute (read from its JSON chunk)."""
+def _json(path) -> dict:
+    """The JSON chunk of a GLB."""
     import json
     import struct
 
     data = path.read_bytes()
     length = struct.unpack_from("<I", data, 12)[0]
-    tree = json.loads(data[20 : 20 + length])
+    return json.loads(data[20 : 20 + length])
+
+
+def _has_normals(path) -> bool:
+    """Whether every primitive of a GLB carries a NORMAL attribute."""
+    tree = _json(path)
     return all("NORMAL" in p["attributes"] for m in tree["meshes"] for p in m["primitives"])
 
 

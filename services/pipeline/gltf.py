@@ -1,6 +1,9 @@
-"""A small binary glTF 2.0 writer for skinned, optionally textured meshes.
+"""A small binary glTF 2.0 writer for skinned, optionally textured meshes with smooth normals.
 
-trimesh writes meshes and textures but not skins; the avatar and the templates need both.
+trimesh writes meshes and textures but not skins; the avatar, the templates and the delivered
+garments need both, so that a try-on engine can pose a garment with the avatar's skeleton.
+Textures are embedded as JPEG (a tenth of a PNG's encoding time; the lossless atlas is
+delivered as its own PNG) or PNG.
 """
 
 import io
@@ -11,8 +14,6 @@ from pathlib import Path
 
 import numpy as np
 from PIL import Image
-
-from services.factory.geometry import vertex_normals
 
 FLOAT, UINT, USHORT = 5126, 5125, 5123
 ARRAY_BUFFER, ELEMENT_ARRAY_BUFFER = 34962, 34963
@@ -36,6 +37,18 @@ class MeshPart:
     joints: np.ndarray | None = None  # (n, 4) int
     weights: np.ndarray | None = None  # (n, 4) float
     color: tuple[float, float, float, float] = (0.8, 0.8, 0.8, 1.0)
+    roughness: float = 0.9
+    double_sided: bool = False  # a garment's inside shows at its hems and sleeves
+    texture_format: str = "PNG"  # or "JPEG"
+
+
+def vertex_normals(vertices: np.ndarray, faces: np.ndarray) -> np.ndarray:
+    """Area-weighted unit vertex normals ``(n, 3)``."""
+    v = np.asarray(vertices, dtype=np.float64)
+    fn = np.cross(v[faces[:, 1]] - v[faces[:, 0]], v[faces[:, 2]] - v[faces[:, 0]])
+    idx = faces.ravel()
+    normals = np.stack([np.bincount(idx, weights=np.repeat(fn[:, k], 3), minlength=len(v)) for k in range(3)], axis=1)
+    return normals / np.maximum(np.linalg.norm(normals, axis=1, keepdims=True), 1e-12)
 
 
 def _quaternion(r: np.ndarray) -> list[float]:
@@ -97,6 +110,12 @@ class _Builder:
 
 
 def write_glb(path: Path, parts: list[MeshPart], skeleton: Skeleton | None = None) -> None:
+    Path(path).write_bytes(glb_bytes(parts, skeleton))
+
+
+def glb_bytes(parts: list[MeshPart], skeleton: Skeleton | None = None) -> bytes:
+    """The GLB of ``parts``, those with joints skinned to ``skeleton`` (its bind pose is
+    ``bone_rest``, the pose the part's vertices are in)."""
     b = _Builder()
     g = b.gltf
     g["meshes"], g["materials"], g["nodes"] = [], [], []
@@ -133,13 +152,22 @@ def write_glb(path: Path, parts: list[MeshPart], skeleton: Skeleton | None = Non
             "POSITION": b.accessor(v, FLOAT, "VEC3", ARRAY_BUFFER, bounds=True),
             "NORMAL": b.accessor(vertex_normals(v, part.faces), FLOAT, "VEC3", ARRAY_BUFFER),
         }
-        material = {"name": part.name, "pbrMetallicRoughness": {"metallicFactor": 0.0, "roughnessFactor": 0.9}}
+        material: dict = {
+            "name": part.name,
+            "pbrMetallicRoughness": {"metallicFactor": 0.0, "roughnessFactor": part.roughness},
+        }
+        if part.double_sided:
+            material["doubleSided"] = True
         if part.uv is not None:
             attributes["TEXCOORD_0"] = b.accessor(part.uv, FLOAT, "VEC2", ARRAY_BUFFER)
         if part.texture is not None:
-            png = io.BytesIO()
-            Image.fromarray(part.texture).save(png, format="PNG")
-            g.setdefault("images", []).append({"bufferView": b.view(png.getvalue()), "mimeType": "image/png"})
+            image = io.BytesIO()
+            if part.texture_format == "JPEG":
+                Image.fromarray(part.texture).save(image, format="JPEG", quality=92)
+            else:
+                Image.fromarray(part.texture).save(image, format="PNG")
+            mime = "image/jpeg" if part.texture_format == "JPEG" else "image/png"
+            g.setdefault("images", []).append({"bufferView": b.view(image.getvalue()), "mimeType": mime})
             g.setdefault("samplers", [{"magFilter": 9729, "minFilter": 9987}])
             g.setdefault("textures", []).append({"sampler": 0, "source": len(g["images"]) - 1})
             material["pbrMetallicRoughness"]["baseColorTexture"] = {"index": len(g["textures"]) - 1}
@@ -170,7 +198,10 @@ def write_glb(path: Path, parts: list[MeshPart], skeleton: Skeleton | None = Non
     text = json.dumps(g, separators=(",", ":")).encode()
     text += b" " * ((4 - len(text) % 4) % 4)
     total = 12 + 8 + len(text) + 8 + len(b.blob)
-    with open(path, "wb") as f:
-        f.write(struct.pack("<III", 0x46546C67, 2, total))
-        f.write(struct.pack("<II", len(text), 0x4E4F534A) + text)
-        f.write(struct.pack("<II", len(b.blob), 0x004E4942) + bytes(b.blob))
+    return b"".join(
+        [
+            struct.pack("<III", 0x46546C67, 2, total),
+            struct.pack("<II", len(text), 0x4E4F534A) + text,
+            struct.pack("<II", len(b.blob), 0x004E4942) + bytes(b.blob),
+        ]
+    )

@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 import trimesh
 
-from services.factory.gltf import MeshPart, Skeleton, write_glb
+from services.pipeline.gltf import MeshPart, Skeleton, write_glb
 from tests.support.gltf_validator import validate
 
 ROOT = Path(__file__).resolve().parents[3]
