@@ -228,6 +228,7 @@ class WebhookEvent(StrEnum):
 
     succeeded = "job.succeeded"
     failed = "job.failed"
+    canceled = "job.canceled"
 
 
 class DeliveryState(StrEnum):

@@ -102,7 +102,8 @@ STORE_DOWN = {
 @app.task(name=DIGITIZE_TASK, base=DigitizeTask, **STORE_DOWN)
 def digitize(job_id: str) -> None:
     """Run the job (``JobRunner``), then queue its webhook if it succeeded or failed."""
-    if runner().run(job_id) in (JobStatus.succeeded, JobStatus.failed):
+    status = runner().run(job_id)
+    if status is not None and status.terminal:
         notify(job_id)
 
 

@@ -127,7 +127,7 @@ def main(argv: list[str] | None = None) -> None:
     if args.command == "webhook-secret":
         secrets_store = SecretStore(redis_client(settings), settings.key_prefix)
         tenant = check_tenant(args.tenant)
-        print(secrets_store.rotate(tenant) if args.rotate else secrets_store.get(tenant))
+        print(secrets_store.rotate(tenant).current if args.rotate else secrets_store.get(tenant))
         return
     registry = KeyRegistry(redis_client(settings), settings)
     if args.command == "add":

@@ -8,7 +8,7 @@ from typing import Any
 import redis
 from fastapi import FastAPI
 
-from services.gateway import admin, health, jobs, metrics, problems
+from services.gateway import admin, health, hooks, jobs, metrics, problems
 from services.gateway.apikeys import KeyRegistry
 from services.gateway.queue import JobQueue
 from services.gateway.uploads import BodyLimitMiddleware
@@ -22,6 +22,7 @@ from services.store.limits import TenantLimits
 from services.store.metrics import MetricsStore
 from services.store.workers import WorkerRegistry
 from services.webhooks.addresses import parse_networks
+from services.webhooks.delivery import Webhooks
 
 DESCRIPTION = """Turns catalog photos of T-shirts and trousers into UV atlases and GLB garments.
 
@@ -52,6 +53,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
         description=DESCRIPTION,
         openapi_tags=[
             {"name": "jobs", "description": "Digitization jobs and their artifacts."},
+            {"name": "webhooks", "description": "Your webhook signing secret, its rotation, test events."},
             {"name": "admin", "description": "The dashboard's view of the deployment (admin keys)."},
             {"name": "health", "description": "Probes for orchestrators."},
         ],
@@ -80,10 +82,12 @@ def create_app(settings: Settings | None = None) -> FastAPI:
         else redis.Redis.from_url(settings.broker, socket_timeout=5, socket_connect_timeout=5)
     )
     app.state.queue = JobQueue(settings)
+    app.state.webhooks = Webhooks(settings, client, app.state.jobs)
     app.state.webhook_networks = parse_networks(settings.webhook_allow_networks)
     app.add_middleware(BodyLimitMiddleware, max_bytes=settings.max_body_bytes)
     problems.install(app)
     app.include_router(jobs.router)
+    app.include_router(hooks.router)
     app.include_router(health.router)
     app.include_router(metrics.router)
     admin.install(app)

@@ -24,6 +24,7 @@ from services.store.limits import TenantLimits
 from services.store.metrics import MetricsStore
 from services.store.workers import WorkerRegistry
 from services.webhooks.addresses import Network
+from services.webhooks.delivery import Webhooks
 
 
 async def get_app_settings(request: Request) -> Settings:
@@ -46,6 +47,10 @@ async def get_jobs(request: Request) -> JobStore:
 
 async def get_idempotency(request: Request) -> IdempotencyStore:
     return request.app.state.idempotency
+
+
+async def get_webhooks(request: Request) -> Webhooks:
+    return request.app.state.webhooks
 
 
 async def get_limits(request: Request) -> TenantLimits:
@@ -83,6 +88,7 @@ BrokerDep = Annotated[redis.Redis, Depends(get_broker)]
 JobStoreDep = Annotated[JobStore, Depends(get_jobs)]
 IdempotencyDep = Annotated[IdempotencyStore, Depends(get_idempotency)]
 LimitsDep = Annotated[TenantLimits, Depends(get_limits)]
+WebhooksDep = Annotated[Webhooks, Depends(get_webhooks)]
 KeysDep = Annotated[KeyRegistry, Depends(get_keys)]
 ArtifactsDep = Annotated[ArtifactStore, Depends(get_artifacts)]
 MetricsDep = Annotated[MetricsStore, Depends(get_metrics)]

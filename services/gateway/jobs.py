@@ -39,6 +39,7 @@ from services.gateway.deps import (
     QueueDep,
     SettingsDep,
     WebhookNetworksDep,
+    WebhooksDep,
     authenticate,
 )
 from services.gateway.problems import ProblemError, validation_problem
@@ -359,16 +360,29 @@ def get_job(
     },
 )
 def cancel_job(
-    response: Response, job_id: JobId, principal: PrincipalDep, jobs: JobStoreDep, settings: SettingsDep
+    response: Response,
+    job_id: JobId,
+    principal: PrincipalDep,
+    jobs: JobStoreDep,
+    settings: SettingsDep,
+    webhooks: WebhooksDep,
+    queue: QueueDep,
 ) -> JobPublic:
     """A queued job is canceled at once (200); a running one stops at its next stage (202).
-    A job that already succeeded or failed answers 409."""
+    A job that already succeeded or failed answers 409. A job with a `webhook_url` gets a
+    `job.canceled` event once it is canceled."""
     record = load_job(jobs, job_id, principal)
     if record.status in (JobStatus.succeeded, JobStatus.failed):
         raise ProblemError(
             409, "job-finished", f"job {job_id} has already {record.status.value}; there is nothing to cancel"
         )
     record = jobs.request_cancel(job_id) or record
+    if record.status == JobStatus.canceled and webhooks.schedule(job_id):
+        try:
+            queue.enqueue_webhook(job_id)
+        except QueueUnavailable as exc:  # planned: the scheduler queues it once its lease ends
+            log.warning("the canceled event of job %s waits for the scheduler: %s", job_id, exc)
+        record = jobs.get(job_id) or record
     if record.status == JobStatus.running:
         response.status_code = 202
         _poll_headers(settings, record, response)

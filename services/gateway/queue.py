@@ -6,7 +6,7 @@ from celery import Celery
 from kombu.exceptions import OperationalError
 
 from services.settings import Settings
-from workers.queues import DIGITIZE_QUEUE, DIGITIZE_TASK, broker_config
+from workers.queues import DIGITIZE_QUEUE, DIGITIZE_TASK, WEBHOOK_QUEUE, WEBHOOK_TASK, broker_config
 
 
 class QueueUnavailable(RuntimeError):
@@ -32,5 +32,12 @@ class JobQueue:
                 retry=True,
                 retry_policy={"max_retries": 2, "interval_start": 0.2},
             )
+        except OperationalError as exc:
+            raise QueueUnavailable(str(exc)) from exc
+
+    def enqueue_webhook(self, job_id: str) -> None:
+        """Queue the first delivery of a job's event (the scheduler retries it if this fails)."""
+        try:
+            self.celery.send_task(WEBHOOK_TASK, args=[job_id], queue=WEBHOOK_QUEUE, retry=False)
         except OperationalError as exc:
             raise QueueUnavailable(str(exc)) from exc

@@ -38,7 +38,11 @@ from services.webhooks.signing import headers
 
 log = logging.getLogger(__name__)
 LEASE_MS = 120_000  # a queued delivery is not queued again for this long (> any timeout)
-EVENTS = {JobStatus.succeeded: WebhookEvent.succeeded, JobStatus.failed: WebhookEvent.failed}
+EVENTS = {
+    JobStatus.succeeded: WebhookEvent.succeeded,
+    JobStatus.failed: WebhookEvent.failed,
+    JobStatus.canceled: WebhookEvent.canceled,
+}
 
 
 class Webhooks:
@@ -92,6 +96,30 @@ class Webhooks:
             self.r.zadd(self.due_key, {job_id: now + LEASE_MS for job_id in ids}, xx=True)
         return ids
 
+    def send_test(self, tenant: str, url: str) -> tuple[int | None, str | None, float]:
+        """Send one signed ``webhook.test`` event to ``url`` now, through the same guard and
+        deadline as events; ``(status code, error, milliseconds)``. Nothing is recorded."""
+        started = time.perf_counter()
+        status_code, error = None, None
+        try:
+            addresses = check_target(url, self.allowed, self.resolve)
+            payload = {"type": "webhook.test", "timestamp": datetime.now(UTC).isoformat(), "data": {"tenant": tenant}}
+            body = json.dumps(payload).encode()
+            msg_id = f"msg_test_{int(time.time() * 1000)}"
+            signed = headers(self.secrets.secrets(tenant).signing, msg_id, int(time.time()), body)
+            deadline = self.settings.webhook_deadline_s
+            with pinned_client(min(self.settings.webhook_timeout_s, deadline), self.verify) as http:
+                status_code = status_within(deadline, http, url, addresses, body, signed)
+        except (BlockedTarget, UnresolvedTarget, httpx.HTTPError, DeadlineExceeded) as exc:
+            error = f"{type(exc).__name__}: {exc}"
+        if status_code is not None and not 200 <= status_code < 300:
+            error = f"the endpoint answered {status_code}"
+        return status_code, error, (time.perf_counter() - started) * 1e3
+
+    def enable(self, tenant: str, url: str) -> bool:
+        """Let a URL that answered 410 get events again; whether it was disabled."""
+        return bool(self.r.srem(self.disabled_key(tenant), url))
+
     def deliver(self, job_id: str) -> DeliveryState | None:
         """One attempt; returns the delivery state after it (None if the job is gone)."""
         record = self.jobs.get(job_id)
@@ -110,7 +138,8 @@ class Webhooks:
             addresses = check_target(url, self.allowed, self.resolve)
             data = public(record).model_dump(mode="json", exclude={"webhook"})
             body = json.dumps({"type": event, "timestamp": datetime.now(UTC).isoformat(), "data": data}).encode()
-            signed = headers(self.secrets.get(record.tenant), f"msg_{job_id}_{event}", int(time.time()), body)
+            signing = self.secrets.secrets(record.tenant).signing
+            signed = headers(signing, f"msg_{job_id}_{event}", int(time.time()), body)
             # A client per attempt: the deadline closes it under a receiver that does not answer.
             with pinned_client(
                 min(self.settings.webhook_timeout_s, self.settings.webhook_deadline_s), self.verify

@@ -205,6 +205,10 @@ def test_health_and_openapi(gateway):
         "readyz",
         "metrics",
         "adminOverview",
+        "getWebhookSecret",
+        "rotateWebhookSecret",
+        "testWebhook",
+        "enableWebhook",
     }
     for op in operations.values():
         for code, response in op["responses"].items():
@@ -230,3 +234,25 @@ def test_broker_down_answers_503_and_fails_the_job(valkey, storage, tmp_path):
         assert sum(j["error"]["code"] == "queue-unavailable" for j in failed) == 2
     finally:
         broken.stop()
+
+
+def test_a_canceled_job_with_a_webhook_gets_its_event_queued(valkey, storage, tmp_path):
+    """Canceling a queued job plans ``job.canceled`` and queues its first delivery on the
+    webhooks queue (no worker here: the message waits there)."""
+    import redis
+
+    env = service_env(valkey.url(), storage, GD_WEBHOOK_ALLOW_NETWORKS="127.0.0.0/8")
+    server = Gateway(env, tmp_path / "gateway.log").start()
+    try:
+        with server.client() as client:
+            response = client.post(
+                "/v1/jobs", files={"image": ("a.jpg", JPEG)}, data={"webhook_url": "http://127.0.0.1:9/hook"}
+            )
+            job_id = response.json()["id"]
+            canceled = client.post(f"/v1/jobs/{job_id}/cancel").json()
+        assert canceled["status"] == "canceled"
+        assert canceled["webhook"]["event"] == "job.canceled" and canceled["webhook"]["state"] == "pending"
+        messages = redis.Redis.from_url(valkey.url()).lrange("webhooks", 0, -1)
+        assert any(job_id.encode() in m for m in messages)
+    finally:
+        server.stop()

@@ -104,13 +104,17 @@ def test_an_unreachable_endpoint_is_retried(hooks):
     assert attempt.status_code is None and "ConnectError" in attempt.error
 
 
-def test_no_url_or_a_canceled_job_plans_nothing(hooks, receiver):
+def test_no_url_or_a_running_job_plans_nothing_and_a_canceled_one_its_event(hooks, receiver):
     jobs = hooks.jobs
     plain = jobs.create(jobs.new_record("acme", "auto"))
     jobs.finish(plain.id, JobStatus.failed)
+    running = jobs.create(jobs.new_record("acme", "auto", webhook_url=receiver.url()))
+    jobs.start_attempt(running.id, 3)
+    assert not hooks.schedule(plain.id) and not hooks.schedule(running.id)
     canceled = jobs.create(jobs.new_record("acme", "auto", webhook_url=receiver.url()))
     jobs.request_cancel(canceled.id)
-    assert not hooks.schedule(plain.id) and not hooks.schedule(canceled.id)
+    assert hooks.schedule(canceled.id) and hooks.deliver(canceled.id) == "delivered"
+    assert json.loads(receiver.requests[-1].body)["type"] == "job.canceled"
 
 
 class Hostile:
