@@ -14,7 +14,7 @@ HEIGHT ?= 512
 WORKERS ?= 2
 DATA ?= data/landmarks
 
-.PHONY: setup setup-factory lint format test test-slow run demo assets dataset contact-sheet bench train-landmarks eval-landmarks eval-real train-inpaint eval-texture texture-figure clean
+.PHONY: setup setup-factory lint format test test-slow run demo assets dataset contact-sheet bench bench-memory chaos train-landmarks eval-landmarks eval-real train-inpaint eval-texture texture-figure clean
 
 setup: $(VENV)/.installed node_modules/.installed chromium
 
@@ -164,6 +164,12 @@ texture-figure: setup-factory
 bench: setup
 	$(PY) -m services.benchmarks.pipeline
 	$(PY) -m services.benchmarks.service
+
+# Faults while jobs of several tenants run (not in CI): every submission accounted for.
+CHAOS_JOBS ?= 200
+CHAOS_FAULTS ?= 10
+chaos: setup
+	$(PY) -m services.benchmarks.chaos --jobs $(CHAOS_JOBS) --faults $(CHAOS_FAULTS)
 
 # The worst accepted upload's memory above an idle worker (the pixel limit, 8- and 16-bit PNG).
 bench-memory: setup

@@ -77,7 +77,7 @@ class Settings(BaseSettings):
     # in an allowed network (``127.0.0.0/8`` for local development and the tests).
     webhook_allow_networks: str = ""
     webhook_timeout_s: float = Field(10.0, gt=0)  # each connect, write and read of an attempt
-    webhook_deadline_s: float = Field(15.0, gt=0)  # a whole attempt, however the receiver answers
+    webhook_deadline_s: float = Field(14.0, gt=0)  # a whole attempt, however the receiver answers (under 15 s)
     webhook_max_attempts: int = Field(10, gt=0)
     webhook_retry_base_s: float = Field(30.0, gt=0)
     webhook_retry_max_s: float = Field(3600.0, gt=0)
