@@ -88,9 +88,10 @@ dataset: setup
 
 # Contact sheets for docs/images: one on-model and one product-shot split.
 contact-sheet: setup
-	$(PY) -m services.factory.synth.dataset --out build/sheet --count 16 --seed 7 --split test --no-progress
+	$(PY) -m services.factory.synth.dataset --out build/sheet --count 16 --seed 7 --split test --no-progress $(LM_WORLD)
 	$(PY) -m services.factory.synth.contact_sheet build/sheet --split test --count 16 --out docs/images/contact_sheet_model.jpg
-	$(PY) -m services.factory.synth.dataset --out build/sheet-product --count 8 --seed 7 --split test --mode product --no-progress
+	$(PY) -m services.factory.synth.dataset --out build/sheet-product --count 8 --seed 7 --split test --mode product \
+		--no-progress $(LM_WORLD)
 	$(PY) -m services.factory.synth.contact_sheet build/sheet-product --split test --count 8 --out docs/images/contact_sheet_product.jpg
 
 # Landmark network: synthetic data (held-out texture families, light and bodies kept out of
