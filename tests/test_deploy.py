@@ -2,6 +2,7 @@
 what the service reads: every setting they pass is a ``Settings`` field, every command is one
 that the compose file runs too, and the worker autoscaler watches the queue the workers consume."""
 
+import os
 from pathlib import Path
 
 import kubernetes_validate
@@ -42,3 +43,56 @@ def test_settings_and_queues_are_the_service_s():
     assert (
         deployments["beat"]["spec"]["replicas"] == 1 and deployments["beat"]["spec"]["strategy"]["type"] == "Recreate"
     )
+
+
+def compose() -> dict:
+    """The compose file with its YAML anchors and merge keys resolved."""
+    return yaml.safe_load((ROOT / "docker-compose.yml").read_text())
+
+
+def test_the_compose_file_follows_the_compose_specification():
+    import json
+
+    from compose_spec import PyCompose
+
+    assert PyCompose.from_json(json.dumps(compose())).service_names() == list(compose()["services"])
+
+
+def interpolate(value: str, example: dict[str, str]) -> str:
+    """``${NAME:?message}`` and ``${NAME:-default}`` as compose expands them, from ``example``."""
+    import re
+
+    def one(match: re.Match) -> str:
+        name, op, rest = match.group(1), match.group(2), match.group(3)
+        if name in example:
+            return example[name]
+        if op == ":-":
+            return rest
+        raise AssertionError(f"{name} is required by the compose file and missing from .env.example")
+
+    return re.sub(r"\$\{(\w+)(:[-?])?([^}]*)\}", one, value)
+
+
+def test_the_services_settings_and_commands_are_the_service_s(monkeypatch):
+    """Each service of ours: its environment (filled as from ``.env.example``) is valid
+    ``Settings``, and the module its command starts exists."""
+    import importlib
+
+    example = {
+        k: v or "example"
+        for k, _, v in (line.partition("=") for line in (ROOT / ".env.example").read_text().splitlines())
+        if k and not k.startswith("#")
+    }
+    services = compose()["services"]
+    ours = {name: s for name, s in services.items() if s.get("image") == "garment-digitizer:latest"}
+    assert set(ours) == {"gateway", "worker", "beat"}
+    for name, service in ours.items():
+        env = {k: interpolate(str(v), example) for k, v in service["environment"].items()}
+        for key in list(os.environ):
+            if key.startswith("GD_"):
+                monkeypatch.delenv(key)
+        Settings(**{k[3:].lower(): v for k, v in env.items()})
+        command = service["command"]
+        target = command[command.index("--factory") + 1] if "--factory" in command else command[command.index("-A") + 1]
+        importlib.import_module(target.split(":")[0])
+        assert set(env) <= {f"GD_{f.upper()}" for f in Settings.model_fields}, name
