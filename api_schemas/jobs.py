@@ -79,6 +79,9 @@ class JobCreate(BaseModel):
 
     garment: JobGarment = JobGarment.auto
     webhook_url: HttpUrl | None = Field(None, max_length=2048, description="Called when the job ends.")
+    image_url: HttpUrl | None = Field(
+        None, max_length=2048, description="The photo's address, fetched by the worker (instead of `image`)."
+    )
     metadata: dict[str, Any] = Field(
         default_factory=dict,
         description=f"A JSON object (at most {MAX_METADATA_BYTES} bytes) stored with the job and returned as is.",
@@ -86,7 +89,7 @@ class JobCreate(BaseModel):
     )
     options: JobOptions = Field(default_factory=JobOptions)
 
-    @field_validator("webhook_url")
+    @field_validator("webhook_url", "image_url")
     @classmethod
     def _no_credentials(cls, value: HttpUrl | None) -> HttpUrl | None:
         """Credentials in the URL would be shown back in every read of the job and the dashboard."""
@@ -272,6 +275,7 @@ class JobPublic(BaseModel):
     cancel_requested: bool = False
     metadata: dict[str, Any] = Field(default_factory=dict)
     webhook_url: str | None = None
+    image_url: str | None = Field(None, description="Where the worker fetched the photo from, if it was given by URL.")
     created_at: datetime
     updated_at: datetime
     started_at: datetime | None = None

@@ -21,6 +21,7 @@ from api_schemas.jobs import (
     JobStatus,
     output_content_type,
 )
+from services.formats import CONTENT_TYPES, sniff_format
 from services.pipeline.digitize import Digitization, DigitizeError, DigitizeOptions
 from services.pipeline.imageio import ImageError, decode_image
 from services.pipeline.transfer import TransferOptions
@@ -28,6 +29,8 @@ from services.settings import Settings
 from services.store.artifacts import ArtifactStore
 from services.store.jobs import JobRecord, JobStore
 from services.store.metrics import MetricsStore
+from services.webhooks.addresses import parse_networks
+from services.webhooks.fetch import FetchError, fetch_image
 from workers import models
 
 log = logging.getLogger(__name__)
@@ -107,6 +110,10 @@ class JobRunner:
 
         self._stage(job_id, "decode", 0.05)
         t = time.perf_counter()
+        if record.image_url and InputArtifact.image not in {a.name for a in record.artifacts}:
+            record = self._fetch(record)
+            timings["fetch"] = (time.perf_counter() - t) * 1e3
+            t = time.perf_counter()
         names = {a.name for a in record.artifacts}
         image = self._decode(job_id, InputArtifact.image)
         back = self._decode(job_id, InputArtifact.back_image) if InputArtifact.back_image in names else None
@@ -136,6 +143,30 @@ class JobRunner:
         self.metrics.observe_stages({stage: ms for stage, ms in timings.items() if stage != "total"})
         log.info("job %s succeeded in %.0f ms", job_id, timings.get("total", 0))
         return JobStatus.succeeded
+
+    def _fetch(self, record: JobRecord) -> JobRecord:
+        """Fetch the photo of ``image_url`` (the webhooks' address guard, the upload size
+        limit, the webhook deadline), keep it as the job's ``input_image``; the record after it."""
+        assert record.image_url is not None
+        try:
+            data = fetch_image(
+                record.image_url,
+                parse_networks(self.settings.webhook_allow_networks),
+                self.settings.max_body_bytes,
+                self.settings.webhook_deadline_s,
+                self.settings.webhook_timeout_s,
+            )
+        except FetchError as exc:
+            raise JobFailed(exc.code, str(exc)) from None
+        kind = sniff_format(data)
+        if kind is None:
+            raise JobFailed(
+                "unsupported-image-format",
+                f"image_url is not a JPEG, PNG or WebP image by its content (first bytes: {data[:8].hex(' ')})",
+            )
+        self.artifacts.put(record.id, InputArtifact.image, data)
+        entry = ArtifactEntry(name=InputArtifact.image, content_type=CONTENT_TYPES[kind], size=len(data))
+        return self.jobs.update(record.id, lambda r: {"artifacts": [*r.artifacts, entry]}) or record
 
     def _decode(self, job_id: str, name: InputArtifact) -> np.ndarray:
         try:

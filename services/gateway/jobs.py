@@ -121,7 +121,12 @@ def create_job(
     queue: QueueDep,
     idempotency: IdempotencyDep,
     networks: WebhookNetworksDep,
-    image: Annotated[UploadFile, File(description="The photo: JPEG, PNG or WebP (by content).")],
+    image: Annotated[
+        UploadFile | None, File(description="The photo: JPEG, PNG or WebP (by content); or give `image_url`.")
+    ] = None,
+    image_url: Annotated[
+        str | None, Form(description="The photo's https URL, fetched by the worker (instead of `image`).")
+    ] = None,
     back_image: Annotated[UploadFile | None, File(description="Optional back view of the garment.")] = None,
     garment: Annotated[JobGarment, Form()] = JobGarment.auto,
     webhook_url: Annotated[str | None, Form(description="https URL called when the job ends.")] = None,
@@ -142,8 +147,15 @@ def create_job(
     queued-jobs cap (`RateLimit` and `RateLimit-Policy` give the quota left)."""
     _admit(limits, principal.tenant, response)
     options = {"body": body, "atlas_size": atlas_size, "inpaint": inpaint, "back": back}
-    form = _form(garment, webhook_url, metadata, networks, options)
-    files = {InputArtifact.image: image.file.read()}
+    form = _form(garment, webhook_url, metadata, networks, options, image_url)
+    if (image is None) == (form.image_url is None):
+        raise ProblemError(
+            422,
+            "validation-error",
+            "send the photo as `image` (a file) or as `image_url`, one of them",
+            errors=[FieldError(loc=["image"], msg="give one of image and image_url")],
+        )
+    files = {InputArtifact.image: image.file.read()} if image is not None else {}
     if back_image is not None:
         files[InputArtifact.back_image] = back_image.file.read()
     infos = {
@@ -155,6 +167,7 @@ def create_job(
         metadata=form.metadata,
         options=form.options,
         webhook_url=str(form.webhook_url) if form.webhook_url else None,
+        image_url=str(form.image_url) if form.image_url else None,
         artifacts=[
             ArtifactEntry(name=kind, content_type=infos[kind].content_type, size=len(data))
             for kind, data in files.items()
@@ -232,26 +245,35 @@ def _form(
     metadata: str | None,
     networks: list[Network],
     options: dict[str, Any],
+    image_url: str | None = None,
 ) -> JobCreate:
     """The validated form fields; the webhook URL must pass the address guard now, not when
     the job ends."""
     try:
         form = JobCreate.model_validate(
-            {"garment": garment, "webhook_url": webhook_url or None, "metadata": metadata, "options": options}
+            {
+                "garment": garment,
+                "webhook_url": webhook_url or None,
+                "image_url": image_url or None,
+                "metadata": metadata,
+                "options": options,
+            }
         )
     except ValidationError as exc:
         # The options are form fields of their own: name them as the client sent them.
         errors = [e | {"loc": e["loc"][1:]} if e["loc"][:1] == ("options",) else e for e in exc.errors()]
         raise validation_problem(errors) from None
-    if form.webhook_url is not None:
+    for field, url in (("webhook_url", form.webhook_url), ("image_url", form.image_url)):
+        if url is None:
+            continue
         try:
-            check_target(str(form.webhook_url), networks)
+            check_target(str(url), networks)
         except (BlockedTarget, UnresolvedTarget) as exc:
             raise ProblemError(
                 422,
-                "webhook-url-not-allowed",
-                f"webhook_url: {exc}",
-                errors=[FieldError(loc=["webhook_url"], msg=str(exc))],
+                f"{field.replace('_', '-')}-not-allowed",
+                f"{field}: {exc}",
+                errors=[FieldError(loc=[field], msg=str(exc))],
             ) from None
     return form
 

@@ -12,9 +12,9 @@ from PIL import Image, ImageFile, JpegImagePlugin, PngImagePlugin, WebPImagePlug
 from starlette.requests import Request
 from starlette.types import ASGIApp, Message, Receive, Scope, Send
 
+from services.formats import CONTENT_TYPES, sniff_format
 from services.gateway.problems import ProblemError, problem_response
 
-CONTENT_TYPES = {"JPEG": "image/jpeg", "PNG": "image/png", "WEBP": "image/webp"}
 PLUGINS: dict[str, type[ImageFile.ImageFile]] = {
     "JPEG": JpegImagePlugin.JpegImageFile,
     "PNG": PngImagePlugin.PngImageFile,
@@ -84,17 +84,6 @@ class ImageInfo:
     @property
     def content_type(self) -> str:
         return CONTENT_TYPES[self.format]
-
-
-def sniff_format(data: bytes) -> str | None:
-    """The format named by the file's magic bytes, or None."""
-    if data.startswith(b"\xff\xd8\xff"):
-        return "JPEG"
-    if data.startswith(b"\x89PNG\r\n\x1a\n"):
-        return "PNG"
-    if data[:4] == b"RIFF" and data[8:12] == b"WEBP":
-        return "WEBP"
-    return None
 
 
 def inspect_image(data: bytes, field: str, max_pixels: int, min_side: int) -> ImageInfo:

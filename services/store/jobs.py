@@ -68,6 +68,7 @@ class JobRecord(BaseModel):
     cancel_requested: bool = False
     metadata: dict[str, Any] = Field(default_factory=dict)
     webhook_url: str | None = None
+    image_url: str | None = None  # the photo's address, for the worker to fetch
     options: JobOptions = Field(default_factory=JobOptions)
     created_at: int
     updated_at: int
@@ -91,7 +92,7 @@ class JobRecord(BaseModel):
             key, value = as_text(raw_key), as_text(raw_value)
             fields[key] = json.loads(value) if key in JSON_FIELDS else value
         fields["cancel_requested"] = fields.get("cancel_requested") == "1"
-        for key in ("started_at", "finished_at", "stage", "webhook_url", "dispatched", "deleted_at"):
+        for key in ("started_at", "finished_at", "stage", "webhook_url", "image_url", "dispatched", "deleted_at"):
             if fields.get(key) == "":
                 fields[key] = None
         return cls.model_validate(fields)
@@ -303,6 +304,7 @@ class JobStore:
                 "metadata": {},
                 "result": None,
                 "webhook_url": None,
+                "image_url": None,
                 "deleted_at": now_ms(),
             }
 

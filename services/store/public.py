@@ -27,6 +27,7 @@ def public(record: JobRecord) -> JobPublic:
         cancel_requested=record.cancel_requested,
         metadata=record.metadata,
         webhook_url=record.webhook_url,
+        image_url=record.image_url,
         created_at=_time(record.created_at),
         updated_at=_time(record.updated_at),
         started_at=_maybe_time(record.started_at),

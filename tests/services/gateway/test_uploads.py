@@ -167,7 +167,7 @@ def test_form_fields(gateway):
         )
         assert body["errors"][0]["loc"] == ["webhook_url"]
         assert_problem(post(client, jpeg, webhook_url="https://169.254.169.254/x"), 422, "webhook-url-not-allowed")
-        assert_problem(post(client, None), 422, "validation-error", "image: Field required")
+        assert_problem(post(client, None), 422, "validation-error", "`image` (a file) or as `image_url`")
 
 
 @pytest.mark.parametrize(

@@ -1,0 +1,81 @@
+"""Photos by URL through the real service: the worker fetches the photo from a file server on
+127.0.0.1 through the webhooks' address guard, keeps it as ``input_image`` and digitizes it; a
+missing, oversized or non-image URL fails the job with its own code; the gateway refuses a URL
+the guard refuses."""
+
+import functools
+import threading
+from http.server import SimpleHTTPRequestHandler, ThreadingHTTPServer
+
+import pytest
+
+from services.factory.synth.dataset import sample_paths
+from services.pipeline.digitize import MODELS
+from tests.support.processes import wait_until
+
+END = {"succeeded", "failed", "canceled"}
+
+
+@pytest.fixture(scope="module")
+def stack(stack_factory):
+    return stack_factory(
+        GD_LANDMARK_MODEL=str(MODELS / "landmarks.onnx"),
+        GD_WEBHOOK_ALLOW_NETWORKS="127.0.0.0/8",
+        GD_MAX_BODY_BYTES="400000",
+    )
+
+
+@pytest.fixture(scope="module")
+def files(photos, tmp_path_factory):
+    """A quiet file server on 127.0.0.1 with a photo, a text file and a file over the limit."""
+    root = tmp_path_factory.mktemp("cdn")
+    (root / "photo.jpg").write_bytes(sample_paths(photos.dir, photos.records[0].index)["image"].read_bytes())
+    (root / "notes.txt").write_text("not a photo\n" * 10)
+    (root / "huge.jpg").write_bytes(b"\xff\xd8\xff" + b"\0" * 500_000)
+
+    class Quiet(SimpleHTTPRequestHandler):
+        def log_message(self, *args: object) -> None:
+            pass
+
+    server = ThreadingHTTPServer(("127.0.0.1", 0), functools.partial(Quiet, directory=str(root)))
+    threading.Thread(target=server.serve_forever, daemon=True).start()
+    yield f"http://127.0.0.1:{server.server_address[1]}"
+    server.shutdown()
+
+
+def run(client, url: str) -> dict:
+    response = client.post("/v1/jobs", data={"image_url": url, "garment": "auto"})
+    assert response.status_code == 202, response.text
+    job_id = response.json()["id"]
+    return wait_until(
+        lambda: (job := client.get(f"/v1/jobs/{job_id}").json())["status"] in END and job, 120, "the job to end"
+    )
+
+
+@pytest.mark.skipif(not (MODELS / "landmarks.onnx").exists(), reason="models/landmarks.onnx is not built yet")
+def test_a_photo_by_url_is_fetched_kept_and_digitized(stack, files):
+    with stack.gateway.client() as client:
+        done = run(client, f"{files}/photo.jpg")
+        assert done["status"] == "succeeded", done["error"]
+        assert done["image_url"] == f"{files}/photo.jpg"
+        names = {a["name"] for a in done["artifacts"]}
+        assert {"input_image", "atlas.png", "garment.glb"} <= names
+        photo = client.get(f"/v1/jobs/{done['id']}/artifacts/input_image")
+        assert photo.status_code == 200 and photo.headers["content-type"] == "image/jpeg"
+
+
+@pytest.mark.skipif(not (MODELS / "landmarks.onnx").exists(), reason="models/landmarks.onnx is not built yet")
+def test_bad_urls_fail_the_job_with_their_own_code(stack, files):
+    with stack.gateway.client() as client:
+        for path, code in (
+            ("missing.jpg", "image-unreachable"),
+            ("huge.jpg", "image-too-large"),
+            ("notes.txt", "unsupported-image-format"),
+        ):
+            done = run(client, f"{files}/{path}")
+            assert done["status"] == "failed" and done["error"]["code"] == code, (path, done["error"])
+        refused = client.post("/v1/jobs", data={"image_url": "http://10.0.0.1/photo.jpg"})
+        assert refused.status_code == 422 and refused.json()["type"].endswith(":image-url-not-allowed")
+        both = client.post("/v1/jobs", data={"image_url": f"{files}/photo.jpg"}, files={"image": ("a.jpg", b"x")})
+        assert both.status_code == 422 and "one of them" in both.json()["detail"]
+        assert client.post("/v1/jobs", data={"garment": "auto"}).status_code == 422
