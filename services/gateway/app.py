@@ -8,13 +8,14 @@ from typing import Any
 import redis
 from fastapi import FastAPI
 
-from services.gateway import admin, health, hooks, jobs, metrics, problems
+from services.gateway import admin, batches, health, hooks, jobs, metrics, problems
 from services.gateway.apikeys import KeyRegistry
 from services.gateway.queue import JobQueue
 from services.gateway.uploads import BodyLimitMiddleware
 from services.logs import configure_logging
 from services.settings import Settings, get_settings
 from services.store.artifact_store import artifact_store
+from services.store.batches import BatchStore
 from services.store.connection import redis_client
 from services.store.idempotency import IdempotencyStore
 from services.store.jobs import JobStore
@@ -53,6 +54,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
         description=DESCRIPTION,
         openapi_tags=[
             {"name": "jobs", "description": "Digitization jobs and their artifacts."},
+            {"name": "batches", "description": "Catalog batches: one job per SKU, photos by URL."},
             {"name": "webhooks", "description": "Your webhook signing secret, its rotation, test events."},
             {"name": "admin", "description": "The dashboard's view of the deployment (admin keys)."},
             {"name": "health", "description": "Probes for orchestrators."},
@@ -83,11 +85,13 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     )
     app.state.queue = JobQueue(settings)
     app.state.webhooks = Webhooks(settings, client, app.state.jobs)
+    app.state.batches = BatchStore(client, app.state.jobs, settings.key_prefix, settings.job_retention_s)
     app.state.webhook_networks = parse_networks(settings.webhook_allow_networks)
     app.add_middleware(BodyLimitMiddleware, max_bytes=settings.max_body_bytes)
     problems.install(app)
     app.include_router(jobs.router)
     app.include_router(hooks.router)
+    app.include_router(batches.router)
     app.include_router(health.router)
     app.include_router(metrics.router)
     admin.install(app)

@@ -18,6 +18,7 @@ from services.gateway.problems import ProblemError
 from services.gateway.queue import JobQueue
 from services.settings import Settings
 from services.store.artifacts import ArtifactStore
+from services.store.batches import BatchStore
 from services.store.idempotency import IdempotencyStore
 from services.store.jobs import JobStore
 from services.store.limits import TenantLimits
@@ -47,6 +48,10 @@ async def get_jobs(request: Request) -> JobStore:
 
 async def get_idempotency(request: Request) -> IdempotencyStore:
     return request.app.state.idempotency
+
+
+async def get_batches(request: Request) -> BatchStore:
+    return request.app.state.batches
 
 
 async def get_webhooks(request: Request) -> Webhooks:
@@ -89,6 +94,7 @@ JobStoreDep = Annotated[JobStore, Depends(get_jobs)]
 IdempotencyDep = Annotated[IdempotencyStore, Depends(get_idempotency)]
 LimitsDep = Annotated[TenantLimits, Depends(get_limits)]
 WebhooksDep = Annotated[Webhooks, Depends(get_webhooks)]
+BatchesDep = Annotated[BatchStore, Depends(get_batches)]
 KeysDep = Annotated[KeyRegistry, Depends(get_keys)]
 ArtifactsDep = Annotated[ArtifactStore, Depends(get_artifacts)]
 MetricsDep = Annotated[MetricsStore, Depends(get_metrics)]

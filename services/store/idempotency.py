@@ -45,6 +45,11 @@ class IdempotencyStore:
                 first = json.loads(stored)
                 return Claim(job_id=first["job_id"], new=False, same_request=first["fingerprint"] == fingerprint)
 
+    def bind(self, tenant: str, key: str, fingerprint: str, job_id: str) -> None:
+        """Point a claimed key at what its request made (a batch), for the full ``ttl_s``."""
+        value = json.dumps({"fingerprint": fingerprint, "job_id": job_id})
+        self.r.set(self._key(tenant, key), value, ex=self.ttl_s)
+
     def confirm(self, tenant: str, key: str) -> None:
         """Keep a claimed key for the full ``ttl_s``: its job was accepted."""
         self.r.expire(self._key(tenant, key), self.ttl_s)

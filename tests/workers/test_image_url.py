@@ -79,3 +79,39 @@ def test_bad_urls_fail_the_job_with_their_own_code(stack, files):
         both = client.post("/v1/jobs", data={"image_url": f"{files}/photo.jpg"}, files={"image": ("a.jpg", b"x")})
         assert both.status_code == 422 and "one of them" in both.json()["detail"]
         assert client.post("/v1/jobs", data={"garment": "auto"}).status_code == 422
+
+
+@pytest.mark.skipif(not (MODELS / "landmarks.onnx").exists(), reason="models/landmarks.onnx is not built yet")
+def test_a_batch_of_skus_runs_to_the_end_with_a_bad_item_reported(stack, files):
+    manifest = {
+        "items": [
+            {"sku": "TS-1", "image_url": f"{files}/photo.jpg"},
+            {"sku": "TS-2", "image_url": f"{files}/photo.jpg", "garment": "top", "metadata": {"season": "SS27"}},
+            {"sku": "BAD", "image_url": "http://10.0.0.1/photo.jpg"},
+            {"sku": "GONE", "image_url": f"{files}/missing.jpg"},
+        ]
+    }
+    with stack.gateway.client() as client:
+        created = client.post("/v1/batches", json=manifest, headers={"Idempotency-Key": "season-ss27"})
+        assert created.status_code == 202, created.text
+        batch = created.json()
+        assert created.headers["location"] == f"/v1/batches/{batch['id']}" and batch["count"] == 4
+        bad = next(i for i in batch["items"] if i["sku"] == "BAD")
+        assert bad["job_id"] is None and "image_url" in bad["error"]
+        again = client.post("/v1/batches", json=manifest, headers={"Idempotency-Key": "season-ss27"})
+        assert again.json()["id"] == batch["id"] and again.headers["idempotent-replayed"] == "true"
+
+        def finished():
+            view = client.get(f"/v1/batches/{batch['id']}").json()
+            return view if view["done"] else None
+
+        done = wait_until(finished, 180, "the batch to end")
+        assert done["progress"] == 1.0
+        assert done["counts"] == {"succeeded": 2, "failed": 1, "rejected": 1}, done["counts"]
+        job = client.get(f"/v1/jobs/{done['items'][1]['job_id']}").json()
+        assert job["metadata"] == {"season": "SS27", "sku": "TS-2"} and job["garment"] == "top"
+        page = client.get(f"/v1/batches/{batch['id']}", params={"limit": 3}).json()
+        assert len(page["items"]) == 3 and page["next_cursor"] == "3"
+        assert [b["id"] for b in client.get("/v1/batches").json()["items"]][0] == batch["id"]
+    with stack.gateway.client("globex") as other:
+        assert other.get(f"/v1/batches/{batch['id']}").status_code == 404

@@ -209,6 +209,10 @@ def test_health_and_openapi(gateway):
         "rotateWebhookSecret",
         "testWebhook",
         "enableWebhook",
+        "createBatch",
+        "listBatches",
+        "getBatch",
+        "cancelBatch",
     }
     for op in operations.values():
         for code, response in op["responses"].items():

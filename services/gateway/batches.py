@@ -1,0 +1,185 @@
+"""Catalog batches (``/v1/batches``): a JSON manifest of SKUs whose photos sit at URLs. Each item
+becomes a job of today's kind (``image_url``, its garment, its metadata with the ``sku``); an item
+whose URL the address guard refuses is reported in the batch and never fails the others. Progress
+is read from the jobs themselves."""
+
+import hashlib
+import json
+import logging
+from datetime import UTC, datetime
+from typing import Annotated, Any
+
+from fastapi import APIRouter, Depends, Header, Path, Query, Response
+
+from api_schemas.batches import BatchCreate, BatchItem, BatchList, BatchPublic
+from api_schemas.jobs import JobError, JobStatus, Problem
+from services.gateway.apikeys import Principal
+from services.gateway.deps import (
+    BatchesDep,
+    IdempotencyDep,
+    JobStoreDep,
+    LimitsDep,
+    PrincipalDep,
+    QueueDep,
+    SettingsDep,
+    WebhookNetworksDep,
+    authenticate,
+)
+from services.gateway.jobs import _admit
+from services.gateway.problems import ProblemError
+from services.gateway.queue import QueueUnavailable
+from services.store.batches import Batch, BatchStore
+from services.store.idempotency import MAX_KEY_LENGTH
+from services.store.ids import ID_PATTERN, is_job_id
+from services.webhooks.addresses import BlockedTarget, UnresolvedTarget, check_target
+
+log = logging.getLogger(__name__)
+router = APIRouter(prefix="/v1/batches", tags=["batches"], dependencies=[Depends(authenticate)])
+PROBLEMS: dict[int | str, dict[str, Any]] = {code: {"model": Problem} for code in (400, 401, 404, 409, 422, 429)}
+# The pattern is documented, not enforced: an id that cannot exist is a 404, like a missing one.
+BatchId = Annotated[
+    str,
+    Path(
+        description="The batch's id (26 characters, Crockford base32).",
+        json_schema_extra={"pattern": ID_PATTERN.pattern},
+    ),
+]
+
+
+def load_batch(batches: BatchStore, batch_id: str, principal: Principal) -> Batch:
+    batch = batches.get(batch_id) if is_job_id(batch_id) else None
+    if batch is None or not (principal.admin or batch.tenant == principal.tenant):
+        raise ProblemError(404, "batch-not-found", f"there is no batch {batch_id!r}")
+    return batch
+
+
+def view(batches: BatchStore, batch: Batch, cursor: str | None = None, limit: int = 100) -> BatchPublic:
+    """The batch with its counts and one page of items (``cursor``: the index to start at)."""
+    statuses = batches.statuses(batch)
+    pairs = list(zip(batch.items, statuses, strict=True))
+    counts: dict[str, int] = {}
+    for item, status in pairs:
+        key = status.value if status is not None else ("rejected" if item.get("error") else "expired")
+        counts[key] = counts.get(key, 0) + 1
+    ended = sum(1 for item, status in pairs if (status is not None and status.terminal) or item.get("error"))
+    start = int(cursor) if cursor and cursor.isdigit() else 0
+    page = [
+        BatchItem(sku=item["sku"], job_id=item.get("job_id"), status=status, error=item.get("error"))
+        for item, status in pairs[start : start + limit]
+    ]
+    return BatchPublic(
+        id=batch.id,
+        tenant=batch.tenant,
+        created_at=datetime.fromtimestamp(batch.created_at_ms / 1000, tz=UTC),
+        count=len(batch.items),
+        counts=counts,
+        progress=ended / len(batch.items) if batch.items else 1.0,
+        done=ended == len(batch.items),
+        items=page,
+        next_cursor=str(start + limit) if start + limit < len(batch.items) else None,
+    )
+
+
+@router.post("", status_code=202, response_model=BatchPublic, operation_id="createBatch", responses=PROBLEMS)
+def create_batch(
+    manifest: BatchCreate,
+    response: Response,
+    principal: PrincipalDep,
+    settings: SettingsDep,
+    limits: LimitsDep,
+    jobs: JobStoreDep,
+    batches: BatchesDep,
+    queue: QueueDep,
+    idempotency: IdempotencyDep,
+    networks: WebhookNetworksDep,
+    idempotency_key: Annotated[str | None, Header(min_length=1, max_length=MAX_KEY_LENGTH)] = None,
+) -> BatchPublic:
+    """Queue one job per manifest item (at most 1000). Answers `202` with the batch, `Location`
+    and `Retry-After`; items whose URL is refused are listed with their error and get no job.
+    The batch counts as one submission against the tenant's rate limit."""
+    _admit(limits, principal.tenant, response)
+    fingerprint = hashlib.sha256(json.dumps(manifest.model_dump(mode="json"), sort_keys=True).encode()).hexdigest()
+    if idempotency_key is not None:
+        claim = idempotency.claim(principal.tenant, f"batch:{idempotency_key}", fingerprint, "pending")
+        if not claim.new:
+            if not claim.same_request:
+                raise ProblemError(422, "idempotency-key-reused", "this Idempotency-Key was used with another manifest")
+            earlier = batches.get(claim.job_id) if claim.job_id != "pending" else None
+            if earlier is None:
+                raise ProblemError(409, "idempotency-key-in-flight", "this batch is still being created; retry later")
+            response.headers["Idempotent-Replayed"] = "true"
+            return _accepted(settings.retry_after_s, response, batches, earlier)
+    items = []
+    for entry in manifest.items:
+        try:
+            check_target(entry.image_url, networks)
+        except (BlockedTarget, UnresolvedTarget) as exc:
+            items.append({"sku": entry.sku, "job_id": None, "error": f"image_url: {exc}"})
+            continue
+        record = jobs.create(
+            jobs.new_record(
+                principal.tenant,
+                entry.garment.value,
+                image_url=entry.image_url,
+                metadata=entry.metadata | {"sku": entry.sku},
+                dispatched=False,
+            )
+        )
+        try:
+            queue.enqueue(record.id)
+            jobs.mark_dispatched(record.id)
+        except QueueUnavailable:
+            jobs.finish(record.id, JobStatus.failed, error=JobError(code="queue-unavailable", detail="not queued"))
+        items.append({"sku": entry.sku, "job_id": record.id, "error": None})
+    batch = batches.create(principal.tenant, items)
+    if idempotency_key is not None:
+        idempotency.bind(principal.tenant, f"batch:{idempotency_key}", fingerprint, batch.id)
+    log.info(
+        "batch %s: %d items, %d jobs (tenant %s)",
+        batch.id,
+        len(items),
+        sum(bool(i["job_id"]) for i in items),
+        principal.tenant,
+    )
+    return _accepted(settings.retry_after_s, response, batches, batch)
+
+
+def _accepted(retry_after_s: int, response: Response, batches: BatchStore, batch: Batch) -> BatchPublic:
+    response.headers["Location"] = f"/v1/batches/{batch.id}"
+    response.headers["Retry-After"] = str(retry_after_s)
+    return view(batches, batch)
+
+
+@router.get("", response_model=BatchList, operation_id="listBatches", responses=PROBLEMS)
+def list_batches(
+    principal: PrincipalDep,
+    batches: BatchesDep,
+    cursor: Annotated[str | None, Query(description="`next_cursor` of the previous page.")] = None,
+    limit: Annotated[int, Query(ge=1, le=50)] = 20,
+) -> BatchList:
+    """Your batches, newest first (each with its first 100 items)."""
+    page, next_cursor = batches.list(principal.tenant, cursor, limit)
+    return BatchList(items=[view(batches, b) for b in page], next_cursor=next_cursor)
+
+
+@router.get("/{batch_id}", response_model=BatchPublic, operation_id="getBatch", responses=PROBLEMS)
+def get_batch(
+    batch_id: BatchId,
+    principal: PrincipalDep,
+    batches: BatchesDep,
+    cursor: Annotated[str | None, Query(description="`next_cursor` of the previous page of items.")] = None,
+    limit: Annotated[int, Query(ge=1, le=1000)] = 100,
+) -> BatchPublic:
+    """Counts by status, progress, and a page of the items with their jobs."""
+    return view(batches, load_batch(batches, batch_id, principal), cursor, limit)
+
+
+@router.post("/{batch_id}/cancel", response_model=BatchPublic, operation_id="cancelBatch", responses=PROBLEMS)
+def cancel_batch(batch_id: BatchId, principal: PrincipalDep, batches: BatchesDep, jobs: JobStoreDep) -> BatchPublic:
+    """Cancel every job of the batch that has not ended (queued ones at once, running ones at
+    their next stage)."""
+    batch = load_batch(batches, batch_id, principal)
+    for item in batch.items:
+        if item.get("job_id"):
+            jobs.request_cancel(item["job_id"])
+    return view(batches, batch)
