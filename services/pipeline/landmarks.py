@@ -34,6 +34,12 @@ TYPE_LOGITS = {
 }
 # A forced type is questioned (a warning) when the network gives another type at least this.
 CONTRADICT_CONFIDENCE = 0.9
+# The categories whose type the network's type head chooses. On real photos (make eval-real,
+# FashionAI photos with a reference type from their hand-placed points) its bottom types are
+# right for 0.69 of 179 trousers and shorts (always "trousers": 0.52), its top types for 0.18 of
+# 176 blouses, most long sleeves called tank tops, confidently (0.10 above 0.9): tops keep
+# their category's default type until a network earns it.
+TYPE_HEAD_CATEGORIES = frozenset({Category.bottom})
 
 
 def type_probabilities(logits: np.ndarray, category: Category) -> dict[GarmentType, float]:
@@ -125,6 +131,7 @@ class LandmarkModel:
         min_area: float = 0.02,
         min_garment_confidence: float = 0.45,
         flip_test: bool = True,
+        type_head_categories: frozenset[Category] = TYPE_HEAD_CATEGORIES,
     ) -> None:
         """``flip_test``: also run the mirrored photo and average (twice the time, lower error).
         ``auto`` finds a garment where at least ``min_area`` of the photo is parsed as it and
@@ -143,6 +150,7 @@ class LandmarkModel:
         self.min_area = min_area
         self.min_garment_confidence = min_garment_confidence
         self.flip_test = flip_test
+        self.type_head_categories = type_head_categories
 
     def run(self, image: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray | None, Letterbox]:
         """Raw outputs for an RGB photo: heatmaps ``(22, h, w)``, parse logits ``(6, h, w)``
@@ -187,7 +195,8 @@ class LandmarkModel:
             categories = [forced.category]
         landmarks, types, confidence, warnings = {}, {}, {}, []
         for c in categories:
-            probs = type_probabilities(type_logits, c) if type_logits is not None else None
+            trusted = type_logits is not None and c in self.type_head_categories
+            probs = type_probabilities(type_logits, c) if trusted and type_logits is not None else None
             best = max(probs, key=probs.__getitem__) if probs else None
             if forced:
                 g, types[forced] = forced, "forced"

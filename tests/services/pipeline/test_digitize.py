@@ -124,14 +124,17 @@ def test_auto_is_the_network_on_tops_when_loaded_else_the_ring_fill(photos, tmp_
 
 
 def test_the_type_is_forced_or_the_category_s_default_and_absent_landmarks_are_dropped(photos):
-    """A category stands for its default type (types are not told apart yet); a forced type is
-    kept as asked; a tank top's cuffs, which it lacks, are neither visible nor confident."""
+    """A top stands for its default type (the type head is trusted for bottoms only), a bottom's
+    type comes from the network with its confidence; a forced type is kept as asked; a tank
+    top's cuffs, which it lacks, are neither visible nor confident."""
     digitizer = Digitizer()
     image = next(s["image"] for s in (photos[i] for i in range(len(photos))) if "tshirt" in s["landmarks"])
     top, _ = digitizer.predict(image, "top")
     assert top.garments == [GarmentType.tshirt] and top.type_source == {GarmentType.tshirt: "default"}
     bottom, _ = digitizer.predict(image, Category.bottom)
-    assert bottom.garments == [GarmentType.trousers] and bottom.type_source == {GarmentType.trousers: "default"}
+    (kind,) = bottom.garments
+    assert kind.category is Category.bottom and bottom.type_source == {kind: "network"}
+    assert 0.5 <= bottom.type_confidence[kind] <= 1.0
     forced, _ = digitizer.predict(image, "long_sleeve")
     assert forced.garments == [GarmentType.long_sleeve] and forced.type_source == {GarmentType.long_sleeve: "forced"}
     assert np.array_equal(forced.landmarks[GarmentType.long_sleeve], top.landmarks[GarmentType.tshirt])

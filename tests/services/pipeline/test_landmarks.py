@@ -130,7 +130,7 @@ def test_the_type_head_chooses_the_type_a_forced_type_is_kept_and_questioned(tmp
     from services.pipeline.landmarks import LandmarkModel, type_probabilities
 
     image = np.random.default_rng(1).integers(0, 255, (320, 240, 3), dtype=np.uint8)
-    model = LandmarkModel(_random_network(tmp_path), flip_test=False)
+    model = LandmarkModel(_random_network(tmp_path), flip_test=False, type_head_categories=frozenset(Category))
     _, _, logits, _ = model.run(image)
     assert logits is not None and logits.shape == (5,)
     probs = type_probabilities(logits, Category.top)
@@ -161,3 +161,18 @@ def test_a_network_without_a_type_head_gives_the_category_s_default(tmp_path):
     top = model.predict(image, "top")
     assert top.garments == [GarmentType.tshirt] and top.type_source == {GarmentType.tshirt: "default"}
     assert top.type_confidence == {}
+
+
+def test_by_default_only_the_bottom_types_come_from_the_type_head(tmp_path):
+    """Tops keep their default type: the head's top types fail on real photos (the module's
+    ``TYPE_HEAD_CATEGORIES``), whatever it says."""
+    from api_schemas.garments import GarmentType
+    from services.pipeline.landmarks import LandmarkModel
+
+    image = np.random.default_rng(3).integers(0, 255, (256, 192, 3), dtype=np.uint8)
+    model = _with_type_logits(LandmarkModel(_random_network(tmp_path), flip_test=False), [0.0, 9.0, 0.0, 0.0, 9.0])
+    top = model.predict(image, "top")
+    assert top.garments == [GarmentType.tshirt] and top.type_source == {GarmentType.tshirt: "default"}
+    assert model.predict(image, "tshirt").warnings == []  # nor does it question a forced top
+    bottom = model.predict(image, "bottom")
+    assert bottom.garments == [GarmentType.shorts] and bottom.type_source == {GarmentType.shorts: "network"}
