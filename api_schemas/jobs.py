@@ -193,8 +193,8 @@ class GarmentInfo(BaseModel):
         "given",
         examples=["network"],
         description="`network` (the landmark network's type head chose it), `forced` (the job asked for the "
-        "type), `default` (the category's default type, from a network without a type head), `given` "
-        "(landmarks supplied by the caller).",
+        "type), `default` (the category's default type: tops, whose type head is not trusted on real photos, "
+        "or any category with a network without a type head), `given` (landmarks supplied by the caller).",
     )
     confidence: float | None = Field(
         None, examples=[0.97], description="The network's probability of this type within its category."
