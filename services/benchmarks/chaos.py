@@ -208,9 +208,11 @@ def main() -> None:
         ][: args.jobs]
         started = time.monotonic()
         faults = []
+        # Submissions spread over the faults' period, so that faults hit the intake too.
+        spacing = max(0.05, args.faults * args.interval / max(len(clients), 1))
         for client in clients:
             client.start()
-            time.sleep(0.05)
+            time.sleep(spacing)
             if len(faults) < args.faults and time.monotonic() - started > (len(faults) + 1) * args.interval:
                 faults.append(apply_fault(stack, FAULTS[len(faults) % len(FAULTS)]))
         while len(faults) < args.faults:
@@ -231,7 +233,8 @@ def main() -> None:
 
 
 def account(stack: Stack, tokens: dict[str, str], done: Submissions, deadline: float, settings: Settings) -> dict:
-    """Wait for the accepted jobs to end, then count what the module's docstring lists."""
+    """Wait for the accepted jobs to end and their webhooks to be tried, then count what the
+    module's docstring lists."""
     accepted = {job_id for ids in done.ids.values() for job_id in ids}
     records: dict[str, dict] = {}
     while time.monotonic() < deadline:
@@ -251,7 +254,11 @@ def account(stack: Stack, tokens: dict[str, str], done: Submissions, deadline: f
                 cursor = page.get("next_cursor")
                 if not cursor:
                     break
-        if all(records.get(j, {}).get("status") in ENDED for j in accepted):
+        ended_all = all(records.get(j, {}).get("status") in ENDED for j in accepted)
+        # A webhook's first attempt may wait behind trickling receivers, or for the scheduler
+        # after its queueing failed during a fault: wait for it too.
+        attempted = all((records[j].get("webhook") or {}).get("attempts") for j in accepted if j in records)
+        if ended_all and attempted:
             break
         time.sleep(2)
     ended = [records[j] for j in accepted if records.get(j, {}).get("status") in ENDED]
