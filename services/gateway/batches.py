@@ -25,7 +25,7 @@ from services.gateway.deps import (
     WebhookNetworksDep,
     authenticate,
 )
-from services.gateway.jobs import _admit
+from services.gateway.jobs import admit
 from services.gateway.problems import ProblemError
 from services.gateway.queue import QueueUnavailable
 from services.store.batches import Batch, BatchStore
@@ -97,7 +97,7 @@ def create_batch(
     """Queue one job per manifest item (at most 1000). Answers `202` with the batch, `Location`
     and `Retry-After`; items whose URL is refused are listed with their error and get no job.
     The batch counts as one submission against the tenant's rate limit."""
-    _admit(limits, principal.tenant, response)
+    admit(limits, principal.tenant, response)
     fingerprint = hashlib.sha256(json.dumps(manifest.model_dump(mode="json"), sort_keys=True).encode()).hexdigest()
     if idempotency_key is not None:
         claim = idempotency.claim(principal.tenant, f"batch:{idempotency_key}", fingerprint, "pending")

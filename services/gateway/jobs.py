@@ -145,7 +145,7 @@ def create_job(
     """Queue a digitization. Answers `202` with the job, `Location` (where to poll) and
     `Retry-After` (how long to wait before polling); `429` past the tenant's rate limit or
     queued-jobs cap (`RateLimit` and `RateLimit-Policy` give the quota left)."""
-    _admit(limits, principal.tenant, response)
+    admit(limits, principal.tenant, response)
     options = {"body": body, "atlas_size": atlas_size, "inpaint": inpaint, "back": back}
     form = _form(garment, webhook_url, metadata, networks, options, image_url)
     if (image is None) == (form.image_url is None):
@@ -226,7 +226,7 @@ def _forget(artifacts: ArtifactStore, idempotency: IdempotencyStore, job_id: str
             log.warning("could not release the idempotency key of refused job %s: %s", job_id, exc)
 
 
-def _admit(limits: TenantLimits, tenant: str, response: Response) -> None:
+def admit(limits: TenantLimits, tenant: str, response: Response) -> None:
     """Count the submission against the tenant's limits; raise a 429 problem past them."""
     verdict = limits.admit(tenant)
     headers = verdict.headers(limits.quota, limits.window_s)

@@ -7,7 +7,7 @@ Errors are ``FetchError`` with the job error code a client sees: ``image-unreach
 ``image-too-large``.
 """
 
-import threading
+from functools import partial
 
 import httpx
 
@@ -19,7 +19,7 @@ from services.webhooks.addresses import (
     check_target,
     system_resolver,
 )
-from services.webhooks.pinning import pinned_client
+from services.webhooks.pinning import DeadlineExceeded, pinned_client, send_pinned, within
 
 
 class FetchError(Exception):
@@ -41,62 +41,29 @@ def fetch_image(
         addresses = check_target(url, allowed, resolve)
     except (BlockedTarget, UnresolvedTarget) as exc:
         raise FetchError("image-unreachable", f"image_url: {exc}") from None
-    outcome: dict[str, bytes | BaseException] = {}
     client = pinned_client(min(timeout_s, deadline_s))
-
-    def get() -> None:
-        try:
-            outcome["body"] = _get(client, url, addresses, max_bytes)
-        except BaseException as exc:  # handed to the caller's thread
-            outcome["error"] = exc
-
-    thread = threading.Thread(target=get, name="image-fetch", daemon=True)
-    thread.start()
-    thread.join(deadline_s)
-    if thread.is_alive():
-        client.close()  # closes the connection under the blocked read
-        raise FetchError("image-unreachable", f"image_url: no complete answer within {deadline_s:g} s")
-    client.close()
-    error = outcome.get("error")
-    if isinstance(error, FetchError):
-        raise error
-    if isinstance(error, httpx.HTTPError):
-        raise FetchError("image-unreachable", f"image_url: {type(error).__name__}: {error}") from None
-    if isinstance(error, BaseException):
-        raise error
-    body = outcome["body"]
-    assert isinstance(body, bytes)
-    return body
+    try:
+        return within(deadline_s, client, lambda: send_pinned(client, "GET", url, addresses, partial(_body, max_bytes)))
+    except DeadlineExceeded:
+        raise FetchError("image-unreachable", f"image_url: no complete answer within {deadline_s:g} s") from None
+    except httpx.HTTPError as exc:
+        raise FetchError("image-unreachable", f"image_url: {type(exc).__name__}: {exc}") from None
+    finally:
+        client.close()
 
 
-def _get(client: httpx.Client, url: str, addresses: list, max_bytes: int) -> bytes:
-    target = httpx.URL(url)
-    host = target.netloc.decode("ascii")
-    extensions = {"sni_hostname": target.raw_host.decode("ascii")} if target.scheme == "https" else {}
-    last: Exception | None = None
-    for address in addresses:
-        request = client.build_request(
-            "GET", target.copy_with(host=str(address)), headers={"Host": host}, extensions=extensions
-        )
-        try:
-            response = client.send(request, stream=True)
-        except httpx.ConnectError as exc:  # nothing was sent: the next address may answer
-            last = exc
-            continue
-        try:
-            if response.status_code != 200:
-                moved = " (redirects are not followed)" if 300 <= response.status_code < 400 else ""
-                raise FetchError("image-unreachable", f"image_url answered {response.status_code}{moved}")
-            declared = response.headers.get("content-length")
-            if declared is not None and declared.isdigit() and int(declared) > max_bytes:
-                raise FetchError("image-too-large", f"image_url is {declared} bytes; the limit is {max_bytes}")
-            chunks, size = [], 0
-            for chunk in response.iter_bytes():
-                size += len(chunk)
-                if size > max_bytes:
-                    raise FetchError("image-too-large", f"image_url is more than {max_bytes} bytes")
-                chunks.append(chunk)
-            return b"".join(chunks)
-        finally:
-            response.close()
-    raise last or FetchError("image-unreachable", f"image_url: no address of {url!r} to call")
+def _body(max_bytes: int, response: httpx.Response) -> bytes:
+    """The body of a 200 answer, at most ``max_bytes``, counted as it streams."""
+    if response.status_code != 200:
+        moved = " (redirects are not followed)" if 300 <= response.status_code < 400 else ""
+        raise FetchError("image-unreachable", f"image_url answered {response.status_code}{moved}")
+    declared = response.headers.get("content-length")
+    if declared is not None and declared.isdigit() and int(declared) > max_bytes:
+        raise FetchError("image-too-large", f"image_url is {declared} bytes; the limit is {max_bytes}")
+    chunks, size = [], 0
+    for chunk in response.iter_bytes():
+        size += len(chunk)
+        if size > max_bytes:
+            raise FetchError("image-too-large", f"image_url is more than {max_bytes} bytes")
+        chunks.append(chunk)
+    return b"".join(chunks)

@@ -13,11 +13,14 @@ httpx's timeouts bound each read, not a receiver that trickles a byte at a time.
 
 import ssl
 import threading
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
+from typing import Any, TypeVar
 
 import httpx
 
 from services.webhooks.addresses import Address
+
+T = TypeVar("T")
 
 
 def pinned_client(timeout_s: float, verify: ssl.SSLContext | bool = True) -> httpx.Client:
@@ -37,6 +40,31 @@ class DeadlineExceeded(Exception):
     """The receiver did not answer within the attempt's wall-clock deadline."""
 
 
+def within(deadline_s: float, client: httpx.Client, call: Callable[[], T]) -> T:
+    """``call()``'s result, or ``DeadlineExceeded`` once ``deadline_s`` has passed.
+
+    The call runs in a thread; at the deadline ``client`` is closed, which closes the connection
+    under it (its thread ends at its next read, within the client's read timeout), so ``client``
+    must serve this one call."""
+    outcome: dict[str, Any] = {}
+
+    def run() -> None:
+        try:
+            outcome["value"] = call()
+        except BaseException as exc:  # handed to the caller's thread
+            outcome["error"] = exc
+
+    thread = threading.Thread(target=run, name="pinned-call", daemon=True)
+    thread.start()
+    thread.join(deadline_s)
+    if thread.is_alive():
+        client.close()
+        raise DeadlineExceeded(f"no answer within the {deadline_s:g} s deadline")
+    if "error" in outcome:
+        raise outcome["error"]
+    return outcome["value"]
+
+
 def status_within(
     deadline_s: float,
     client: httpx.Client,
@@ -45,60 +73,54 @@ def status_within(
     content: bytes,
     headers: Mapping[str, str],
 ) -> int:
-    """``post_pinned``'s status code, or ``DeadlineExceeded`` once ``deadline_s`` has passed.
-
-    The exchange runs in a thread; at the deadline the client is closed, which closes the
-    connection under it (its thread ends at its next read, within the client's read timeout),
-    so ``client`` must serve this one call."""
-    outcome: dict[str, int | BaseException] = {}
-
-    def exchange() -> None:
-        try:
-            outcome["status"] = post_pinned(client, url, addresses, content, headers)
-        except BaseException as exc:  # handed to the caller's thread
-            outcome["error"] = exc
-
-    thread = threading.Thread(target=exchange, name="webhook-attempt", daemon=True)
-    thread.start()
-    thread.join(deadline_s)
-    if thread.is_alive():
-        client.close()
-        raise DeadlineExceeded(f"no answer within the {deadline_s:g} s deadline")
-    error = outcome.get("error")
-    if isinstance(error, BaseException):
-        raise error
-    status = outcome["status"]
-    assert isinstance(status, int)
-    return status
+    """``post_pinned``'s status code within ``deadline_s`` (``within``)."""
+    return within(deadline_s, client, lambda: post_pinned(client, url, addresses, content, headers))
 
 
-def post_pinned(
-    client: httpx.Client, url: str, addresses: Sequence[Address], content: bytes, headers: Mapping[str, str]
-) -> int:
-    """POST ``content`` to ``url`` through a connection to one of ``addresses``, tried in order
-    until one connects, and return the status code (the body is not read); raises the last
-    ``httpx.ConnectError`` when none connects."""
+def send_pinned(
+    client: httpx.Client,
+    method: str,
+    url: str,
+    addresses: Sequence[Address],
+    read: Callable[[httpx.Response], T],
+    content: bytes | None = None,
+    headers: Mapping[str, str] | None = None,
+) -> T:
+    """Send ``method`` to ``url`` through a connection to one of ``addresses``, tried in order
+    until one connects, and return ``read(response)`` (the response is closed after it, its
+    body unread unless ``read`` streams it); raises the last ``httpx.ConnectError`` when none
+    connects."""
     if not addresses:
         raise ValueError(f"no checked address to call {url!r} at")
     target = httpx.URL(url)
     host = target.netloc.decode("ascii")  # host[:port] as the URL has it (IDNA-encoded)
     extensions = {"sni_hostname": target.raw_host.decode("ascii")} if target.scheme == "https" else {}
 
-    def post(address: Address) -> int:
+    def send(address: Address) -> T:
         request = client.build_request(
-            "POST",
+            method,
             target.copy_with(host=str(address)),
             content=content,
-            headers={**headers, "Host": host},
+            headers={**(headers or {}), "Host": host},
             extensions=extensions,
         )
         response = client.send(request, stream=True)
-        response.close()  # the body is never read: a 400 MB answer costs nothing
-        return response.status_code
+        try:
+            return read(response)
+        finally:
+            response.close()
 
     for address in addresses[:-1]:
         try:
-            return post(address)
+            return send(address)
         except httpx.ConnectError:  # nothing was sent: the next address may answer
             continue
-    return post(addresses[-1])  # the last one: its ConnectError is the caller's
+    return send(addresses[-1])  # the last one: its ConnectError is the caller's
+
+
+def post_pinned(
+    client: httpx.Client, url: str, addresses: Sequence[Address], content: bytes, headers: Mapping[str, str]
+) -> int:
+    """POST ``content`` to ``url`` (``send_pinned``) and return the status code; the body is
+    never read: a 400 MB answer costs nothing."""
+    return send_pinned(client, "POST", url, addresses, lambda r: r.status_code, content, headers)
