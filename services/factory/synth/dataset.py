@@ -37,7 +37,8 @@ from api_schemas.garments import (
     GarmentType,
 )
 
-GENERATOR_VERSION = 2  # 2: outfits (skirts, dresses, jackets as other), every worn supported garment a target
+GENERATOR_VERSION = 3  # 2: outfits (skirts, dresses, jackets as other), every worn supported garment a target
+# 3: one-piece dresses (a bodice cut at the waist, mostly sleeveless, its skirt held out by it)
 SPLITS = {"train": 0, "val": 1, "test": 2, "holdout": 3}
 
 

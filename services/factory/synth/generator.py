@@ -53,7 +53,9 @@ LIGHTING_PRESETS = {
 }
 WARMTH = {"warm_window": (1.0, 0.88, 0.72), "dramatic": (1.0, 0.95, 0.9)}
 BACKGROUNDS = ("sweep_white", "sweep_grey", "sweep_color", "gradient", "textured")
-OUTFITS = {"separates": 0.55, "skirt": 0.15, "dress": 0.12, "jacket": 0.18}  # drawn among Config.outfits
+OUTFITS = {"separates": 0.58, "skirt": 0.15, "dress": 0.12, "jacket": 0.15}  # drawn among Config.outfits
+# Real dresses are mostly sleeveless or short-sleeved; a long-sleeved one is a rarer case.
+DRESS_BODICES = {GarmentType.tank_top: 0.5, GarmentType.tshirt: 0.35, GarmentType.long_sleeve: 0.15}
 # How on-model photos are framed: the targets (tops to mid-thigh), the whole body, or head
 # to mid-thigh; any of them with the head cut off at the chin, as many shops crop.
 FRAMINGS = {"garments": 0.5, "full_body": 0.25, "upper_body": 0.25}
@@ -221,8 +223,10 @@ class Generator:
     def style(self, rng) -> str:
         """The outfit's style, one of ``Config.outfits`` (a single one draws nothing)."""
         names = [o for o in OUTFITS if o in self.config.outfits]
-        if self.config.mode == "product" or self.config.garment != "both" or len(names) == 1:
+        if self.config.mode == "product" or self.config.garment != "both":
             return "separates"
+        if len(names) == 1:
+            return names[0]
         p = np.array([OUTFITS[o] for o in names])
         return names[int(rng.choice(len(names), p=p / p.sum()))]
 
@@ -243,13 +247,22 @@ class Generator:
             v = others.inflate(drapes[GarmentType.long_sleeve], t.faces, rng.uniform(0.012, 0.022))
             faces = others.open_front(v, t.faces, rng.uniform(0.04, 0.1))
             out.append(("jacket", others.Piece(v, faces, t.uv, t.joints, t.weights)))
+        lengths = others.SKIRT_LENGTHS
         if style == "dress":
+            waist += rng.uniform(-0.01, 0.1)  # natural waist up to an empire line
             t = self.templates[outfit[Category.top]]
-            out.append(("dress", others.Piece(drapes[outfit[Category.top]], t.faces, t.uv, t.joints, t.weights)))
+            faces, band = others.bodice(drapes[outfit[Category.top]], t.faces, waist - 0.02)  # under the skirt
+            out.append(("dress", others.Piece(drapes[outfit[Category.top]], faces, t.uv, t.joints, t.weights)))
+            holders = np.concatenate([holders, band])
+            names, p = zip(*others.DRESS_LENGTHS.items())
+            name = str(rng.choice(names, p=p))
+        elif style == "skirt":
+            name = str(rng.choice(list(lengths)))
         if style in ("skirt", "dress"):
-            lo, hi = others.SKIRT_LENGTHS[str(rng.choice(list(others.SKIRT_LENGTHS)))]
+            lo, hi = lengths[name]
             v, faces, uv = others.skirt(holders, waist, rng.uniform(lo, hi), rng.uniform(0.0, 0.35), rng)
-            j, w = others.bind(v, holders, av.joints[self.skirt_holders], av.weights[self.skirt_holders])
+            body = body_rest[self.skirt_holders]
+            j, w = others.bind(v, body, av.joints[self.skirt_holders], av.weights[self.skirt_holders])
             out.append(("skirt", others.Piece(v, faces, uv, j, w)))
         return out
 
@@ -261,6 +274,10 @@ class Generator:
         product = c.mode == "product"
         outfit = self.outfit(rng)
         style = self.style(rng)
+        if style == "dress":  # the dress's own bodice; it wears no supported garment
+            kinds = [k for k in DRESS_BODICES if k in self.templates]
+            p = np.array([DRESS_BODICES[k] for k in kinds])
+            outfit = {**outfit, Category.top: kinds[int(rng.choice(len(kinds), p=p / p.sum()))]}
         worn = {
             "separates": outfit,
             "jacket": outfit,

@@ -6,7 +6,9 @@ drapes rather than by cloth simulation (not yet drafted as sewing patterns):
 
 - a skirt is a surface of revolution hung from the waist: at each height it follows the
   convex support of the body's cross-section (hips, then both thighs), eased and flared;
-- a dress is a top's drape worn with a skirt from its waist, in one fabric;
+- a dress is one piece in one fabric: a bodice (a top's drape, sleeveless more often than
+  not) cut off where its skirt starts, at the natural waist or higher, and a skirt held out
+  by the bodice there so the two meet without a hem or a step between them;
 - an open jacket is a long-sleeve drape pushed out along its normals with its front centre
   cut open;
 - a belt is a short skirt at the waist, pushed a little further out.
@@ -23,6 +25,7 @@ from scipy.spatial import cKDTree
 from services.factory.geometry import vertex_normals
 
 SKIRT_LENGTHS = {"mini": (0.28, 0.36), "knee": (0.48, 0.58), "midi": (0.66, 0.8)}
+DRESS_LENGTHS = {"mini": 0.2, "knee": 0.45, "midi": 0.35}
 
 
 @dataclass(frozen=True)
@@ -80,6 +83,14 @@ def skirt(
     )
     uv = np.column_stack([np.tile(angles / (2 * np.pi), rings), np.repeat(np.linspace(0, 1, rings), around) * length])
     return v, faces, uv
+
+
+def bodice(vertices: np.ndarray, faces: np.ndarray, cut_y: float) -> tuple[np.ndarray, np.ndarray]:
+    """A dress's bodice from a top's drape ``vertices (n, 3)``: the faces above ``cut_y`` and
+    the vertices in the band ``cut_y ± 3 cm`` that must hold its skirt out, ``(k, 3)``."""
+    keep = vertices[faces].mean(axis=1)[:, 1] >= cut_y
+    band = vertices[np.abs(vertices[:, 1] - cut_y) < 0.03]
+    return faces[keep], band
 
 
 def open_front(vertices: np.ndarray, faces: np.ndarray, half_gap: float) -> np.ndarray:

@@ -3,6 +3,7 @@ import numpy as np
 
 from services.factory.synth import others
 from services.pipeline.avatar import load_avatar
+from services.pipeline.template import load_template
 
 
 def _body():
@@ -58,3 +59,17 @@ def test_pieces_take_the_skinning_of_the_nearest_body_vertex():
     joints, weights = others.bind(points, body, avatar.joints, avatar.weights)
     assert np.array_equal(joints, avatar.joints[[10, 500, 4000]])
     assert np.allclose(weights, avatar.weights[[10, 500, 4000]])
+
+
+def test_a_bodice_stops_at_its_cut_and_holds_its_skirt_out():
+    _, body = _body()
+    t = load_template("tank_top")
+    top = t.vertices.astype(np.float64)
+    cut = float(np.percentile(top[:, 1], 30))
+    faces, band = others.bodice(top, t.faces, cut)
+    assert 0 < len(faces) < len(t.faces) and (top[faces].mean(axis=1)[:, 1] >= cut).all()
+    assert len(band) and (np.abs(band[:, 1] - cut) < 0.03).all()
+    v, _, _ = others.skirt(np.concatenate([body, band]), cut, 0.5, 0.0, np.random.default_rng(3), rings=8, around=32)
+    ring = v[:32, [0, 2]].astype(np.float32)[:, None]  # the skirt's waist encloses the bodice there
+    near = band[np.abs(band[:, 1] - cut) < 0.01]
+    assert len(near) and all(cv2.pointPolygonTest(ring, (float(x), float(z)), False) >= 0 for x, _, z in near)
