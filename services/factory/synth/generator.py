@@ -254,8 +254,7 @@ class Generator:
             faces, band = others.bodice(drapes[outfit[Category.top]], t.faces, waist - 0.02)  # under the skirt
             out.append(("dress", others.Piece(drapes[outfit[Category.top]], faces, t.uv, t.joints, t.weights)))
             holders = np.concatenate([holders, band])
-            names, p = zip(*others.DRESS_LENGTHS.items())
-            name = str(rng.choice(names, p=p))
+            name = str(rng.choice(list(others.DRESS_LENGTHS), p=list(others.DRESS_LENGTHS.values())))
         elif style == "skirt":
             name = str(rng.choice(list(lengths)))
         if style in ("skirt", "dress"):
