@@ -119,6 +119,20 @@ class JobCreate(BaseModel):
         return value
 
 
+def check_metadata(value: dict[str, Any]) -> dict[str, Any]:
+    """Metadata sent as a JSON object (not text) within the same size and nesting limits."""
+    try:
+        text = json.dumps(value, separators=(",", ":")).encode()
+    except (RecursionError, ValueError) as exc:
+        raise ValueError(f"cannot be stored as JSON ({type(exc).__name__})") from None
+    if len(text) > MAX_METADATA_BYTES:
+        raise ValueError(f"{len(text)} bytes of JSON; at most {MAX_METADATA_BYTES} are allowed")
+    depth = json_depth(text)
+    if depth > MAX_METADATA_DEPTH:
+        raise ValueError(f"nested {depth} levels deep; at most {MAX_METADATA_DEPTH} are allowed")
+    return value
+
+
 def _refuse_constant(name: str) -> Any:
     raise ValueError(f"not valid JSON ({name} is not a JSON number)")
 
@@ -232,6 +246,7 @@ class WebhookEvent(StrEnum):
     succeeded = "job.succeeded"
     failed = "job.failed"
     canceled = "job.canceled"
+    batch_completed = "batch.completed"
 
 
 class DeliveryState(StrEnum):
@@ -251,7 +266,8 @@ class WebhookAttempt(BaseModel):
 
 
 class WebhookStatus(BaseModel):
-    """Delivery of the job's event (``job.succeeded`` or ``job.failed``) to its webhook_url."""
+    """Delivery of the job's event (``job.succeeded``, ``job.failed``, ``job.canceled``) or the
+    batch's (``batch.completed``) to its webhook_url."""
 
     event: WebhookEvent = Field(examples=["job.succeeded"])
     state: DeliveryState = Field(
@@ -288,6 +304,7 @@ class JobPublic(BaseModel):
     deleted_at: datetime | None = Field(
         None, description="When the job's photos, outputs and metadata were deleted (the record is a tombstone)."
     )
+    batch_id: str | None = Field(None, description="The catalog batch the job belongs to.")
 
 
 class JobList(BaseModel):

@@ -52,6 +52,10 @@ class Settings(BaseSettings):
     job_retention_s: int = Field(7 * 24 * 3600, gt=0)
     idempotency_ttl_s: int = Field(24 * 3600, ge=24 * 3600)  # the IETF draft asks for at least 24 h
     retry_after_s: int = Field(2, ge=1)  # the polling interval suggested to clients
+    # Where clients reach the API (https://api.example.com): artifact hrefs are absolute under
+    # it, webhook payloads' too. Unset, the gateway answers under the address it was asked at,
+    # and webhook payloads carry paths.
+    public_url: str = Field("", pattern=r"^(https?://[^\s/?#]+(/[^\s?#]*[^\s?#/])?)?$")
     # Per tenant: job submissions per window, and jobs waiting in the queue at once.
     rate_limit_jobs: int = Field(120, gt=0)
     rate_limit_window_s: int = Field(60, gt=0)

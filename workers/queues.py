@@ -14,6 +14,13 @@ DIGITIZE_QUEUE = "digitize"
 WEBHOOK_QUEUE = "webhooks"
 QUEUES = (DIGITIZE_QUEUE, WEBHOOK_QUEUE)
 
+# Kombu's Redis transport keeps a queue as one list per priority step (0, the bare name, is
+# served first): interactive jobs go at 0, batch jobs behind them.
+PRIORITY_SEPARATOR = "\x06\x16"
+PRIORITY_STEPS = (0, 3, 6, 9)
+INTERACTIVE_PRIORITY = 0
+BATCH_PRIORITY = 6
+
 DIGITIZE_TASK = "digitize.run"
 WEBHOOK_TASK = "webhooks.deliver"
 WEBHOOK_SCAN_TASK = "webhooks.scan"
@@ -26,6 +33,16 @@ TASK_ROUTES = {
     "webhooks.*": {"queue": WEBHOOK_QUEUE},
     "maintenance.*": {"queue": WEBHOOK_QUEUE},
 }
+
+
+def queue_lists(queue: str) -> list[str]:
+    """The broker's Redis lists that hold ``queue``'s waiting messages, highest priority first."""
+    return [queue if step == 0 else f"{queue}{PRIORITY_SEPARATOR}{step}" for step in PRIORITY_STEPS]
+
+
+def priority(batch_id: str | None) -> int:
+    """The priority a job's task is queued at: batch jobs wait behind single jobs."""
+    return BATCH_PRIORITY if batch_id else INTERACTIVE_PRIORITY
 
 
 def broker_config(settings: Settings) -> dict[str, Any]:

@@ -31,6 +31,7 @@ from workers.queues import (
     WEBHOOK_QUEUE,
     WEBHOOK_SCAN_TASK,
     WEBHOOK_TASK,
+    priority,
 )
 
 log = logging.getLogger(__name__)
@@ -58,9 +59,13 @@ def webhooks() -> Webhooks:
 
 
 def notify(job_id: str) -> None:
-    """Queue the webhook of a job that has just succeeded or failed, if it has one."""
+    """Queue the webhook of a job that has just ended, if it has one, and its batch's
+    ``batch.completed`` if it was the batch's last."""
     if webhooks().schedule(job_id):
         app.send_task(WEBHOOK_TASK, args=[job_id], queue=WEBHOOK_QUEUE)
+    record = runner().jobs.get(job_id)
+    if record is not None and record.batch_id and (subject := webhooks().batch_progressed(record.batch_id)):
+        app.send_task(WEBHOOK_TASK, args=[subject], queue=WEBHOOK_QUEUE)
 
 
 @worker_process_init.connect
@@ -108,16 +113,16 @@ def digitize(job_id: str) -> None:
 
 
 @app.task(name=WEBHOOK_TASK, **STORE_DOWN)
-def deliver_webhook(job_id: str) -> None:
-    """One delivery attempt of the job's event."""
-    webhooks().deliver(job_id)
+def deliver_webhook(subject: str) -> None:
+    """One delivery attempt of a job's event (its id) or a batch's (``batch:<id>``)."""
+    webhooks().deliver(subject)
 
 
 @app.task(name=WEBHOOK_SCAN_TASK)
 def scan_webhooks() -> None:
     """Queue the deliveries whose retry is due (run by Celery beat)."""
-    for job_id in webhooks().claim_due():
-        app.send_task(WEBHOOK_TASK, args=[job_id], queue=WEBHOOK_QUEUE)
+    for subject in webhooks().claim_due():
+        app.send_task(WEBHOOK_TASK, args=[subject], queue=WEBHOOK_QUEUE)
 
 
 @app.task(name=PURGE_TASK)
@@ -138,7 +143,13 @@ def reap_orphans() -> int:
     for job in reaped:
         log.warning("job %s had no live worker: %s", job.job_id, job.status.value)
         if job.status == JobStatus.queued:
-            app.send_task(DIGITIZE_TASK, args=[job.job_id], queue=DIGITIZE_QUEUE)
+            record = jobs.get(job.job_id)
+            app.send_task(
+                DIGITIZE_TASK,
+                args=[job.job_id],
+                queue=DIGITIZE_QUEUE,
+                priority=priority(record.batch_id if record else None),
+            )
         else:
             notify(job.job_id)
     with app.connection_for_write() as connection:

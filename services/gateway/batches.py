@@ -6,13 +6,12 @@ is read from the jobs themselves."""
 import hashlib
 import json
 import logging
-from datetime import UTC, datetime
 from typing import Annotated, Any
 
 from fastapi import APIRouter, Depends, Header, Path, Query, Response
 
-from api_schemas.batches import BatchCreate, BatchItem, BatchList, BatchPublic
-from api_schemas.jobs import JobError, JobStatus, Problem
+from api_schemas.batches import BatchCreate, BatchList, BatchPublic
+from api_schemas.jobs import FieldError, JobError, JobStatus, Problem
 from services.gateway.apikeys import Principal
 from services.gateway.deps import (
     BatchesDep,
@@ -23,8 +22,10 @@ from services.gateway.deps import (
     QueueDep,
     SettingsDep,
     WebhookNetworksDep,
+    WebhooksDep,
     authenticate,
 )
+from services.gateway.events import batch_progressed, job_ended
 from services.gateway.jobs import admit
 from services.gateway.problems import ProblemError
 from services.gateway.queue import QueueUnavailable
@@ -32,6 +33,7 @@ from services.store.batches import Batch, BatchStore
 from services.store.idempotency import MAX_KEY_LENGTH
 from services.store.ids import ID_PATTERN, is_job_id
 from services.webhooks.addresses import BlockedTarget, UnresolvedTarget, check_target
+from workers.queues import BATCH_PRIORITY
 
 log = logging.getLogger(__name__)
 router = APIRouter(prefix="/v1/batches", tags=["batches"], dependencies=[Depends(authenticate)])
@@ -53,33 +55,6 @@ def load_batch(batches: BatchStore, batch_id: str, principal: Principal) -> Batc
     return batch
 
 
-def view(batches: BatchStore, batch: Batch, cursor: str | None = None, limit: int = 100) -> BatchPublic:
-    """The batch with its counts and one page of items (``cursor``: the index to start at)."""
-    statuses = batches.statuses(batch)
-    pairs = list(zip(batch.items, statuses, strict=True))
-    counts: dict[str, int] = {}
-    for item, status in pairs:
-        key = status.value if status is not None else ("rejected" if item.get("error") else "expired")
-        counts[key] = counts.get(key, 0) + 1
-    ended = sum(1 for item, status in pairs if (status is not None and status.terminal) or item.get("error"))
-    start = int(cursor) if cursor and cursor.isdigit() else 0
-    page = [
-        BatchItem(sku=item["sku"], job_id=item.get("job_id"), status=status, error=item.get("error"))
-        for item, status in pairs[start : start + limit]
-    ]
-    return BatchPublic(
-        id=batch.id,
-        tenant=batch.tenant,
-        created_at=datetime.fromtimestamp(batch.created_at_ms / 1000, tz=UTC),
-        count=len(batch.items),
-        counts=counts,
-        progress=ended / len(batch.items) if batch.items else 1.0,
-        done=ended == len(batch.items),
-        items=page,
-        next_cursor=str(start + limit) if start + limit < len(batch.items) else None,
-    )
-
-
 @router.post("", status_code=202, response_model=BatchPublic, operation_id="createBatch", responses=PROBLEMS)
 def create_batch(
     manifest: BatchCreate,
@@ -92,11 +67,13 @@ def create_batch(
     queue: QueueDep,
     idempotency: IdempotencyDep,
     networks: WebhookNetworksDep,
+    webhooks: WebhooksDep,
     idempotency_key: Annotated[str | None, Header(min_length=1, max_length=MAX_KEY_LENGTH)] = None,
 ) -> BatchPublic:
     """Queue one job per manifest item (at most 1000). Answers `202` with the batch, `Location`
     and `Retry-After`; items whose URL is refused are listed with their error and get no job.
-    The batch counts as one submission against the tenant's rate limit."""
+    The batch counts as one submission against the tenant's rate limit; its jobs queue behind
+    single jobs. A `webhook_url` gets each job's event and `batch.completed`."""
     admit(limits, principal.tenant, response)
     fingerprint = hashlib.sha256(json.dumps(manifest.model_dump(mode="json"), sort_keys=True).encode()).hexdigest()
     if idempotency_key is not None:
@@ -109,6 +86,18 @@ def create_batch(
                 raise ProblemError(409, "idempotency-key-in-flight", "this batch is still being created; retry later")
             response.headers["Idempotent-Replayed"] = "true"
             return _accepted(settings.retry_after_s, response, batches, earlier)
+    webhook_url = str(manifest.webhook_url) if manifest.webhook_url else None
+    if webhook_url is not None:
+        try:
+            check_target(webhook_url, networks)
+        except (BlockedTarget, UnresolvedTarget) as exc:
+            raise ProblemError(
+                422,
+                "webhook-url-not-allowed",
+                f"webhook_url: {exc}",
+                errors=[FieldError(loc=["body", "webhook_url"], msg=str(exc))],
+            ) from None
+    batch_id = batches.new_id()
     items = []
     for entry in manifest.items:
         try:
@@ -122,16 +111,20 @@ def create_batch(
                 entry.garment.value,
                 image_url=entry.image_url,
                 metadata=entry.metadata | {"sku": entry.sku},
+                webhook_url=webhook_url,
+                batch_id=batch_id,
                 dispatched=False,
             )
         )
         try:
-            queue.enqueue(record.id)
+            queue.enqueue(record.id, BATCH_PRIORITY)
             jobs.mark_dispatched(record.id)
         except QueueUnavailable:
             jobs.finish(record.id, JobStatus.failed, error=JobError(code="queue-unavailable", detail="not queued"))
         items.append({"sku": entry.sku, "job_id": record.id, "error": None})
-    batch = batches.create(principal.tenant, items)
+    batch = batches.create(principal.tenant, items, webhook_url, batch_id)
+    batch_progressed(webhooks, queue, batch.id)  # every item rejected, or failed to queue
+    batch = batches.get(batch.id) or batch
     if idempotency_key is not None:
         idempotency.bind(principal.tenant, f"batch:{idempotency_key}", fingerprint, batch.id)
     log.info(
@@ -147,7 +140,7 @@ def create_batch(
 def _accepted(retry_after_s: int, response: Response, batches: BatchStore, batch: Batch) -> BatchPublic:
     response.headers["Location"] = f"/v1/batches/{batch.id}"
     response.headers["Retry-After"] = str(retry_after_s)
-    return view(batches, batch)
+    return batches.public(batch)
 
 
 @router.get("", response_model=BatchList, operation_id="listBatches", responses=PROBLEMS)
@@ -159,7 +152,7 @@ def list_batches(
 ) -> BatchList:
     """Your batches, newest first (each with its first 100 items)."""
     page, next_cursor = batches.list(principal.tenant, cursor, limit)
-    return BatchList(items=[view(batches, b) for b in page], next_cursor=next_cursor)
+    return BatchList(items=[batches.public(b) for b in page], next_cursor=next_cursor)
 
 
 @router.get("/{batch_id}", response_model=BatchPublic, operation_id="getBatch", responses=PROBLEMS)
@@ -171,15 +164,26 @@ def get_batch(
     limit: Annotated[int, Query(ge=1, le=1000)] = 100,
 ) -> BatchPublic:
     """Counts by status, progress, and a page of the items with their jobs."""
-    return view(batches, load_batch(batches, batch_id, principal), cursor, limit)
+    return batches.public(load_batch(batches, batch_id, principal), cursor, limit)
 
 
 @router.post("/{batch_id}/cancel", response_model=BatchPublic, operation_id="cancelBatch", responses=PROBLEMS)
-def cancel_batch(batch_id: BatchId, principal: PrincipalDep, batches: BatchesDep, jobs: JobStoreDep) -> BatchPublic:
+def cancel_batch(
+    batch_id: BatchId,
+    principal: PrincipalDep,
+    batches: BatchesDep,
+    jobs: JobStoreDep,
+    webhooks: WebhooksDep,
+    queue: QueueDep,
+) -> BatchPublic:
     """Cancel every job of the batch that has not ended (queued ones at once, running ones at
-    their next stage)."""
+    their next stage); each canceled job sends its `job.canceled`, and the batch its
+    `batch.completed` once the last has ended."""
     batch = load_batch(batches, batch_id, principal)
     for item in batch.items:
         if item.get("job_id"):
-            jobs.request_cancel(item["job_id"])
-    return view(batches, batch)
+            before = jobs.get(item["job_id"])
+            record = jobs.request_cancel(item["job_id"])
+            if before and record and before.status != record.status and record.status == JobStatus.canceled:
+                job_ended(webhooks, queue, record)
+    return batches.public(batches.get(batch.id) or batch)

@@ -87,7 +87,13 @@ async def get_webhook_networks(request: Request) -> list[Network]:
     return request.app.state.webhook_networks
 
 
+async def get_base_url(request: Request) -> str:
+    """The API's address in hrefs: ``GD_PUBLIC_URL``, or the one this request was sent to."""
+    return request.app.state.settings.public_url or str(request.base_url).rstrip("/")
+
+
 SettingsDep = Annotated[Settings, Depends(get_app_settings)]
+BaseUrlDep = Annotated[str, Depends(get_base_url)]
 RedisDep = Annotated[redis.Redis, Depends(get_redis)]
 BrokerDep = Annotated[redis.Redis, Depends(get_broker)]
 JobStoreDep = Annotated[JobStore, Depends(get_jobs)]

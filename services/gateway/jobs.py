@@ -32,6 +32,7 @@ from api_schemas.jobs import (
 from services.gateway.apikeys import Principal, check_tenant
 from services.gateway.deps import (
     ArtifactsDep,
+    BaseUrlDep,
     IdempotencyDep,
     JobStoreDep,
     LimitsDep,
@@ -42,6 +43,7 @@ from services.gateway.deps import (
     WebhooksDep,
     authenticate,
 )
+from services.gateway.events import job_ended
 from services.gateway.problems import ProblemError, validation_problem
 from services.gateway.queue import QueueUnavailable
 from services.gateway.uploads import CONTENT_TYPES as UPLOAD_CONTENT_TYPES
@@ -121,6 +123,7 @@ def create_job(
     queue: QueueDep,
     idempotency: IdempotencyDep,
     networks: WebhookNetworksDep,
+    base: BaseUrlDep,
     image: Annotated[
         UploadFile | None, File(description="The photo: JPEG, PNG or WebP (by content); or give `image_url`.")
     ] = None,
@@ -179,7 +182,7 @@ def create_job(
         fingerprint = _fingerprint(form, files)
         replayed = _claim(jobs, idempotency, principal.tenant, idempotency_key, fingerprint, record.id)
         if replayed is not None:
-            return _accepted(settings, response, replayed, replayed=True)
+            return _accepted(settings, response, replayed, base, replayed=True)
     try:
         for kind, data in files.items():
             artifacts.put(record.id, kind, data)
@@ -209,7 +212,7 @@ def create_job(
     except redis.RedisError as exc:
         log.warning("job %s queued but not marked so: %s", record.id, exc)
     log.info("job %s queued (garment %s, tenant %s)", record.id, record.garment, record.tenant)
-    return _accepted(settings, response, record, replayed=False)
+    return _accepted(settings, response, record, base, replayed=False)
 
 
 def _forget(artifacts: ArtifactStore, idempotency: IdempotencyStore, job_id: str, tenant: str, key: str | None) -> None:
@@ -300,12 +303,12 @@ def _claim(
     return existing
 
 
-def _accepted(settings: Settings, response: Response, record: JobRecord, replayed: bool) -> JobPublic:
+def _accepted(settings: Settings, response: Response, record: JobRecord, base: str, replayed: bool) -> JobPublic:
     response.headers["Location"] = f"/v1/jobs/{record.id}"
     response.headers["Retry-After"] = str(settings.retry_after_s)
     if replayed:
         response.headers["Idempotent-Replayed"] = "true"
-    return public(record)
+    return public(record, base)
 
 
 @router.get(
@@ -318,6 +321,7 @@ def _accepted(settings: Settings, response: Response, record: JobRecord, replaye
 def list_jobs(
     principal: PrincipalDep,
     jobs: JobStoreDep,
+    base: BaseUrlDep,
     status: JobStatus | None = None,
     garment: JobGarment | None = None,
     created_after: Annotated[IsoDateTime | None, Query(description="Inclusive; ISO 8601 (UTC if no offset).")] = None,
@@ -346,7 +350,7 @@ def list_jobs(
         cursor=cursor,
         limit=limit,
     )
-    return JobList(items=[public(r) for r in page.items], next_cursor=page.next_cursor)
+    return JobList(items=[public(r, base) for r in page.items], next_cursor=page.next_cursor)
 
 
 def _ms(moment: datetime | None) -> int | None:
@@ -361,14 +365,20 @@ def _ms(moment: datetime | None) -> int | None:
     "/{job_id}", response_model=JobPublic, operation_id="getJob", summary="Read a job", responses=_problems(401, 404)
 )
 def get_job(
-    response: Response, job_id: JobId, principal: PrincipalDep, jobs: JobStoreDep, settings: SettingsDep
+    response: Response,
+    job_id: JobId,
+    principal: PrincipalDep,
+    jobs: JobStoreDep,
+    settings: SettingsDep,
+    base: BaseUrlDep,
 ) -> Response:
     """The job's status, stage and progress; its result and artifacts once it succeeded."""
     record = load_job(jobs, job_id, principal)
     _poll_headers(settings, record, response)
     # The endpoint clients poll: serialized here, once, rather than by FastAPI, which would
     # validate the model again against ``response_model`` (in a second trip to the thread pool).
-    return Response(public(record).model_dump_json(), media_type="application/json", headers=dict(response.headers))
+    body = public(record, base).model_dump_json()
+    return Response(body, media_type="application/json", headers=dict(response.headers))
 
 
 @router.post(
@@ -389,6 +399,7 @@ def cancel_job(
     settings: SettingsDep,
     webhooks: WebhooksDep,
     queue: QueueDep,
+    base: BaseUrlDep,
 ) -> JobPublic:
     """A queued job is canceled at once (200); a running one stops at its next stage (202).
     A job that already succeeded or failed answers 409. A job with a `webhook_url` gets a
@@ -399,16 +410,13 @@ def cancel_job(
             409, "job-finished", f"job {job_id} has already {record.status.value}; there is nothing to cancel"
         )
     record = jobs.request_cancel(job_id) or record
-    if record.status == JobStatus.canceled and webhooks.schedule(job_id):
-        try:
-            queue.enqueue_webhook(job_id)
-        except QueueUnavailable as exc:  # planned: the scheduler queues it once its lease ends
-            log.warning("the canceled event of job %s waits for the scheduler: %s", job_id, exc)
+    if record.status == JobStatus.canceled:
+        job_ended(webhooks, queue, record)
         record = jobs.get(job_id) or record
     if record.status == JobStatus.running:
         response.status_code = 202
         _poll_headers(settings, record, response)
-    return public(record)
+    return public(record, base)
 
 
 @router.delete(
@@ -418,7 +426,15 @@ def cancel_job(
     summary="Delete a job's photos and outputs",
     responses=_problems(401, 404, 409, 503),
 )
-def delete_job(job_id: JobId, principal: PrincipalDep, jobs: JobStoreDep, artifacts: ArtifactsDep) -> JobPublic:
+def delete_job(
+    job_id: JobId,
+    principal: PrincipalDep,
+    jobs: JobStoreDep,
+    artifacts: ArtifactsDep,
+    webhooks: WebhooksDep,
+    queue: QueueDep,
+    base: BaseUrlDep,
+) -> JobPublic:
     """Delete the job's photos, outputs, metadata and webhook URL, leaving a tombstone (its id,
     status, times and error, with `deleted_at`) until the retention period ends. A queued job is
     canceled first; a running one answers 409 (cancel it, then delete it once it has stopped).
@@ -435,8 +451,10 @@ def delete_job(job_id: JobId, principal: PrincipalDep, jobs: JobStoreDep, artifa
         raise ProblemError(
             503, "storage-unavailable", "the artifact storage is unavailable; retry later", {"Retry-After": "5"}
         ) from None
+    if not record.status.terminal and after.batch_id:  # it ended here: its batch may be complete
+        job_ended(webhooks, queue, after)
     log.info("job %s deleted (tenant %s)", job_id, record.tenant)
-    return public(after)
+    return public(after, base)
 
 
 @router.get(

@@ -18,14 +18,11 @@ from services.gateway.deps import BrokerDep, JobStoreDep, MetricsDep, SettingsDe
 from services.gateway.problems import ProblemError
 from services.store.jobs import JobStore
 from services.store.metrics import MetricsStore
-from workers.queues import QUEUES
+from workers.queues import PRIORITY_STEPS, QUEUES, queue_lists
 
 router = APIRouter(tags=["health"])
 CONTENT_TYPE = "text/plain; version=0.0.4; charset=utf-8"
-# Kombu's Redis transport keeps a queue as one list per priority step (0 is the bare name)
-# and the messages handed to workers but not yet acknowledged in one hash.
-KOMBU_PRIORITY_SEPARATOR = "\x06\x16"
-KOMBU_PRIORITY_STEPS = (0, 3, 6, 9)
+# Kombu's Redis transport keeps the messages handed to workers but not acknowledged in one hash.
 KOMBU_UNACKED = "unacked"
 
 
@@ -48,11 +45,11 @@ def queue_depths(broker: redis.Redis) -> tuple[dict[str, int], int]:
     """Messages waiting per queue, and messages delivered but not acknowledged (running)."""
     with broker.pipeline(transaction=False) as pipe:
         for queue in QUEUES:
-            for step in KOMBU_PRIORITY_STEPS:
-                pipe.llen(queue if step == 0 else f"{queue}{KOMBU_PRIORITY_SEPARATOR}{step}")
+            for name in queue_lists(queue):
+                pipe.llen(name)
         pipe.hlen(KOMBU_UNACKED)
         replies = pipe.execute()
-    n = len(KOMBU_PRIORITY_STEPS)
+    n = len(PRIORITY_STEPS)
     return {q: sum(replies[i * n : (i + 1) * n]) for i, q in enumerate(QUEUES)}, replies[-1]
 
 

@@ -6,7 +6,14 @@ from celery import Celery
 from kombu.exceptions import OperationalError
 
 from services.settings import Settings
-from workers.queues import DIGITIZE_QUEUE, DIGITIZE_TASK, WEBHOOK_QUEUE, WEBHOOK_TASK, broker_config
+from workers.queues import (
+    DIGITIZE_QUEUE,
+    DIGITIZE_TASK,
+    INTERACTIVE_PRIORITY,
+    WEBHOOK_QUEUE,
+    WEBHOOK_TASK,
+    broker_config,
+)
 
 
 class QueueUnavailable(RuntimeError):
@@ -22,22 +29,25 @@ class JobQueue:
         self.celery = Celery("garment_digitizer", set_as_current=False)
         self.celery.conf.update(broker_config(settings))
 
-    def enqueue(self, job_id: str) -> None:
-        """Queue the digitization of ``job_id``; raises ``QueueUnavailable``."""
+    def enqueue(self, job_id: str, priority: int = INTERACTIVE_PRIORITY) -> None:
+        """Queue the digitization of ``job_id`` (``workers.queues.priority``); raises
+        ``QueueUnavailable``."""
         try:
             self.celery.send_task(
                 DIGITIZE_TASK,
                 args=[job_id],
                 queue=DIGITIZE_QUEUE,
+                priority=priority,
                 retry=True,
                 retry_policy={"max_retries": 2, "interval_start": 0.2},
             )
         except OperationalError as exc:
             raise QueueUnavailable(str(exc)) from exc
 
-    def enqueue_webhook(self, job_id: str) -> None:
-        """Queue the first delivery of a job's event (the scheduler retries it if this fails)."""
+    def enqueue_webhook(self, subject: str) -> None:
+        """Queue the first delivery of an event (``Webhooks.deliver``'s subject: a job id or a
+        batch's); the scheduler retries it if this fails."""
         try:
-            self.celery.send_task(WEBHOOK_TASK, args=[job_id], queue=WEBHOOK_QUEUE, retry=False)
+            self.celery.send_task(WEBHOOK_TASK, args=[subject], queue=WEBHOOK_QUEUE, retry=False)
         except OperationalError as exc:
             raise QueueUnavailable(str(exc)) from exc

@@ -83,6 +83,7 @@ class JobRecord(BaseModel):
     # records from before the field (never taken for phantoms).
     dispatched: bool | None = None
     deleted_at: int | None = None  # photos, outputs and metadata deleted: a tombstone
+    batch_id: str | None = None  # the catalog batch the job belongs to
 
     @classmethod
     def from_hash(cls, data: Mapping[bytes | str, bytes | str]) -> "JobRecord":
@@ -92,7 +93,16 @@ class JobRecord(BaseModel):
             key, value = as_text(raw_key), as_text(raw_value)
             fields[key] = json.loads(value) if key in JSON_FIELDS else value
         fields["cancel_requested"] = fields.get("cancel_requested") == "1"
-        for key in ("started_at", "finished_at", "stage", "webhook_url", "image_url", "dispatched", "deleted_at"):
+        for key in (
+            "started_at",
+            "finished_at",
+            "stage",
+            "webhook_url",
+            "image_url",
+            "dispatched",
+            "deleted_at",
+            "batch_id",
+        ):
             if fields.get(key) == "":
                 fields[key] = None
         return cls.model_validate(fields)

@@ -14,8 +14,9 @@ def _maybe_time(ms: int | None) -> datetime | None:
     return None if ms is None else _time(ms)
 
 
-def public(record: JobRecord) -> JobPublic:
-    """The API's view of a stored job."""
+def public(record: JobRecord, base_url: str = "") -> JobPublic:
+    """The API's view of a stored job; artifact hrefs under ``base_url`` (no trailing slash;
+    empty: paths)."""
     return JobPublic(
         id=record.id,
         tenant=record.tenant,
@@ -35,16 +36,18 @@ def public(record: JobRecord) -> JobPublic:
         error=record.error,
         result=record.result,
         artifacts=[
-            Artifact(**entry.model_dump(), href=f"/v1/jobs/{record.id}/artifacts/{entry.name}")
+            Artifact(**entry.model_dump(), href=f"{base_url}/v1/jobs/{record.id}/artifacts/{entry.name}")
             for entry in record.artifacts
         ],
-        webhook=_webhook(record.webhook) if record.webhook else None,
+        webhook=webhook_status(record.webhook) if record.webhook else None,
         options=record.options,
         deleted_at=_maybe_time(record.deleted_at),
+        batch_id=record.batch_id,
     )
 
 
-def _webhook(webhook: WebhookState) -> WebhookStatus:
+def webhook_status(webhook: WebhookState) -> WebhookStatus:
+    """The API's view of a job's or a batch's event delivery."""
     return WebhookStatus(
         event=webhook.event,
         state=webhook.state,

@@ -23,6 +23,7 @@ from services.store.connection import as_text
 from services.store.ids import lowest_id
 from services.store.jobs import JobRecord, JobStore, now_ms
 from services.store.workers import HEARTBEAT_TTL_S, WorkerRegistry
+from workers.queues import queue_lists
 
 REAP_INTERVAL_S = 20.0
 GRACE_MS = 2 * HEARTBEAT_TTL_S * 1000
@@ -47,7 +48,7 @@ def reap_phantoms(
         if record is None or record.status != JobStatus.queued or record.dispatched is not False:
             continue
         if messages is None:  # read once, and only when there is a candidate
-            messages = [m for m in broker.lrange(queue, 0, -1) if isinstance(m, bytes)]
+            messages = [m for name in queue_lists(queue) for m in broker.lrange(name, 0, -1) if isinstance(m, bytes)]
         if any(job_id.encode() in m for m in messages):
             jobs.mark_dispatched(job_id)
             continue

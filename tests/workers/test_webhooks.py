@@ -54,3 +54,21 @@ def test_the_failed_event_arrives_signed_after_retries(stack):
     event = json.loads(last.body)
     assert event["type"] == "job.failed" and event["data"]["id"] == job_id
     assert event["data"]["error"]["code"] == "model-missing"
+
+
+def test_a_batch_sends_its_jobs_events_then_batch_completed(stack):
+    manifest = {"items": [{"sku": f"S{i}", "image_url": f"http://127.0.0.1:9/{i}.jpg"} for i in range(2)]}
+    with Receiver() as endpoint, stack.gateway.client() as client:
+        batch = client.post("/v1/batches", json=manifest | {"webhook_url": endpoint.url()}).json()
+
+        def completed():
+            view = client.get(f"/v1/batches/{batch['id']}").json()
+            return view if view["webhook"] and view["webhook"]["state"] == "delivered" else None
+
+        view = wait_until(completed, 90, "batch.completed to be delivered", interval=0.2)
+        wait_until(lambda: len(endpoint.requests) >= 3, 30, "the jobs' events")
+    events = [json.loads(r.body) for r in endpoint.requests]
+    assert sorted(e["type"] for e in events) == ["batch.completed", "job.failed", "job.failed"]
+    done = next(e for e in events if e["type"] == "batch.completed")
+    assert done["data"]["id"] == batch["id"] and done["data"]["counts"] == {"failed": 2} == view["counts"]
+    assert {e["data"]["batch_id"] for e in events if e["type"] == "job.failed"} == {batch["id"]}

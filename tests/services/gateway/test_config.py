@@ -28,6 +28,10 @@ def test_settings_defaults_and_rules(monkeypatch):
         Settings(visibility_timeout_s=100, task_time_limit_s=200, task_soft_time_limit_s=150)
     with pytest.raises(ValidationError, match="greater than or equal to 86400"):
         Settings(idempotency_ttl_s=3600)
+    assert Settings(public_url="https://api.example.com/garments").public_url == "https://api.example.com/garments"
+    for bad in ("api.example.com", "https://api.example.com/", "https://api.example.com?x=1", "ftp://a"):
+        with pytest.raises(ValidationError, match="public_url"):
+            Settings(public_url=bad)
 
 
 def test_env_keys():

@@ -194,7 +194,7 @@ def test_accepted_formats(gateway, fmt, mode, filename):
                 "name": "input_image",
                 "content_type": content_type,
                 "size": len(data),
-                "href": f"/v1/jobs/{job['id']}/artifacts/input_image",
+                "href": f"{gateway.base_url}/v1/jobs/{job['id']}/artifacts/input_image",  # where it was asked
             }
         ]
         stored = client.get(job["artifacts"][0]["href"])

@@ -13,6 +13,7 @@ from api_schemas.jobs import JobStatus
 from services.store.jobs import JobStore
 from services.store.reaper import reap, reap_phantoms
 from services.store.workers import WorkerRegistry
+from workers.queues import BATCH_PRIORITY, PRIORITY_STEPS, queue_lists
 
 
 @pytest.fixture
@@ -74,12 +75,17 @@ def test_a_queued_record_whose_task_never_reached_the_queue_fails_and_one_that_d
     phantom = jobs.create(jobs.new_record("acme", "tshirt", dispatched=False)).id
     queued_unmarked = jobs.create(jobs.new_record("acme", "tshirt", dispatched=False)).id
     legacy = jobs.create(jobs.new_record("acme", "tshirt")).id
+    batch_unmarked = jobs.create(jobs.new_record("acme", "tshirt", dispatched=False)).id
     sent = jobs.create(jobs.new_record("acme", "tshirt", dispatched=False)).id
     jobs.mark_dispatched(sent)
     broker.rpush(queue, json.dumps({"body": "x", "headers": {"argsrepr": repr([queued_unmarked])}}))
+    # a batch job's message waits in the queue's lower-priority list
+    batch_list = queue_lists(queue)[PRIORITY_STEPS.index(BATCH_PRIORITY)]
+    broker.rpush(batch_list, json.dumps({"body": "x", "headers": {"argsrepr": repr([batch_unmarked])}}))
     assert reap_phantoms(jobs, broker, queue, grace_ms=60_000) == []  # all too young
     reaped = reap_phantoms(jobs, broker, queue, grace_ms=-1000)
     assert [(r.job_id, r.status) for r in reaped] == [(phantom, JobStatus.failed)]
     assert jobs.get(phantom).error.code == "queue-unavailable"
     assert jobs.get(queued_unmarked).dispatched is True and jobs.get(queued_unmarked).status == JobStatus.queued
+    assert jobs.get(batch_unmarked).dispatched is True
     assert jobs.get(legacy).status == jobs.get(sent).status == JobStatus.queued

@@ -7,7 +7,7 @@ import uuid
 import pytest
 import redis
 
-from api_schemas.jobs import JobStatus
+from api_schemas.jobs import ArtifactEntry, JobStatus
 from services.settings import Settings
 from services.store.jobs import JobStore
 from services.webhooks.delivery import Webhooks
@@ -198,3 +198,52 @@ def test_a_huge_answer_is_not_read(fast_hooks):
         assert time.perf_counter() - started < 1.0
     finally:
         big.close()
+
+
+def test_a_batch_sends_batch_completed_with_its_counts_once_its_last_job_ends(hooks, receiver):
+    jobs, batches = hooks.jobs, hooks.batches
+    batch_id = batches.new_id()
+    records = [jobs.create(jobs.new_record("acme", "auto", batch_id=batch_id)) for _ in range(2)]
+    items = [{"sku": f"S{i}", "job_id": r.id, "error": None} for i, r in enumerate(records)]
+    batches.create("acme", [*items, {"sku": "BAD", "job_id": None, "error": "refused"}], receiver.url(), batch_id)
+    jobs.finish(records[0].id, JobStatus.succeeded)
+    assert hooks.batch_progressed(batch_id) is None  # one job to go
+    jobs.finish(records[1].id, JobStatus.failed, error={"code": "image-unreachable", "detail": "gone"})
+    subject = hooks.batch_progressed(batch_id)
+    assert subject == f"batch:{batch_id}" and hooks.batch_progressed(batch_id) is None  # planned once
+    assert hooks.deliver(subject) == "delivered" and hooks.deliver(subject) == "delivered"
+    (request,) = receiver.requests
+    secret = hooks.secrets.get("acme")
+    expected = sign(secret, request.headers["webhook-id"], int(request.headers["webhook-timestamp"]), request.body)
+    assert request.headers["webhook-signature"] == expected
+    event = json.loads(request.body)
+    assert event["type"] == "batch.completed" and event["data"]["id"] == batch_id
+    assert event["data"]["counts"] == {"succeeded": 1, "failed": 1, "rejected": 1} and event["data"]["done"]
+    assert "items" not in event["data"] and event["data"]["completed_at"]
+    assert batches.get(batch_id).webhook.state == "delivered" and hooks.r.zscore(hooks.due_key, subject) is None
+
+
+def test_a_batch_event_that_fails_is_retried_like_a_jobs(hooks, receiver):
+    jobs, batches = hooks.jobs, hooks.batches
+    batch_id = batches.new_id()
+    record = jobs.create(jobs.new_record("acme", "auto", batch_id=batch_id))
+    batches.create("acme", [{"sku": "A", "job_id": record.id, "error": None}], receiver.url(), batch_id)
+    jobs.finish(record.id, JobStatus.succeeded)
+    subject = hooks.batch_progressed(batch_id)
+    receiver.answers.append((503, {}))
+    assert hooks.deliver(subject) == "pending"
+    webhook = batches.get(batch_id).webhook
+    assert webhook.attempts[0].status_code == 503 and hooks.r.zscore(hooks.due_key, subject) == webhook.next_attempt_at
+
+
+def test_payload_hrefs_are_absolute_under_the_public_url(hooks, receiver):
+    settings = hooks.settings.model_copy(update={"public_url": "https://api.example.com"})
+    absolute = Webhooks(settings, hooks.r, hooks.jobs)
+    jobs = hooks.jobs
+    entry = ArtifactEntry(name="atlas.png", content_type="image/png", size=3)
+    record = jobs.create(jobs.new_record("acme", "tshirt", webhook_url=receiver.url(), artifacts=[entry]))
+    jobs.start_attempt(record.id, 3)
+    jobs.finish(record.id, JobStatus.succeeded)
+    assert absolute.schedule(record.id) and absolute.deliver(record.id) == "delivered"
+    (artifact,) = json.loads(receiver.requests[0].body)["data"]["artifacts"]
+    assert artifact["href"] == f"https://api.example.com/v1/jobs/{record.id}/artifacts/atlas.png"
