@@ -12,6 +12,7 @@ from datetime import UTC, datetime
 from typing import Any
 
 import redis
+from redis.typing import EncodableT, FieldT
 
 from api_schemas.batches import BatchItem, BatchPublic
 from api_schemas.jobs import JobStatus
@@ -58,7 +59,11 @@ class BatchStore:
     ) -> Batch:
         """Store a batch (``batch_id`` from ``new_id``, when its jobs must name it first)."""
         batch = Batch(batch_id or new_id(), tenant, items, webhook_url)
-        fields = {"tenant": tenant, "items": json.dumps(items), "webhook_url": webhook_url or ""}
+        fields: dict[FieldT, EncodableT] = {
+            "tenant": tenant,
+            "items": json.dumps(items),
+            "webhook_url": webhook_url or "",
+        }
         with self.r.pipeline(transaction=True) as pipe:
             pipe.hset(self._key(batch.id), mapping=fields)
             pipe.expire(self._key(batch.id), self.retention_s)

@@ -206,11 +206,13 @@ class Webhooks:
     ) -> DeliveryState:
         """Send the signed event with ``data()`` to ``url`` and record the attempt (``append``)."""
         if self.r.sismember(self.disabled_key(tenant), url):
-            error = "the endpoint answered 410 Gone earlier; not called"
-            return self._record(subject, append, None, error, DeliveryState.disabled)
+            gone = "the endpoint answered 410 Gone earlier; not called"
+            return self._record(subject, append, None, gone, DeliveryState.disabled)
         event = webhook.event
         started = time.perf_counter()
-        status_code, error, permanent = None, None, False
+        status_code: int | None = None
+        error: str | None = None
+        permanent = False
         try:
             addresses = check_target(url, self.allowed, self.resolve)
             body = json.dumps({"type": event, "timestamp": datetime.now(UTC).isoformat(), "data": data()}).encode()
