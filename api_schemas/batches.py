@@ -67,3 +67,23 @@ class BatchPublic(BaseModel):
 class BatchList(BaseModel):
     items: list[BatchPublic]
     next_cursor: str | None = None
+
+
+class BatchResult(BaseModel):
+    """One item's outcome in a batch export: its job's status, outputs and quality figures."""
+
+    sku: str
+    job_id: str | None = None
+    status: str = Field(description="The job's status, `rejected` (no job) or `expired`.")
+    garments: list[str] = Field(default_factory=list)
+    error_code: str | None = None
+    error_detail: str | None = None
+    warnings: list[str] = Field(default_factory=list)
+    artifacts: dict[str, str] = Field(default_factory=dict, description="Artifact name -> href.")
+    quality: dict[str, dict[str, float]] = Field(default_factory=dict, description="Per garment type.")
+
+
+class BatchResults(BaseModel):
+    batch_id: str
+    done: bool
+    items: list[BatchResult]

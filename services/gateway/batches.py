@@ -6,14 +6,15 @@ is read from the jobs themselves."""
 import hashlib
 import json
 import logging
-from typing import Annotated, Any
+from typing import Annotated, Any, Literal
 
 from fastapi import APIRouter, Depends, Header, Path, Query, Response
 
-from api_schemas.batches import BatchCreate, BatchList, BatchPublic
+from api_schemas.batches import BatchCreate, BatchList, BatchPublic, BatchResults
 from api_schemas.jobs import FieldError, JobError, JobStatus, Problem
 from services.gateway.apikeys import Principal
 from services.gateway.deps import (
+    BaseUrlDep,
     BatchesDep,
     IdempotencyDep,
     JobStoreDep,
@@ -26,6 +27,7 @@ from services.gateway.deps import (
     authenticate,
 )
 from services.gateway.events import batch_progressed, job_ended
+from services.gateway.exports import results, to_csv
 from services.gateway.jobs import admit
 from services.gateway.problems import ProblemError
 from services.gateway.queue import QueueUnavailable
@@ -187,3 +189,29 @@ def cancel_batch(
             if before and record and before.status != record.status and record.status == JobStatus.canceled:
                 job_ended(webhooks, queue, record)
     return batches.public(batches.get(batch.id) or batch)
+
+
+@router.get(
+    "/{batch_id}/results",
+    response_model=BatchResults,
+    operation_id="getBatchResults",
+    responses={200: {"content": {"text/csv": {}}, "description": "JSON, or CSV with `format=csv`."}, **PROBLEMS},
+)
+def get_batch_results(
+    batch_id: BatchId,
+    principal: PrincipalDep,
+    batches: BatchesDep,
+    jobs: JobStoreDep,
+    base: BaseUrlDep,
+    format: Annotated[Literal["json", "csv"], Query(description="`csv` for a spreadsheet.")] = "json",
+) -> Response:
+    """Every item's outcome (sku -> status, error, artifact hrefs, quality figures), in manifest
+    order; the CSV names the atlas, garment and outfit in their own columns and each quality
+    figure as `<garment>.<figure>`."""
+    batch = load_batch(batches, batch_id, principal)
+    rows = results(jobs, batch, base)
+    if format == "csv":
+        headers = {"Content-Disposition": f'attachment; filename="batch-{batch.id}.csv"'}
+        return Response(to_csv(rows), media_type="text/csv; charset=utf-8", headers=headers)
+    body = BatchResults(batch_id=batch.id, done=batches.ended(batch) == len(batch.items), items=rows)
+    return Response(body.model_dump_json(), media_type="application/json")

@@ -193,6 +193,14 @@ class JobStore:
         data = self.r.hgetall(self.job_key(job_id))
         return JobRecord.from_hash(data) if data else None
 
+    def get_many(self, job_ids: list[str]) -> list[JobRecord | None]:
+        """The records of ``job_ids`` in one round trip (None where a job does not exist)."""
+        with self.r.pipeline(transaction=False) as pipe:
+            for job_id in job_ids:
+                pipe.hgetall(self.job_key(job_id))
+            replies = pipe.execute()
+        return [JobRecord.from_hash(data) if data else None for data in replies]
+
     def update(self, job_id: str, change: Change) -> JobRecord | None:
         """Apply ``change(record)`` (new field values, validated as the record's, or None for no
         change) atomically; returns the record after it, or None when the job does not exist."""

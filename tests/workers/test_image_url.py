@@ -3,7 +3,9 @@
 missing, oversized or non-image URL fails the job with its own code; the gateway refuses a URL
 the guard refuses."""
 
+import csv
 import functools
+import io
 import threading
 from http.server import SimpleHTTPRequestHandler, ThreadingHTTPServer
 
@@ -110,6 +112,27 @@ def test_a_batch_of_skus_runs_to_the_end_with_a_bad_item_reported(stack, files):
         assert done["counts"] == {"succeeded": 2, "failed": 1, "rejected": 1}, done["counts"]
         job = client.get(f"/v1/jobs/{done['items'][1]['job_id']}").json()
         assert job["metadata"] == {"season": "SS27", "sku": "TS-2"} and job["garment"] == "top"
+        export = client.get(f"/v1/batches/{batch['id']}/results").json()
+        assert export["done"] and [r["status"] for r in export["items"]] == [
+            "succeeded",
+            "succeeded",
+            "rejected",
+            "failed",
+        ]
+        first = export["items"][0]
+        assert (
+            first["artifacts"]["atlas.png"] == f"{stack.gateway.base_url}/v1/jobs/{first['job_id']}/artifacts/atlas.png"
+        )
+        assert first["quality"] and export["items"][3]["error_code"] == "image-unreachable"
+        sheet = client.get(f"/v1/batches/{batch['id']}/results", params={"format": "csv"})
+        assert (
+            sheet.headers["content-type"].startswith("text/csv")
+            and "attachment" in sheet.headers["content-disposition"]
+        )
+        rows = list(csv.DictReader(io.StringIO(sheet.text)))
+        assert [r["sku"] for r in rows] == ["TS-1", "TS-2", "BAD", "GONE"] and rows[0]["atlas"] == first["artifacts"][
+            "atlas.png"
+        ]
         page = client.get(f"/v1/batches/{batch['id']}", params={"limit": 3}).json()
         assert len(page["items"]) == 3 and page["next_cursor"] == "3"
         assert [b["id"] for b in client.get("/v1/batches").json()["items"]][0] == batch["id"]
