@@ -3,7 +3,7 @@
 The pages are static files: plain HTML, CSS and ES modules in ``static/``, plus
 ``@google/model-viewer`` from ``node_modules`` (``npm ci``). They hold no data and need no
 key; their scripts ask for the admin key once per browser tab (kept in ``sessionStorage``)
-and send it as a bearer header to ``/v1/jobs`` and ``/v1/admin/overview``.
+and send it as a bearer header to ``/v1/jobs``, ``/v1/batches`` and ``/v1/admin/overview``.
 """
 
 from pathlib import Path
@@ -66,6 +66,11 @@ def jobs_page() -> FileResponse:
 def job_page() -> FileResponse:
     """One page for every id: its script reads the id from the path and asks the API."""
     return FileResponse(STATIC / "job.html", headers=PAGE_HEADERS)
+
+
+@pages.get("/batches/{batch_id}")
+def batch_page() -> FileResponse:
+    return FileResponse(STATIC / "batch.html", headers=PAGE_HEADERS)
 
 
 @pages.get("/vendor/model-viewer.min.js")

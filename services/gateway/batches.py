@@ -12,7 +12,7 @@ from fastapi import APIRouter, Depends, Header, Path, Query, Response
 
 from api_schemas.batches import BatchCreate, BatchList, BatchPublic, BatchResults
 from api_schemas.jobs import FieldError, JobError, JobStatus, Problem
-from services.gateway.apikeys import Principal
+from services.gateway.apikeys import Principal, check_tenant
 from services.gateway.deps import (
     BaseUrlDep,
     BatchesDep,
@@ -39,7 +39,7 @@ from workers.queues import BATCH_PRIORITY
 
 log = logging.getLogger(__name__)
 router = APIRouter(prefix="/v1/batches", tags=["batches"], dependencies=[Depends(authenticate)])
-PROBLEMS: dict[int | str, dict[str, Any]] = {code: {"model": Problem} for code in (400, 401, 404, 409, 422, 429)}
+PROBLEMS: dict[int | str, dict[str, Any]] = {code: {"model": Problem} for code in (400, 401, 403, 404, 409, 422, 429)}
 # The pattern is documented, not enforced: an id that cannot exist is a 404, like a missing one.
 BatchId = Annotated[
     str,
@@ -149,12 +149,25 @@ def _accepted(retry_after_s: int, response: Response, batches: BatchStore, batch
 def list_batches(
     principal: PrincipalDep,
     batches: BatchesDep,
+    tenant: Annotated[str | None, Query(description="Admin keys only: one tenant's batches.")] = None,
     cursor: Annotated[str | None, Query(description="`next_cursor` of the previous page.")] = None,
     limit: Annotated[int, Query(ge=1, le=50)] = 20,
+    items: Annotated[int, Query(ge=0, le=1000, description="Items shown of each batch (0: counts only).")] = 100,
 ) -> BatchList:
-    """Your batches, newest first (each with its first 100 items)."""
-    page, next_cursor = batches.list(principal.tenant, cursor, limit)
-    return BatchList(items=[batches.public(b) for b in page], next_cursor=next_cursor)
+    """Your batches (every tenant's for an admin key), newest first, each with its counts and
+    first `items` items."""
+    if tenant is not None and not principal.admin and tenant != principal.tenant:
+        raise ProblemError(403, "forbidden", "only an admin key can list another tenant's batches")
+    if tenant is not None:
+        try:
+            check_tenant(tenant)
+        except ValueError as exc:
+            raise ProblemError(422, "validation-error", str(exc)) from None
+    if cursor is not None and not is_job_id(cursor):
+        raise ProblemError(422, "invalid-cursor", "cursor is not one this API returned")
+    scope = tenant if principal.admin else principal.tenant
+    page, next_cursor = batches.list(scope, cursor, limit)
+    return BatchList(items=[batches.public(b, limit=items) for b in page], next_cursor=next_cursor)
 
 
 @router.get("/{batch_id}", response_model=BatchPublic, operation_id="getBatch", responses=PROBLEMS)

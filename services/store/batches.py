@@ -1,7 +1,8 @@
 """Batches in Redis: ``<prefix>batch:<id>`` holds the tenant, the items (``[{sku, job_id,
 error}]`` as JSON, in manifest order), the batch's webhook URL, when it completed and the
 delivery of its ``batch.completed`` event, expiring with the jobs' retention;
-``<prefix>idx:t:<tenant>:batches`` lists a tenant's batches (score 0, ids sort by time). A
+``<prefix>idx:t:<tenant>:batches`` lists a tenant's batches and ``<prefix>idx:batches`` every
+tenant's (score 0, ids sort by time; ids of expired batches are skipped when read). A
 batch's progress is read from its jobs' records each time (one pipelined read of their status),
 so it can never disagree with them; it completes once, when the last of its jobs ends."""
 
@@ -47,8 +48,8 @@ class BatchStore:
     def _key(self, batch_id: str) -> str:
         return f"{self.prefix}batch:{batch_id}"
 
-    def _index(self, tenant: str) -> str:
-        return f"{self.prefix}idx:t:{tenant}:batches"
+    def _index(self, tenant: str | None) -> str:
+        return f"{self.prefix}idx:batches" if tenant is None else f"{self.prefix}idx:t:{tenant}:batches"
 
     @staticmethod
     def new_id() -> str:
@@ -68,6 +69,7 @@ class BatchStore:
             pipe.hset(self._key(batch.id), mapping=fields)
             pipe.expire(self._key(batch.id), self.retention_s)
             pipe.zadd(self._index(tenant), {batch.id: 0})
+            pipe.zadd(self._index(None), {batch.id: 0})
             pipe.execute()
         return batch
 
@@ -134,8 +136,8 @@ class BatchStore:
                 except redis.WatchError:
                     continue
 
-    def list(self, tenant: str, cursor: str | None, limit: int) -> tuple[list[Batch], str | None]:
-        """The tenant's batches, newest first, and the next page's cursor."""
+    def list(self, tenant: str | None, cursor: str | None, limit: int) -> tuple[list[Batch], str | None]:
+        """The tenant's batches (every tenant's for None), newest first, and the next page's cursor."""
         high = f"({cursor}" if cursor else "+"
         ids = [as_text(m) for m in self.r.zrevrangebylex(self._index(tenant), high, "-", start=0, num=limit + 1)]
         batches = [b for b in (self.get(i) for i in ids[:limit]) if b is not None]

@@ -1,10 +1,12 @@
-// The job table: polls GET /v1/jobs (filters, cursor pages) and GET /v1/admin/overview.
+// The job table: polls GET /v1/jobs (filters, cursor pages), GET /v1/admin/overview and the
+// latest batches (GET /v1/batches, counts only).
 
 import { getJson, withLogin } from "/admin/static/api.js";
 import { duration, el, fillRows, jobDuration, showError, statusBadge, time } from "/admin/static/format.js";
 
 const POLL_MS = 2000;
 const PAGE_SIZE = 25;
+const BATCHES_SHOWN = 10;
 const cursors = []; // the cursor of each page before the current one
 let cursor = null;
 let nextCursor = null;
@@ -40,6 +42,21 @@ function jobRow(job) {
     el("td", { class: "problem" }, job.error ? job.error.code : ""));
 }
 
+function counts(batch) {
+  return Object.entries(batch.counts).map(([status, n]) => `${status} ${n}`).join(", ");
+}
+
+function batchRow(batch) {
+  return el("tr", { "data-batch-id": batch.id, "data-done": batch.done ? "true" : "false" },
+    el("td", { class: "mono" }, el("a", { href: `/admin/batches/${encodeURIComponent(batch.id)}` }, batch.id)),
+    el("td", {}, batch.tenant),
+    el("td", {}, time(batch.created_at)),
+    el("td", { class: "num" }, String(batch.count)),
+    el("td", {}, el("progress", { max: 1, value: batch.progress }), ` ${Math.round(batch.progress * 100)} %`),
+    el("td", {}, counts(batch)),
+    el("td", {}, time(batch.completed_at)));
+}
+
 function workerRow(worker) {
   const running = worker.active.map((task) => task.job_id
     ? el("a", { href: `/admin/jobs/${encodeURIComponent(task.job_id)}`, class: "mono" }, task.job_id)
@@ -69,8 +86,13 @@ function renderOverview(overview) {
 async function refresh() {
   clearTimeout(timer);
   try {
-    const [page, overview] = await Promise.all([getJson(`/v1/jobs?${query()}`), getJson("/v1/admin/overview")]);
+    const [page, overview, batches] = await Promise.all([
+      getJson(`/v1/jobs?${query()}`),
+      getJson("/v1/admin/overview"),
+      getJson(`/v1/batches?limit=${BATCHES_SHOWN}&items=0`),
+    ]);
     fillRows(document.querySelector("#jobs tbody"), page.items.map(jobRow), "No jobs match");
+    fillRows(document.querySelector("#batches tbody"), batches.items.map(batchRow), "No batches yet");
     renderOverview(overview);
     nextCursor = page.next_cursor;
     document.getElementById("older").disabled = !nextCursor;

@@ -66,8 +66,12 @@ def test_batch_jobs_queue_behind_single_jobs_and_a_cancel_sends_their_events(loc
         assert canceled["counts"] == {"canceled": 2} and canceled["done"] and canceled["completed_at"]
         assert canceled["webhook"]["event"] == "batch.completed" and canceled["webhook"]["state"] == "pending"
         assert client.get(f"/v1/jobs/{ids[1]}").json()["webhook"]["event"] == "job.canceled"
-        listed = client.get("/v1/batches", params={"limit": 1}).json()["items"][0]
-        assert listed["id"] == batch["id"] and listed["done"]
+        listed = client.get("/v1/batches", params={"limit": 1, "items": 0}).json()["items"][0]
+        assert listed["id"] == batch["id"] and listed["done"] and listed["items"] == []
+        assert client.get("/v1/batches", params={"tenant": "globex"}).status_code == 403
+    with server.client("ops") as admin:  # an admin key sees every tenant's batches
+        assert batch["id"] in [b["id"] for b in admin.get("/v1/batches", params={"items": 0}).json()["items"]]
+        assert admin.get("/v1/batches", params={"tenant": "globex"}).json()["items"] == []
     jobs = JobStore(redis_client(settings), settings.key_prefix, settings.job_retention_s)
     due = jobs.r.zrange(f"{settings.key_prefix}webhooks:due", 0, -1)
     assert f"batch:{batch['id']}".encode() in due and all(i.encode() in due for i in ids)

@@ -207,6 +207,32 @@ def test_the_job_page_shows_why_a_job_failed(page, gateway, blank_job, worker):
     assert page.problems == []
 
 
+def test_batches_are_listed_with_their_progress_and_export(page, gateway, worker, tmp_path):
+    manifest = {"items": [{"sku": f"SKU-{i}", "image_url": f"http://127.0.0.1:9/{i}.jpg"} for i in range(2)]}
+    manifest["items"].append({"sku": "SKU-BAD", "image_url": "http://10.0.0.1/x.jpg"})
+    with gateway.client("acme") as client:
+        batch = client.post("/v1/batches", json=manifest).json()
+    log_in(page, gateway, KEYS["ops"])
+    listed = page.locator(f'#batches tr[data-batch-id="{batch["id"]}"]')
+    sync_api.expect(listed).to_have_attribute("data-done", "true", timeout=60_000)
+    sync_api.expect(listed).to_contain_text("failed 2, rejected 1")
+    listed.locator("a").click()
+    sync_api.expect(page.locator("#batch-percent")).to_have_text("100 % · done", timeout=10_000)
+    sync_api.expect(page.locator('#counts dd[data-name="failed"]')).to_have_text("2")
+    item = page.locator('#items tr[data-sku="SKU-0"]')
+    sync_api.expect(item).to_contain_text("failed")
+    sync_api.expect(page.locator('#items tr[data-sku="SKU-BAD"]')).to_contain_text("image_url")
+    with page.expect_download() as download:
+        page.click("#export-csv")
+    saved = tmp_path / "batch.csv"
+    download.value.save_as(saved)
+    lines = saved.read_text().splitlines()
+    assert lines[0].startswith("sku,job_id,status") and len(lines) == 4 and "image-unreachable" in lines[1]
+    item.locator("a").click()
+    sync_api.expect(page.locator("#job-status")).to_contain_text("failed", timeout=10_000)
+    assert page.problems == []
+
+
 def test_a_stopped_worker_leaves_the_overview(gateway, worker):
     with gateway.client("ops") as admin:
         assert [w["queues"] for w in admin.get("/v1/admin/overview").json()["workers"]] == [["digitize", "webhooks"]]
