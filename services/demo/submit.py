@@ -2,7 +2,7 @@
 
 Submits ``services/demo/photo.jpg`` (a synthetic on-model photo with a T-shirt and trousers,
 made by ``services.factory.synth.dataset``) to the service at ``--url``, polls the job (waiting as
-its ``Retry-After`` says), then writes every output artifact and ``job.json`` into ``--out``.
+its ``Retry-After`` says) with ``services.client``, then writes every output artifact and ``job.json`` into ``--out``.
 When nothing answers at the default URL, the embedded stack of ``make run`` is started for
 the demo and stopped afterwards (its output goes to ``var/demo-logs/``).
 
@@ -17,18 +17,18 @@ import contextlib
 import json
 import os
 import sys
-import time
+from collections.abc import Callable
 from pathlib import Path
 
 import httpx
 
 from api_schemas.jobs import JobGarment
+from services.client import ApiError, Client
 from services.run import Options, Stack, StartupError
 from services.settings import ROOT
 
 PHOTO = Path(__file__).with_name("photo.jpg")
 DEFAULT_URL = "http://127.0.0.1:8000"
-FINAL = {"succeeded", "failed", "canceled"}
 
 
 class DemoError(RuntimeError):
@@ -52,59 +52,29 @@ def answers(url: str) -> bool:
         return False
 
 
-def submit(client: httpx.Client, photo: Path, garment: str) -> dict:
-    files = {"image": (photo.name, photo.read_bytes(), "image/jpeg")}
-    response = client.post(
-        "/v1/jobs", files=files, data={"garment": garment, "metadata": json.dumps({"source": "make demo"})}
-    )
-    if response.status_code != 202:
-        raise DemoError(f"POST /v1/jobs answered {response.status_code}: {response.text}")
-    return response.json() | {"retry_after": float(response.headers.get("Retry-After", 1))}
+def progress_printer() -> Callable[[dict], None]:
+    """A callback printing the job's status and stage each time they change."""
+    shown = None
 
-
-def wait(client: httpx.Client, job_id: str, first_wait: float, timeout: float) -> dict:
-    """Poll until the job ends, sleeping as each answer's ``Retry-After`` asks."""
-    deadline = time.monotonic() + timeout
-    delay, shown = first_wait, None
-    while True:
-        time.sleep(delay)
-        response = client.get(f"/v1/jobs/{job_id}")
-        response.raise_for_status()
-        job = response.json()
+    def show(job: dict) -> None:
+        nonlocal shown
         where = (job["status"], job.get("stage"))
         if where != shown:
-            print(
-                f"  {job['status']}" + (f" ({job['stage']}, {job['progress']:.0%})" if job.get("stage") else ""),
-                flush=True,
-            )
+            stage = f" ({job['stage']}, {job['progress']:.0%})" if job.get("stage") else ""
+            print(f"  {job['status']}{stage}", flush=True)
             shown = where
-        if job["status"] in FINAL:
-            return job
-        if time.monotonic() > deadline:
-            raise DemoError(f"job {job_id} did not finish within {timeout:g} s")
-        delay = float(response.headers.get("Retry-After", 1))
 
-
-def download(client: httpx.Client, job: dict, out: Path) -> list[tuple[str, int]]:
-    """Every output artifact (the inputs are the demo's own photo) and the job as JSON."""
-    out.mkdir(parents=True, exist_ok=True)
-    written = []
-    for artifact in job["artifacts"]:
-        if artifact["name"].startswith("input_"):
-            continue
-        response = client.get(artifact["href"])
-        response.raise_for_status()
-        (out / artifact["name"]).write_bytes(response.content)
-        written.append((artifact["name"], len(response.content)))
-    (out / "job.json").write_text(json.dumps(job, indent=2) + "\n")
-    return written
+    return show
 
 
 def run_demo(url: str, key: str, photo: Path, garment: str, out: Path, timeout: float) -> int:
-    with httpx.Client(base_url=url, headers={"Authorization": f"Bearer {key}"}, timeout=60) as client:
-        job = submit(client, photo, garment)
+    with Client(url, key) as client:
+        job = client.submit(photo, garment=garment, metadata={"source": "make demo"})
         print(f"submitted {photo.name} to {url}: job {job['id']}", flush=True)
-        job = wait(client, job["id"], job["retry_after"], timeout)
+        try:
+            job = client.wait(job["id"], timeout, on_update=progress_printer())
+        except TimeoutError as exc:
+            raise DemoError(str(exc)) from None
         if job["status"] != "succeeded":
             error = job.get("error") or {}
             print(f"job {job['id']} {job['status']}: {error.get('code')}: {error.get('detail')}", file=sys.stderr)
@@ -115,7 +85,9 @@ def run_demo(url: str, key: str, photo: Path, garment: str, out: Path, timeout: 
                     file=sys.stderr,
                 )
             return 1
-        written = download(client, job, out)
+        paths = client.download(job, out)
+    (out / "job.json").write_text(json.dumps(job, indent=2) + "\n")
+    written = [(p.name, p.stat().st_size) for p in paths]
     timings = (job.get("result") or {}).get("timings_ms", {})
     print(
         f"job {job['id']} succeeded"
@@ -150,7 +122,7 @@ def main(argv: list[str] | None = None) -> int:
                 )
                 stack.enter_context(Stack(Options(var=args.var, log_dir=args.var / "demo-logs")))
             return run_demo(url, api_key(args.key, args.var), args.photo, args.garment, args.out, args.timeout)
-        except (DemoError, StartupError, httpx.HTTPError) as exc:
+        except (DemoError, StartupError, ApiError, httpx.HTTPError) as exc:
             print(f"make demo: {exc}", file=sys.stderr)
             return 1
 

@@ -176,7 +176,7 @@ def get_batch(
     principal: PrincipalDep,
     batches: BatchesDep,
     cursor: Annotated[str | None, Query(description="`next_cursor` of the previous page of items.")] = None,
-    limit: Annotated[int, Query(ge=1, le=1000)] = 100,
+    limit: Annotated[int, Query(ge=0, le=1000, description="Items on the page (0: counts only).")] = 100,
 ) -> BatchPublic:
     """Counts by status, progress, and a page of the items with their jobs."""
     return batches.public(load_batch(batches, batch_id, principal), cursor, limit)

@@ -1,5 +1,5 @@
 """A webhook endpoint on 127.0.0.1 for the tests: records every request and answers the
-queued status codes (then 200); over https with ``tls`` (recording the server names that the
+queued status codes, headers and bodies (then 200); over https with ``tls`` (recording the server names that the
 clients asked for)."""
 
 import ssl
@@ -20,19 +20,21 @@ class Receiver:
     def __init__(self, tls: ssl.SSLContext | None = None) -> None:
         self.requests: list[Received] = []
         self.server_names: list[str | None] = []  # the SNI of each TLS handshake
-        self.answers: deque[tuple[int, dict[str, str]]] = deque()
+        self.answers: deque[tuple[int, dict[str, str]] | tuple[int, dict[str, str], bytes]] = deque()
         receiver = self
 
         class Handler(BaseHTTPRequestHandler):
             def do_POST(self) -> None:  # noqa: N802 (http.server's naming)
                 body = self.rfile.read(int(self.headers.get("content-length", 0)))
                 receiver.requests.append(Received(self.path, {k.lower(): v for k, v in self.headers.items()}, body))
-                status, headers = receiver.answers.popleft() if receiver.answers else (200, {})
+                status, headers, *content = receiver.answers.popleft() if receiver.answers else (200, {})
+                answer = content[0] if content else b""
                 self.send_response(status)
                 for name, value in headers.items():
                     self.send_header(name, value)
-                self.send_header("content-length", "0")
+                self.send_header("content-length", str(len(answer)))
                 self.end_headers()
+                self.wfile.write(answer)
 
             def log_message(self, *args: object) -> None:
                 pass

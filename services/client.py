@@ -1,0 +1,257 @@
+"""A Python client of the API v1, for a shop's backend: submit photos (files or URLs) and
+catalog batches, wait for them as ``Retry-After`` asks, download the outputs, and verify the
+webhooks we send. It needs only ``httpx``.
+
+    from services.client import Client
+
+    with Client("https://api.example.com", key) as gd:
+        job = gd.wait(gd.submit("tee.jpg", garment="top")["id"])
+        gd.download(job, "out/")
+        batch = gd.submit_batch([{"sku": "TS-1", "image_url": "https://cdn.example.com/ts-1.jpg"}])
+        rows = gd.batch_results(gd.wait_batch(batch["id"])["id"])
+
+Requests that can be repeated safely are retried on ``429``, ``503`` and lost connections,
+waiting as the answer's ``Retry-After`` says: reads, and creations, which always carry an
+``Idempotency-Key`` (one is made when none is given), so a retry never makes a second job.
+Other answers outside 2xx raise ``ApiError`` with the RFC 9457 problem document.
+"""
+
+import base64
+import hashlib
+import hmac
+import json
+import re
+import time
+import uuid
+from collections.abc import Callable, Mapping
+from pathlib import Path
+from typing import Any
+
+import httpx
+
+END = {"succeeded", "failed", "canceled"}
+RETRY_STATUSES = {429, 503}
+WEBHOOK_TOLERANCE_S = 300  # the Standard Webhooks default
+
+
+class ApiError(RuntimeError):
+    """An answer outside 2xx; ``problem`` is its RFC 9457 body (``type``, ``detail``, ...)."""
+
+    def __init__(self, status: int, problem: dict[str, Any]) -> None:
+        super().__init__(f"{status} {problem.get('title', '')}: {problem.get('detail', '')}".strip())
+        self.status = status
+        self.problem = problem
+        # the last segment of the type: urn:garment-digitizer:problem:job-not-found -> job-not-found
+        self.code = re.split(r"[/:]", str(problem.get("type", "")))[-1]
+
+
+class InvalidWebhook(ValueError):
+    pass
+
+
+def _photo(image: str | Path | bytes, field: str) -> tuple[str, bytes]:
+    if isinstance(image, bytes):
+        return field, image
+    path = Path(image)
+    return path.name, path.read_bytes()
+
+
+class Client:
+    """The API at ``url`` (``https://api.example.com``) with the API key ``key``."""
+
+    def __init__(
+        self,
+        url: str,
+        key: str,
+        timeout: float = 60.0,
+        retries: int = 4,
+        transport: httpx.BaseTransport | None = None,
+    ) -> None:
+        self.http = httpx.Client(
+            base_url=url.rstrip("/"),
+            headers={"Authorization": f"Bearer {key}"},
+            timeout=timeout,
+            transport=transport,
+        )
+        self.retries = retries
+
+    def __enter__(self) -> "Client":
+        return self
+
+    def __exit__(self, *_: object) -> None:
+        self.close()
+
+    def close(self) -> None:
+        self.http.close()
+
+    def _request(self, method: str, path: str, retry: bool = True, **kwargs: Any) -> httpx.Response:
+        """One request, retried on 429/503 and lost connections when ``retry``."""
+        for attempt in range(self.retries + 1):
+            last = attempt == self.retries or not retry
+            try:
+                response = self.http.request(method, path, **kwargs)
+            except httpx.TransportError:
+                if last:
+                    raise
+                time.sleep(min(2.0**attempt, 30.0))
+                continue
+            if response.status_code in RETRY_STATUSES and not last:
+                time.sleep(_retry_after(response, 2.0**attempt))
+                continue
+            if response.is_error:
+                try:
+                    problem = response.json()
+                except ValueError:
+                    problem = {"detail": response.text[:500]}
+                raise ApiError(response.status_code, problem if isinstance(problem, dict) else {})
+            return response
+        raise AssertionError("unreachable")
+
+    # --- jobs -----------------------------------------------------------------------------
+
+    def submit(
+        self,
+        image: str | Path | bytes | None = None,
+        *,
+        image_url: str | None = None,
+        back_image: str | Path | bytes | None = None,
+        garment: str = "auto",
+        webhook_url: str | None = None,
+        metadata: Mapping[str, Any] | None = None,
+        options: Mapping[str, Any] | None = None,
+        idempotency_key: str | None = None,
+    ) -> dict[str, Any]:
+        """Queue a job for a photo (a file, its bytes, or ``image_url``); the job as accepted.
+        ``options``: ``body``, ``atlas_size``, ``inpaint``, ``back`` (see the API reference)."""
+        if (image is None) == (image_url is None):
+            raise ValueError("give exactly one of image and image_url")
+        data: dict[str, Any] = {"garment": garment, **{k: str(v) for k, v in (options or {}).items()}}
+        if image_url:
+            data["image_url"] = image_url
+        if webhook_url:
+            data["webhook_url"] = webhook_url
+        if metadata:
+            data["metadata"] = json.dumps(dict(metadata))
+        files = {}
+        if image is not None:
+            files["image"] = _photo(image, "image")
+        if back_image is not None:
+            files["back_image"] = _photo(back_image, "back_image")
+        headers = {"Idempotency-Key": idempotency_key or str(uuid.uuid4())}
+        return self._request("POST", "/v1/jobs", data=data, files=files or None, headers=headers).json()
+
+    def job(self, job_id: str) -> dict[str, Any]:
+        return self._request("GET", f"/v1/jobs/{job_id}").json()
+
+    def wait(
+        self, job_id: str, timeout: float = 600.0, on_update: Callable[[dict[str, Any]], None] | None = None
+    ) -> dict[str, Any]:
+        """Poll until the job ends (as each answer's ``Retry-After`` asks); the ended job.
+        ``on_update`` sees every answer; raises ``TimeoutError`` past ``timeout`` seconds."""
+        deadline = time.monotonic() + timeout
+        while True:
+            response = self._request("GET", f"/v1/jobs/{job_id}")
+            job = response.json()
+            if on_update:
+                on_update(job)
+            if job["status"] in END:
+                return job
+            if time.monotonic() > deadline:
+                raise TimeoutError(f"job {job_id} is still {job['status']} after {timeout:g} s")
+            time.sleep(_retry_after(response, 1.0))
+
+    def download(self, job: Mapping[str, Any], out: str | Path, inputs: bool = False) -> list[Path]:
+        """Write the job's output artifacts (and its inputs with ``inputs``) into ``out``."""
+        folder = Path(out)
+        folder.mkdir(parents=True, exist_ok=True)
+        written = []
+        for artifact in job["artifacts"]:
+            if artifact["name"].startswith("input_") and not inputs:
+                continue
+            path = folder / Path(artifact["name"]).name
+            path.write_bytes(self._request("GET", artifact["href"]).content)
+            written.append(path)
+        return written
+
+    def cancel(self, job_id: str) -> dict[str, Any]:
+        return self._request("POST", f"/v1/jobs/{job_id}/cancel").json()
+
+    def delete(self, job_id: str) -> dict[str, Any]:
+        """Delete the job's photos and outputs; the tombstone."""
+        return self._request("DELETE", f"/v1/jobs/{job_id}").json()
+
+    # --- batches --------------------------------------------------------------------------
+
+    def submit_batch(
+        self,
+        items: list[Mapping[str, Any]],
+        webhook_url: str | None = None,
+        idempotency_key: str | None = None,
+    ) -> dict[str, Any]:
+        """Queue a manifest of ``{sku, image_url, garment?, metadata?}`` items; the batch."""
+        body: dict[str, Any] = {"items": [dict(item) for item in items]}
+        if webhook_url:
+            body["webhook_url"] = webhook_url
+        headers = {"Idempotency-Key": idempotency_key or str(uuid.uuid4())}
+        return self._request("POST", "/v1/batches", json=body, headers=headers).json()
+
+    def batch(self, batch_id: str, cursor: str | None = None, limit: int = 100) -> dict[str, Any]:
+        params: dict[str, Any] = {"limit": limit} | ({"cursor": cursor} if cursor else {})
+        return self._request("GET", f"/v1/batches/{batch_id}", params=params).json()
+
+    def wait_batch(
+        self, batch_id: str, timeout: float = 3600.0, on_update: Callable[[dict[str, Any]], None] | None = None
+    ) -> dict[str, Any]:
+        """Poll the batch's counts until every item has ended; the batch (without items)."""
+        deadline = time.monotonic() + timeout
+        while True:
+            response = self._request("GET", f"/v1/batches/{batch_id}", params={"limit": 0})
+            batch = response.json()
+            if on_update:
+                on_update(batch)
+            if batch["done"]:
+                return batch
+            if time.monotonic() > deadline:
+                raise TimeoutError(f"batch {batch_id} is {batch['progress']:.0%} done after {timeout:g} s")
+            time.sleep(_retry_after(response, 5.0))
+
+    def batch_results(self, batch_id: str) -> list[dict[str, Any]]:
+        """Each item's outcome: sku, job_id, status, error, artifact hrefs, quality figures."""
+        return self._request("GET", f"/v1/batches/{batch_id}/results").json()["items"]
+
+    def batch_csv(self, batch_id: str) -> str:
+        return self._request("GET", f"/v1/batches/{batch_id}/results", params={"format": "csv"}).text
+
+    def cancel_batch(self, batch_id: str) -> dict[str, Any]:
+        return self._request("POST", f"/v1/batches/{batch_id}/cancel").json()
+
+
+def _retry_after(response: httpx.Response, default: float) -> float:
+    try:
+        return min(max(float(response.headers.get("Retry-After", default)), 0.0), 60.0)
+    except ValueError:
+        return default
+
+
+def verify_webhook(
+    secrets: str | list[str], headers: Mapping[str, str], body: bytes, now: float | None = None
+) -> dict[str, Any]:
+    """The event of a webhook request whose Standard Webhooks signature one of ``secrets``
+    (``whsec_...``; both during a rotation) made, sent within 5 minutes; raises
+    ``InvalidWebhook`` otherwise. ``headers`` as received (names in any case)."""
+    lower = {k.lower(): v for k, v in headers.items()}
+    try:
+        msg_id, stamp, signatures = lower["webhook-id"], lower["webhook-timestamp"], lower["webhook-signature"]
+        timestamp = int(stamp)
+    except (KeyError, ValueError):
+        raise InvalidWebhook("missing or malformed webhook-id, webhook-timestamp or webhook-signature") from None
+    if abs((time.time() if now is None else now) - timestamp) > WEBHOOK_TOLERANCE_S:
+        raise InvalidWebhook(f"the timestamp {timestamp} is more than {WEBHOOK_TOLERANCE_S} s away")
+    sent = {s.split(",", 1)[1] for s in signatures.split() if s.startswith("v1,")}
+    for secret in [secrets] if isinstance(secrets, str) else secrets:
+        key = base64.b64decode(secret.removeprefix("whsec_"))
+        digest = hmac.new(key, f"{msg_id}.{timestamp}.".encode() + body, hashlib.sha256).digest()
+        expected = base64.b64encode(digest).decode()
+        if any(hmac.compare_digest(expected, s) for s in sent):
+            return json.loads(body)
+    raise InvalidWebhook("no signature matches the secret")
