@@ -10,7 +10,7 @@ import pytest
 import yaml
 
 from services.settings import Settings
-from workers.queues import DIGITIZE_QUEUE
+from workers.queues import BATCH_PRIORITY, DIGITIZE_QUEUE, INTERACTIVE_PRIORITY, PRIORITY_STEPS, queue_lists
 
 ROOT = Path(__file__).resolve().parents[1]
 MANIFESTS = sorted((ROOT / "deploy" / "kubernetes").glob("*.yaml"))
@@ -39,7 +39,9 @@ def test_settings_and_queues_are_the_service_s():
     assert worker[worker.index("-Q") + 1] == DIGITIZE_QUEUE
     (scaler,) = [d for d in docs if d["kind"] == "ScaledObject"]
     assert scaler["spec"]["scaleTargetRef"]["name"] == "worker"
-    assert scaler["spec"]["triggers"][0]["metadata"]["listName"] == DIGITIZE_QUEUE
+    lists = queue_lists(DIGITIZE_QUEUE)
+    watched = {PRIORITY_STEPS[lists.index(t["metadata"]["listName"])] for t in scaler["spec"]["triggers"]}
+    assert watched == {INTERACTIVE_PRIORITY, BATCH_PRIORITY}  # single jobs and batch jobs
     assert (
         deployments["beat"]["spec"]["replicas"] == 1 and deployments["beat"]["spec"]["strategy"]["type"] == "Recreate"
     )
