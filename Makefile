@@ -14,7 +14,7 @@ HEIGHT ?= 512
 WORKERS ?= 2
 DATA ?= data/landmarks
 
-.PHONY: setup setup-factory lint format test test-slow run demo assets dataset contact-sheet bench bench-memory chaos train-landmarks eval-landmarks eval-real train-inpaint eval-texture texture-figure clean
+.PHONY: setup setup-factory lint format test test-slow run demo assets dataset contact-sheet bench bench-memory bench-batch chaos train-landmarks eval-landmarks eval-real train-inpaint eval-texture texture-figure clean
 
 setup: $(VENV)/.installed node_modules/.installed chromium
 
@@ -175,6 +175,10 @@ chaos: setup
 # The worst accepted upload's memory above an idle worker (the pixel limit, 8- and 16-bit PNG).
 bench-memory: setup
 	$(PY) -m services.benchmarks.memory
+
+# A 200-item catalog batch by URL through make run's stack, with 1 and 2 worker processes.
+bench-batch: setup
+	$(PY) -m services.benchmarks.service --only batch
 
 clean:
 	rm -rf $(VENV) $(BVENV) .pytest_cache node_modules

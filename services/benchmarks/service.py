@@ -18,9 +18,16 @@ table and writes ``reports/bench-service.json`` (keys it does not measure are ke
   then to one with two (after one warm-up job per process): jobs per second from the first
   submission to the last success, and the ratio. Target >= 1.8x, which needs a free core per
   process: on two cores the gateway, Valkey and anything else running compete with them.
+- ``batch``: a ``--batch-items`` batch (``POST /v1/batches``) of the photo served by a file
+  server on 127.0.0.1, with one worker process and then two: the time to accept the manifest
+  (target <= 1 s), items per second from the POST to the last job's end, items not succeeded
+  (target 0), and, against as many plain uploads run the same way on the same stack, the time
+  a batch item adds per item (fetching its photo by URL, the lower priority's list).
 
-Usage: ``python -m services.benchmarks.service [--only get_job,overhead,scaling]
-[--duration 10] [--connections 8] [--jobs 6] [--scaling-jobs 8] [--photo PATH]``
+``make bench`` runs the first three, ``make bench-batch`` the last.
+
+Usage: ``python -m services.benchmarks.service [--only get_job,overhead,scaling,batch]
+[--duration 10] [--connections 8] [--jobs 6] [--scaling-jobs 8] [--batch-items 200] [--photo PATH]``
 """
 
 import argparse
@@ -28,10 +35,12 @@ import json
 import os
 import statistics
 import tempfile
+import threading
 import time
 from collections.abc import Iterator
 from contextlib import contextmanager
 from datetime import datetime
+from http.server import BaseHTTPRequestHandler, ThreadingHTTPServer
 from pathlib import Path
 
 import httpx
@@ -41,8 +50,14 @@ from services.benchmarks.load import run_load
 from services.run import Options, Stack, free_port
 from services.settings import ROOT
 
-BENCHMARKS = ("get_job", "overhead", "scaling")
-TARGETS = {"get_job_requests_per_s": 800, "get_job_p99_ms": 25, "overhead_median_ms": 150, "scaling_speedup": 1.8}
+BENCHMARKS = ("get_job", "overhead", "scaling", "batch")
+TARGETS = {
+    "get_job_requests_per_s": 800,
+    "get_job_p99_ms": 25,
+    "overhead_median_ms": 150,
+    "scaling_speedup": 1.8,
+    "batch_accept_s": 1.0,
+}
 PHOTO = ROOT / "services" / "demo" / "photo.jpg"
 OUT = ROOT / "reports" / "bench-service.json"
 # Settings of the caller's environment that would point the stack elsewhere than its own
@@ -64,6 +79,8 @@ def service(root: Path, concurrency: int) -> Iterator[Stack]:
     """The ``make run`` stack with ``concurrency`` worker processes, its state and logs in ``root``."""
     environ = {k: v for k, v in os.environ.items() if k not in NOT_INHERITED}
     environ["GD_ENVIRONMENT"] = "development"  # for the stack's own development key
+    # One tenant submits every burst here: the per-tenant limits would measure themselves.
+    environ |= {"GD_RATE_LIMIT_JOBS": "100000", "GD_MAX_QUEUED_JOBS": "100000"}
     options = Options(
         port=free_port(),
         var=root / f"var-c{concurrency}",
@@ -205,6 +222,67 @@ def throughput(stack: Stack, photo: bytes, jobs: int) -> dict:
     }
 
 
+@contextmanager
+def file_server(photo: bytes) -> Iterator[str]:
+    """A quiet HTTP server on 127.0.0.1 answering ``photo`` for any path; its base URL."""
+
+    class Photo(BaseHTTPRequestHandler):
+        def do_GET(self) -> None:  # noqa: N802 (http.server's naming)
+            self.send_response(200)
+            self.send_header("content-type", "image/jpeg")
+            self.send_header("content-length", str(len(photo)))
+            self.end_headers()
+            self.wfile.write(photo)
+
+        def log_message(self, *args: object) -> None:
+            pass
+
+    server = ThreadingHTTPServer(("127.0.0.1", 0), Photo)
+    threading.Thread(target=server.serve_forever, daemon=True).start()
+    try:
+        yield f"http://127.0.0.1:{server.server_address[1]}"
+    finally:
+        server.shutdown()
+        server.server_close()
+
+
+def batch_run(stack: Stack, photo: bytes, items: int) -> dict:
+    """A batch of ``items`` photos by URL, then as many plain uploads, on one stack (after one
+    warm-up job per pool process)."""
+    with api(stack) as client, file_server(photo) as cdn:
+        for job_id in [submit(client, photo) for _ in range(stack.options.concurrency)]:
+            wait_succeeded(client, job_id)
+        manifest = {"items": [{"sku": f"SKU-{i:04d}", "image_url": f"{cdn}/{i}.jpg"} for i in range(items)]}
+        sent = time.time() * 1e3
+        response = client.post("/v1/batches", json=manifest)
+        accepted = time.time() * 1e3
+        response.raise_for_status()
+        batch_id = response.json()["id"]
+        while not (view := client.get(f"/v1/batches/{batch_id}", params={"limit": 0}).json())["done"]:
+            time.sleep(0.5)
+        rows = client.get(f"/v1/batches/{batch_id}/results").json()["items"]
+        jobs = [client.get(f"/v1/jobs/{row['job_id']}").json() for row in rows if row["job_id"]]
+        last = max(ms(job["finished_at"]) for job in jobs if job.get("finished_at"))
+        batch_s = (last - sent) / 1e3
+        first = time.time() * 1e3
+        ids = [submit(client, photo) for _ in range(items)]
+        plain_last = max(ms(wait_succeeded(client, job_id, poll_s=0.1)["finished_at"]) for job_id in ids)
+        plain_s = (plain_last - first) / 1e3
+    return {
+        "processes": stack.options.concurrency,
+        "items": items,
+        "accept_s": round((accepted - sent) / 1e3, 3),
+        "seconds": round(batch_s, 2),
+        "items_per_s": round(items / batch_s, 3),
+        "not_succeeded": sum(row["status"] != "succeeded" for row in rows),
+        "counts": view["counts"],
+        "plain_seconds": round(plain_s, 2),
+        "plain_jobs_per_s": round(items / plain_s, 3),
+        "overhead_per_item_ms": round((batch_s - plain_s) / items * 1e3, 1),
+        "target_accept_s": TARGETS["batch_accept_s"],
+    }
+
+
 def machine() -> dict:
     """What else the machine was doing: its 1-minute load average as a benchmark starts."""
     return {"cpus": os.cpu_count(), "load_average_1m": round(os.getloadavg()[0], 2)}
@@ -230,6 +308,12 @@ def run(only: set[str], root: Path, photo: bytes, args: argparse.Namespace) -> d
             "speedup": round(two["jobs_per_s"] / one["jobs_per_s"], 2),
             "target_speedup": TARGETS["scaling_speedup"],
         }
+    if "batch" in only:
+        runs = []
+        for concurrency in (1, 2):
+            with service(root / f"batch-{concurrency}", concurrency) as stack:
+                runs.append(machine() | batch_run(stack, photo, args.batch_items))
+        report["batch"] = {"one": runs[0], "two": runs[1]}
     return report
 
 
@@ -270,13 +354,28 @@ def print_table(report: dict) -> None:
             )
 
 
+def print_batch(report: dict) -> None:
+    for key in ("one", "two"):
+        r = report["batch"][key]
+        print(
+            f"{'batch of ' + str(r['items']) + ', ' + str(r['processes']) + ' process(es): accepted in s':<44}"
+            f"{r['accept_s']:>12}{'<= ' + str(r['target_accept_s']):>10}"
+        )
+        print(
+            f"  {r['items_per_s']} items/s ({r['seconds']} s), {r['not_succeeded']} not succeeded {r['counts']}; "
+            f"plain uploads {r['plain_jobs_per_s']} jobs/s: {r['overhead_per_item_ms']} ms more an item; "
+            f"load average {r['load_average_1m']}"
+        )
+
+
 def main(argv: list[str] | None = None) -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    parser.add_argument("--only", default=",".join(BENCHMARKS), help="comma-separated: " + ",".join(BENCHMARKS))
+    parser.add_argument("--only", default="get_job,overhead,scaling", help="comma-separated: " + ",".join(BENCHMARKS))
     parser.add_argument("--duration", type=float, default=10.0, help="seconds of load for get_job")
     parser.add_argument("--connections", type=int, default=8)
     parser.add_argument("--jobs", type=int, default=6, help="jobs measured for overhead (after a warm-up)")
     parser.add_argument("--scaling-jobs", type=int, default=8)
+    parser.add_argument("--batch-items", type=int, default=200)
     parser.add_argument("--photo", type=Path, default=PHOTO)
     parser.add_argument("--out", type=Path, default=OUT)
     args = parser.parse_args(argv)
@@ -286,6 +385,8 @@ def main(argv: list[str] | None = None) -> None:
     with tempfile.TemporaryDirectory(prefix="bench-service-") as tmp:
         report = run(only, Path(tmp), args.photo.read_bytes(), args)
     print_table(report)
+    if "batch" in report:
+        print_batch(report)
     args.out.parent.mkdir(parents=True, exist_ok=True)
     previous = json.loads(args.out.read_text()) if args.out.exists() else {}
     args.out.write_text(json.dumps(previous | report, indent=1) + "\n")
