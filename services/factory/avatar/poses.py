@@ -103,3 +103,20 @@ def sample_pose(rng: np.random.Generator, avatar: Avatar) -> tuple[str, dict[str
             rotation = skinning.rotation_matrix(r) @ rotation
         pose[bone] = skinning.world_to_local(rest, avatar.bone_index[bone], rotation)
     return mode, pose
+
+
+def hanging_pose(rng: np.random.Generator, avatar: Avatar) -> dict[str, np.ndarray]:
+    """A top on a hanger, as shops photograph it: both sleeves hang straight down beside the
+    body (upper arms lowered from the A-pose, forearms straightened), nearly symmetric."""
+    world = {}
+    down, straight = rng.uniform(0.25, 0.5), rng.uniform(0.55, 0.8)
+    for side in ("L", "R"):
+        upper = np.array([rng.uniform(-0.05, 0.05), 0.0, -(down + rng.uniform(-0.04, 0.04))])
+        lower = np.array([straight + rng.uniform(-0.05, 0.05), 0.0, -rng.uniform(0.0, 0.1)])
+        world[f"upperarm01.{side}"] = upper if side == "L" else _mirror(upper)
+        world[f"lowerarm01.{side}"] = lower if side == "L" else _mirror(lower)
+    rest = avatar.bodies["default"].bone_rest
+    return {
+        bone: skinning.world_to_local(rest, avatar.bone_index[bone], skinning.rotation_matrix(r))
+        for bone, r in world.items()
+    }

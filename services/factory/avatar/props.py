@@ -1,4 +1,4 @@
-"""Hair and shoe proxies built from the avatar mesh, skinned with the body.
+"""Hair and shoe proxies built from the avatar mesh, skinned with the body; a hanger's hook.
 
 Short hair is the scalp shell of the head, offset outwards; shoulder-length and long hair
 add a curtain that hangs from the back and sides of the head down over the shoulders (and,
@@ -117,3 +117,33 @@ def _curtain(avatar, head, top, length, rng, rings: int = 14, around: int = 40) 
     joints[:, 0], joints[:, 1] = avatar.bone_index["head"], avatar.bone_index["spine01"]
     weights[:, 0], weights[:, 1] = 1.0 - 0.7 * t, 0.7 * t
     return Prop(verts, faces, joints, weights)
+
+
+HANGER_COLORS = ((0.35, 0.2, 0.09), (0.02, 0.02, 0.02), (0.6, 0.6, 0.62), (0.85, 0.85, 0.82))
+
+
+def hanger(neck: np.ndarray, rng: np.random.Generator, sides: int = 8) -> tuple[np.ndarray, np.ndarray]:
+    """The hook of a clothes hanger rising from ``neck (3,)`` (the top of a garment's collar,
+    metres): a stem and a curl, as a tube ``(vertices, faces)``; the bar hides in the garment."""
+    height, radius, wire = rng.uniform(0.04, 0.07), rng.uniform(0.018, 0.03), rng.uniform(0.002, 0.004)
+    stem = [neck + [0.0, t, 0.0] for t in np.linspace(-0.02, height, 6)]
+    top = neck + [radius, height, 0.0]
+    curl = [top + radius * np.array([-np.cos(a), np.sin(a), 0.0]) for a in np.linspace(0.0, 1.3 * np.pi, 14)[1:]]
+    path = np.array(stem + curl)
+    tangent = np.gradient(path, axis=0)
+    tangent /= np.linalg.norm(tangent, axis=1, keepdims=True)
+    side = np.cross(tangent, [0.0, 0.0, 1.0])
+    side /= np.linalg.norm(side, axis=1, keepdims=True) + 1e-9
+    up = np.cross(side, tangent)
+    angles = np.linspace(0, 2 * np.pi, sides, endpoint=False)
+    ring = np.cos(angles)[None, :, None] * side[:, None] + np.sin(angles)[None, :, None] * up[:, None]
+    vertices = (path[:, None] + wire * ring).reshape(-1, 3)
+    i, j = np.meshgrid(np.arange(len(path) - 1), np.arange(sides), indexing="ij")
+    a, b = i * sides + j, i * sides + (j + 1) % sides
+    faces = np.concatenate(
+        [
+            np.column_stack([a.ravel(), b.ravel(), a.ravel() + sides]),
+            np.column_stack([b.ravel(), b.ravel() + sides, a.ravel() + sides]),
+        ]
+    )
+    return vertices, faces

@@ -38,7 +38,8 @@ from api_schemas.garments import (
 )
 
 GENERATOR_VERSION = 3  # 2: outfits (skirts, dresses, jackets as other), every worn supported garment a target
-# 3: one-piece dresses (a bodice cut at the waist, mostly sleeveless, its skirt held out by it)
+# 3: one-piece dresses (a bodice cut at the waist, mostly sleeveless, its skirt held out by it),
+# product tops on hangers (sleeves hanging down, the hook in view)
 SPLITS = {"train": 0, "val": 1, "test": 2, "holdout": 3}
 
 

@@ -53,6 +53,8 @@ LIGHTING_PRESETS = {
 }
 WARMTH = {"warm_window": (1.0, 0.88, 0.72), "dramatic": (1.0, 0.95, 0.9)}
 BACKGROUNDS = ("sweep_white", "sweep_grey", "sweep_color", "gradient", "textured")
+# Product shots: laid flat, on a ghost mannequin (the drape's rest pose), or a top on a hanger.
+PRODUCT_LAYOUTS = {"flat": 0.35, "ghost": 0.3, "hanger": 0.35}
 OUTFITS = {"separates": 0.58, "skirt": 0.15, "dress": 0.12, "jacket": 0.15}  # drawn among Config.outfits
 # Real dresses are mostly sleeveless or short-sleeved; a long-sleeved one is a rarer case.
 DRESS_BODICES = {GarmentType.tank_top: 0.5, GarmentType.tshirt: 0.35, GarmentType.long_sleeve: 0.15}
@@ -288,8 +290,11 @@ class Generator:
             targets = [targets[int(rng.integers(len(targets)))]]
         mix = self._body_mix(rng)
         body_rest, bone_rest, drapes = self._blend(mix)
+        layout = str(rng.choice(list(PRODUCT_LAYOUTS), p=list(PRODUCT_LAYOUTS.values()))) if product else "model"
+        if layout == "hanger" and targets[0].category is not Category.top:
+            layout = "ghost"  # bottoms are shot flat or on a ghost mannequin
         if product:
-            mode, pose = "product", {}
+            mode, pose = "product", (poses.hanging_pose(rng, self.avatar) if layout == "hanger" else {})
         else:
             mode, pose = poses.sample_pose(rng, self.avatar)
         av = self.avatar
@@ -297,7 +302,7 @@ class Generator:
         body_posed = self._pose(bone_rest, pose, body_rest, av.joints, av.weights)
         body_normals = vertex_normals(body_posed, av.faces)
         tree = cKDTree(body_posed)
-        flat = product and rng.random() < 0.4
+        flat = layout == "flat"
         wear = list(targets) if product else list(worn.values())
         for g in wear:
             t = self.templates[g]
@@ -360,6 +365,13 @@ class Generator:
             sv = self._pose(bone_rest, pose, shoes.vertices, shoes.joints, shoes.weights)
             shoe_color = (textures.garment_color(rng) / 255.0) ** 2.2
             meshes.append(Mesh(sv, shoes.faces, SegmentationClass.other, albedo=tuple(shoe_color)))
+        if layout == "hanger":  # its hook, labelled background: the garment masks leave it out
+            garment = posed_garments[targets[0]]
+            near = garment[np.abs(garment[:, 0]) < 0.03]
+            neck = np.array([0.0, near[:, 1].max() - 0.01, near[:, 2].mean()])
+            hv, hf = props.hanger(neck, rng)
+            color = props.HANGER_COLORS[int(rng.integers(len(props.HANGER_COLORS)))]
+            meshes.append(Mesh(hv, hf, SegmentationClass.background, albedo=color, gloss=0.2))
         framing = "garments"
         if product:
             frame_pts = np.concatenate([posed_garments[g] for g in targets])
@@ -394,7 +406,7 @@ class Generator:
         uv[garment_px, 2] = frame.garment[garment_px]
         record = {
             "index": index,
-            "mode": "product_flat" if flat else c.mode,
+            "mode": {"flat": "product_flat", "hanger": "product_hanger"}.get(layout, c.mode),
             "garments": {g.value: {"landmarks": landmarks[g.value], "texture": specs[g].to_json()} for g in targets},
             "other": {g.value: specs[g].to_json() for g in wear if g not in targets}
             | {name: spec.to_json() for name, spec in other_specs.items()},

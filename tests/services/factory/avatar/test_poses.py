@@ -17,3 +17,23 @@ def test_pose_modes_and_rotations():
     a = sample_pose(np.random.default_rng(7), avatar)
     b = sample_pose(np.random.default_rng(7), avatar)
     assert a[0] == b[0] and all(np.array_equal(a[1][k], b[1][k]) for k in a[1])
+
+
+def test_a_hanging_pose_lowers_both_sleeves_beside_the_body():
+    from services.factory.avatar.poses import hanging_pose
+    from services.pipeline import skinning
+
+    avatar = load_avatar()
+    rest = avatar.bodies["default"].bone_rest
+    pose = hanging_pose(np.random.default_rng(3), avatar)
+    assert set(pose) == {"upperarm01.L", "upperarm01.R", "lowerarm01.L", "lowerarm01.R"}
+    posed = skinning.forward_kinematics(rest, avatar.parents, skinning.pose_rotations(avatar.bone_names, pose))
+    for side in ("L", "R"):
+        shoulder = rest[avatar.bone_index[f"upperarm01.{side}"], :3, 3]
+        for frames in (rest, posed):
+            assert frames[avatar.bone_index[f"lowerarm01.{side}"], 1, 3] < shoulder[1]
+        wrist = {
+            name: f[avatar.bone_index[f"lowerarm01.{side}"], :3, 3] for name, f in (("rest", rest), ("posed", posed))
+        }
+        # lower and closer to the body's side than in the A-pose
+        assert wrist["posed"][1] < wrist["rest"][1] and abs(wrist["posed"][0]) < abs(wrist["rest"][0])

@@ -47,3 +47,22 @@ def test_outfit_styles_label_what_is_worn():
     assert not np.isin(dress, [SegmentationClass.top, SegmentationClass.bottom]).any()
     assert (dress == SegmentationClass.other).mean() > 0.05
     assert (seen["skirt"].segmentation == SegmentationClass.bottom).sum() == 0
+
+
+def test_product_tops_hang_on_a_hanger_whose_hook_is_background():
+    from api_schemas.garments import SegmentationClass
+
+    config = Config(width=96, height=128, mode="product", garment="top", tops=("long_sleeve",))
+    generator = Generator(config)
+    layouts = {}
+    for i in range(20):
+        sample = generator.sample(3, i)
+        layouts.setdefault(sample.record["mode"], sample)
+    assert {"product", "product_flat", "product_hanger"} <= set(layouts)
+    hung = layouts["product_hanger"]
+    top = np.argwhere(hung.segmentation == SegmentationClass.top)[:, 0].min()
+    above = hung.image[: max(top - 1, 1)].astype(int)
+    backdrop = np.median(hung.image[:2].reshape(-1, 3), axis=0)
+    # something (the hook) differs from the backdrop above the garment, yet nothing there is labelled
+    assert (np.abs(above - backdrop).sum(axis=2) > 60).sum() > 3
+    assert (hung.segmentation[: max(top - 1, 1)] == SegmentationClass.background).all()
