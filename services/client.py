@@ -10,6 +10,12 @@ webhooks we send. It needs only ``httpx``.
         batch = gd.submit_batch([{"sku": "TS-1", "image_url": "https://cdn.example.com/ts-1.jpg"}])
         rows = gd.batch_results(gd.wait_batch(batch["id"])["id"])
 
+From a shell, against a running service (the key from ``--key`` or ``GD_API_KEY``):
+
+    python -m services.client submit PHOTO [--garment top] [--wait] [--out DIR]
+    python -m services.client batch MANIFEST.json [--wait] [--csv results.csv]
+    python -m services.client receive --port 9000 --secret whsec_...   # an example webhook receiver
+
 Requests that can be repeated safely are retried on ``429``, ``503`` and lost connections,
 waiting as the answer's ``Retry-After`` says: reads, and creations, which always carry an
 ``Idempotency-Key`` (one is made when none is given), so a retry never makes a second job.
@@ -255,3 +261,104 @@ def verify_webhook(
         if any(hmac.compare_digest(expected, s) for s in sent):
             return json.loads(body)
     raise InvalidWebhook("no signature matches the secret")
+
+
+def receive(port: int, secrets: list[str], host: str = "127.0.0.1") -> None:
+    """An example webhook receiver: verifies each POST's signature and prints its event; answers
+    204, or 400 to a request that does not verify (we retry it, as for any non-2xx)."""
+    from http.server import BaseHTTPRequestHandler, ThreadingHTTPServer
+
+    class Hook(BaseHTTPRequestHandler):
+        def do_POST(self) -> None:  # noqa: N802 (http.server's naming)
+            body = self.rfile.read(int(self.headers.get("content-length", 0)))
+            try:
+                event = verify_webhook(secrets, dict(self.headers.items()), body)
+            except InvalidWebhook as exc:
+                print(f"refused: {exc}", flush=True)
+                self.send_response(400)
+            else:
+                data = event.get("data", {})
+                print(f"{event['type']} {data.get('id')} {data.get('status', '')}".rstrip(), flush=True)
+                self.send_response(204)
+            self.end_headers()
+
+        def log_message(self, *args: object) -> None:
+            pass
+
+    server = ThreadingHTTPServer((host, port), Hook)
+    print(f"receiving webhooks on http://{host}:{server.server_address[1]}/", flush=True)
+    try:
+        server.serve_forever()
+    except KeyboardInterrupt:
+        pass
+    finally:
+        server.server_close()
+
+
+def main(argv: list[str] | None = None) -> int:
+    import argparse
+    import os
+    import sys
+
+    parser = argparse.ArgumentParser(prog="python -m services.client", description=__doc__.split("\n\n")[0])
+    parser.add_argument("--url", default=os.environ.get("GD_API_URL", "http://127.0.0.1:8000"))
+    parser.add_argument("--key", default=os.environ.get("GD_API_KEY"), help="an API key (default: $GD_API_KEY)")
+    commands = parser.add_subparsers(dest="command", required=True)
+    one = commands.add_parser("submit", help="digitize a photo (a file, or an https URL)")
+    one.add_argument("photo")
+    one.add_argument("--garment", default="auto")
+    one.add_argument("--back", help="a back photo")
+    one.add_argument("--webhook-url")
+    one.add_argument("--wait", action="store_true", help="wait for the job to end")
+    one.add_argument("--out", type=Path, help="write the outputs here (implies --wait)")
+    many = commands.add_parser("batch", help="submit a manifest: a JSON list of {sku, image_url, ...}")
+    many.add_argument("manifest", type=Path)
+    many.add_argument("--webhook-url")
+    many.add_argument("--wait", action="store_true")
+    many.add_argument("--csv", type=Path, help="write the results as CSV here (implies --wait)")
+    hook = commands.add_parser("receive", help="an example webhook receiver that verifies signatures")
+    hook.add_argument("--port", type=int, default=9000)
+    hook.add_argument("--host", default="127.0.0.1")
+    hook.add_argument("--secret", action="append", required=True, help="whsec_...; twice during a rotation")
+    args = parser.parse_args(argv)
+    if args.command == "receive":
+        receive(args.port, args.secret, args.host)
+        return 0
+    if not args.key:
+        parser.error("no API key: pass --key or set GD_API_KEY")
+    try:
+        with Client(args.url, args.key) as gd:
+            if args.command == "submit":
+                url = args.photo if args.photo.startswith(("http://", "https://")) else None
+                job = gd.submit(
+                    None if url else args.photo,
+                    image_url=url,
+                    back_image=args.back,
+                    garment=args.garment,
+                    webhook_url=args.webhook_url,
+                )
+                print(f"job {job['id']} {job['status']}", flush=True)
+                if args.wait or args.out:
+                    job = gd.wait(job["id"], on_update=lambda j: print(f"  {j['status']} {j.get('stage') or ''}"))
+                    if job["status"] != "succeeded":
+                        print(f"job {job['id']} {job['status']}: {job.get('error')}", file=sys.stderr)
+                        return 1
+                    for path in gd.download(job, args.out) if args.out else []:
+                        print(f"  wrote {path}")
+                return 0
+            items = json.loads(args.manifest.read_text())
+            batch = gd.submit_batch(items["items"] if isinstance(items, dict) else items, args.webhook_url)
+            print(f"batch {batch['id']}: {batch['count']} items {batch['counts']}", flush=True)
+            if args.wait or args.csv:
+                batch = gd.wait_batch(batch["id"], on_update=lambda b: print(f"  {b['progress']:.0%} {b['counts']}"))
+                if args.csv:
+                    args.csv.write_text(gd.batch_csv(batch["id"]))
+                    print(f"  wrote {args.csv}")
+            return 0
+    except (ApiError, TimeoutError, httpx.HTTPError, OSError, ValueError) as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 1
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -89,3 +89,57 @@ def test_webhooks_are_verified_with_either_secret_of_a_rotation():
         verify_webhook(old, sent, body, now=now + 3600)
     with pytest.raises(InvalidWebhook, match="missing"):
         verify_webhook(old, {}, body)
+
+
+def test_the_command_line_submits_a_photo_and_a_manifest(gateway, tmp_path, capsys):
+    from services.client import main
+
+    photo = tmp_path / "tee.jpg"
+    photo.write_bytes(encode("JPEG"))
+    assert main(["--url", gateway.base_url, "--key", KEYS["acme"], "submit", str(photo), "--garment", "top"]) == 0
+    assert capsys.readouterr().out.split()[2] == "queued"
+    manifest = tmp_path / "manifest.json"
+    manifest.write_text(json.dumps([{"sku": "A", "image_url": "https://cdn.invalid/a.jpg"}]))
+    out = tmp_path / "results.csv"
+    assert main(["--url", gateway.base_url, "--key", KEYS["acme"], "batch", str(manifest), "--csv", str(out)]) == 0
+    assert out.read_text().splitlines()[1].startswith("A,,rejected")
+    assert main(["--url", gateway.base_url, "--key", "wrong", "submit", str(photo)]) == 1
+    assert "401" in capsys.readouterr().err
+
+
+def test_the_example_receiver_verifies_signatures(tmp_path):
+    import subprocess
+    import sys
+
+    import httpx
+
+    from services.run import free_port
+    from tests.support.processes import wait_until
+
+    secret, port = new_secret(), free_port()
+    receiver = subprocess.Popen(
+        [sys.executable, "-m", "services.client", "receive", "--port", str(port), "--secret", secret],
+        stdout=subprocess.PIPE,
+        text=True,
+    )
+    try:
+        url = f"http://127.0.0.1:{port}/"
+
+        def up() -> bool:
+            try:
+                return httpx.post(url, content=b"{}").status_code == 400
+            except httpx.TransportError:
+                return False
+
+        wait_until(up, 20, "the receiver to listen")
+        body = json.dumps({"type": "job.succeeded", "data": {"id": "J1", "status": "succeeded"}}).encode()
+        signed = signed_headers(secret, "msg_J1_job.succeeded", int(time.time()), body)
+        assert httpx.post(url, content=body, headers=signed).status_code == 204
+        assert (
+            httpx.post(url, content=body, headers=signed_headers(new_secret(), "m", int(time.time()), body)).status_code
+            == 400
+        )
+    finally:
+        receiver.terminate()
+        out, _ = receiver.communicate(timeout=10)
+    assert "job.succeeded J1 succeeded" in out and "refused: no signature matches" in out
