@@ -14,9 +14,12 @@ HEIGHT ?= 512
 WORKERS ?= 2
 DATA ?= data/landmarks
 
-.PHONY: setup setup-factory lint format test test-slow run demo assets dataset contact-sheet bench bench-memory bench-batch chaos train-landmarks eval-landmarks eval-real train-inpaint eval-texture texture-figure clean
+.PHONY: help setup setup-factory lint format test test-slow run demo assets dataset contact-sheet bench bench-memory bench-batch chaos train-landmarks eval-landmarks eval-real train-inpaint eval-texture texture-figure clean
 
-setup: $(VENV)/.installed node_modules/.installed chromium
+help:  ## this list
+	@grep -E '^[a-z-]+:.*## ' $(MAKEFILE_LIST) | sed -E 's/^([a-z-]+):.*## (.*)/  \1\t\2/' | expand -t 18
+
+setup: $(VENV)/.installed node_modules/.installed chromium  ## the service's virtualenv, node modules and Chromium
 
 $(VENV)/.installed: pyproject.toml constraints.txt
 	test -x $(PY) || $(PYTHON) -m venv $(VENV)
@@ -37,7 +40,7 @@ chromium:
 		apt-get install -y -qq --no-install-recommends chromium)
 
 # torch, anny and Blender: only needed to rebuild assets, data and models.
-setup-factory: $(VENV)/.factory $(BVENV)/.installed
+setup-factory: $(VENV)/.factory $(BVENV)/.installed  ## also the factory's: Blender (bpy) in its own virtualenv, torch
 
 $(VENV)/.factory: $(VENV)/.installed
 	$(PY) -m pip install -q -c constraints.txt -e '.[factory,dev]'
@@ -50,44 +53,44 @@ $(BVENV)/.installed: requirements-blender.txt
 	touch $@
 
 # Lint, format check and types (mypy over the runtime packages; configured in pyproject.toml).
-lint: setup
+lint: setup  ## ruff and mypy
 	$(PY) -m ruff check .
 	$(PY) -m ruff format --check .
 	$(PY) -m mypy
 
 # What ruff can fix by itself: formatting, import order, the safe fixes.
-format: setup
+format: setup  ## what ruff can fix by itself
 	$(PY) -m ruff format .
 	$(PY) -m ruff check --fix .
 
-test: setup
+test: setup  ## the test suite (real Valkey, gateway, workers, browser)
 	$(PY) -m pytest -q
 
-test-slow: setup-factory
+test-slow: setup-factory  ## the checks marked slow, which make test skips
 	$(PY) -m pytest -q -m slow
 
 # The service on one machine: an embedded Valkey (unless REDIS_URL or GD_REDIS_URL is set), a
 # worker with beat and the gateway on 127.0.0.1:8000, state under ./var (services/run.py).
-run: setup
+run: setup  ## the whole service on this machine; Ctrl-C stops it
 	$(PY) -m services.run
 
 # The bundled photo through the HTTP API of `make run` (which it starts for the demo when
 # nothing answers on 127.0.0.1:8000); the artifacts go to OUT (default ./out).
 DEMO_OUT = $(if $(filter command line,$(origin OUT)),$(OUT),out)
-demo: setup
+demo: setup  ## the bundled photo through the API (starts make run when nothing answers)
 	$(PY) -m services.demo.submit --out $(DEMO_OUT)
 
 # Every garment type unless GARMENT names one (its default "both" is the dataset's).
 ASSET_GARMENT = $(if $(filter command line,$(origin GARMENT)),$(GARMENT),all)
-assets: setup-factory
+assets: setup-factory  ## rebuild the garment templates (Blender) and their figures
 	$(PY) -m services.factory.assets --garment $(ASSET_GARMENT)
 
-dataset: setup
+dataset: setup  ## synthetic photos: OUT, COUNT, SEED, SPLIT
 	$(PY) -m services.factory.synth.dataset --out $(OUT) --count $(COUNT) --seed $(SEED) --split $(SPLIT) \
 		--garment $(GARMENT) --mode $(MODE) --width $(WIDTH) --height $(HEIGHT) --workers $(WORKERS)
 
 # Contact sheets for docs/images: one on-model and one product-shot split.
-contact-sheet: setup
+contact-sheet: setup  ## the generator's contact sheets in docs/images
 	$(PY) -m services.factory.synth.dataset --out build/sheet --count 16 --seed 7 --split test --no-progress $(LM_WORLD)
 	$(PY) -m services.factory.synth.contact_sheet build/sheet --split test --count 16 --out docs/images/contact_sheet_model.jpg
 	$(PY) -m services.factory.synth.dataset --out build/sheet-product --count 8 --seed 7 --split test --mode product \
@@ -106,7 +109,7 @@ LM_TRAIN := --texture-families solid,stripes,checks,plaid,dots,floral,noise,grad
 LM_HOLD := --texture-families camouflage,text --lighting warm_window --bodies female_heavy,male_slim $(LM_WORLD)
 LM_GEN = $(PY) -m services.factory.synth.dataset --width 192 --height 256 --workers $(WORKERS) --no-progress
 
-train-landmarks: setup-factory
+train-landmarks: setup-factory  ## generate the data and train models/landmarks.onnx (about 90 min here)
 	$(LM_GEN) --out $(LM_DATA) --split train --count 7000 --seed 11 $(LM_TRAIN)
 	$(LM_GEN) --out $(LM_DATA)-product --split train --count 1500 --seed 12 --mode product $(LM_TRAIN)
 	$(LM_GEN) --out $(LM_DATA) --split val --count 400 --seed 11 $(LM_TRAIN)
@@ -117,7 +120,7 @@ train-landmarks: setup-factory
 	$(PY) -m services.factory.evaluation.eval_landmarks --data $(LM_DATA) --split test --split holdout --card models/landmarks.md \
 		--figure docs/images/landmark_predictions.jpg
 
-eval-landmarks: setup
+eval-landmarks: setup  ## the landmark network on the synthetic test splits (models/landmarks.md)
 	$(PY) -m services.factory.evaluation.eval_landmarks --data $(DATA) --split test --split holdout
 
 # Real development photos (research licence: evaluation only, never committed; data/ and build/
@@ -128,7 +131,7 @@ REAL_LANDMARKS ?= data/real-landmarks
 REAL_TOOLS ?= ../shared/tools
 VITON_GIT ?= /work/.mirror/51N84D+Virtual-Try-On/repo/.git
 FASHIONAI_GIT ?= /work/.mirror/ATang0729+FashionAI-KeyPointsDetectionOfApparel/repo
-eval-real: setup
+eval-real: setup  ## the landmark network on the real development sets (models/landmarks-real.md)
 	@test -f $(REAL_DATA)/index.txt || { test -d $(VITON_GIT) && bash $(REAL_TOOLS)/real_dev_set.sh $(VITON_GIT) $(REAL_DATA); } || \
 		{ echo "eval-real: $(REAL_DATA) is missing and could not be extracted from $(VITON_GIT): fetch github:51N84D/Virtual-Try-On" \
 		"and pass its git directory as VITON_GIT=, or point REAL_DATA= at an extracted set" >&2; exit 1; }
@@ -143,7 +146,7 @@ eval-real: setup
 # Inpainting network: atlases of the landmark data's textures, holes from its visibility maps
 # (run after the data step of train-landmarks; generates that data when missing).
 INPAINT_STEPS ?= 1500
-train-inpaint: setup-factory
+train-inpaint: setup-factory  ## train models/inpaint.onnx
 	test -f $(LM_DATA)/train/samples.jsonl || $(LM_GEN) --out $(LM_DATA) --split train --count 7000 --seed 11 $(LM_TRAIN)
 	test -f $(LM_DATA)/val/samples.jsonl || $(LM_GEN) --out $(LM_DATA) --split val --count 400 --seed 11 $(LM_TRAIN)
 	$(PY) -m services.factory.training.train_inpaint --data $(LM_DATA) --steps $(INPAINT_STEPS) --out models/inpaint.onnx
@@ -154,31 +157,31 @@ train-inpaint: setup-factory
 TEX_DATA = $(if $(filter command line,$(origin DATA)),$(DATA),data/texture)
 TEX_GEN = test -f $(TEX_DATA)/test/samples.jsonl || $(PY) -m services.factory.synth.dataset --out $(TEX_DATA) --split test \
 	--count 60 --seed 21 --width 768 --height 1024 --workers $(WORKERS) --no-progress $(LM_TRAIN)
-eval-texture: setup
+eval-texture: setup  ## texture transfer and inpainting figures
 	$(TEX_GEN)
 	$(PY) -m services.factory.evaluation.eval_texture --data $(TEX_DATA) --split test --count 60
 
 # Before/after pictures of the texture transfer (predicted landmarks, data of eval-texture).
-texture-figure: setup-factory
+texture-figure: setup-factory  ## the texture figure in docs/images
 	$(PY) -m services.factory.evaluation.texture_figure --data $(TEX_DATA) --split test --count 2 --out docs/images/texture_transfer.jpg
 
-bench: setup
+bench: setup  ## pipeline and service benchmarks (reports/)
 	$(PY) -m services.benchmarks.pipeline
 	$(PY) -m services.benchmarks.service
 
 # Faults while jobs of several tenants run (not in CI): every submission accounted for.
 CHAOS_JOBS ?= 200
 CHAOS_FAULTS ?= 10
-chaos: setup
+chaos: setup  ## faults while jobs of several tenants run: every submission accounted for
 	$(PY) -m services.benchmarks.chaos --jobs $(CHAOS_JOBS) --faults $(CHAOS_FAULTS)
 
 # The worst accepted upload's memory above an idle worker (the pixel limit, 8- and 16-bit PNG).
-bench-memory: setup
+bench-memory: setup  ## peak memory of the largest accepted uploads
 	$(PY) -m services.benchmarks.memory
 
 # A 200-item catalog batch by URL through make run's stack, with 1 and 2 worker processes.
-bench-batch: setup
+bench-batch: setup  ## a 200-item batch by URL with 1 and 2 worker processes
 	$(PY) -m services.benchmarks.service --only batch
 
-clean:
+clean:  ## remove the virtualenvs, node modules and caches
 	rm -rf $(VENV) $(BVENV) .pytest_cache node_modules

@@ -14,6 +14,9 @@ from pydantic_settings import BaseSettings, SettingsConfigDict
 ROOT = Path(__file__).resolve().parents[1]
 
 
+REDIS_URL_FILE = "redis-url"  # in make run's var/ while its embedded Valkey runs
+
+
 class Settings(BaseSettings):
     """Every knob of the gateway and the workers, from ``GD_<NAME>`` variables."""
 

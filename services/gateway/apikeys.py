@@ -14,14 +14,16 @@ import argparse
 import hashlib
 import hmac
 import json
+import os
 import re
 import secrets
 import sys
 from dataclasses import dataclass
+from pathlib import Path
 
 import redis
 
-from services.settings import Settings, get_settings
+from services.settings import REDIS_URL_FILE, ROOT, Settings, get_settings
 from services.store.connection import as_text, redis_client
 from services.webhooks.secrets import SecretStore
 
@@ -105,6 +107,17 @@ class KeyRegistry:
         return {as_text(h): Principal(**json.loads(v)) for h, v in self.r.hgetall(self.key).items()}
 
 
+def running_stack(settings: Settings, var: Path = ROOT / "var") -> Settings:
+    """The settings, pointed at the embedded Valkey of a running ``make run`` when no Redis is
+    configured (its port is chosen at start and kept in ``var/redis-url``)."""
+    path = var / REDIS_URL_FILE
+    if os.environ.get("GD_REDIS_URL") or os.environ.get("REDIS_URL") or not path.exists():
+        return settings
+    url = path.read_text().strip()
+    print(f"using the Valkey of make run at {url} ({path})", file=sys.stderr)
+    return settings.model_copy(update={"redis_url": url})
+
+
 def main(argv: list[str] | None = None) -> None:
     parser = argparse.ArgumentParser(prog="python -m services.gateway.apikeys", description=__doc__.split("\n")[0])
     sub = parser.add_subparsers(dest="command", required=True)
@@ -123,7 +136,7 @@ def main(argv: list[str] | None = None) -> None:
     if args.command == "hash":
         print(hash_key(args.token))
         return
-    settings = get_settings()
+    settings = running_stack(get_settings())
     if args.command == "webhook-secret":
         secrets_store = SecretStore(redis_client(settings), settings.key_prefix)
         tenant = check_tenant(args.tenant)

@@ -13,6 +13,9 @@ from pathlib import Path
 
 import httpx
 
+from services.gateway.apikeys import KeyRegistry, running_stack
+from services.settings import Settings
+from services.store.connection import redis_client
 from tests.support.processes import ROOT, free_port, wait_until
 
 
@@ -69,9 +72,14 @@ def test_run_serves_and_stops_everything_on_ctrl_c(tmp_path):
         assert httpx.get(base + "/readyz").status_code == 200
         assert httpx.get(base + "/v1/jobs", headers={"Authorization": f"Bearer {key}"}).status_code == 200
         assert len(leftovers(tmp_path / "var")) >= 5  # valkey, the workers and a pool, the gateway
+        # the admin commands find the embedded Valkey: a tenant key made there is served at once
+        settings = running_stack(Settings(environment="test"), tmp_path / "var")
+        token = KeyRegistry(redis_client(settings), settings).add("globex")
+        assert httpx.get(base + "/v1/jobs", headers={"Authorization": f"Bearer {token}"}).status_code == 200
         proc.send_signal(signal.SIGINT)
         assert proc.wait(60) == 0, log.read_text()
         assert leftovers(tmp_path / "var") == [], log.read_text()
+        assert not (tmp_path / "var" / "redis-url").exists()
         assert "Stopped." in log.read_text()
         assert (tmp_path / "var" / "valkey" / "dump.rdb").exists()  # Valkey saved on its way out
     finally:
