@@ -11,6 +11,7 @@ from fastapi import FastAPI
 from services.gateway import admin, batches, health, hooks, jobs, metrics, problems
 from services.gateway.apikeys import KeyRegistry
 from services.gateway.queue import JobQueue
+from services.gateway.requests import RequestIdMiddleware
 from services.gateway.uploads import BodyLimitMiddleware
 from services.logs import configure_logging
 from services.settings import Settings, get_settings
@@ -25,10 +26,13 @@ from services.store.workers import WorkerRegistry
 from services.webhooks.addresses import parse_networks
 from services.webhooks.delivery import Webhooks
 
-DESCRIPTION = """Turns catalog photos of T-shirts and trousers into UV atlases and GLB garments.
+DESCRIPTION = """Turns catalog photos of tops and bottoms (T-shirts, long sleeves, tank tops,
+trousers, shorts) into UV atlases and GLB garments.
 
-Submit a photo with `POST /v1/jobs`, poll `GET /v1/jobs/{id}` (or receive the webhook), then
-download the artifacts. Every error is an RFC 9457 `application/problem+json` document.
+Submit a photo with `POST /v1/jobs` (or a catalog with `POST /v1/batches`), poll
+`GET /v1/jobs/{id}` (or receive the webhook), then download the artifacts. Every error is an
+RFC 9457 `application/problem+json` document; every answer carries `X-Request-Id` (yours, when
+you send one), which the gateway's log records name.
 """
 
 
@@ -88,6 +92,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     app.state.batches = BatchStore(client, app.state.jobs, settings.key_prefix, settings.job_retention_s)
     app.state.webhook_networks = parse_networks(settings.webhook_allow_networks)
     app.add_middleware(BodyLimitMiddleware, max_bytes=settings.max_body_bytes)
+    app.add_middleware(RequestIdMiddleware)  # added last: the outermost
     problems.install(app)
     app.include_router(jobs.router)
     app.include_router(hooks.router)

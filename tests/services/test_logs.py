@@ -36,3 +36,16 @@ def test_explicit_job_id_and_exceptions():
     entry = json.loads(line)
     assert "\n" not in line and entry["job_id"].endswith("FAW") and "ValueError: bad" in entry["exc"]
     assert "[01ARZ3NDEKTSV4RRFFQ69G5FAW]: failed" in logging.Formatter(TEXT_FORMAT).format(rec)
+
+
+def test_records_name_the_request_being_answered():
+    from services.logs import current_request
+
+    token = current_request.set("req-42")
+    try:
+        rec = record("job deleted")
+    finally:
+        current_request.reset(token)
+    assert json.loads(JsonFormatter().format(rec))["request_id"] == "req-42"
+    assert "workers.digitize req=req-42: job deleted" in logging.Formatter(TEXT_FORMAT).format(rec)
+    assert "request_id" not in json.loads(JsonFormatter().format(record("outside a request")))
