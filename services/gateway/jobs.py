@@ -46,6 +46,7 @@ from services.gateway.deps import (
 from services.gateway.events import job_ended
 from services.gateway.problems import ProblemError, validation_problem
 from services.gateway.queue import QueueUnavailable
+from services.gateway.ranges import Unsatisfiable, byte_range, etag, matches
 from services.gateway.uploads import CONTENT_TYPES as UPLOAD_CONTENT_TYPES
 from services.gateway.uploads import inspect_image
 from services.logs import current_job
@@ -457,8 +458,9 @@ def delete_job(
     return public(after, base)
 
 
-@router.get(
+@router.api_route(
     "/{job_id}/artifacts/{name}",
+    methods=["GET", "HEAD"],
     operation_id="getArtifact",
     summary="Download an artifact",
     response_class=StreamingResponse,
@@ -466,26 +468,52 @@ def delete_job(
         200: {
             "content": {media_type: {} for media_type in ARTIFACT_MEDIA_TYPES},
             "description": "The file.",
+            "headers": {
+                "ETag": {"schema": {"type": "string"}, "description": "Send as If-None-Match to revalidate."},
+                "Accept-Ranges": {"schema": {"type": "string"}, "description": "`bytes`"},
+            },
         },
-        **_problems(401, 404),
+        206: {"description": "The bytes that `Range` asked for (one range)."},
+        304: {"description": "Not modified: `If-None-Match` names this artifact's ETag."},
+        **_problems(401, 404, 416),
     },
 )
 def get_artifact(
-    job_id: JobId, name: str, principal: PrincipalDep, jobs: JobStoreDep, artifacts: ArtifactsDep
-) -> StreamingResponse:
+    request: Request,
+    job_id: JobId,
+    name: str,
+    principal: PrincipalDep,
+    jobs: JobStoreDep,
+    artifacts: ArtifactsDep,
+    range_: Annotated[str | None, Header(alias="Range")] = None,
+    if_none_match: Annotated[str | None, Header()] = None,
+) -> Response:
     """`atlas.png`, `garment.glb`, `outfit.glb`, `landmarks.json`, `overlay.png`, ... once
-    the job succeeded; the inputs (`input_image`, `input_back_image`) from the start."""
+    the job succeeded; the inputs (`input_image`, `input_back_image`) from the start. `HEAD`,
+    `If-None-Match` (304) and one byte `Range` (206) work as HTTP says."""
     record = load_job(jobs, job_id, principal)
     entry = next((a for a in record.artifacts if a.name == name), None)
     if entry is None:
         names = ", ".join(a.name for a in record.artifacts)
         raise ProblemError(404, "artifact-not-found", f"job {job_id} has no artifact {name!r} (it has: {names})")
+    tag = etag(job_id, name, entry.size, record.created_at)
+    headers = {"ETag": tag, "Accept-Ranges": "bytes", "Cache-Control": "private, max-age=3600"}
+    if matches(if_none_match, tag):
+        return Response(status_code=304, headers=headers)
     try:
-        size, chunks = artifacts.open(job_id, name)
+        part = byte_range(range_, entry.size)
+    except Unsatisfiable as exc:
+        detail = f"{exc}: the artifact has {entry.size} bytes"
+        raise ProblemError(416, "range-not-satisfiable", detail, {"Content-Range": f"bytes */{entry.size}"}) from None
+    first, last = part or (0, entry.size - 1)
+    status = 206 if part else 200
+    headers["Content-Length"] = str(last - first + 1)
+    if part:
+        headers["Content-Range"] = f"bytes {first}-{last}/{entry.size}"
+    if request.method == "HEAD":
+        return Response(status_code=status, media_type=entry.content_type, headers=headers)
+    try:
+        _, chunks = artifacts.open(job_id, name, first, last if part else None)
     except ArtifactNotFound:
         raise ProblemError(404, "artifact-not-found", f"the artifact {name!r} of job {job_id} is gone") from None
-    return StreamingResponse(
-        chunks,
-        media_type=entry.content_type,
-        headers={"Content-Length": str(size), "Cache-Control": "private, max-age=3600"},
-    )
+    return StreamingResponse(chunks, status_code=status, media_type=entry.content_type, headers=headers)

@@ -40,8 +40,9 @@ class ArtifactStore(ABC):
         """Store ``data`` as ``name`` of ``job_id`` (replacing any earlier one)."""
 
     @abstractmethod
-    def open(self, job_id: str, name: str) -> tuple[int, Iterator[bytes]]:
-        """The size and the chunks of an artifact; raises ``ArtifactNotFound``."""
+    def open(self, job_id: str, name: str, first: int = 0, last: int | None = None) -> tuple[int, Iterator[bytes]]:
+        """The size of an artifact and the chunks of its bytes ``first`` to ``last`` (inclusive;
+        None: to the end); raises ``ArtifactNotFound``."""
 
     @abstractmethod
     def read(self, job_id: str, name: str) -> bytes:
@@ -81,17 +82,21 @@ class LocalArtifactStore(ArtifactStore):
             os.unlink(tmp)
             raise
 
-    def open(self, job_id: str, name: str) -> tuple[int, Iterator[bytes]]:
+    def open(self, job_id: str, name: str, first: int = 0, last: int | None = None) -> tuple[int, Iterator[bytes]]:
         path = self._path(job_id, name)
         try:
             f = path.open("rb")
         except FileNotFoundError:
             raise ArtifactNotFound(f"job {job_id} has no artifact {name!r}") from None
         size = os.fstat(f.fileno()).st_size
+        left = (size - 1 if last is None else min(last, size - 1)) - first + 1
 
         def chunks() -> Iterator[bytes]:
+            nonlocal left
             with f:
-                while block := f.read(CHUNK):
+                f.seek(first)
+                while left > 0 and (block := f.read(min(CHUNK, left))):
+                    left -= len(block)
                     yield block
 
         return size, chunks()

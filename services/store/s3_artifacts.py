@@ -77,19 +77,23 @@ class S3ArtifactStore(ArtifactStore):
         with failures(self.bucket, f"writing {key!r}"):
             self.client.put_object(Bucket=self.bucket, Key=key, Body=data)
 
-    def _get(self, job_id: str, name: str) -> tuple[str, dict]:
+    def _get(self, job_id: str, name: str, byte_range: str | None = None) -> tuple[str, dict]:
         key = self.key(job_id, name)
         with failures(self.bucket, f"reading {key!r}"):
             try:
-                return key, self.client.get_object(Bucket=self.bucket, Key=key)
+                extra = {"Range": byte_range} if byte_range else {}
+                return key, self.client.get_object(Bucket=self.bucket, Key=key, **extra)
             except ClientError as exc:
                 if exc.response.get("Error", {}).get("Code") in MISSING:
                     raise ArtifactNotFound(f"job {job_id} has no artifact {name!r}") from None
                 raise
 
-    def open(self, job_id: str, name: str) -> tuple[int, Iterator[bytes]]:
-        key, response = self._get(job_id, name)
+    def open(self, job_id: str, name: str, first: int = 0, last: int | None = None) -> tuple[int, Iterator[bytes]]:
+        ranged = first > 0 or last is not None
+        key, response = self._get(job_id, name, f"bytes={first}-{'' if last is None else last}" if ranged else None)
         body = response["Body"]
+        # A ranged answer's Content-Length is the part's; the whole size ends its Content-Range.
+        size = int(response["ContentRange"].rsplit("/", 1)[1]) if ranged else response["ContentLength"]
 
         def chunks() -> Iterator[bytes]:
             try:
@@ -98,7 +102,7 @@ class S3ArtifactStore(ArtifactStore):
             finally:
                 body.close()  # also when the reader stops early (a client that went away)
 
-        return response["ContentLength"], chunks()
+        return size, chunks()
 
     def read(self, job_id: str, name: str) -> bytes:
         key, response = self._get(job_id, name)

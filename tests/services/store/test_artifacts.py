@@ -56,6 +56,15 @@ def test_round_trip_in_chunks(store):
     assert size == 0 and b"".join(chunks) == b""
 
 
+def test_a_byte_range_is_read_without_the_rest(store):
+    job = new_id()
+    store.put(job, "garment.glb", DATA)
+    for first, last in ((0, 9), (CHUNK - 3, CHUNK + 5), (len(DATA) - 4, None), (5, len(DATA) + 100)):
+        size, chunks = store.open(job, "garment.glb", first, last)
+        end = len(DATA) if last is None else min(last + 1, len(DATA))
+        assert size == len(DATA) and b"".join(chunks) == DATA[first:end]
+
+
 def test_missing_and_unsafe_names_are_not_found(store):
     job = new_id()
     store.put(job, "garment.glb", b"glTF")
