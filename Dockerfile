@@ -1,6 +1,7 @@
 # The service image: the gateway, the workers and beat all run from it (docker-compose.yml).
 
-# The dashboard's 3D viewer (@google/model-viewer, one self-contained file), pinned by package-lock.json.
+# The dashboard's 3D viewer (@google/model-viewer) and the API docs' scripts (swagger-ui-dist,
+# redoc), each a self-contained file, pinned by package-lock.json.
 FROM node:22-bookworm-slim AS viewer
 WORKDIR /build
 COPY package.json package-lock.json ./
@@ -26,6 +27,11 @@ COPY workers ./workers
 COPY models ./models
 COPY --from=viewer /build/node_modules/@google/model-viewer/dist/model-viewer.min.js \
      ./node_modules/@google/model-viewer/dist/model-viewer.min.js
+COPY --from=viewer /build/node_modules/swagger-ui-dist/swagger-ui-bundle.js \
+     /build/node_modules/swagger-ui-dist/swagger-ui.css \
+     /build/node_modules/swagger-ui-dist/favicon-32x32.png \
+     ./node_modules/swagger-ui-dist/
+COPY --from=viewer /build/node_modules/redoc/bundles/redoc.standalone.js ./node_modules/redoc/bundles/
 RUN pip install --no-deps -e . \
     && useradd --system --uid 10001 --home-dir /app app \
     && mkdir -p /var/lib/garment-digitizer/artifacts /var/lib/garment-digitizer/beat \

@@ -8,7 +8,7 @@ from typing import Any
 import redis
 from fastapi import FastAPI
 
-from services.gateway import admin, batches, health, hooks, jobs, metrics, problems
+from services.gateway import admin, batches, docs, health, hooks, jobs, metrics, problems
 from services.gateway.apikeys import KeyRegistry
 from services.gateway.queue import JobQueue
 from services.gateway.requests import RequestIdMiddleware
@@ -56,6 +56,8 @@ def create_app(settings: Settings | None = None) -> FastAPI:
         title="Garment digitizer",
         version="1.0.0",
         description=DESCRIPTION,
+        docs_url=None,  # services.gateway.docs serves both with local assets
+        redoc_url=None,
         openapi_tags=[
             {"name": "jobs", "description": "Digitization jobs and their artifacts."},
             {"name": "batches", "description": "Catalog batches: one job per SKU, photos by URL."},
@@ -99,5 +101,6 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     app.include_router(batches.router)
     app.include_router(health.router)
     app.include_router(metrics.router)
+    app.include_router(docs.router)
     admin.install(app)
     return app

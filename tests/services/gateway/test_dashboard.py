@@ -233,6 +233,15 @@ def test_batches_are_listed_with_their_progress_and_export(page, gateway, worker
     assert page.problems == []
 
 
+def test_the_api_docs_render_without_the_internet(page, gateway):
+    """This machine reaches no CDN: Swagger UI and ReDoc render from the gateway's own assets."""
+    page.goto(gateway.base_url + "/docs")
+    sync_api.expect(page.locator("#operations-jobs-createJob")).to_be_visible(timeout=30_000)
+    page.goto(gateway.base_url + "/redoc")
+    sync_api.expect(page.get_by_text("Garment digitizer").first).to_be_visible(timeout=30_000)
+    sync_api.expect(page.locator("#operation\\/createJob")).to_have_count(1, timeout=30_000)
+
+
 def test_a_stopped_worker_leaves_the_overview(gateway, worker):
     with gateway.client("ops") as admin:
         assert [w["queues"] for w in admin.get("/v1/admin/overview").json()["workers"]] == [["digitize", "webhooks"]]
