@@ -14,7 +14,7 @@ HEIGHT ?= 512
 WORKERS ?= 2
 DATA ?= data/landmarks
 
-.PHONY: help setup setup-factory lint format test test-slow run demo assets dataset contact-sheet bench bench-memory bench-batch chaos train-landmarks eval-landmarks eval-real train-inpaint eval-texture texture-figure clean
+.PHONY: help setup setup-factory lint format test test-slow run demo assets dataset contact-sheet bench bench-memory bench-batch chaos train-landmarks gate-landmarks eval-landmarks eval-real train-inpaint eval-texture texture-figure clean
 
 help:  ## this list
 	@grep -E '^[a-z-]+:.*## ' $(MAKEFILE_LIST) | sed -E 's/^([a-z-]+):.*## (.*)/  \1\t\2/' | expand -t 18
@@ -116,9 +116,29 @@ train-landmarks: setup-factory  ## generate the data and train models/landmarks.
 	$(LM_GEN) --out $(LM_DATA) --split test --count 500 --seed 11 $(LM_TRAIN)
 	$(LM_GEN) --out $(LM_DATA) --split holdout --count 500 --seed 11 $(LM_HOLD)
 	$(PY) -m services.factory.training.train_landmarks --data $(LM_DATA) --data $(LM_DATA)-product --val $(LM_DATA) \
-		--epochs $(LM_EPOCHS) --restart-epochs $(LM_RESTART_EPOCHS) --out models/landmarks.onnx
-	$(PY) -m services.factory.evaluation.eval_landmarks --data $(LM_DATA) --split test --split holdout --card models/landmarks.md \
-		--figure docs/images/landmark_predictions.jpg
+		--epochs $(LM_EPOCHS) --restart-epochs $(LM_RESTART_EPOCHS) --out $(CANDIDATE)/landmarks.onnx
+	$(MAKE) --no-print-directory gate-landmarks
+
+# The candidate in $(CANDIDATE) replaces the shipped network only when its figures are no worse
+# than the shipped reports' (services/factory/evaluation/gate.py; real photos when their sets are
+# here), or with FORCE=1.
+CANDIDATE ?= build/candidate
+gate-landmarks: setup  ## evaluate build/candidate/landmarks.onnx and ship it if no worse (FORCE=1: anyway)
+	$(PY) -m services.factory.evaluation.eval_landmarks --data $(LM_DATA) --split test --split holdout \
+		--model $(CANDIDATE)/landmarks.onnx --out $(CANDIDATE)/eval-landmarks.json --card $(CANDIDATE)/landmarks.md \
+		--figure $(CANDIDATE)/landmark_predictions.jpg
+	if test -f $(REAL_DATA)/index.txt && test -f $(REAL_LANDMARKS)/annotations.csv; then \
+		$(PY) -m services.factory.evaluation.eval_real --data $(REAL_DATA) --landmarks $(REAL_LANDMARKS) \
+			--model $(CANDIDATE)/landmarks.onnx --out $(CANDIDATE)/eval-real.json --card $(CANDIDATE)/landmarks-real.md; \
+	else rm -f $(CANDIDATE)/eval-real.json; fi
+	$(PY) -m services.factory.evaluation.gate --synthetic $(CANDIDATE)/eval-landmarks.json \
+		--real $(CANDIDATE)/eval-real.json || test "$(FORCE)" = 1
+	cp $(CANDIDATE)/landmarks.onnx $(CANDIDATE)/landmarks.md models/
+	cp $(CANDIDATE)/eval-landmarks.json reports/
+	cp $(CANDIDATE)/landmark_predictions.jpg docs/images/
+	if test -f $(CANDIDATE)/eval-real.json; then \
+		cp $(CANDIDATE)/eval-real.json reports/ && cp $(CANDIDATE)/landmarks-real.md models/; fi
+	@echo "shipped $(CANDIDATE)/landmarks.onnx as models/landmarks.onnx"
 
 eval-landmarks: setup  ## the landmark network on the synthetic test splits (models/landmarks.md)
 	$(PY) -m services.factory.evaluation.eval_landmarks --data $(DATA) --split test --split holdout

@@ -84,6 +84,7 @@ def evaluate(model: LandmarkModel, split: DatasetSplit, per_sample: list | None 
             f"iou_{g.value}": float(iou[GARMENT_CLASS[g]]),
         }
     report["all"] = {
+        "generator_version": split.meta.get("generator_version"),  # figures compare within a version
         "miou": float(iou.mean()),
         **{f"iou_{c}": float(v) for c, v in zip(SEGMENTATION_CLASSES, iou, strict=True)},
         "auto_accuracy": auto_right / max(len(split), 1),
@@ -131,6 +132,7 @@ def main() -> None:
     parser.add_argument("--split", action="append", default=None)
     parser.add_argument("--model", default=str(ROOT / "models" / "landmarks.onnx"))
     parser.add_argument("--card", default="", help="also write the model card here")
+    parser.add_argument("--out", default=str(ROOT / "reports" / "eval-landmarks.json"), help="the report (JSON)")
     parser.add_argument("--figure", default="", help="also draw predictions on the first split here (JPEG)")
     parser.add_argument(
         "--log", default=str(ROOT / "build" / "landmarks" / "log.jsonl"), help="training log, for the card"
@@ -150,8 +152,8 @@ def main() -> None:
                     f"{s:<10}{g.value:<10}{m['ne']:>8.4f}{m['pck05']:>9.3f}"
                     f"{m['iou_' + g.value]:>7.3f}{r['all']['miou']:>7.3f}"
                 )
-    out = ROOT / "reports" / "eval-landmarks.json"
-    out.parent.mkdir(exist_ok=True)
+    out = Path(args.out)
+    out.parent.mkdir(parents=True, exist_ok=True)
     out.write_text(json.dumps(report, indent=1) + "\n")
     if args.card:
         write_card(Path(args.model), report, Path(args.card), Path(args.log))

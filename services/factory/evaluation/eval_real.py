@@ -491,8 +491,10 @@ def main() -> None:
     parser.add_argument("--threads", type=int, default=2)
     parser.add_argument("--sheets", type=Path, default=ROOT / "build" / "eval-real", help="contact sheets (JPEG)")
     parser.add_argument("--card", type=Path, default=None, help="also write the figures as a markdown card here")
+    parser.add_argument("--model", type=Path, default=MODELS / "landmarks.onnx", help="the landmark network")
+    parser.add_argument("--out", type=Path, default=ROOT / "reports" / "eval-real.json", help="the report (JSON)")
     args = parser.parse_args()
-    digitizer = Digitizer(threads=args.threads)
+    digitizer = Digitizer(landmark_model=args.model, threads=args.threads)
     options = DigitizeOptions()
     ids = (args.data / "index.txt").read_text().split()[: args.count]
     photos = read_annotations(args.landmarks)
@@ -508,8 +510,8 @@ def main() -> None:
         report[name], sheets[name] = run()
         print(f"{name}: {time.perf_counter() - t:.0f} s", flush=True)
     print_tables(report)
-    out = ROOT / "reports" / "eval-real.json"
-    out.parent.mkdir(exist_ok=True)
+    out = args.out
+    out.parent.mkdir(parents=True, exist_ok=True)
     out.write_text(json.dumps(report, indent=1) + "\n")
     args.sheets.mkdir(parents=True, exist_ok=True)
     for name, worst in sheets.items():
@@ -519,7 +521,7 @@ def main() -> None:
             print(f"wrote {path}")
     print(f"wrote {out}")
     if args.card is not None:
-        write_card(report, args.card, MODELS / "landmarks.onnx")
+        write_card(report, args.card, args.model)
         print(f"wrote {args.card}")
 
 

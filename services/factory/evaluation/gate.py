@@ -1,0 +1,113 @@
+"""The gate a retrained landmark network passes before it replaces the shipped one: its
+figures, from the same evaluations, must be no worse than the shipped model's reports
+(``reports/eval-real.json``, ``reports/eval-landmarks.json``) beyond a tolerance each.
+
+Real photos decide: every figure of ``REAL`` is compared when both reports have the real sets.
+The synthetic figures (``SYNTHETIC``, per split and garment type) are compared only when both
+reports come from the same generator version: a new version changes the test photos.
+
+    python -m services.factory.evaluation.gate --real build/candidate/eval-real.json \\
+        --synthetic build/candidate/eval-landmarks.json [--shipped-real ...] [--shipped-synthetic ...]
+
+Exits 0 when the candidate passes, 1 with the regressions listed.
+"""
+
+import argparse
+import json
+import sys
+from collections.abc import Iterator
+from pathlib import Path
+
+from services.settings import ROOT
+
+# (path in the report, +1 higher is better / -1 lower is better, tolerance)
+REAL = (
+    ("model/top/iou", +1, 0.01),
+    ("model/bottom/iou", +1, 0.01),
+    ("model/all/leak", -1, 0.01),
+    ("product/garment/iou", +1, 0.01),
+    ("landmarks/blouse/ne", -1, 0.003),
+    ("landmarks/trousers/ne", -1, 0.003),
+    ("model/all/failures", -1, 2),
+    ("product/all/failures", -1, 2),
+)
+SYNTHETIC = (("ne", -1, 0.002), ("pck05", +1, 0.01))
+
+
+def figure(report: dict, path: str) -> float | None:
+    value: object = report
+    for key in path.split("/"):
+        if not isinstance(value, dict) or key not in value:
+            return None
+        value = value[key]
+    return float(value) if isinstance(value, int | float) else None
+
+
+def _synthetic(shipped: dict, candidate: dict) -> Iterator[tuple[str, int, float]]:
+    for split, garments in candidate.items():
+        if split not in shipped:
+            continue
+        same = shipped[split].get("all", {}).get("generator_version") == garments.get("all", {}).get(
+            "generator_version"
+        )
+        if not same:
+            continue
+        for garment in garments:
+            if garment == "all" or garment not in shipped[split]:
+                continue
+            for name, sign, tolerance in SYNTHETIC:
+                yield f"{split}/{garment}/{name}", sign, tolerance
+
+
+def compare(shipped: dict, candidate: dict, checks) -> tuple[int, list[str]]:
+    """How many checks both reports have, and those the candidate fails: ``path: shipped ->
+    candidate (tolerance)``."""
+    failed, compared = [], 0
+    for path, sign, tolerance in checks:
+        old, new = figure(shipped, path), figure(candidate, path)
+        if old is None or new is None:
+            continue
+        compared += 1
+        if sign * (new - old) < -tolerance:
+            failed.append(f"{path}: {old:.4f} -> {new:.4f} (allowed {'+' if sign < 0 else '-'}{tolerance:g})")
+    return compared, failed
+
+
+def gate(shipped_real: dict | None, real: dict | None, shipped_synthetic: dict, synthetic: dict) -> list[str]:
+    """Every regression of the candidate's reports against the shipped ones; comparing nothing
+    at all (a new generator version and no real-photo report) is a failure too."""
+    compared, failed = compare(shipped_synthetic, synthetic, list(_synthetic(shipped_synthetic, synthetic)))
+    if shipped_real is not None and real is not None:
+        more, worse = compare(shipped_real, real, REAL)
+        compared, failed = compared + more, failed + worse
+    if not compared:
+        failed.append("no figure of the shipped model's reports to compare with (run make eval-real, or FORCE=1)")
+    return failed
+
+
+def _load(path: Path | None) -> dict | None:
+    return json.loads(path.read_text()) if path is not None and path.exists() else None
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("--synthetic", type=Path, required=True, help="the candidate's eval-landmarks report")
+    parser.add_argument("--real", type=Path, default=None, help="the candidate's eval-real report")
+    parser.add_argument("--shipped-synthetic", type=Path, default=ROOT / "reports" / "eval-landmarks.json")
+    parser.add_argument("--shipped-real", type=Path, default=ROOT / "reports" / "eval-real.json")
+    args = parser.parse_args(argv)
+    synthetic, shipped_synthetic = _load(args.synthetic), _load(args.shipped_synthetic) or {}
+    if synthetic is None:
+        parser.error(f"{args.synthetic} does not exist")
+    real, shipped_real = _load(args.real), _load(args.shipped_real)
+    if real is None:
+        print("gate: no real-photo report for the candidate; synthetic figures only", file=sys.stderr)
+    failed = gate(shipped_real, real, shipped_synthetic, synthetic)
+    for line in failed:
+        print(f"gate: worse than the shipped model: {line}", file=sys.stderr)
+    print("gate: " + ("failed" if failed else "passed"))
+    return 1 if failed else 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,47 @@
+"""The retraining gate: a candidate worse than the shipped model beyond a tolerance fails."""
+
+import json
+
+from services.factory.evaluation.gate import gate, main
+
+
+def real(top_iou=0.72, blouse_ne=0.16, failures=0) -> dict:
+    return {
+        "model": {"top": {"iou": top_iou}, "bottom": {"iou": 0.57}, "all": {"leak": 0.08, "failures": failures}},
+        "product": {"garment": {"iou": 0.85}, "all": {"failures": 0}},
+        "landmarks": {"blouse": {"ne": blouse_ne}, "trousers": {"ne": 0.10}},
+    }
+
+
+def synthetic(ne=0.02, version=3) -> dict:
+    return {"test": {"all": {"generator_version": version}, "tshirt": {"ne": ne, "pck05": 0.93}}}
+
+
+def test_real_figures_decide_within_their_tolerances():
+    assert gate(real(), real(top_iou=0.715, blouse_ne=0.162), synthetic(), synthetic()) == []
+    failed = gate(real(), real(top_iou=0.70, blouse_ne=0.17, failures=5), synthetic(), synthetic())
+    assert [f.split(":")[0] for f in failed] == ["model/top/iou", "landmarks/blouse/ne", "model/all/failures"]
+
+
+def test_synthetic_figures_count_only_within_one_generator_version():
+    assert gate(None, None, synthetic(0.02), synthetic(0.021)) == []
+    assert gate(None, None, synthetic(0.02), synthetic(0.03))[0].startswith("test/tshirt/ne")
+    assert gate(real(), real(), synthetic(0.02, 2), synthetic(0.03, 3)) == []  # a new world: real photos decide
+    (nothing,) = gate(None, None, synthetic(0.02, 2), synthetic(0.03, 3))
+    assert nothing.startswith("no figure")
+
+
+def test_the_command_exits_non_zero_on_a_regression(tmp_path, capsys):
+    paths = {}
+    for name, report in {
+        "shipped-real": real(),
+        "real": real(top_iou=0.6),
+        "shipped-synthetic": synthetic(),
+        "synthetic": synthetic(),
+    }.items():
+        paths[name] = tmp_path / f"{name}.json"
+        paths[name].write_text(json.dumps(report))
+    argv = [f"--{k}={v}" for k, v in paths.items()]
+    assert main(argv) == 1 and "model/top/iou" in capsys.readouterr().err
+    paths["real"].write_text(json.dumps(real()))
+    assert main(argv) == 0 and "passed" in capsys.readouterr().out
