@@ -14,6 +14,7 @@ from pathlib import Path
 
 import cv2
 import numpy as np
+from tqdm import tqdm
 
 from api_schemas.garments import (
     CATEGORY_TYPES,
@@ -43,7 +44,7 @@ def evaluate(model: LandmarkModel, split: DatasetSplit, per_sample: list | None 
     refusals, unsupported = 0, 0
     inter = np.zeros(len(SEGMENTATION_CLASSES))
     union = np.zeros(len(SEGMENTATION_CLASSES))
-    for i in range(len(split)):
+    for i in tqdm(range(len(split)), desc=split.dir.name, unit="photo", disable=None, leave=False):
         sample = split[i]
         h, w = sample["image"].shape[:2]
         pred = model.predict(sample["image"], garment="auto")

@@ -37,6 +37,7 @@ from pathlib import Path
 import cv2
 import numpy as np
 from PIL import Image
+from tqdm import tqdm
 
 from api_schemas.garments import CATEGORY_CLASS, CATEGORY_LANDMARKS, Category, GarmentType, SegmentationClass
 from services.pipeline.digitize import MODELS, DigitizeError, DigitizeOptions, Digitizer
@@ -324,7 +325,7 @@ def evaluate_model(
     found, worst = [], WorstPhotos()
     outcomes = Outcomes("auto")
     top = CATEGORY_CLASS[Category.top]
-    for i in ids:
+    for i in tqdm(ids, desc="model photos", unit="photo", disable=None, leave=False):
         image = read_rgb(root / "image" / f"{i}_0.jpg")
         reference = LIP_TO_CLASS[np.asarray(Image.open(root / "image-parse" / f"{i}_0.png"))]
         pred = digitizer.landmarks.predict(image, "auto")
@@ -349,7 +350,7 @@ def evaluate_product(
     counts = np.zeros(3, int)
     found, worst = [], WorstPhotos()
     outcomes = Outcomes("auto")
-    for i in ids:
+    for i in tqdm(ids, desc="product photos", unit="photo", disable=None, leave=False):
         image = read_rgb(root / "cloth" / f"{i}_1.jpg")
         mask = np.asarray(Image.open(root / "cloth-mask" / f"{i}_1.jpg").convert("L")) > 127
         pred = digitizer.landmarks.predict(image, "auto")
@@ -380,7 +381,7 @@ def evaluate_landmarks(
         asked = CATEGORY_ASKED.get(category)
         errors, found, types = [], [], []
         outcomes = Outcomes(asked.value if asked else "auto")
-        for p in mine:
+        for p in tqdm(mine, desc=category, unit="photo", disable=None, leave=False):
             image = read_rgb(p.path)
             h, w = image.shape[:2]
             auto = digitizer.landmarks.predict(image, "auto")

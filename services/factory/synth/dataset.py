@@ -20,13 +20,13 @@ Runs are resumable (finished samples are skipped) and shards run in parallel pro
 import argparse
 import json
 import multiprocessing as mp
-import sys
 import time
 from pathlib import Path
 
 import cv2
 import numpy as np
 from pydantic import BaseModel, Field
+from tqdm import tqdm
 
 from api_schemas.garments import (
     GARMENT_CLASS,
@@ -148,20 +148,18 @@ def write_dataset(args) -> float:
     for p in procs:
         p.start()
     finished = 0
-    while finished < args.count:
-        try:
-            finished += queue.get(timeout=5)
-        except Exception:
-            if not any(p.is_alive() for p in procs):
-                break
-            continue
-        if args.progress:
-            rate = finished / (time.perf_counter() - start)
-            print(f"\r{args.split}: {finished}/{args.count} samples, {rate:.1f}/s", end="", file=sys.stderr)
+    with tqdm(total=args.count, desc=args.split, unit="sample", disable=not args.progress or None) as bar:
+        while finished < args.count:
+            try:
+                done = queue.get(timeout=5)
+            except Exception:
+                if not any(p.is_alive() for p in procs):
+                    break
+                continue
+            finished += done
+            bar.update(done)
     for p in procs:
         p.join()
-    if args.progress:
-        print(file=sys.stderr)
     if any(p.exitcode for p in procs):
         raise RuntimeError("a generator process failed; rerun to resume")
     merge_records(split_dir)

@@ -13,6 +13,7 @@ import cv2
 import numpy as np
 import torch
 from torch.nn import functional as F
+from tqdm import tqdm
 
 from api_schemas.garments import CATEGORY_TYPES, Category, GarmentType, flip_permutation
 from services.factory.synth.dataset import DatasetSplit
@@ -291,7 +292,8 @@ def main() -> None:
     for epoch in range(start_epoch, args.epochs + args.restart_epochs):
         train.epoch = epoch
         t0, sums, n = time.perf_counter(), np.zeros(5), 0
-        for k, batch in enumerate(loader):
+        bar = tqdm(loader, desc=f"epoch {epoch + 1}", unit="batch", disable=None, leave=False)
+        for k, batch in enumerate(bar):
             if epoch >= args.epochs:  # a warm restart: from the step alone, so resuming needs no state
                 done = ((epoch - args.epochs) * len(loader) + k) / (args.restart_epochs * len(loader))
                 for group in opt.param_groups:
@@ -304,6 +306,7 @@ def main() -> None:
             if epoch < args.epochs:
                 sched.step()
             sums += (loss.item(), hm, ce, coord, kind)
+            bar.set_postfix(loss=f"{loss.item():.3f}", refresh=False)
             n += 1
         metrics = validate(model, val_loader)
         entry = {
