@@ -305,6 +305,7 @@ class JobPublic(BaseModel):
         None, description="When the job's photos, outputs and metadata were deleted (the record is a tombstone)."
     )
     batch_id: str | None = Field(None, description="The catalog batch the job belongs to.")
+    retry_of: str | None = Field(None, description="The job this one retries (`POST /v1/jobs/{id}/retry`).")
 
 
 class JobList(BaseModel):

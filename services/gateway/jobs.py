@@ -328,10 +328,19 @@ def list_jobs(
     created_after: Annotated[IsoDateTime | None, Query(description="Inclusive; ISO 8601 (UTC if no offset).")] = None,
     created_before: Annotated[IsoDateTime | None, Query(description="Exclusive; ISO 8601 (UTC if no offset).")] = None,
     tenant: Annotated[str | None, Query(description="Admin keys only: one tenant's jobs.")] = None,
+    meta: Annotated[
+        list[str] | None,
+        Query(
+            description="`field:value`, repeatable: jobs whose metadata field equals the value (as text).",
+            examples=["sku:TS-1042"],
+        ),
+    ] = None,
+    batch_id: Annotated[str | None, Query(description="Only the jobs of this batch.")] = None,
     cursor: Annotated[str | None, Query(description="`next_cursor` of the previous page.")] = None,
     limit: Annotated[int, Query(ge=1, le=100)] = 20,
 ) -> JobList:
-    """A page of the tenant's jobs (every tenant's for an admin key), with filters."""
+    """A page of the tenant's jobs (every tenant's for an admin key), with filters. A metadata
+    search reads the jobs in order: a page may come back short, with a cursor to go on."""
     if tenant is not None and not principal.admin and tenant != principal.tenant:
         raise ProblemError(403, "forbidden", "only an admin key can list another tenant's jobs")
     if tenant is not None:
@@ -341,9 +350,17 @@ def list_jobs(
             raise ProblemError(422, "validation-error", str(exc)) from None
     if cursor is not None and not is_job_id(cursor):
         raise ProblemError(422, "invalid-cursor", "cursor is not one this API returned")
+    fields = {}
+    for term in meta or []:
+        field, sep, value = term.partition(":")
+        if not sep or not field:
+            raise ProblemError(422, "validation-error", f"meta must be field:value, not {term!r}")
+        fields[field] = value
     scope = tenant if principal.admin else principal.tenant
     page = jobs.list(
         scope,
+        metadata=fields or None,
+        batch_id=batch_id,
         status=status,
         garment=garment.value if garment else None,
         created_after_ms=_ms(created_after),
@@ -418,6 +435,86 @@ def cancel_job(
         response.status_code = 202
         _poll_headers(settings, record, response)
     return public(record, base)
+
+
+@router.post(
+    "/{job_id}/retry",
+    status_code=202,
+    response_model=JobPublic,
+    operation_id="retryJob",
+    summary="Run a failed or canceled job again",
+    responses=_problems(401, 404, 409, 429, 503),
+)
+def retry_job(
+    response: Response,
+    job_id: JobId,
+    principal: PrincipalDep,
+    settings: SettingsDep,
+    limits: LimitsDep,
+    jobs: JobStoreDep,
+    artifacts: ArtifactsDep,
+    queue: QueueDep,
+    base: BaseUrlDep,
+) -> JobPublic:
+    """A new job with the same photos (copied), garment, options, metadata and webhook, and
+    `retry_of` naming this one; answers 202 like `POST /v1/jobs`. A job that succeeded, has not
+    ended or was deleted answers 409."""
+    old = load_job(jobs, job_id, principal)
+    if old.status not in (JobStatus.failed, JobStatus.canceled) or old.deleted_at is not None:
+        state = "was deleted" if old.deleted_at is not None else f"is {old.status.value}"
+        raise ProblemError(409, "job-not-retryable", f"job {job_id} {state}; only failed or canceled jobs are retried")
+    admit(limits, old.tenant, response)
+    inputs = [a for a in old.artifacts if a.name in set(InputArtifact)]
+    record = jobs.new_record(
+        old.tenant,
+        old.garment,
+        metadata=old.metadata,
+        options=old.options,
+        webhook_url=old.webhook_url,
+        image_url=old.image_url,
+        artifacts=inputs,
+        retry_of=old.id,
+        dispatched=False,
+    )
+    try:
+        for entry in inputs:
+            artifacts.put(record.id, entry.name, artifacts.read(old.id, entry.name))
+        jobs.create(record)
+        queue.enqueue(record.id)
+    except (OSError, ArtifactNotFound, QueueUnavailable) as exc:
+        artifacts.delete_job(record.id)
+        if jobs.get(record.id) is not None:
+            jobs.finish(record.id, JobStatus.failed, error=JobError(code="queue-unavailable", detail="not queued"))
+        log.error("could not retry job %s: %s", job_id, exc)
+        raise ProblemError(503, "retry-unavailable", f"the retry could not be queued ({exc}); retry later") from None
+    record = jobs.mark_dispatched(record.id) or record
+    log.info("job %s retries job %s", record.id, job_id)
+    return _accepted(settings, response, record, base, replayed=False)
+
+
+@router.post(
+    "/{job_id}/webhook/redeliver",
+    status_code=202,
+    response_model=JobPublic,
+    operation_id="redeliverWebhook",
+    summary="Send a job's webhook event again",
+    responses=_problems(401, 404, 409),
+)
+def redeliver_webhook(
+    job_id: JobId, principal: PrincipalDep, jobs: JobStoreDep, webhooks: WebhooksDep, queue: QueueDep, base: BaseUrlDep
+) -> JobPublic:
+    """The ended job's event goes out again, with a fresh set of retries, whatever became of
+    the earlier delivery; a URL disabled by a 410 is enabled again. 409 when the job has no
+    webhook or has not ended."""
+    record = load_job(jobs, job_id, principal)
+    if not webhooks.redeliver(job_id):
+        why = "has no webhook_url" if not record.webhook_url else f"is {record.status.value}"
+        raise ProblemError(409, "no-webhook-event", f"job {job_id} {why}: there is no event to send")
+    try:
+        queue.enqueue_webhook(job_id)
+    except QueueUnavailable as exc:  # planned: the scheduler queues it once its lease ends
+        log.warning("the redelivery of job %s waits for the scheduler: %s", job_id, exc)
+    return public(jobs.get(job_id) or record, base)
 
 
 @router.delete(

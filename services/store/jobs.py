@@ -52,6 +52,7 @@ class WebhookState(BaseModel):
     state: DeliveryState = DeliveryState.pending
     attempts: list[WebhookAttemptEntry] = Field(default_factory=list)
     next_attempt_at: int | None = None
+    redelivered_after: int = 0  # attempts before the last redelivery: the cap counts the rest
 
 
 class JobRecord(BaseModel):
@@ -84,6 +85,7 @@ class JobRecord(BaseModel):
     dispatched: bool | None = None
     deleted_at: int | None = None  # photos, outputs and metadata deleted: a tombstone
     batch_id: str | None = None  # the catalog batch the job belongs to
+    retry_of: str | None = None  # the job this one retries (its inputs copied)
 
     @classmethod
     def from_hash(cls, data: Mapping[bytes | str, bytes | str]) -> "JobRecord":
@@ -102,6 +104,7 @@ class JobRecord(BaseModel):
             "dispatched",
             "deleted_at",
             "batch_id",
+            "retry_of",
         ):
             if fields.get(key) == "":
                 fields[key] = None
@@ -120,6 +123,13 @@ def encode_fields(record: JobRecord, fields: Iterable[str] | None = None) -> dic
         else:
             out[key] = "" if value is None else str(value)
     return out
+
+
+def _text(value: Any) -> str | None:
+    """A metadata value as the text a search compares it with (JSON for non-strings)."""
+    if value is None:
+        return None
+    return value if isinstance(value, str) else json.dumps(value, separators=(",", ":"))
 
 
 # Turns a record into the values of the fields to change, or None to leave it as it is.
@@ -349,8 +359,11 @@ class JobStore:
         created_before_ms: int | None = None,
         cursor: str | None = None,
         limit: int = 20,
+        metadata: dict[str, str] | None = None,
+        batch_id: str | None = None,
     ) -> Page:
-        """Jobs newest first. ``tenant`` None lists every tenant's. ``cursor`` is the last id
+        """Jobs newest first. ``tenant`` None lists every tenant's. ``metadata``: fields that
+        must equal these values (compared as text: ``{"sku": "TS-1"}``). ``cursor`` is the last id
         of the previous page. ``next_cursor`` is None on the last page. A page may hold
         fewer than ``limit`` jobs (and still have a cursor) when the filters skipped more
         than ``SCAN_BUDGET`` entries."""
@@ -375,6 +388,8 @@ class JobStore:
                 record is not None
                 and (garment is None or record.garment == garment)
                 and (status is None or record.status == status)
+                and (batch_id is None or record.batch_id == batch_id)
+                and all(_text(record.metadata.get(k)) == v for k, v in (metadata or {}).items())
             ):
                 if len(items) == limit:  # one more exists: the page is not the last
                     return Page(items, items[-1].id)

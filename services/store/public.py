@@ -43,6 +43,7 @@ def public(record: JobRecord, base_url: str = "") -> JobPublic:
         options=record.options,
         deleted_at=_maybe_time(record.deleted_at),
         batch_id=record.batch_id,
+        retry_of=record.retry_of,
     )
 
 

@@ -93,6 +93,36 @@ class Webhooks:
             self.r.zadd(self.due_key, {job_id: now_ms() + LEASE_MS})
         return bool(planned)
 
+    def redeliver(self, job_id: str) -> bool:
+        """Deliver an ended job's event again, whatever became of it (delivered, given up, or
+        its URL disabled by a 410, which this re-enables): its state goes back to pending and
+        the next attempt joins the log. False when there is no event to send."""
+        record = self.jobs.get(job_id)
+        if record is None or not record.webhook_url or record.status not in EVENTS:
+            return False
+        if record.webhook is not None and record.webhook.state == DeliveryState.pending:
+            return True  # already on its way
+        self.enable(record.tenant, record.webhook_url)
+        planned = []
+
+        def change(current: JobRecord) -> dict[str, WebhookState] | None:
+            if not current.webhook_url or current.status not in EVENTS:
+                return None
+            planned.append(True)
+            earlier = current.webhook.attempts if current.webhook else []
+            state = WebhookState(
+                event=EVENTS[current.status],
+                attempts=earlier,
+                next_attempt_at=now_ms(),
+                redelivered_after=len(earlier),
+            )
+            return {"webhook": state}
+
+        self.jobs.update(job_id, change)
+        if planned:
+            self.r.zadd(self.due_key, {job_id: now_ms() + LEASE_MS})
+        return bool(planned)
+
     def claim_due(self, limit: int = 100) -> list[str]:
         """The subjects whose next attempt is due, leased so the next scan skips them."""
         now = now_ms()
@@ -228,7 +258,7 @@ class Webhooks:
         except (UnresolvedTarget, httpx.HTTPError, DeadlineExceeded) as exc:
             error = f"{type(exc).__name__}: {exc}"
         duration = (time.perf_counter() - started) * 1e3
-        attempts = len(webhook.attempts) + 1
+        attempts = len(webhook.attempts) - webhook.redelivered_after + 1
         if status_code is not None and 200 <= status_code < 300:
             state = DeliveryState.delivered
         elif status_code == 410:

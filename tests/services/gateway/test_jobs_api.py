@@ -1,6 +1,7 @@
 """The Job API over real HTTP: headers, authentication, tenancy, idempotency, listing,
 cancel and artifacts; every error as problem+json."""
 
+import json
 import time
 from datetime import UTC, datetime, timedelta
 
@@ -199,6 +200,8 @@ def test_health_and_openapi(gateway):
         "listJobs",
         "getJob",
         "cancelJob",
+        "retryJob",
+        "redeliverWebhook",
         "deleteJob",
         "getArtifact",
         "healthz",
@@ -213,6 +216,7 @@ def test_health_and_openapi(gateway):
         "listBatches",
         "getBatch",
         "cancelBatch",
+        "getBatchResults",
     }
     for op in operations.values():
         for code, response in op["responses"].items():
@@ -260,3 +264,34 @@ def test_a_canceled_job_with_a_webhook_gets_its_event_queued(valkey, storage, tm
         assert any(job_id.encode() in m for m in messages)
     finally:
         server.stop()
+
+
+def test_a_canceled_job_is_retried_with_its_photo_and_jobs_are_found_by_metadata(gateway):
+    from tests.support.images import encode
+
+    photo = encode("JPEG")
+    with gateway.client() as client:
+        sku = f"RETRY-{time.time_ns()}"
+        job = client.post(
+            "/v1/jobs", files={"image": ("a.jpg", photo)}, data={"garment": "top", "metadata": json.dumps({"sku": sku})}
+        ).json()
+        assert client.post(f"/v1/jobs/{job['id']}/retry").status_code == 409  # still queued
+        client.post(f"/v1/jobs/{job['id']}/cancel")
+        retried = client.post(f"/v1/jobs/{job['id']}/retry")
+        assert retried.status_code == 202 and retried.headers["location"].endswith(retried.json()["id"])
+        again = retried.json()
+        assert again["retry_of"] == job["id"] and again["status"] == "queued" and again["garment"] == "top"
+        assert again["metadata"] == {"sku": sku}
+        assert client.get(f"/v1/jobs/{again['id']}/artifacts/input_image").content == photo
+        found = client.get("/v1/jobs", params={"meta": f"sku:{sku}", "limit": 100}).json()["items"]
+        assert {j["id"] for j in found} == {job["id"], again["id"]}
+        assert (
+            client.get("/v1/jobs", params={"meta": f"sku:{sku}", "status": "canceled"}).json()["items"][0]["id"]
+            == job["id"]
+        )
+        assert client.get("/v1/jobs", params={"meta": "sku"}).status_code == 422
+        assert client.get("/v1/jobs", params={"meta": f"sku:{sku}-other"}).json()["items"] == []
+        client.delete(f"/v1/jobs/{job['id']}")
+        assert client.post(f"/v1/jobs/{job['id']}/retry").json()["type"].endswith("job-not-retryable")
+        no_hook = client.post(f"/v1/jobs/{again['id']}/webhook/redeliver")
+        assert no_hook.status_code == 409 and no_hook.json()["type"].endswith("no-webhook-event")

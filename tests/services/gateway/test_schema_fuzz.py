@@ -120,7 +120,7 @@ def test_requests_on_an_existing_job_get_answers_the_schema_lists(api_schema, jo
     """The same, with the path's ``job_id`` that of a real job (generated ids are all 404s)."""
     operations = [result.ok() for result in api_schema.get_all_operations()]
     on_a_job = [op for op in operations if "{job_id}" in op.path]
-    assert len(on_a_job) == 5  # the artifact route answers GET and HEAD
+    assert len(on_a_job) == 7  # the artifact route answers GET and HEAD
     answered = {}
     for operation in on_a_job:
         with subtests.test(operation=operation.label):

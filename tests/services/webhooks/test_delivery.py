@@ -247,3 +247,21 @@ def test_payload_hrefs_are_absolute_under_the_public_url(hooks, receiver):
     assert absolute.schedule(record.id) and absolute.deliver(record.id) == "delivered"
     (artifact,) = json.loads(receiver.requests[0].body)["data"]["artifacts"]
     assert artifact["href"] == f"https://api.example.com/v1/jobs/{record.id}/artifacts/atlas.png"
+
+
+def test_a_redelivery_sends_the_event_again_with_fresh_retries_and_re_enables_a_410(hooks, receiver):
+    job_id = ended_job(hooks, receiver.url())
+    assert hooks.deliver(job_id) == "delivered"
+    assert hooks.redeliver(job_id) and hooks.jobs.get(job_id).webhook.state == "pending"
+    assert hooks.deliver(job_id) == "delivered" and len(receiver.requests) == 2
+    webhook = hooks.jobs.get(job_id).webhook
+    assert len(webhook.attempts) == 2 and webhook.redelivered_after == 1
+    receiver.answers.append((410, {}))
+    assert hooks.redeliver(job_id) and hooks.deliver(job_id) == "disabled"
+    assert hooks.redeliver(job_id)  # the operator asks again: the URL is enabled again
+    assert not hooks.r.sismember(hooks.disabled_key("acme"), receiver.url())
+    receiver.answers.extend([(503, {}), (503, {})])
+    assert hooks.deliver(job_id) == "pending" and hooks.deliver(job_id) == "pending"  # 3 attempts allowed anew
+    assert hooks.deliver(job_id) == "delivered"
+    queued = hooks.jobs.create(hooks.jobs.new_record("acme", "tshirt", webhook_url=receiver.url()))
+    assert not hooks.redeliver(queued.id)  # not ended: no event yet
