@@ -12,8 +12,8 @@ export class ApiError extends Error {
   }
 }
 
-async function request(path, key) {
-  const response = await fetch(path, { headers: { Authorization: `Bearer ${key}` }, cache: "no-store" });
+async function request(path, key, method = "GET") {
+  const response = await fetch(path, { method, headers: { Authorization: `Bearer ${key}` }, cache: "no-store" });
   if (!response.ok) {
     let problem = {};
     try {
@@ -30,6 +30,16 @@ async function request(path, key) {
 export async function getJson(path) {
   try {
     return await (await request(path, sessionStorage.getItem(STORAGE_KEY))).json();
+  } catch (error) {
+    if (error instanceof ApiError && (error.status === 401 || error.status === 403)) logout();
+    throw error;
+  }
+}
+
+/** The JSON answer of a POST without a body (an action: cancel, retry, redeliver). */
+export async function postJson(path) {
+  try {
+    return await (await request(path, sessionStorage.getItem(STORAGE_KEY), "POST")).json();
   } catch (error) {
     if (error instanceof ApiError && (error.status === 401 || error.status === 403)) logout();
     throw error;

@@ -1,7 +1,7 @@
 // One job: polls GET /v1/jobs/{id} until the job ends; shows its images, 3D models (with
 // @google/model-viewer), timings, quality figures, error and webhook deliveries.
 
-import { getBlobUrl, getJson, withLogin } from "/admin/static/api.js";
+import { getBlobUrl, getJson, postJson, withLogin } from "/admin/static/api.js";
 import { duration, el, fillRows, jobDuration, number, showError, statusBadge, time } from "/admin/static/format.js";
 
 const POLL_MS = 2000;
@@ -17,9 +17,21 @@ const IMAGES = [["input_image", "Photo"], ["input_back_image", "Back photo"],
     [`${type}_atlas_raw.png`, `${typeName(type)} atlas before inpainting`]])];
 const MODELS = [...Object.keys(TYPE_NAMES).map((type) => [`${type}_garment.glb`, typeName(type)]),
   ["outfit.glb", "Outfit on the avatar"]];
+// What each quality figure says, and where it turns doubtful and bad (docs/service.md). Figures
+// without bounds are shown without a verdict.
+const QUALITY = {
+  texture_seen: ["share of the atlas seen in the photo", { good: 0.35, doubtful: 0.2 }],
+  texture_seen_back: ["share seen in the back photo (0 without one)", null],
+  texture_copied: ["share filled from the front (the back's strategy)", null],
+  texture_inpainted: ["share invented by the hole fill", { good: 0.15, doubtful: 0.3, lower: true }],
+  landmark_confidence_mean: ["mean confidence of the landmarks", { good: 0.5, doubtful: 0.3 }],
+  landmark_confidence_min: ["least sure landmark", { good: 0.3, doubtful: 0.15 }],
+  landmarks_visible: ["landmarks on the garment itself (not hidden)", { good: 4, doubtful: 2 }],
+};
 const jobId = decodeURIComponent(location.pathname.split("/").pop());
 const blobs = new Map(); // artifact name -> Promise of a blob: URL, each fetched once
 let viewerStarted = false;
+let timer = null; // the next poll
 
 function artifactUrl(name) {
   if (!blobs.has(name)) blobs.set(name, getBlobUrl(`/v1/jobs/${encodeURIComponent(jobId)}/artifacts/${name}`));
@@ -54,7 +66,8 @@ function renderHeader(job) {
     ["Warnings", job.result?.warnings?.length ? job.result.warnings.join("; ") : null],
     ["Attempts", job.attempts], ["Created", time(job.created_at)], ["Started", time(job.started_at)],
     ["Finished", time(job.finished_at)], ["Duration", duration(jobDuration(job))],
-    ["Cancel requested", job.cancel_requested ? "yes" : null], ["Webhook URL", job.webhook_url],
+    ["Cancel requested", job.cancel_requested ? "yes" : null], ["Retry of", job.retry_of],
+    ["Batch", job.batch_id], ["Webhook URL", job.webhook_url],
     ["Metadata", Object.keys(job.metadata).length ? JSON.stringify(job.metadata) : null]];
   document.getElementById("facts").replaceChildren(...facts.filter(([, value]) => value !== null && value !== undefined)
     .flatMap(([name, value]) => [el("dt", {}, name), el("dd", {}, String(value))]));
@@ -66,9 +79,58 @@ function renderResult(job) {
     timings.map(([stage, ms]) => el("tr", {}, el("td", {}, stage), el("td", { class: "num" }, duration(ms)))),
     "none yet");
   const quality = Object.entries(job.result?.quality ?? {}).flatMap(([garment, figures]) =>
-    Object.entries(figures).map(([name, value]) =>
-      el("tr", {}, el("td", {}, garment), el("td", {}, name), el("td", { class: "num" }, number(value)))));
+    Object.entries(figures).map(([name, value]) => {
+      const [meaning, bounds] = QUALITY[name] ?? ["", null];
+      const verdict = bounds && typeof value === "number" ? judge(value, bounds) : null;
+      return el("tr", { "data-figure": name, "data-verdict": verdict },
+        el("td", {}, garment), el("td", {}, name),
+        el("td", { class: `num${verdict ? ` verdict-${verdict}` : ""}`, title: verdict }, number(value)),
+        el("td", { class: "muted" }, meaning));
+    }));
   fillRows(document.getElementById("quality"), quality, "none yet");
+}
+
+function judge(value, { good, doubtful, lower = false }) {
+  const better = (a, b) => (lower ? a <= b : a >= b);
+  return better(value, good) ? "good" : better(value, doubtful) ? "doubtful" : "bad";
+}
+
+async function act(button, path, done) {
+  const message = document.getElementById("action-message");
+  button.disabled = true;
+  try {
+    done(await postJson(path));
+  } catch (error) {
+    message.textContent = `${button.textContent}: ${error.message}`;
+  } finally {
+    button.disabled = false;
+  }
+}
+
+function renderActions(job) {
+  const ended = TERMINAL.has(job.status);
+  document.getElementById("cancel").hidden = ended || job.cancel_requested;
+  document.getElementById("retry").hidden = !["failed", "canceled"].includes(job.status) || Boolean(job.deleted_at);
+  document.getElementById("redeliver").hidden = !ended || !job.webhook_url;
+}
+
+function wireActions() {
+  const path = `/v1/jobs/${encodeURIComponent(jobId)}`;
+  const message = document.getElementById("action-message");
+  const cancel = document.getElementById("cancel");
+  cancel.addEventListener("click", () => act(cancel, `${path}/cancel`, (job) => {
+    message.textContent = job.status === "canceled" ? "Canceled." : "It stops at its next stage.";
+    poll();
+  }));
+  const retry = document.getElementById("retry");
+  retry.addEventListener("click", () => act(retry, `${path}/retry`, (job) => {
+    location.assign(`/admin/jobs/${encodeURIComponent(job.id)}`);
+  }));
+  const redeliver = document.getElementById("redeliver");
+  redeliver.addEventListener("click", () => act(redeliver, `${path}/webhook/redeliver`, () => {
+    message.textContent = "The event is on its way again.";
+    poll();
+  }));
 }
 
 function renderWebhook(job) {
@@ -144,6 +206,7 @@ async function renderModels(job) {
 }
 
 async function poll() {
+  clearTimeout(timer);
   let job;
   try {
     job = await getJson(`/v1/jobs/${encodeURIComponent(jobId)}`);
@@ -155,17 +218,18 @@ async function poll() {
       return;
     }
     showError(error);
-    setTimeout(poll, POLL_MS);
+    timer = setTimeout(poll, POLL_MS);
     return;
   }
   renderHeader(job);
+  renderActions(job);
   renderResult(job);
   renderWebhook(job);
   renderArtifacts(job);
-  // A webhook is delivered after its job ends (never for a canceled one): poll while it is pending.
-  const webhookPending = job.webhook ? job.webhook.state === "pending" : job.webhook_url && job.status !== "canceled";
+  // A webhook is delivered after its job ends: poll while it is pending.
+  const webhookPending = job.webhook ? job.webhook.state === "pending" : Boolean(job.webhook_url);
   if (!TERMINAL.has(job.status) || webhookPending) {
-    setTimeout(poll, POLL_MS);
+    timer = setTimeout(poll, POLL_MS);
   }
   try {
     await Promise.all([renderImages(job), renderModels(job)]);
@@ -174,4 +238,7 @@ async function poll() {
   }
 }
 
-withLogin(poll);
+withLogin(() => {
+  wireActions();
+  poll();
+});

@@ -19,6 +19,8 @@ function query() {
     const value = form[name].value.trim();
     if (value) params.set(name, value);
   }
+  const search = form.search.value.trim();
+  if (search) params.set("meta", search.includes(":") ? search : `sku:${search}`);
   for (const name of ["created_after", "created_before"]) {
     if (form[name].value) params.set(name, new Date(form[name].value).toISOString());
   }

@@ -207,6 +207,40 @@ def test_the_job_page_shows_why_a_job_failed(page, gateway, blank_job, worker):
     assert page.problems == []
 
 
+def test_an_operator_searches_redelivers_and_retries(page, gateway, job, blank_job, worker):
+    with gateway.client("acme") as client:
+        for job_id in (job["id"], blank_job["id"]):
+            wait_for_status(client, job_id, END, timeout=120)
+    log_in(page, gateway, KEYS["ops"])
+    page.fill("#filters input[name=search]", "TS-1042")
+    page.press("#filters input[name=search]", "Enter")
+    sync_api.expect(row(page, job["id"])).to_have_count(1)
+    sync_api.expect(row(page, blank_job["id"])).to_have_count(0)
+    page.fill("#filters input[name=search]", "sku:nothing-like-it")
+    page.press("#filters input[name=search]", "Enter")
+    sync_api.expect(row(page, job["id"])).to_have_count(0)
+
+    page.goto(f"{gateway.base_url}/admin/jobs/{job['id']}")
+    if MODEL.exists():  # a succeeded job: its figures with a verdict each where one applies
+        sync_api.expect(page.locator('#quality tr[data-figure="landmark_confidence_mean"]').first).to_be_visible()
+        verdicts = page.locator("#quality tr[data-verdict]").evaluate_all("rows => rows.map(r => r.dataset.verdict)")
+        assert verdicts and set(verdicts) <= {"good", "doubtful", "bad"}
+    sync_api.expect(page.locator("#webhook-summary")).to_contain_text("delivered", timeout=30_000)
+    attempts = page.locator("#webhook tr[data-attempt]").count()
+    assert page.locator("#cancel").is_hidden() and page.locator("#retry").is_hidden() == (MODEL.exists())
+    page.click("#redeliver")
+    sync_api.expect(page.locator("#webhook tr[data-attempt]")).to_have_count(attempts + 1, timeout=30_000)
+    sync_api.expect(page.locator("#webhook-summary")).to_contain_text("delivered")
+
+    page.goto(f"{gateway.base_url}/admin/jobs/{blank_job['id']}")
+    sync_api.expect(page.locator("#retry")).to_be_visible()
+    page.click("#retry")
+    page.wait_for_url(lambda url: blank_job["id"] not in url)
+    sync_api.expect(page.locator("#facts")).to_contain_text(blank_job["id"])  # Retry of
+    sync_api.expect(page.locator("#app")).to_have_attribute("data-status", "failed", timeout=60_000)
+    assert page.problems == []
+
+
 def test_batches_are_listed_with_their_progress_and_export(page, gateway, worker, tmp_path):
     manifest = {"items": [{"sku": f"SKU-{i}", "image_url": f"http://127.0.0.1:9/{i}.jpg"} for i in range(2)]}
     manifest["items"].append({"sku": "SKU-BAD", "image_url": "http://10.0.0.1/x.jpg"})
