@@ -2,7 +2,7 @@
 one job of today's kind per item."""
 
 from datetime import datetime
-from typing import Annotated, Any
+from typing import Annotated, Any, Literal
 
 from pydantic import AfterValidator, BaseModel, ConfigDict, Field, HttpUrl, field_validator
 
@@ -87,3 +87,11 @@ class BatchResults(BaseModel):
     batch_id: str
     done: bool
     items: list[BatchResult]
+
+
+class BatchEvent(BaseModel):
+    """The body of `batch.completed`, sent once the last item's job has ended."""
+
+    type: Literal["batch.completed"]
+    timestamp: datetime
+    data: BatchPublic = Field(description="The batch with its counts; `items` and `webhook` left out.")

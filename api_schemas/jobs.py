@@ -323,9 +323,21 @@ class FieldError(BaseModel):
 class Problem(BaseModel):
     """RFC 9457 problem details (``application/problem+json``)."""
 
-    type: str = Field("about:blank", examples=["urn:garment-digitizer:problem:image-too-large"])
+    type: str = Field(
+        "about:blank",
+        examples=["urn:garment-digitizer:problem:body-too-large"],
+        description="A URN naming the problem; `GET /problems` documents each one.",
+    )
     title: str = Field(examples=["Content Too Large"])
     status: int = Field(examples=[413])
     detail: str | None = Field(None, examples=["the request body exceeds the limit of 20971520 bytes"])
     instance: str | None = Field(None, examples=["/v1/jobs"])
     errors: list[FieldError] | None = Field(None, description="Each invalid field, for validation problems.")
+
+
+class JobEvent(BaseModel):
+    """The body of a job's webhook: signed with the Standard Webhooks headers."""
+
+    type: Literal["job.succeeded", "job.failed", "job.canceled"]
+    timestamp: datetime
+    data: JobPublic = Field(description="The job as `GET /v1/jobs/{id}` shows it, without its `webhook`.")

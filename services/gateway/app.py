@@ -8,7 +8,18 @@ from typing import Any
 import redis
 from fastapi import FastAPI
 
-from services.gateway import admin, batches, docs, health, hooks, jobs, metrics, problems
+from services.gateway import (
+    admin,
+    batches,
+    docs,
+    health,
+    hooks,
+    jobs,
+    metrics,
+    problem_types,
+    problems,
+    webhook_docs,
+)
 from services.gateway.apikeys import KeyRegistry
 from services.gateway.queue import JobQueue
 from services.gateway.requests import RequestIdMiddleware
@@ -102,5 +113,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     app.include_router(health.router)
     app.include_router(metrics.router)
     app.include_router(docs.router)
+    app.include_router(problem_types.router)
+    webhook_docs.install(app)
     admin.install(app)
     return app

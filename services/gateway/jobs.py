@@ -555,25 +555,34 @@ def delete_job(
     return public(after, base)
 
 
-@router.api_route(
+ARTIFACT_RESPONSES: dict[int | str, dict[str, Any]] = {
+    200: {
+        "content": {media_type: {} for media_type in ARTIFACT_MEDIA_TYPES},
+        "description": "The file.",
+        "headers": {
+            "ETag": {"schema": {"type": "string"}, "description": "Send as If-None-Match to revalidate."},
+            "Accept-Ranges": {"schema": {"type": "string"}, "description": "`bytes`"},
+        },
+    },
+    206: {"description": "The bytes that `Range` asked for (one range)."},
+    304: {"description": "Not modified: `If-None-Match` names this artifact's ETag."},
+    **_problems(401, 404, 416),
+}
+
+
+@router.get(
     "/{job_id}/artifacts/{name}",
-    methods=["GET", "HEAD"],
     operation_id="getArtifact",
     summary="Download an artifact",
     response_class=StreamingResponse,
-    responses={
-        200: {
-            "content": {media_type: {} for media_type in ARTIFACT_MEDIA_TYPES},
-            "description": "The file.",
-            "headers": {
-                "ETag": {"schema": {"type": "string"}, "description": "Send as If-None-Match to revalidate."},
-                "Accept-Ranges": {"schema": {"type": "string"}, "description": "`bytes`"},
-            },
-        },
-        206: {"description": "The bytes that `Range` asked for (one range)."},
-        304: {"description": "Not modified: `If-None-Match` names this artifact's ETag."},
-        **_problems(401, 404, 416),
-    },
+    responses=ARTIFACT_RESPONSES,
+)
+@router.head(
+    "/{job_id}/artifacts/{name}",
+    operation_id="headArtifact",
+    summary="An artifact's size, type and ETag",
+    response_class=StreamingResponse,
+    responses=ARTIFACT_RESPONSES,
 )
 def get_artifact(
     request: Request,

@@ -114,7 +114,29 @@ def document(schema: dict[str, Any]) -> dict[str, Any]:
             for code, response in operation.get("responses", {}).items():
                 if code[0] in "45":
                     response["content"] = {MEDIA_TYPE: {"schema": ref}}
+                    response.setdefault("headers", {})["X-Request-Id"] = REQUEST_ID
+                elif code[0] == "2":
+                    response.setdefault("headers", {})["X-Request-Id"] = REQUEST_ID
+                    if operation.get("operationId") in ACCEPTED:
+                        response["headers"] |= ACCEPTED_HEADERS
     components = schema.get("components", {}).get("schemas", {})
     for unused in ("HTTPValidationError", "ValidationError"):
         components.pop(unused, None)
+    if "Problem" in components:
+        components["Problem"]["externalDocs"] = {"url": "/problems", "description": "Every problem type and job error"}
     return schema
+
+
+REQUEST_ID = {"schema": {"type": "string"}, "description": "Yours when you sent a plain token, else a new one."}
+# The answers that accept a job or a batch for later.
+ACCEPTED = {"createJob", "createBatch", "retryJob"}
+ACCEPTED_HEADERS = {
+    "Location": {"schema": {"type": "string"}, "description": "Where to poll it."},
+    "Retry-After": {"schema": {"type": "integer"}, "description": "Seconds to wait before the first poll."},
+    "RateLimit-Policy": {"schema": {"type": "string"}, "description": "Your submission quota and window."},
+    "RateLimit": {"schema": {"type": "string"}, "description": "Submissions left (r) and seconds to the reset (t)."},
+    "Idempotent-Replayed": {
+        "schema": {"type": "string", "enum": ["true"]},
+        "description": "Present when the Idempotency-Key replayed an earlier request.",
+    },
+}

@@ -204,6 +204,7 @@ def test_health_and_openapi(gateway):
         "redeliverWebhook",
         "deleteJob",
         "getArtifact",
+        "headArtifact",
         "healthz",
         "readyz",
         "metrics",
