@@ -62,7 +62,7 @@ class Settings(BaseSettings):
     # Per tenant: job submissions per window, and jobs waiting in the queue at once.
     rate_limit_jobs: int = Field(120, gt=0)
     rate_limit_window_s: int = Field(60, gt=0)
-    max_queued_jobs: int = Field(500, gt=0)
+    max_queued_jobs: int = Field(2000, gt=0)
 
     # API keys: ``tenant:sha256hex`` or ``tenant:sha256hex:admin``, comma separated. Keys
     # can also be added to Redis with ``python -m services.gateway.apikeys``.

@@ -10,7 +10,7 @@ import pytest
 import yaml
 
 from services.settings import Settings
-from workers.queues import BATCH_PRIORITY, DIGITIZE_QUEUE, INTERACTIVE_PRIORITY, PRIORITY_STEPS, queue_lists
+from workers.queues import DIGITIZE_QUEUE, PRIORITY_STEPS, queue_lists
 
 ROOT = Path(__file__).resolve().parents[1]
 MANIFESTS = sorted((ROOT / "deploy" / "kubernetes").glob("*.yaml"))
@@ -41,7 +41,7 @@ def test_settings_and_queues_are_the_service_s():
     assert scaler["spec"]["scaleTargetRef"]["name"] == "worker"
     lists = queue_lists(DIGITIZE_QUEUE)
     watched = {PRIORITY_STEPS[lists.index(t["metadata"]["listName"])] for t in scaler["spec"]["triggers"]}
-    assert watched == {INTERACTIVE_PRIORITY, BATCH_PRIORITY}  # single jobs and batch jobs
+    assert watched == set(PRIORITY_STEPS)  # single jobs and batch jobs, within a fair share and past it
     assert (
         deployments["beat"]["spec"]["replicas"] == 1 and deployments["beat"]["spec"]["strategy"]["type"] == "Recreate"
     )

@@ -15,11 +15,16 @@ WEBHOOK_QUEUE = "webhooks"
 QUEUES = (DIGITIZE_QUEUE, WEBHOOK_QUEUE)
 
 # Kombu's Redis transport keeps a queue as one list per priority step (0, the bare name, is
-# served first): interactive jobs go at 0, batch jobs behind them.
+# served first). A tenant's first FAIR_SHARE waiting single jobs go at 0 and the rest at 3, so
+# one tenant's backlog never holds back another tenant's first jobs; batch jobs go behind every
+# single job, at 6 for a tenant's first FAIR_SHARE waiting jobs and 9 past them.
 PRIORITY_SEPARATOR = "\x06\x16"
 PRIORITY_STEPS = (0, 3, 6, 9)
 INTERACTIVE_PRIORITY = 0
+BUSY_PRIORITY = 3
 BATCH_PRIORITY = 6
+BUSY_BATCH_PRIORITY = 9
+FAIR_SHARE = 4
 
 DIGITIZE_TASK = "digitize.run"
 WEBHOOK_TASK = "webhooks.deliver"
@@ -40,9 +45,14 @@ def queue_lists(queue: str) -> list[str]:
     return [queue if step == 0 else f"{queue}{PRIORITY_SEPARATOR}{step}" for step in PRIORITY_STEPS]
 
 
-def priority(batch_id: str | None) -> int:
-    """The priority a job's task is queued at: batch jobs wait behind single jobs."""
-    return BATCH_PRIORITY if batch_id else INTERACTIVE_PRIORITY
+def priority(batch_id: str | None, waiting: int = 0) -> int:
+    """The priority a job's task is queued at, given how many of its tenant's jobs wait before
+    it: batch jobs behind single jobs, and within each a tenant's backlog behind the others'
+    first jobs."""
+    busy = waiting >= FAIR_SHARE
+    if batch_id:
+        return BUSY_BATCH_PRIORITY if busy else BATCH_PRIORITY
+    return BUSY_PRIORITY if busy else INTERACTIVE_PRIORITY
 
 
 def broker_config(settings: Settings) -> dict[str, Any]:

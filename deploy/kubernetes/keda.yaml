@@ -1,8 +1,9 @@
-# The digitize workers follow the queue: KEDA's Redis list scaler reads the length of the
-# Celery lists of the digitize queue on the broker: "digitize" (kombu's bare name, single jobs at
-# priority 0) and "digitize\x06\x166" (batch jobs, priority 6; kombu keeps each priority step in
-# a list of its own). One worker per 4 waiting jobs of the longer list, up to 20, none when both
-# have been empty for 5 minutes.
+# The digitize workers follow the queue: KEDA's Redis list scaler reads the length of each
+# Celery list of the digitize queue on the broker (kombu keeps each priority step in a list of
+# its own): "digitize" (the bare name: single jobs, priority 0), "digitize\x06\x163" (a tenant's
+# single jobs past its fair share), "digitize\x06\x166" and "digitize\x06\x169" (batch jobs).
+# One worker per 4 waiting jobs of the longest list, up to 20, none when all have been empty
+# for 5 minutes.
 apiVersion: keda.sh/v1alpha1
 kind: ScaledObject
 metadata:
@@ -25,5 +26,17 @@ spec:
       metadata:
         address: valkey:6379
         listName: "digitize\x06\x166"
+        listLength: "4"
+        databaseIndex: "0"
+    - type: redis
+      metadata:
+        address: valkey:6379
+        listName: "digitize\x06\x163"
+        listLength: "4"
+        databaseIndex: "0"
+    - type: redis
+      metadata:
+        address: valkey:6379
+        listName: "digitize\x06\x169"
         listLength: "4"
         databaseIndex: "0"

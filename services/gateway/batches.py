@@ -35,7 +35,7 @@ from services.store.batches import Batch, BatchStore
 from services.store.idempotency import MAX_KEY_LENGTH
 from services.store.ids import ID_PATTERN, is_job_id
 from services.webhooks.addresses import BlockedTarget, UnresolvedTarget, check_target
-from workers.queues import BATCH_PRIORITY
+from workers.queues import priority
 
 log = logging.getLogger(__name__)
 router = APIRouter(prefix="/v1/batches", tags=["batches"], dependencies=[Depends(authenticate)])
@@ -76,7 +76,7 @@ def create_batch(
     and `Retry-After`; items whose URL is refused are listed with their error and get no job.
     The batch counts as one submission against the tenant's rate limit; its jobs queue behind
     single jobs. A `webhook_url` gets each job's event and `batch.completed`."""
-    admit(limits, principal.tenant, response)
+    waiting = admit(limits, principal.tenant, response, len(manifest.items)).queued
     fingerprint = hashlib.sha256(json.dumps(manifest.model_dump(mode="json"), sort_keys=True).encode()).hexdigest()
     if idempotency_key is not None:
         claim = idempotency.claim(principal.tenant, f"batch:{idempotency_key}", fingerprint, "pending")
@@ -119,7 +119,8 @@ def create_batch(
             )
         )
         try:
-            queue.enqueue(record.id, BATCH_PRIORITY)
+            queue.enqueue(record.id, priority(batch_id, waiting))
+            waiting += 1
             jobs.mark_dispatched(record.id)
         except QueueUnavailable:
             jobs.finish(record.id, JobStatus.failed, error=JobError(code="queue-unavailable", detail="not queued"))

@@ -55,9 +55,10 @@ from services.store.artifacts import ArtifactNotFound, ArtifactStore
 from services.store.idempotency import MAX_KEY_LENGTH, IdempotencyStore
 from services.store.ids import ID_PATTERN, is_job_id
 from services.store.jobs import JobRecord, JobStore
-from services.store.limits import TenantLimits
+from services.store.limits import TenantLimits, Verdict
 from services.store.public import public
 from services.webhooks.addresses import BlockedTarget, Network, UnresolvedTarget, check_target
+from workers.queues import priority
 
 log = logging.getLogger(__name__)
 
@@ -149,7 +150,7 @@ def create_job(
     """Queue a digitization. Answers `202` with the job, `Location` (where to poll) and
     `Retry-After` (how long to wait before polling); `429` past the tenant's rate limit or
     queued-jobs cap (`RateLimit` and `RateLimit-Policy` give the quota left)."""
-    admit(limits, principal.tenant, response)
+    waiting = admit(limits, principal.tenant, response).queued
     options = {"body": body, "atlas_size": atlas_size, "inpaint": inpaint, "back": back}
     form = _form(garment, webhook_url, metadata, networks, options, image_url)
     if (image is None) == (form.image_url is None):
@@ -188,7 +189,7 @@ def create_job(
         for kind, data in files.items():
             artifacts.put(record.id, kind, data)
         jobs.create(record)
-        queue.enqueue(record.id)
+        queue.enqueue(record.id, priority(None, waiting))
     except Exception as exc:
         # Nothing was accepted: a retry with the same key must not replay this failure, and the
         # photos go (a record written late by a frozen store is failed by the reaper).
@@ -230,9 +231,10 @@ def _forget(artifacts: ArtifactStore, idempotency: IdempotencyStore, job_id: str
             log.warning("could not release the idempotency key of refused job %s: %s", job_id, exc)
 
 
-def admit(limits: TenantLimits, tenant: str, response: Response) -> None:
-    """Count the submission against the tenant's limits; raise a 429 problem past them."""
-    verdict = limits.admit(tenant)
+def admit(limits: TenantLimits, tenant: str, response: Response, jobs: int = 1) -> Verdict:
+    """Count the submission (of ``jobs`` jobs) against the tenant's limits; raise a 429 problem
+    past them. The verdict says how many of the tenant's jobs wait already."""
+    verdict = limits.admit(tenant, jobs)
     headers = verdict.headers(limits.quota, limits.window_s)
     if verdict.reason == "rate":
         detail = f"more than {limits.quota} jobs in {limits.window_s} s; retry in {verdict.reset_s} s"
@@ -241,6 +243,7 @@ def admit(limits: TenantLimits, tenant: str, response: Response) -> None:
         detail = f"{verdict.queued} of your jobs are waiting, the most allowed is {limits.max_queued}; retry later"
         raise ProblemError(429, "too-many-queued-jobs", detail, {**headers, "Retry-After": "30"})
     response.headers.update(headers)
+    return verdict
 
 
 def _form(
@@ -463,7 +466,7 @@ def retry_job(
     if old.status not in (JobStatus.failed, JobStatus.canceled) or old.deleted_at is not None:
         state = "was deleted" if old.deleted_at is not None else f"is {old.status.value}"
         raise ProblemError(409, "job-not-retryable", f"job {job_id} {state}; only failed or canceled jobs are retried")
-    admit(limits, old.tenant, response)
+    waiting = admit(limits, old.tenant, response).queued
     inputs = [a for a in old.artifacts if a.name in set(InputArtifact)]
     record = jobs.new_record(
         old.tenant,
@@ -480,7 +483,7 @@ def retry_job(
         for entry in inputs:
             artifacts.put(record.id, entry.name, artifacts.read(old.id, entry.name))
         jobs.create(record)
-        queue.enqueue(record.id)
+        queue.enqueue(record.id, priority(None, waiting))
     except (OSError, ArtifactNotFound, QueueUnavailable) as exc:
         artifacts.delete_job(record.id)
         if jobs.get(record.id) is not None:

@@ -38,8 +38,9 @@ class TenantLimits:
         self.r, self.jobs, self.prefix = client, jobs, prefix
         self.quota, self.window_s, self.max_queued = quota, window_s, max_queued
 
-    def admit(self, tenant: str) -> Verdict:
-        """Count one submission of ``tenant`` and say whether it may go on."""
+    def admit(self, tenant: str, jobs: int = 1) -> Verdict:
+        """Count one submission of ``tenant`` (of ``jobs`` jobs: a batch is one submission) and
+        say whether it may go on: its queued jobs and these must stay within the cap."""
         now = time.time()
         window = int(now // self.window_s)
         reset = max(1, int((window + 1) * self.window_s - now + 0.999))
@@ -52,6 +53,6 @@ class TenantLimits:
         remaining = max(0, self.quota - int(count))
         if int(count) > self.quota:
             return Verdict(False, 0, reset, int(queued), "rate")
-        if int(queued) >= self.max_queued:
+        if int(queued) + jobs > self.max_queued:
             return Verdict(False, remaining, reset, int(queued), "queue")
         return Verdict(True, remaining, reset, int(queued))

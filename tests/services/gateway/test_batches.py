@@ -6,14 +6,24 @@ import redis
 
 from services.store.connection import redis_client
 from services.store.jobs import JobStore
+from tests.support.images import encode
 from tests.support.processes import Gateway, service_env, settings_for
-from workers.queues import BATCH_PRIORITY, DIGITIZE_QUEUE, PRIORITY_STEPS, queue_lists
+from workers.queues import (
+    BATCH_PRIORITY,
+    BUSY_PRIORITY,
+    DIGITIZE_QUEUE,
+    FAIR_SHARE,
+    INTERACTIVE_PRIORITY,
+    PRIORITY_STEPS,
+    queue_lists,
+)
 
 
 @pytest.fixture(scope="module")
 def local(valkey, storage, tmp_path_factory):
     """A gateway whose address guard lets 127.0.0.1 through (photos and webhooks by URL)."""
-    env = service_env(valkey.url(), storage, GD_WEBHOOK_ALLOW_NETWORKS="127.0.0.0/8")
+    # A key prefix of its own: the tenants' queued jobs here are this module's only.
+    env = service_env(valkey.url(), storage, GD_WEBHOOK_ALLOW_NETWORKS="127.0.0.0/8", GD_KEY_PREFIX="gd-batches:")
     server = Gateway(env, tmp_path_factory.mktemp("gateway-batches") / "gateway.log").start()
     yield server, settings_for(env)
     server.stop()
@@ -75,3 +85,23 @@ def test_batch_jobs_queue_behind_single_jobs_and_a_cancel_sends_their_events(loc
     jobs = JobStore(redis_client(settings), settings.key_prefix, settings.job_retention_s)
     due = jobs.r.zrange(f"{settings.key_prefix}webhooks:due", 0, -1)
     assert f"batch:{batch['id']}".encode() in due and all(i.encode() in due for i in ids)
+
+
+def test_a_tenants_backlog_queues_behind_another_tenants_first_job(local):
+    server, settings = local
+    broker = redis.Redis.from_url(settings.broker)
+    lists = queue_lists(DIGITIZE_QUEUE)
+    busy, first = lists[PRIORITY_STEPS.index(BUSY_PRIORITY)], lists[PRIORITY_STEPS.index(INTERACTIVE_PRIORITY)]
+    photo = encode("JPEG")
+    with server.client("acme") as acme, server.client("globex") as globex:
+        backlog = [acme.post("/v1/jobs", files={"image": ("a.jpg", photo)}).json()["id"] for _ in range(FAIR_SHARE + 1)]
+        theirs = globex.post("/v1/jobs", files={"image": ("a.jpg", photo)}).json()["id"]
+        for job_id in backlog:
+            acme.post(f"/v1/jobs/{job_id}/cancel")
+        globex.post(f"/v1/jobs/{theirs}/cancel")
+
+    def holds(name: str, job_id: str) -> bool:
+        return any(job_id.encode() in m for m in broker.lrange(name, 0, -1))
+
+    assert holds(first, backlog[0]) and holds(busy, backlog[-1])  # past acme's fair share
+    assert holds(first, theirs)  # globex's first job goes before acme's backlog
