@@ -40,4 +40,5 @@ RUN pip install --no-deps -e . \
 USER app
 ENV GD_ENVIRONMENT=production GD_LOG_FORMAT=json GD_STORAGE_DIR=/var/lib/garment-digitizer/artifacts
 EXPOSE 8000
-CMD ["uvicorn", "--factory", "services.gateway.app:create_app", "--host", "0.0.0.0", "--port", "8000"]
+CMD ["uvicorn", "--factory", "services.gateway.app:create_app", "--host", "0.0.0.0", "--port", "8000", \
+     "--http", "services.gateway.protocol:ProblemHttpToolsProtocol"]

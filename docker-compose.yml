@@ -55,7 +55,7 @@ services:
   gateway:
     <<: *service
     command: ["uvicorn", "--factory", "services.gateway.app:create_app", "--host", "0.0.0.0", "--port", "8000",
-              "--workers", "2"]
+              "--workers", "2", "--http", "services.gateway.protocol:ProblemHttpToolsProtocol"]
     ports: ["8000:8000"]
     healthcheck:
       # /readyz: the job store answers and the bucket takes writes (a probe object).

@@ -43,6 +43,7 @@ PR_SET_PDEATHSIG = 1
 RESTART_BACKOFF_S = 1.0
 RESTART_BACKOFF_MAX_S = 30.0
 STABLE_S = 60.0  # a child that ran this long starts again at the first pause
+GATEWAY_PROTOCOL = "services.gateway.protocol:ProblemHttpToolsProtocol"  # its 400s are problems too
 LOCAL_NETWORKS = "127.0.0.0/8,::1/128"  # webhooks to a receiver on this machine are allowed
 
 
@@ -262,6 +263,8 @@ class Stack:
                     "--port",
                     str(self.options.port),
                     "--no-access-log",
+                    "--http",
+                    GATEWAY_PROTOCOL,
                 ],
                 env,
                 10,

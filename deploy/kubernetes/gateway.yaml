@@ -24,7 +24,8 @@ spec:
       containers:
         - name: gateway
           image: garment-digitizer:latest
-          command: ["uvicorn", "--factory", "services.gateway.app:create_app", "--host", "0.0.0.0", "--port", "8000"]
+          command: ["uvicorn", "--factory", "services.gateway.app:create_app", "--host", "0.0.0.0", "--port", "8000",
+                    "--http", "services.gateway.protocol:ProblemHttpToolsProtocol"]
           ports: [{containerPort: 8000, name: http}]
           envFrom:
             - configMapRef: {name: garment-digitizer}

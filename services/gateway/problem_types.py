@@ -11,6 +11,7 @@ from services.gateway.problems import TYPE_PREFIX
 
 # code -> (HTTP statuses, meaning and remedy)
 PROBLEMS: dict[str, tuple[str, str]] = {
+    "bad-request": ("400", "The HTTP request itself could not be parsed (a malformed request line or header)."),
     "unauthenticated": ("401", "No API key was sent: send `Authorization: Bearer <key>`."),
     "invalid-api-key": ("401", "The key is unknown or revoked."),
     "forbidden": ("403", "The key may not do this (another tenant's data, or an admin view)."),

@@ -224,6 +224,8 @@ class Gateway(Process):
                 "--port",
                 str(self.port),
                 "--no-access-log",
+                "--http",
+                "services.gateway.protocol:ProblemHttpToolsProtocol",
             ],
             log,
             env,

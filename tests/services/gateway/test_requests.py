@@ -37,3 +37,21 @@ def test_every_answer_carries_a_request_id_and_the_log_names_it(gateway):
     assert job["id"] in line and "deleted" in line
     with gateway.client(None) as anonymous:
         assert anonymous.get("/v1/jobs").headers["x-request-id"]  # a 401 too
+
+
+def test_a_request_the_server_cannot_parse_gets_a_problem_too(gateway):
+    import json
+
+    from services.gateway.protocol import PROTOCOL
+    from services.run import GATEWAY_PROTOCOL
+
+    assert PROTOCOL == GATEWAY_PROTOCOL
+    with socket.create_connection(("127.0.0.1", gateway.port), timeout=10) as sock:
+        sock.sendall(b"GET /healthz HTTP/1.1\r\nHost: x\r\nBad Header Without Colon\r\n\r\n")
+        answer = b""
+        while chunk := sock.recv(65536):
+            answer += chunk
+    head, _, body = answer.partition(b"\r\n\r\n")
+    assert head.startswith(b"HTTP/1.1 400") and b"content-type: application/problem+json" in head.lower()
+    problem = json.loads(body)
+    assert problem["status"] == 400 and problem["type"] == "urn:garment-digitizer:problem:bad-request"
