@@ -12,7 +12,7 @@ from fastapi import APIRouter, Depends, Header, Path, Query, Response
 
 from api_schemas.batches import BatchCreate, BatchList, BatchPublic, BatchResults
 from api_schemas.jobs import FieldError, JobError, JobStatus, Problem
-from services.gateway.apikeys import Principal, check_tenant
+from services.gateway.apikeys import Principal
 from services.gateway.deps import (
     BaseUrlDep,
     BatchesDep,
@@ -28,7 +28,7 @@ from services.gateway.deps import (
 )
 from services.gateway.events import batch_progressed, job_ended
 from services.gateway.exports import results, to_csv
-from services.gateway.jobs import admit
+from services.gateway.jobs import admit, listing_scope
 from services.gateway.problems import ProblemError
 from services.gateway.queue import QueueUnavailable
 from services.store.batches import Batch, BatchStore
@@ -157,16 +157,7 @@ def list_batches(
 ) -> BatchList:
     """Your batches (every tenant's for an admin key), newest first, each with its counts and
     first `items` items."""
-    if tenant is not None and not principal.admin and tenant != principal.tenant:
-        raise ProblemError(403, "forbidden", "only an admin key can list another tenant's batches")
-    if tenant is not None:
-        try:
-            check_tenant(tenant)
-        except ValueError as exc:
-            raise ProblemError(422, "validation-error", str(exc)) from None
-    if cursor is not None and not is_job_id(cursor):
-        raise ProblemError(422, "invalid-cursor", "cursor is not one this API returned")
-    scope = tenant if principal.admin else principal.tenant
+    scope = listing_scope(principal, tenant, cursor, "batches")
     page, next_cursor = batches.list(scope, cursor, limit)
     return BatchList(items=[batches.public(b, limit=items) for b in page], next_cursor=next_cursor)
 

@@ -344,22 +344,13 @@ def list_jobs(
 ) -> JobList:
     """A page of the tenant's jobs (every tenant's for an admin key), with filters. A metadata
     search reads the jobs in order: a page may come back short, with a cursor to go on."""
-    if tenant is not None and not principal.admin and tenant != principal.tenant:
-        raise ProblemError(403, "forbidden", "only an admin key can list another tenant's jobs")
-    if tenant is not None:
-        try:
-            check_tenant(tenant)
-        except ValueError as exc:
-            raise ProblemError(422, "validation-error", str(exc)) from None
-    if cursor is not None and not is_job_id(cursor):
-        raise ProblemError(422, "invalid-cursor", "cursor is not one this API returned")
+    scope = listing_scope(principal, tenant, cursor, "jobs")
     fields = {}
     for term in meta or []:
         field, sep, value = term.partition(":")
         if not sep or not field:
             raise ProblemError(422, "validation-error", f"meta must be field:value, not {term!r}")
         fields[field] = value
-    scope = tenant if principal.admin else principal.tenant
     page = jobs.list(
         scope,
         metadata=fields or None,
@@ -372,6 +363,22 @@ def list_jobs(
         limit=limit,
     )
     return JobList(items=[public(r, base) for r in page.items], next_cursor=page.next_cursor)
+
+
+def listing_scope(principal: Principal, tenant: str | None, cursor: str | None, what: str) -> str | None:
+    """Whose ``what`` (jobs, batches) a listing shows: the key's tenant's, or for an admin key
+    ``tenant``'s or (None) everyone's; refuses another tenant for other keys, a malformed
+    tenant and a cursor this API did not give."""
+    if tenant is not None and not principal.admin and tenant != principal.tenant:
+        raise ProblemError(403, "forbidden", f"only an admin key can list another tenant's {what}")
+    if tenant is not None:
+        try:
+            check_tenant(tenant)
+        except ValueError as exc:
+            raise ProblemError(422, "validation-error", str(exc)) from None
+    if cursor is not None and not is_job_id(cursor):
+        raise ProblemError(422, "invalid-cursor", "cursor is not one this API returned")
+    return tenant if principal.admin else principal.tenant
 
 
 def _ms(moment: datetime | None) -> int | None:
