@@ -1,14 +1,15 @@
 """A Python client of the API v1, for a shop's backend: submit photos (files or URLs) and
 catalog batches, wait for them as ``Retry-After`` asks, download the outputs, and verify the
-webhooks we send. It needs only ``httpx``.
+webhooks we send. It needs ``httpx`` and answers the API's own models (``api_schemas``:
+``JobPublic``, ``BatchPublic``, ``BatchResult``).
 
     from services.client import Client
 
     with Client("https://api.example.com", key) as gd:
-        job = gd.wait(gd.submit("tee.jpg", garment="top")["id"])
+        job = gd.wait(gd.submit("tee.jpg", garment="top").id)
         gd.download(job, "out/")
         batch = gd.submit_batch([{"sku": "TS-1", "image_url": "https://cdn.example.com/ts-1.jpg"}])
-        rows = gd.batch_results(gd.wait_batch(batch["id"])["id"])
+        rows = gd.batch_results(gd.wait_batch(batch.id).id)
 
 From a shell, against a running service (the key from ``--key`` or ``GD_API_KEY``):
 
@@ -34,8 +35,11 @@ from pathlib import Path
 from typing import Any
 
 import httpx
+from pydantic import ValidationError
 
-END = {"succeeded", "failed", "canceled"}
+from api_schemas.batches import BatchPublic, BatchResult, BatchResults
+from api_schemas.jobs import JobPublic
+
 RETRY_STATUSES = {429, 503}
 WEBHOOK_TOLERANCE_S = 300  # the Standard Webhooks default
 
@@ -126,7 +130,7 @@ class Client:
         metadata: Mapping[str, Any] | None = None,
         options: Mapping[str, Any] | None = None,
         idempotency_key: str | None = None,
-    ) -> dict[str, Any]:
+    ) -> JobPublic:
         """Queue a job for a photo (a file, its bytes, or ``image_url``); the job as accepted.
         ``options``: ``body``, ``atlas_size``, ``inpaint``, ``back`` (see the API reference)."""
         if (image is None) == (image_url is None):
@@ -144,47 +148,48 @@ class Client:
         if back_image is not None:
             files["back_image"] = _photo(back_image, "back_image")
         headers = {"Idempotency-Key": idempotency_key or str(uuid.uuid4())}
-        return self._request("POST", "/v1/jobs", data=data, files=files or None, headers=headers).json()
+        response = self._request("POST", "/v1/jobs", data=data, files=files or None, headers=headers)
+        return JobPublic.model_validate_json(response.content)
 
-    def job(self, job_id: str) -> dict[str, Any]:
-        return self._request("GET", f"/v1/jobs/{job_id}").json()
+    def job(self, job_id: str) -> JobPublic:
+        return JobPublic.model_validate_json(self._request("GET", f"/v1/jobs/{job_id}").content)
 
     def wait(
-        self, job_id: str, timeout: float = 600.0, on_update: Callable[[dict[str, Any]], None] | None = None
-    ) -> dict[str, Any]:
+        self, job_id: str, timeout: float = 600.0, on_update: Callable[[JobPublic], None] | None = None
+    ) -> JobPublic:
         """Poll until the job ends (as each answer's ``Retry-After`` asks); the ended job.
         ``on_update`` sees every answer; raises ``TimeoutError`` past ``timeout`` seconds."""
         deadline = time.monotonic() + timeout
         while True:
             response = self._request("GET", f"/v1/jobs/{job_id}")
-            job = response.json()
+            job = JobPublic.model_validate_json(response.content)
             if on_update:
                 on_update(job)
-            if job["status"] in END:
+            if job.status.terminal:
                 return job
             if time.monotonic() > deadline:
-                raise TimeoutError(f"job {job_id} is still {job['status']} after {timeout:g} s")
+                raise TimeoutError(f"job {job_id} is still {job.status.value} after {timeout:g} s")
             time.sleep(_retry_after(response, 1.0))
 
-    def download(self, job: Mapping[str, Any], out: str | Path, inputs: bool = False) -> list[Path]:
+    def download(self, job: JobPublic, out: str | Path, inputs: bool = False) -> list[Path]:
         """Write the job's output artifacts (and its inputs with ``inputs``) into ``out``."""
         folder = Path(out)
         folder.mkdir(parents=True, exist_ok=True)
         written = []
-        for artifact in job["artifacts"]:
-            if artifact["name"].startswith("input_") and not inputs:
+        for artifact in job.artifacts:
+            if artifact.name.startswith("input_") and not inputs:
                 continue
-            path = folder / Path(artifact["name"]).name
-            path.write_bytes(self._request("GET", artifact["href"]).content)
+            path = folder / Path(artifact.name).name
+            path.write_bytes(self._request("GET", artifact.href).content)
             written.append(path)
         return written
 
-    def cancel(self, job_id: str) -> dict[str, Any]:
-        return self._request("POST", f"/v1/jobs/{job_id}/cancel").json()
+    def cancel(self, job_id: str) -> JobPublic:
+        return JobPublic.model_validate_json(self._request("POST", f"/v1/jobs/{job_id}/cancel").content)
 
-    def delete(self, job_id: str) -> dict[str, Any]:
+    def delete(self, job_id: str) -> JobPublic:
         """Delete the job's photos and outputs; the tombstone."""
-        return self._request("DELETE", f"/v1/jobs/{job_id}").json()
+        return JobPublic.model_validate_json(self._request("DELETE", f"/v1/jobs/{job_id}").content)
 
     # --- batches --------------------------------------------------------------------------
 
@@ -193,43 +198,44 @@ class Client:
         items: list[Mapping[str, Any]],
         webhook_url: str | None = None,
         idempotency_key: str | None = None,
-    ) -> dict[str, Any]:
+    ) -> BatchPublic:
         """Queue a manifest of ``{sku, image_url, garment?, metadata?}`` items; the batch."""
         body: dict[str, Any] = {"items": [dict(item) for item in items]}
         if webhook_url:
             body["webhook_url"] = webhook_url
         headers = {"Idempotency-Key": idempotency_key or str(uuid.uuid4())}
-        return self._request("POST", "/v1/batches", json=body, headers=headers).json()
+        response = self._request("POST", "/v1/batches", json=body, headers=headers)
+        return BatchPublic.model_validate_json(response.content)
 
-    def batch(self, batch_id: str, cursor: str | None = None, limit: int = 100) -> dict[str, Any]:
+    def batch(self, batch_id: str, cursor: str | None = None, limit: int = 100) -> BatchPublic:
         params: dict[str, Any] = {"limit": limit} | ({"cursor": cursor} if cursor else {})
-        return self._request("GET", f"/v1/batches/{batch_id}", params=params).json()
+        return BatchPublic.model_validate_json(self._request("GET", f"/v1/batches/{batch_id}", params=params).content)
 
     def wait_batch(
-        self, batch_id: str, timeout: float = 3600.0, on_update: Callable[[dict[str, Any]], None] | None = None
-    ) -> dict[str, Any]:
+        self, batch_id: str, timeout: float = 3600.0, on_update: Callable[[BatchPublic], None] | None = None
+    ) -> BatchPublic:
         """Poll the batch's counts until every item has ended; the batch (without items)."""
         deadline = time.monotonic() + timeout
         while True:
             response = self._request("GET", f"/v1/batches/{batch_id}", params={"limit": 0})
-            batch = response.json()
+            batch = BatchPublic.model_validate_json(response.content)
             if on_update:
                 on_update(batch)
-            if batch["done"]:
+            if batch.done:
                 return batch
             if time.monotonic() > deadline:
-                raise TimeoutError(f"batch {batch_id} is {batch['progress']:.0%} done after {timeout:g} s")
+                raise TimeoutError(f"batch {batch_id} is {batch.progress:.0%} done after {timeout:g} s")
             time.sleep(_retry_after(response, 5.0))
 
-    def batch_results(self, batch_id: str) -> list[dict[str, Any]]:
+    def batch_results(self, batch_id: str) -> list[BatchResult]:
         """Each item's outcome: sku, job_id, status, error, artifact hrefs, quality figures."""
-        return self._request("GET", f"/v1/batches/{batch_id}/results").json()["items"]
+        return BatchResults.model_validate_json(self._request("GET", f"/v1/batches/{batch_id}/results").content).items
 
     def batch_csv(self, batch_id: str) -> str:
         return self._request("GET", f"/v1/batches/{batch_id}/results", params={"format": "csv"}).text
 
-    def cancel_batch(self, batch_id: str) -> dict[str, Any]:
-        return self._request("POST", f"/v1/batches/{batch_id}/cancel").json()
+    def cancel_batch(self, batch_id: str) -> BatchPublic:
+        return BatchPublic.model_validate_json(self._request("POST", f"/v1/batches/{batch_id}/cancel").content)
 
 
 def _retry_after(response: httpx.Response, default: float) -> float:
@@ -337,25 +343,25 @@ def main(argv: list[str] | None = None) -> int:
                     garment=args.garment,
                     webhook_url=args.webhook_url,
                 )
-                print(f"job {job['id']} {job['status']}", flush=True)
+                print(f"job {job.id} {job.status.value}", flush=True)
                 if args.wait or args.out:
-                    job = gd.wait(job["id"], on_update=lambda j: print(f"  {j['status']} {j.get('stage') or ''}"))
-                    if job["status"] != "succeeded":
-                        print(f"job {job['id']} {job['status']}: {job.get('error')}", file=sys.stderr)
+                    job = gd.wait(job.id, on_update=lambda j: print(f"  {j.status.value} {j.stage or ''}"))
+                    if job.status.value != "succeeded":
+                        print(f"job {job.id} {job.status.value}: {job.error}", file=sys.stderr)
                         return 1
                     for path in gd.download(job, args.out) if args.out else []:
                         print(f"  wrote {path}")
                 return 0
             items = json.loads(args.manifest.read_text())
             batch = gd.submit_batch(items["items"] if isinstance(items, dict) else items, args.webhook_url)
-            print(f"batch {batch['id']}: {batch['count']} items {batch['counts']}", flush=True)
+            print(f"batch {batch.id}: {batch.count} items {batch.counts}", flush=True)
             if args.wait or args.csv:
-                batch = gd.wait_batch(batch["id"], on_update=lambda b: print(f"  {b['progress']:.0%} {b['counts']}"))
+                batch = gd.wait_batch(batch.id, on_update=lambda b: print(f"  {b.progress:.0%} {b.counts}"))
                 if args.csv:
-                    args.csv.write_text(gd.batch_csv(batch["id"]))
+                    args.csv.write_text(gd.batch_csv(batch.id))
                     print(f"  wrote {args.csv}")
             return 0
-    except (ApiError, TimeoutError, httpx.HTTPError, OSError, ValueError) as exc:
+    except (ApiError, TimeoutError, httpx.HTTPError, OSError, ValueError, ValidationError) as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 1
 

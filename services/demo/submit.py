@@ -14,7 +14,6 @@ keeps in ``var/dev-api-key``.
 
 import argparse
 import contextlib
-import json
 import os
 import sys
 from collections.abc import Callable
@@ -22,7 +21,7 @@ from pathlib import Path
 
 import httpx
 
-from api_schemas.jobs import JobGarment
+from api_schemas.jobs import JobGarment, JobPublic
 from services.client import ApiError, Client
 from services.run import Options, Stack, StartupError
 from services.settings import ROOT
@@ -52,16 +51,16 @@ def answers(url: str) -> bool:
         return False
 
 
-def progress_printer() -> Callable[[dict], None]:
+def progress_printer() -> Callable[[JobPublic], None]:
     """A callback printing the job's status and stage each time they change."""
     shown = None
 
-    def show(job: dict) -> None:
+    def show(job: JobPublic) -> None:
         nonlocal shown
-        where = (job["status"], job.get("stage"))
+        where = (job.status, job.stage)
         if where != shown:
-            stage = f" ({job['stage']}, {job['progress']:.0%})" if job.get("stage") else ""
-            print(f"  {job['status']}{stage}", flush=True)
+            stage = f" ({job.stage}, {job.progress:.0%})" if job.stage else ""
+            print(f"  {job.status.value}{stage}", flush=True)
             shown = where
 
     return show
@@ -70,15 +69,15 @@ def progress_printer() -> Callable[[dict], None]:
 def run_demo(url: str, key: str, photo: Path, garment: str, out: Path, timeout: float) -> int:
     with Client(url, key) as client:
         job = client.submit(photo, garment=garment, metadata={"source": "make demo"})
-        print(f"submitted {photo.name} to {url}: job {job['id']}", flush=True)
+        print(f"submitted {photo.name} to {url}: job {job.id}", flush=True)
         try:
-            job = client.wait(job["id"], timeout, on_update=progress_printer())
+            job = client.wait(job.id, timeout, on_update=progress_printer())
         except TimeoutError as exc:
             raise DemoError(str(exc)) from None
-        if job["status"] != "succeeded":
-            error = job.get("error") or {}
-            print(f"job {job['id']} {job['status']}: {error.get('code')}: {error.get('detail')}", file=sys.stderr)
-            if error.get("code") == "model-missing":
+        if job.status.value != "succeeded":
+            code, detail = (job.error.code, job.error.detail) if job.error else (None, None)
+            print(f"job {job.id} {job.status.value}: {code}: {detail}", file=sys.stderr)
+            if code == "model-missing":
                 print(
                     "the worker has no landmark model: run `make train-landmarks`, or start the service "
                     "with GD_LANDMARK_MODEL=path/to/landmarks.onnx",
@@ -86,11 +85,11 @@ def run_demo(url: str, key: str, photo: Path, garment: str, out: Path, timeout: 
                 )
             return 1
         paths = client.download(job, out)
-    (out / "job.json").write_text(json.dumps(job, indent=2) + "\n")
+    (out / "job.json").write_text(job.model_dump_json(indent=2) + "\n")
     written = [(p.name, p.stat().st_size) for p in paths]
-    timings = (job.get("result") or {}).get("timings_ms", {})
+    timings = job.result.timings_ms if job.result else {}
     print(
-        f"job {job['id']} succeeded"
+        f"job {job.id} succeeded"
         + (f" ({timings['total']:.0f} ms in the pipeline)" if "total" in timings else "")
         + f"; wrote to {out}/:"
     )

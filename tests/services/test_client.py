@@ -3,9 +3,11 @@ its retries and webhook verification against a scripted endpoint on 127.0.0.1.""
 
 import json
 import time
+from datetime import UTC, datetime
 
 import pytest
 
+from api_schemas.jobs import JobPublic
 from services.client import ApiError, Client, InvalidWebhook, verify_webhook
 from services.webhooks.signing import headers as signed_headers
 from services.webhooks.signing import new_secret
@@ -24,15 +26,15 @@ def test_a_job_is_submitted_read_canceled_and_deleted(client, tmp_path):
     photo = tmp_path / "tee.jpg"
     photo.write_bytes(encode("JPEG"))
     job = client.submit(photo, garment="top", metadata={"sku": "TS-1"}, options={"atlas_size": 512})
-    assert job["status"] == "queued" and job["metadata"] == {"sku": "TS-1"} and job["options"]["atlas_size"] == 512
+    assert job.status == "queued" and job.metadata == {"sku": "TS-1"} and job.options.atlas_size == 512
     again = client.submit(photo, garment="top", metadata={"sku": "TS-1"}, idempotency_key="k-1")
-    assert client.submit(photo, garment="top", metadata={"sku": "TS-1"}, idempotency_key="k-1")["id"] == again["id"]
-    assert client.job(job["id"])["id"] == job["id"]
-    assert client.cancel(job["id"])["status"] == "canceled"
-    assert client.wait(job["id"], timeout=5)["status"] == "canceled"
-    written = client.download(client.job(job["id"]), tmp_path / "out", inputs=True)
+    assert client.submit(photo, garment="top", metadata={"sku": "TS-1"}, idempotency_key="k-1").id == again.id
+    assert client.job(job.id).id == job.id
+    assert client.cancel(job.id).status == "canceled"
+    assert client.wait(job.id, timeout=5).status == "canceled"
+    written = client.download(client.job(job.id), tmp_path / "out", inputs=True)
     assert [p.name for p in written] == ["input_image"] and written[0].read_bytes() == photo.read_bytes()
-    assert client.delete(job["id"])["deleted_at"]
+    assert client.delete(job.id).deleted_at
     with pytest.raises(ApiError) as missing:
         client.job("01ARZ3NDEKTSV4RRFFQ69G5FAV")
     assert missing.value.status == 404 and missing.value.code == "job-not-found"
@@ -42,17 +44,20 @@ def test_a_job_is_submitted_read_canceled_and_deleted(client, tmp_path):
 
 def test_a_batch_is_submitted_waited_on_and_exported(client):
     batch = client.submit_batch([{"sku": "A", "image_url": "https://cdn.invalid/a.jpg"}], idempotency_key="b-1")
-    assert (
-        client.submit_batch([{"sku": "A", "image_url": "https://cdn.invalid/a.jpg"}], idempotency_key="b-1")["id"]
-        == batch["id"]
-    )
-    done = client.wait_batch(batch["id"], timeout=5)
-    assert done["done"] and done["counts"] == {"rejected": 1} and done["items"] == []
-    assert client.batch(batch["id"])["items"][0]["sku"] == "A"
-    (row,) = client.batch_results(batch["id"])
-    assert row["sku"] == "A" and row["status"] == "rejected"
-    assert client.batch_csv(batch["id"]).splitlines()[1].startswith("A,,rejected")
-    assert client.cancel_batch(batch["id"])["done"]
+    again = client.submit_batch([{"sku": "A", "image_url": "https://cdn.invalid/a.jpg"}], idempotency_key="b-1")
+    assert again.id == batch.id
+    done = client.wait_batch(batch.id, timeout=5)
+    assert done.done and done.counts == {"rejected": 1} and done.items == []
+    assert client.batch(batch.id).items[0].sku == "A"
+    (row,) = client.batch_results(batch.id)
+    assert row.sku == "A" and row.status == "rejected"
+    assert client.batch_csv(batch.id).splitlines()[1].startswith("A,,rejected")
+    assert client.cancel_batch(batch.id).done
+
+
+def queued_job(job_id: str) -> JobPublic:
+    now = datetime.now(UTC)
+    return JobPublic(id=job_id, tenant="acme", status="queued", garment="auto", created_at=now, updated_at=now)
 
 
 def test_busy_answers_are_retried_with_the_same_idempotency_key():
@@ -61,10 +66,10 @@ def test_busy_answers_are_retried_with_the_same_idempotency_key():
             [
                 (503, {"Retry-After": "0"}),
                 (429, {"Retry-After": "0"}),
-                (202, {"content-type": "application/json"}, json.dumps({"id": "J1", "status": "queued"}).encode()),
+                (202, {"content-type": "application/json"}, queued_job("J1").model_dump_json().encode()),
             ]
         )
-        assert api.submit(b"photo")["id"] == "J1"
+        assert api.submit(b"photo").id == "J1"
         assert len({r.headers["idempotency-key"] for r in endpoint.requests}) == 1 and len(endpoint.requests) == 3
         api.retries = 0
         problem = {"type": "https://errors.example/queue-unavailable", "title": "Busy", "detail": "retry later"}
