@@ -16,6 +16,9 @@ class BatchItemCreate(BaseModel):
 
     sku: str = Field(min_length=1, max_length=200, examples=["TS-1042"])
     image_url: str = Field(max_length=2048, examples=["https://cdn.example.com/ts-1042-front.jpg"])
+    back_image_url: str | None = Field(
+        None, max_length=2048, examples=["https://cdn.example.com/ts-1042-back.jpg"], description="A back view."
+    )
     garment: JobGarment = JobGarment.auto
     metadata: Annotated[dict[str, Any], AfterValidator(check_metadata)] = Field(
         default_factory=dict, description="Stored with the item's job (with its `sku`), within the jobs' limits."

@@ -82,6 +82,9 @@ class JobCreate(BaseModel):
     image_url: HttpUrl | None = Field(
         None, max_length=2048, description="The photo's address, fetched by the worker (instead of `image`)."
     )
+    back_image_url: HttpUrl | None = Field(
+        None, max_length=2048, description="The back photo's address (instead of `back_image`)."
+    )
     metadata: dict[str, Any] = Field(
         default_factory=dict,
         description=f"A JSON object (at most {MAX_METADATA_BYTES} bytes) stored with the job and returned as is.",
@@ -89,7 +92,7 @@ class JobCreate(BaseModel):
     )
     options: JobOptions = Field(default_factory=JobOptions)
 
-    @field_validator("webhook_url", "image_url")
+    @field_validator("webhook_url", "image_url", "back_image_url")
     @classmethod
     def _no_credentials(cls, value: HttpUrl | None) -> HttpUrl | None:
         """Credentials in the URL would be shown back in every read of the job and the dashboard."""
@@ -292,6 +295,7 @@ class JobPublic(BaseModel):
     metadata: dict[str, Any] = Field(default_factory=dict)
     webhook_url: str | None = None
     image_url: str | None = Field(None, description="Where the worker fetched the photo from, if it was given by URL.")
+    back_image_url: str | None = Field(None, description="Where it fetched the back photo from, likewise.")
     created_at: datetime
     updated_at: datetime
     started_at: datetime | None = None

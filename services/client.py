@@ -125,6 +125,7 @@ class Client:
         *,
         image_url: str | None = None,
         back_image: str | Path | bytes | None = None,
+        back_image_url: str | None = None,
         garment: str = "auto",
         webhook_url: str | None = None,
         metadata: Mapping[str, Any] | None = None,
@@ -136,8 +137,12 @@ class Client:
         if (image is None) == (image_url is None):
             raise ValueError("give exactly one of image and image_url")
         data: dict[str, Any] = {"garment": garment, **{k: str(v) for k, v in (options or {}).items()}}
+        if back_image is not None and back_image_url is not None:
+            raise ValueError("give at most one of back_image and back_image_url")
         if image_url:
             data["image_url"] = image_url
+        if back_image_url:
+            data["back_image_url"] = back_image_url
         if webhook_url:
             data["webhook_url"] = webhook_url
         if metadata:
@@ -313,7 +318,7 @@ def main(argv: list[str] | None = None) -> int:
     one = commands.add_parser("submit", help="digitize a photo (a file, or an https URL)")
     one.add_argument("photo")
     one.add_argument("--garment", default="auto")
-    one.add_argument("--back", help="a back photo")
+    one.add_argument("--back", help="a back photo (a file, or an https URL)")
     one.add_argument("--webhook-url")
     one.add_argument("--wait", action="store_true", help="wait for the job to end")
     one.add_argument("--out", type=Path, help="write the outputs here (implies --wait)")
@@ -336,10 +341,12 @@ def main(argv: list[str] | None = None) -> int:
         with Client(args.url, args.key) as gd:
             if args.command == "submit":
                 url = args.photo if args.photo.startswith(("http://", "https://")) else None
+                back_url = args.back if args.back and args.back.startswith(("http://", "https://")) else None
                 job = gd.submit(
                     None if url else args.photo,
                     image_url=url,
-                    back_image=args.back,
+                    back_image=None if back_url else args.back,
+                    back_image_url=back_url,
                     garment=args.garment,
                     webhook_url=args.webhook_url,
                 )

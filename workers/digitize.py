@@ -110,8 +110,11 @@ class JobRunner:
 
         self._stage(job_id, "decode", 0.05)
         t = time.perf_counter()
-        if record.image_url and InputArtifact.image not in {a.name for a in record.artifacts}:
-            record = self._fetch(record)
+        fetched = False
+        for kind, url in ((InputArtifact.image, record.image_url), (InputArtifact.back_image, record.back_image_url)):
+            if url and kind not in {a.name for a in record.artifacts}:
+                record, fetched = self._fetch(record, kind, url), True
+        if fetched:
             timings["fetch"] = (time.perf_counter() - t) * 1e3
             t = time.perf_counter()
         names = {a.name for a in record.artifacts}
@@ -144,28 +147,28 @@ class JobRunner:
         log.info("job %s succeeded in %.0f ms", job_id, timings.get("total", 0))
         return JobStatus.succeeded
 
-    def _fetch(self, record: JobRecord) -> JobRecord:
-        """Fetch the photo of ``image_url`` (the webhooks' address guard, the upload size
-        limit, the webhook deadline), keep it as the job's ``input_image``; the record after it."""
-        assert record.image_url is not None
+    def _fetch(self, record: JobRecord, kind: InputArtifact, url: str) -> JobRecord:
+        """Fetch a photo by URL (the webhooks' address guard, the upload size limit, the webhook
+        deadline), keep it as the job's ``kind`` input; the record after it."""
+        field = "image_url" if kind is InputArtifact.image else "back_image_url"
         try:
             data = fetch_image(
-                record.image_url,
+                url,
                 parse_networks(self.settings.webhook_allow_networks),
                 self.settings.max_body_bytes,
                 self.settings.webhook_deadline_s,
                 self.settings.webhook_timeout_s,
             )
         except FetchError as exc:
-            raise JobFailed(exc.code, str(exc)) from None
-        kind = sniff_format(data)
-        if kind is None:
+            raise JobFailed(exc.code, str(exc).replace("image_url", field)) from None
+        fmt = sniff_format(data)
+        if fmt is None:
             raise JobFailed(
                 "unsupported-image-format",
-                f"image_url is not a JPEG, PNG or WebP image by its content (first bytes: {data[:8].hex(' ')})",
+                f"{field} is not a JPEG, PNG or WebP image by its content (first bytes: {data[:8].hex(' ')})",
             )
-        self.artifacts.put(record.id, InputArtifact.image, data)
-        entry = ArtifactEntry(name=InputArtifact.image, content_type=CONTENT_TYPES[kind], size=len(data))
+        self.artifacts.put(record.id, kind, data)
+        entry = ArtifactEntry(name=kind, content_type=CONTENT_TYPES[fmt], size=len(data))
         return self.jobs.update(record.id, lambda r: {"artifacts": [*r.artifacts, entry]}) or record
 
     def _decode(self, job_id: str, name: InputArtifact) -> np.ndarray:

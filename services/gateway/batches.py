@@ -102,16 +102,22 @@ def create_batch(
     batch_id = batches.new_id()
     items = []
     for entry in manifest.items:
-        try:
-            check_target(entry.image_url, networks)
-        except (BlockedTarget, UnresolvedTarget) as exc:
-            items.append({"sku": entry.sku, "job_id": None, "error": f"image_url: {exc}"})
+        refused = None
+        for field, url in (("image_url", entry.image_url), ("back_image_url", entry.back_image_url)):
+            try:
+                if url is not None:
+                    check_target(url, networks)
+            except (BlockedTarget, UnresolvedTarget) as exc:
+                refused = refused or f"{field}: {exc}"
+        if refused:
+            items.append({"sku": entry.sku, "job_id": None, "error": refused})
             continue
         record = jobs.create(
             jobs.new_record(
                 principal.tenant,
                 entry.garment.value,
                 image_url=entry.image_url,
+                back_image_url=entry.back_image_url,
                 metadata=entry.metadata | {"sku": entry.sku},
                 webhook_url=webhook_url,
                 batch_id=batch_id,

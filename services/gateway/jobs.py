@@ -133,6 +133,9 @@ def create_job(
         str | None, Form(description="The photo's https URL, fetched by the worker (instead of `image`).")
     ] = None,
     back_image: Annotated[UploadFile | None, File(description="Optional back view of the garment.")] = None,
+    back_image_url: Annotated[
+        str | None, Form(description="The back view's https URL, fetched by the worker (instead of `back_image`).")
+    ] = None,
     garment: Annotated[JobGarment, Form()] = JobGarment.auto,
     webhook_url: Annotated[str | None, Form(description="https URL called when the job ends.")] = None,
     metadata: Annotated[
@@ -152,13 +155,20 @@ def create_job(
     queued-jobs cap (`RateLimit` and `RateLimit-Policy` give the quota left)."""
     waiting = admit(limits, principal.tenant, response).queued
     options = {"body": body, "atlas_size": atlas_size, "inpaint": inpaint, "back": back}
-    form = _form(garment, webhook_url, metadata, networks, options, image_url)
+    form = _form(garment, webhook_url, metadata, networks, options, image_url, back_image_url)
     if (image is None) == (form.image_url is None):
         raise ProblemError(
             422,
             "validation-error",
             "send the photo as `image` (a file) or as `image_url`, one of them",
             errors=[FieldError(loc=["image"], msg="give one of image and image_url")],
+        )
+    if back_image is not None and form.back_image_url is not None:
+        raise ProblemError(
+            422,
+            "validation-error",
+            "send the back photo as `back_image` or as `back_image_url`, not both",
+            errors=[FieldError(loc=["back_image"], msg="give one of back_image and back_image_url")],
         )
     files = {InputArtifact.image: image.file.read()} if image is not None else {}
     if back_image is not None:
@@ -173,6 +183,7 @@ def create_job(
         options=form.options,
         webhook_url=str(form.webhook_url) if form.webhook_url else None,
         image_url=str(form.image_url) if form.image_url else None,
+        back_image_url=str(form.back_image_url) if form.back_image_url else None,
         artifacts=[
             ArtifactEntry(name=kind, content_type=infos[kind].content_type, size=len(data))
             for kind, data in files.items()
@@ -253,6 +264,7 @@ def _form(
     networks: list[Network],
     options: dict[str, Any],
     image_url: str | None = None,
+    back_image_url: str | None = None,
 ) -> JobCreate:
     """The validated form fields; the webhook URL must pass the address guard now, not when
     the job ends."""
@@ -262,6 +274,7 @@ def _form(
                 "garment": garment,
                 "webhook_url": webhook_url or None,
                 "image_url": image_url or None,
+                "back_image_url": back_image_url or None,
                 "metadata": metadata,
                 "options": options,
             }
@@ -270,7 +283,8 @@ def _form(
         # The options are form fields of their own: name them as the client sent them.
         errors = [e | {"loc": e["loc"][1:]} if e["loc"][:1] == ("options",) else e for e in exc.errors()]
         raise validation_problem(errors) from None
-    for field, url in (("webhook_url", form.webhook_url), ("image_url", form.image_url)):
+    urls = (("webhook_url", form.webhook_url), ("image_url", form.image_url), ("back_image_url", form.back_image_url))
+    for field, url in urls:
         if url is None:
             continue
         try:
@@ -482,6 +496,7 @@ def retry_job(
         options=old.options,
         webhook_url=old.webhook_url,
         image_url=old.image_url,
+        back_image_url=old.back_image_url,
         artifacts=inputs,
         retry_of=old.id,
         dispatched=False,

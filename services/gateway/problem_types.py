@@ -38,6 +38,7 @@ PROBLEMS: dict[str, tuple[str, str]] = {
     "idempotency-key-reused": ("422", "This Idempotency-Key was used with a different request: use a new key."),
     "webhook-url-not-allowed": ("422", "The webhook URL is not public https (or points into a private network)."),
     "image-url-not-allowed": ("422", "The photo's URL is not public https (or points into a private network)."),
+    "back-image-url-not-allowed": ("422", "The back photo's URL is not public https (or into a private network)."),
     "rate-limited": ("429", "Over your submissions per window: wait Retry-After seconds (RateLimit headers)."),
     "too-many-queued-jobs": ("429", "Too many of your jobs are waiting: retry once some have run."),
     "not-ready": ("503", "The gateway cannot reach its store or queue: retry later."),

@@ -70,6 +70,7 @@ class JobRecord(BaseModel):
     metadata: dict[str, Any] = Field(default_factory=dict)
     webhook_url: str | None = None
     image_url: str | None = None  # the photo's address, for the worker to fetch
+    back_image_url: str | None = None  # the back photo's, likewise
     options: JobOptions = Field(default_factory=JobOptions)
     created_at: int
     updated_at: int
@@ -101,6 +102,7 @@ class JobRecord(BaseModel):
             "stage",
             "webhook_url",
             "image_url",
+            "back_image_url",
             "dispatched",
             "deleted_at",
             "batch_id",
@@ -333,6 +335,7 @@ class JobStore:
                 "result": None,
                 "webhook_url": None,
                 "image_url": None,
+                "back_image_url": None,
                 "deleted_at": now_ms(),
             }
 

@@ -29,6 +29,7 @@ def public(record: JobRecord, base_url: str = "") -> JobPublic:
         metadata=record.metadata,
         webhook_url=record.webhook_url,
         image_url=record.image_url,
+        back_image_url=record.back_image_url,
         created_at=_time(record.created_at),
         updated_at=_time(record.updated_at),
         started_at=_maybe_time(record.started_at),

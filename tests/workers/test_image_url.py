@@ -45,8 +45,8 @@ def files(photos, tmp_path_factory):
     server.shutdown()
 
 
-def run(client, url: str) -> dict:
-    response = client.post("/v1/jobs", data={"image_url": url, "garment": "auto"})
+def run(client, url: str, **fields: str) -> dict:
+    response = client.post("/v1/jobs", data={"image_url": url, "garment": "auto", **fields})
     assert response.status_code == 202, response.text
     job_id = response.json()["id"]
     return wait_until(
@@ -64,6 +64,11 @@ def test_a_photo_by_url_is_fetched_kept_and_digitized(stack, files):
         assert {"input_image", "atlas.png", "garment.glb"} <= names
         photo = client.get(f"/v1/jobs/{done['id']}/artifacts/input_image")
         assert photo.status_code == 200 and photo.headers["content-type"] == "image/jpeg"
+        with_back = run(client, f"{files}/photo.jpg", back_image_url=f"{files}/photo.jpg")
+        assert with_back["status"] == "succeeded" and with_back["back_image_url"] == f"{files}/photo.jpg"
+        assert "input_back_image" in {a["name"] for a in with_back["artifacts"]}
+        gone = run(client, f"{files}/photo.jpg", back_image_url=f"{files}/missing.jpg")
+        assert gone["error"]["code"] == "image-unreachable" and "back_image_url" in gone["error"]["detail"]
 
 
 @pytest.mark.skipif(not (MODELS / "landmarks.onnx").exists(), reason="models/landmarks.onnx is not built yet")
@@ -78,6 +83,10 @@ def test_bad_urls_fail_the_job_with_their_own_code(stack, files):
             assert done["status"] == "failed" and done["error"]["code"] == code, (path, done["error"])
         refused = client.post("/v1/jobs", data={"image_url": "http://10.0.0.1/photo.jpg"})
         assert refused.status_code == 422 and refused.json()["type"].endswith(":image-url-not-allowed")
+        back = client.post(
+            "/v1/jobs", data={"image_url": f"{files}/photo.jpg", "back_image_url": "http://10.0.0.1/b.jpg"}
+        )
+        assert back.status_code == 422 and back.json()["type"].endswith(":back-image-url-not-allowed")
         both = client.post("/v1/jobs", data={"image_url": f"{files}/photo.jpg"}, files={"image": ("a.jpg", b"x")})
         assert both.status_code == 422 and "one of them" in both.json()["detail"]
         assert client.post("/v1/jobs", data={"garment": "auto"}).status_code == 422
@@ -88,7 +97,13 @@ def test_a_batch_of_skus_runs_to_the_end_with_a_bad_item_reported(stack, files):
     manifest = {
         "items": [
             {"sku": "TS-1", "image_url": f"{files}/photo.jpg"},
-            {"sku": "TS-2", "image_url": f"{files}/photo.jpg", "garment": "top", "metadata": {"season": "SS27"}},
+            {
+                "sku": "TS-2",
+                "image_url": f"{files}/photo.jpg",
+                "back_image_url": f"{files}/photo.jpg",
+                "garment": "top",
+                "metadata": {"season": "SS27"},
+            },
             {"sku": "BAD", "image_url": "http://10.0.0.1/photo.jpg"},
             {"sku": "GONE", "image_url": f"{files}/missing.jpg"},
         ]
@@ -112,6 +127,7 @@ def test_a_batch_of_skus_runs_to_the_end_with_a_bad_item_reported(stack, files):
         assert done["counts"] == {"succeeded": 2, "failed": 1, "rejected": 1}, done["counts"]
         job = client.get(f"/v1/jobs/{done['items'][1]['job_id']}").json()
         assert job["metadata"] == {"season": "SS27", "sku": "TS-2"} and job["garment"] == "top"
+        assert "input_back_image" in {a["name"] for a in job["artifacts"]}
         export = client.get(f"/v1/batches/{batch['id']}/results").json()
         assert export["done"] and [r["status"] for r in export["items"]] == [
             "succeeded",
