@@ -160,12 +160,14 @@ def list_batches(
     cursor: Annotated[str | None, Query(description="`next_cursor` of the previous page.")] = None,
     limit: Annotated[int, Query(ge=1, le=50)] = 20,
     items: Annotated[int, Query(ge=0, le=1000, description="Items shown of each batch (0: counts only).")] = 100,
+    done: Annotated[bool | None, Query(description="Only the batches that are done (true) or not (false).")] = None,
 ) -> BatchList:
     """Your batches (every tenant's for an admin key), newest first, each with its counts and
     first `items` items."""
     scope = listing_scope(principal, tenant, cursor, "batches")
     page, next_cursor = batches.list(scope, cursor, limit)
-    return BatchList(items=[batches.public(b, limit=items) for b in page], next_cursor=next_cursor)
+    views = [batches.public(b, limit=items) for b in page]
+    return BatchList(items=[v for v in views if done is None or v.done == done], next_cursor=next_cursor)
 
 
 @router.get("/{batch_id}", response_model=BatchPublic, operation_id="getBatch", responses=PROBLEMS)

@@ -79,6 +79,8 @@ def test_batch_jobs_queue_behind_single_jobs_and_a_cancel_sends_their_events(loc
         listed = client.get("/v1/batches", params={"limit": 1, "items": 0}).json()["items"][0]
         assert listed["id"] == batch["id"] and listed["done"] and listed["items"] == []
         assert client.get("/v1/batches", params={"tenant": "globex"}).status_code == 403
+        open_ones = client.get("/v1/batches", params={"done": "false", "items": 0}).json()["items"]
+        assert batch["id"] not in [b["id"] for b in open_ones]
     with server.client("ops") as admin:  # an admin key sees every tenant's batches
         assert batch["id"] in [b["id"] for b in admin.get("/v1/batches", params={"items": 0}).json()["items"]]
         assert admin.get("/v1/batches", params={"tenant": "globex"}).json()["items"] == []
