@@ -134,10 +134,10 @@ gate-landmarks: setup  ## evaluate build/candidate/landmarks.onnx and ship it if
 	$(PY) -m services.factory.evaluation.gate --synthetic $(CANDIDATE)/eval-landmarks.json \
 		--real $(CANDIDATE)/eval-real.json || test "$(FORCE)" = 1
 	cp $(CANDIDATE)/landmarks.onnx $(CANDIDATE)/landmarks.md models/
-	cp $(CANDIDATE)/eval-landmarks.json reports/
+	cp $(CANDIDATE)/eval-landmarks.json models/landmarks.eval.json
 	cp $(CANDIDATE)/landmark_predictions.jpg docs/images/
 	if test -f $(CANDIDATE)/eval-real.json; then \
-		cp $(CANDIDATE)/eval-real.json reports/ && cp $(CANDIDATE)/landmarks-real.md models/; fi
+		cp $(CANDIDATE)/eval-real.json models/landmarks-real.eval.json && cp $(CANDIDATE)/landmarks-real.md models/; fi
 	@echo "shipped $(CANDIDATE)/landmarks.onnx as models/landmarks.onnx"
 
 eval-landmarks: setup  ## the landmark network on the synthetic test splits (models/landmarks.md)

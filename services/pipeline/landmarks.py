@@ -34,6 +34,10 @@ TYPE_LOGITS = {
 }
 # A forced type is questioned (a warning) when the network gives another type at least this.
 CONTRADICT_CONFIDENCE = 0.9
+# ``auto`` needs this median heatmap peak of a category to find it. Plain backdrops score at most
+# 0.28; on real catalog photos of tops the peak is lower than on ours (0.45 found 64 % of them,
+# 0.40 finds 85 %), and on the synthetic test splits 0.40 scores as 0.45 (auto right 0.845 / 0.829).
+MIN_GARMENT_CONFIDENCE = 0.40
 # The categories whose type the network's type head chooses. On real photos (make eval-real,
 # FashionAI photos with a reference type from their hand-placed points) its bottom types are
 # right for 0.69 of 179 trousers and shorts (always "trousers": 0.52), its top types for 0.18 of
@@ -129,7 +133,7 @@ class LandmarkModel:
         threads: int = 1,
         min_confidence: float = 0.2,
         min_area: float = 0.02,
-        min_garment_confidence: float = 0.45,
+        min_garment_confidence: float = MIN_GARMENT_CONFIDENCE,
         flip_test: bool = True,
         type_head_categories: frozenset[Category] = TYPE_HEAD_CATEGORIES,
     ) -> None:

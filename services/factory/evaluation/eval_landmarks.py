@@ -139,7 +139,9 @@ def main() -> None:
         "--log", default=str(ROOT / "build" / "landmarks" / "log.jsonl"), help="training log, for the card"
     )
     args = parser.parse_args()
-    model = LandmarkModel(args.model, threads=2)
+    # The type head for every category: what the network can tell (the service trusts it for
+    # the categories of services.pipeline.landmarks.TYPE_HEAD_CATEGORIES only).
+    model = LandmarkModel(args.model, threads=2, type_head_categories=frozenset(Category))
     report, ranked = {}, {}
     for s in args.split or ["test"]:
         ranked[s] = []
@@ -221,7 +223,9 @@ def write_card(model_path: Path, report: dict, card: Path, log: Path) -> None:
 `auto` garment detection (the set of categories found equals the photo's): {auto}.
 Photos whose only garments are unsupported (dresses) refused as `unsupported-garment`: {refused}.
 
-Type accuracy (the category asked for, the type chosen); rows are the truth:
+Type accuracy of the type head (the category asked for, the type it chooses; the service uses it
+for the categories of `TYPE_HEAD_CATEGORIES` in `services/pipeline/landmarks.py` and gives the
+others their default type); rows are the truth:
 
 {types}
 

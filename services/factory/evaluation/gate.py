@@ -1,6 +1,7 @@
 """The gate a retrained landmark network passes before it replaces the shipped one: its
-figures, from the same evaluations, must be no worse than the shipped model's reports
-(``reports/eval-real.json``, ``reports/eval-landmarks.json``) beyond a tolerance each.
+figures, from the same evaluations, must be no worse than the shipped model's, committed beside
+it (``models/landmarks-real.eval.json``, ``models/landmarks.eval.json``: figures only, no
+picture), beyond a tolerance each.
 
 Real photos decide: every figure of ``REAL`` is compared when both reports have the real sets.
 The synthetic figures (``SYNTHETIC``, per split and garment type) are compared only when both
@@ -93,8 +94,8 @@ def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--synthetic", type=Path, required=True, help="the candidate's eval-landmarks report")
     parser.add_argument("--real", type=Path, default=None, help="the candidate's eval-real report")
-    parser.add_argument("--shipped-synthetic", type=Path, default=ROOT / "reports" / "eval-landmarks.json")
-    parser.add_argument("--shipped-real", type=Path, default=ROOT / "reports" / "eval-real.json")
+    parser.add_argument("--shipped-synthetic", type=Path, default=ROOT / "models" / "landmarks.eval.json")
+    parser.add_argument("--shipped-real", type=Path, default=ROOT / "models" / "landmarks-real.eval.json")
     args = parser.parse_args(argv)
     synthetic, shipped_synthetic = _load(args.synthetic), _load(args.shipped_synthetic) or {}
     if synthetic is None:
