@@ -119,6 +119,9 @@ def document(schema: dict[str, Any]) -> dict[str, Any]:
                     response.setdefault("headers", {})["X-Request-Id"] = REQUEST_ID
                     if operation.get("operationId") in ACCEPTED:
                         response["headers"] |= ACCEPTED_HEADERS
+    for hook in schema.get("webhooks", {}).values():
+        for operation in hook.values():  # what a receiver answers us, not a validation of ours
+            operation["responses"] = {"2XX": {"description": "Received: a 2xx ends the retries."}}
     components = schema.get("components", {}).get("schemas", {})
     for unused in ("HTTPValidationError", "ValidationError"):
         components.pop(unused, None)

@@ -2,6 +2,7 @@
 documented on ``GET /problems``, which the OpenAPI document links to."""
 
 import ast
+import json
 import re
 
 from services.gateway.problem_types import JOB_ERRORS, PROBLEMS
@@ -49,5 +50,6 @@ def test_the_page_lists_them_and_the_openapi_document_links_to_it(gateway):
         assert f'id="job-{code}"' in page.text
     assert schema["components"]["schemas"]["Problem"]["externalDocs"]["url"] == "/problems"
     assert set(schema["webhooks"]) == {"job.succeeded", "job.failed", "job.canceled", "batch.completed"}
+    assert "HTTPValidationError" not in json.dumps(schema)  # every reference resolves (ReDoc refuses dangling ones)
     accepted = schema["paths"]["/v1/jobs"]["post"]["responses"]["202"]["headers"]
     assert {"Location", "Retry-After", "RateLimit", "Idempotent-Replayed", "X-Request-Id"} <= set(accepted)

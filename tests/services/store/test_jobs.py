@@ -61,7 +61,8 @@ def test_a_record_stored_before_the_typed_fields_still_reads(store, client):
     assert record.result.timings_ms == {"total": 12.5} and record.error is None and record.stage is None
     assert record.webhook.state == DeliveryState.pending and record.webhook.attempts[0].status_code == 503
     store.update(job_id, lambda r: {"webhook": r.webhook.model_copy(update={"state": DeliveryState.delivered})})
-    assert json.loads(client.hget(store.job_key(job_id), "webhook")) == webhook | {"state": "delivered"}
+    written = json.loads(client.hget(store.job_key(job_id), "webhook"))
+    assert written == webhook | {"state": "delivered", "redelivered_after": 0}  # the old keys, and the new one
     assert json.loads(client.hget(store.job_key(job_id), "artifacts")) == artifacts
     with pytest.raises(ValueError, match="no field colour"):
         store.update(job_id, lambda r: {"colour": "red"})
