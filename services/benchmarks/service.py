@@ -205,15 +205,25 @@ def bench_get_job(stack: Stack, job_id: str, connections: int, duration_s: float
     }
 
 
+def warm_up(client: httpx.Client, stack: Stack, photo: bytes) -> None:
+    """One job per pool process, so that every process has loaded its networks."""
+    for job_id in [submit(client, photo) for _ in range(stack.options.concurrency)]:
+        wait_succeeded(client, job_id)
+
+
+def burst_s(client: httpx.Client, photo: bytes, jobs: int) -> float:
+    """Seconds from submitting ``jobs`` uploads at once to the last one's success."""
+    first = time.time() * 1e3
+    ids = [submit(client, photo) for _ in range(jobs)]
+    last = max(ms(wait_succeeded(client, job_id, poll_s=0.1)["finished_at"]) for job_id in ids)
+    return (last - first) / 1e3
+
+
 def throughput(stack: Stack, photo: bytes, jobs: int) -> dict:
     """Jobs per second for ``jobs`` submitted at once, after one warm-up job per pool process."""
     with api(stack) as client:
-        for job_id in [submit(client, photo) for _ in range(stack.options.concurrency)]:
-            wait_succeeded(client, job_id)
-        first = time.time() * 1e3
-        ids = [submit(client, photo) for _ in range(jobs)]
-        last = max(ms(wait_succeeded(client, job_id, poll_s=0.1)["finished_at"]) for job_id in ids)
-    seconds = (last - first) / 1e3
+        warm_up(client, stack, photo)
+        seconds = burst_s(client, photo, jobs)
     return {
         "processes": stack.options.concurrency,
         "jobs": jobs,
@@ -250,8 +260,7 @@ def batch_run(stack: Stack, photo: bytes, items: int) -> dict:
     """A batch of ``items`` photos by URL, then as many plain uploads, on one stack (after one
     warm-up job per pool process)."""
     with api(stack) as client, file_server(photo) as cdn:
-        for job_id in [submit(client, photo) for _ in range(stack.options.concurrency)]:
-            wait_succeeded(client, job_id)
+        warm_up(client, stack, photo)
         manifest = {"items": [{"sku": f"SKU-{i:04d}", "image_url": f"{cdn}/{i}.jpg"} for i in range(items)]}
         sent = time.time() * 1e3
         response = client.post("/v1/batches", json=manifest)
@@ -264,10 +273,7 @@ def batch_run(stack: Stack, photo: bytes, items: int) -> dict:
         jobs = [client.get(f"/v1/jobs/{row['job_id']}").json() for row in rows if row["job_id"]]
         last = max(ms(job["finished_at"]) for job in jobs if job.get("finished_at"))
         batch_s = (last - sent) / 1e3
-        first = time.time() * 1e3
-        ids = [submit(client, photo) for _ in range(items)]
-        plain_last = max(ms(wait_succeeded(client, job_id, poll_s=0.1)["finished_at"]) for job_id in ids)
-        plain_s = (plain_last - first) / 1e3
+        plain_s = burst_s(client, photo, items)
     return {
         "processes": stack.options.concurrency,
         "items": items,
