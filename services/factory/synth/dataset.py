@@ -37,9 +37,10 @@ from api_schemas.garments import (
     GarmentType,
 )
 
-GENERATOR_VERSION = 3  # 2: outfits (skirts, dresses, jackets as other), every worn supported garment a target
+GENERATOR_VERSION = 4  # 2: outfits (skirts, dresses, jackets as other), every worn supported garment a target
 # 3: one-piece dresses (a bodice cut at the waist, mostly sleeveless, its skirt held out by it),
 # product tops on hangers (sleeves hanging down, the hook in view)
+# 4: tops of three lengths (cropped, regular, long to mid-thigh)
 SPLITS = {"train": 0, "val": 1, "test": 2, "holdout": 3}
 
 
@@ -52,6 +53,7 @@ class TextureRecord(BaseModel):
 class GarmentRecord(BaseModel):
     landmarks: list[list[float]]  # (l, 3): x, y in pixels, visibility 2/1/0
     texture: TextureRecord
+    length: str | None = None  # tops: cropped, regular or long (generator.TOP_LENGTHS)
 
 
 class SampleRecord(BaseModel):

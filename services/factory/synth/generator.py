@@ -19,7 +19,7 @@ import cv2
 import numpy as np
 from scipy.spatial import cKDTree
 
-from api_schemas.garments import GARMENT_CLASS, Category, GarmentType, SegmentationClass
+from api_schemas.garments import GARMENT_CLASS, LANDMARK_NAMES, Category, GarmentType, SegmentationClass
 from services.factory.avatar import poses, props
 from services.factory.avatar.measure import dominant_bones
 from services.factory.geometry import vertex_normals
@@ -62,6 +62,11 @@ DRESS_BODICES = {GarmentType.tank_top: 0.5, GarmentType.tshirt: 0.35, GarmentTyp
 # to mid-thigh; any of them with the head cut off at the chin, as many shops crop.
 FRAMINGS = {"garments": 0.5, "full_body": 0.25, "upper_body": 0.25}
 HEADLESS = 0.25
+# How far a top reaches: its torso below the armpits is scaled by a factor drawn from the
+# range. Real catalogs show cropped tops and long ones (tunics, long blouses) to mid-thigh;
+# without them a long top's lower half reads as a dress's skirt. Long tops are not worn over
+# skirts (a skirt's flare would cut through them).
+TOP_LENGTHS = {"regular": (0.6, (0.9, 1.12)), "cropped": (0.12, (0.55, 0.85)), "long": (0.28, (1.25, 1.9))}
 # Bones that hold a skirt: its vertices take the skinning of the nearest vertex on these.
 SKIRT_BONES = ("root", "pelvis", "spine05", "spine04", "upperleg", "lowerleg")
 
@@ -267,6 +272,37 @@ class Generator:
             out.append(("skirt", others.Piece(v, faces, uv, j, w)))
         return out
 
+    def top_length(self, style: str, rng) -> tuple[str, float]:
+        """A top's length class and the scale of its torso below the armpits."""
+        names = [n for n in TOP_LENGTHS if not (n == "long" and style == "skirt")]
+        p = np.array([TOP_LENGTHS[n][0] for n in names])
+        name = names[int(rng.choice(len(names), p=p / p.sum()))]
+        return name, float(rng.uniform(*TOP_LENGTHS[name][1]))
+
+    def _lengthen(self, g: GarmentType, vertices, scale: float, body_rest):
+        """A top's ``vertices (n, 3)`` with its torso panels below the armpits scaled by
+        ``scale`` downwards, and the skinning ``(joints, weights)`` that poses them: what now
+        hangs below the top's own hem follows the nearest trunk or leg vertex, as a skirt does."""
+        t = self.templates[g]
+        lm = t.landmark_vertices
+        names = LANDMARK_NAMES[g]
+        armpit = vertices[[lm[names.index("armpit_left")], lm[names.index("armpit_right")]], 1].mean()
+        hem = vertices[lm[names.index("hem_center")], 1]
+        torso = np.isin(t.vertex_panel, [t.panel_names.index("front"), t.panel_names.index("back")])
+        move = torso & (vertices[:, 1] < armpit)
+        out = vertices.copy()
+        out[move, 1] = armpit - (armpit - vertices[move, 1]) * scale
+        joints, weights = t.joints, t.weights
+        below = out[:, 1] < hem
+        if body_rest is not None and below.any():
+            av = self.avatar
+            holders = self.skirt_holders
+            j, w = others.bind(out[below], body_rest[holders], av.joints[holders], av.weights[holders])
+            joints, weights = joints.copy(), weights.copy()
+            joints[below], weights[below] = j, w
+            out[below] += 0.012 * vertex_normals(out, t.faces)[below]  # over the bottom's legs
+        return out, joints, weights
+
     def sample(self, seed: int, index: int) -> Sample:
         """Sample ``index`` of the stream ``seed``; ``seed % 4`` is the split code, which the
         texture seeds keep, so that splits never share a texture."""
@@ -304,18 +340,24 @@ class Generator:
         tree = cKDTree(body_posed)
         flat = layout == "flat"
         wear = list(targets) if product else list(worn.values())
+        lengths = {}
         for g in wear:
             t = self.templates[g]
-            rest = drapes[g]
-            if g.category is Category.top:  # the top's hem lies over the bottom's waistband
-                band = rest[:, 1] < t.meta["measurements"]["hem_y"] + 0.08
+            rest, joints, weights = drapes[g], t.joints, t.weights
+            if g.category is Category.top:
+                lengths[g], scale = self.top_length(style, rng)
+                band_y = rest[t.landmark_vertices[LANDMARK_NAMES[g].index("hem_center")], 1] + 0.08
+                rest, joints, weights = self._lengthen(g, rest, scale, body_rest)
+                band = rest[:, 1] < band_y  # the top's hem lies over the bottom's waistband
                 rest = rest + band[:, None] * 0.007 * vertex_normals(rest, t.faces)
             if flat:
                 v = (t.vertices_tpose if g.category is Category.top else t.vertices).astype(np.float64)
+                if g.category is Category.top:
+                    v = self._lengthen(g, v, scale, None)[0]
                 v = v.copy()
                 v[:, 2] = v[:, 2] * 0.04
             else:
-                v = self._pose(bone_rest, pose, rest, t.joints, t.weights)
+                v = self._pose(bone_rest, pose, rest, joints, weights)
                 v, sunk[g.value] = _push_out(v, body_posed, body_normals, tree, 0.004)
             posed_garments[g] = v
             target = g in targets
@@ -407,7 +449,11 @@ class Generator:
         record = {
             "index": index,
             "mode": {"flat": "product_flat", "hanger": "product_hanger"}.get(layout, c.mode),
-            "garments": {g.value: {"landmarks": landmarks[g.value], "texture": specs[g].to_json()} for g in targets},
+            "garments": {
+                g.value: {"landmarks": landmarks[g.value], "texture": specs[g].to_json()}
+                | ({"length": lengths[g]} if g in lengths else {})
+                for g in targets
+            },
             "other": {g.value: specs[g].to_json() for g in wear if g not in targets}
             | {name: spec.to_json() for name, spec in other_specs.items()},
             "outfit": style,

@@ -69,15 +69,21 @@ def test_uv_map_reproduces_the_atlas_up_to_shading(data):
             hit = s["uv_garment"] == GARMENT_CLASS[garment]
             if hit.sum() < 300:
                 continue
-            # The photo is about 4x smaller than the 512 atlas and its chroma may be subsampled
-            # (JPEG 4:2:0): compare at twice its footprint, the photo blurred to match.
-            atlas = cv2.resize(ds.atlas(i, garment), (64, 64), interpolation=cv2.INTER_AREA)
-            uv = (s["uv"][hit] * 64).astype(int).clip(0, 63)
-            texel = _chromaticity(atlas[uv[:, 1], uv[:, 0]])
-            if texel.std(axis=0).max() < 0.03:  # (nearly) one hue: nothing to correlate
+            # Re-render the garment's pixels from the atlas through the UV map, then blur that
+            # and the photo alike: the photo is about 4x smaller than the 512 atlas and its
+            # chroma may be subsampled (JPEG 4:2:0).
+            atlas = ds.atlas(i, garment)
+            uv = (s["uv"][hit] * 512).astype(int).clip(0, 511)
+            rendered = np.zeros_like(s["image"])
+            rendered[hit] = atlas[uv[:, 1], uv[:, 0]]
+            inner = cv2.erode(hit.astype(np.uint8), np.ones((5, 5), np.uint8)) > 0  # no backdrop in the blur
+            texel = _chromaticity(cv2.GaussianBlur(rendered, (0, 0), 1.5)[inner])
+            pixel = cv2.GaussianBlur(s["image"], (0, 0), 1.5)[inner]
+            # Near black, chromaticity is sensor noise: compare the pixels with some light.
+            lit = ((pixel.astype(np.float64) / 255.0) ** 2.2).sum(axis=-1) > 0.05
+            if lit.sum() < 300 or texel[lit].std(axis=0).max() < 0.03:  # (nearly) one hue
                 continue
-            pixel = _chromaticity(cv2.blur(s["image"], (3, 3))[hit])
-            scores.append(np.corrcoef(texel.ravel(), pixel.ravel())[0, 1])
+            scores.append(np.corrcoef(texel[lit].ravel(), _chromaticity(pixel[lit]).ravel())[0, 1])
     assert len(scores) >= 3
     assert min(scores) > 0.5 and np.median(scores) > 0.8, scores
 
