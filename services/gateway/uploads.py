@@ -1,13 +1,17 @@
 """Upload checks: the body-size limit while the body streams in, and photo validation by
 content (format from the magic bytes, size from the header before any pixel is decoded).
 
-Pillow reads headers here; the pipeline decodes the photo later, in a worker.
+Pillow reads headers here; the pipeline decodes the photo later, in a worker. A JPEG's coded
+data is read through at 1/8 scale by libjpeg-turbo (simplejpeg), which reports the data that
+runs out before the header's size is filled: libjpeg makes that a warning and fills the missing
+blocks, which Pillow and OpenCV do not expose, so a 768x1024 photo could claim 6000x6000.
 """
 
 import asyncio
 import io
 from dataclasses import dataclass
 
+import simplejpeg
 from PIL import Image, ImageFile, JpegImagePlugin, PngImagePlugin, WebPImagePlugin
 from starlette.requests import Request
 from starlette.types import ASGIApp, Message, Receive, Scope, Send
@@ -118,7 +122,7 @@ def inspect_image(data: bytes, field: str, max_pixels: int, min_side: int) -> Im
             422, "image-too-small", f"{field} is {width}x{height}; each side must be at least {min_side} pixels"
         )
     try:
-        _check_complete(img, fmt)
+        _check_complete(img, fmt, data)
     except (OSError, SyntaxError, ValueError, EOFError) as exc:
         raise ProblemError(
             422, "truncated-image", f"{field} is a {width}x{height} {fmt} whose data is truncated or corrupt ({exc})"
@@ -126,10 +130,18 @@ def inspect_image(data: bytes, field: str, max_pixels: int, min_side: int) -> Im
     return ImageInfo(format=fmt, width=width, height=height)
 
 
-def _check_complete(img: Image.Image, fmt: str) -> None:
+def _check_complete(img: Image.Image, fmt: str, data: bytes) -> None:
     """Read the whole coded stream as cheaply as the format allows."""
     if fmt == "JPEG":
-        img.draft("RGB", (max(1, img.size[0] // 8), max(1, img.size[1] // 8)))  # DCT scaling: 1/64 of the pixels
+        try:  # DCT scaling: 1/64 of the pixels
+            simplejpeg.decode_jpeg(data, "GRAY", min_height=img.size[1] // 8, min_width=img.size[0] // 8, strict=True)
+            return
+        except ValueError as exc:
+            if "premature end" in str(exc).lower():  # the data ran out: truncated, or a header that lies
+                raise
+            # Any other recoverable warning (stray bytes between markers, say) is common in
+            # real photos and harmless; Pillow judges those, and what libjpeg-turbo cannot read.
+        img.draft("RGB", (max(1, img.size[0] // 8), max(1, img.size[1] // 8)))
         img.load()
     elif fmt == "PNG":
         img.verify()  # every chunk's CRC, through IEND, without inflating the pixels

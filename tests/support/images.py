@@ -34,3 +34,20 @@ def png_header_only(width: int, height: int) -> bytes:
     return (
         b"\x89PNG\r\n\x1a\n" + _chunk(b"IHDR", ihdr) + _chunk(b"IDAT", zlib.compress(b"\0" * 64)) + _chunk(b"IEND", b"")
     )
+
+
+def jpeg_claiming(width: int, height: int, size: tuple[int, int] = (640, 480), **save: object) -> bytes:
+    """A whole ``size`` JPEG whose frame header claims ``width`` x ``height``: its coded data
+    runs out long before that many pixels."""
+    data = bytearray(encode("JPEG", size, **save))
+    sof = next(i for i in range(2, len(data) - 1) if data[i] == 0xFF and data[i + 1] in (0xC0, 0xC1, 0xC2))
+    data[sof + 5 : sof + 9] = struct.pack(">HH", height, width)
+    return bytes(data)
+
+
+def jpeg_with_stray_bytes(size: tuple[int, int] = (240, 320)) -> bytes:
+    """A whole JPEG with junk before its quantization tables: libjpeg warns about "extraneous
+    bytes before marker" and decodes every pixel, as it does for many real photos."""
+    data = encode("JPEG", size)
+    tables = data.index(b"\xff\xdb")
+    return data[:tables] + b"\x00\x17\x2a" + data[tables:]

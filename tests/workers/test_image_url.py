@@ -1,7 +1,7 @@
 """Photos by URL through the real service: the worker fetches the photo from a file server on
 127.0.0.1 through the webhooks' address guard, keeps it as ``input_image`` and digitizes it; a
-missing, oversized or non-image URL fails the job with its own code; the gateway refuses a URL
-the guard refuses."""
+missing, oversized, non-image or truncated photo fails the job with its own code; the gateway
+refuses a URL the guard refuses."""
 
 import csv
 import functools
@@ -13,6 +13,7 @@ import pytest
 
 from services.factory.synth.dataset import sample_paths
 from services.pipeline.digitize import MODELS
+from tests.support.images import jpeg_claiming
 from tests.support.processes import wait_until
 
 END = {"succeeded", "failed", "canceled"}
@@ -34,6 +35,7 @@ def files(photos, tmp_path_factory):
     (root / "photo.jpg").write_bytes(sample_paths(photos.dir, photos.records[0].index)["image"].read_bytes())
     (root / "notes.txt").write_text("not a photo\n" * 10)
     (root / "huge.jpg").write_bytes(b"\xff\xd8\xff" + b"\0" * 500_000)
+    (root / "lying.jpg").write_bytes(jpeg_claiming(6000, 6000))
 
     class Quiet(SimpleHTTPRequestHandler):
         def log_message(self, *args: object) -> None:
@@ -78,9 +80,11 @@ def test_bad_urls_fail_the_job_with_their_own_code(stack, files):
             ("missing.jpg", "image-unreachable"),
             ("huge.jpg", "image-too-large"),
             ("notes.txt", "unsupported-image-format"),
+            ("lying.jpg", "unreadable-image"),
         ):
             done = run(client, f"{files}/{path}")
             assert done["status"] == "failed" and done["error"]["code"] == code, (path, done["error"])
+        assert "6000x6000 JPEG whose data is truncated" in done["error"]["detail"]
         refused = client.post("/v1/jobs", data={"image_url": "http://10.0.0.1/photo.jpg"})
         assert refused.status_code == 422 and refused.json()["type"].endswith(":image-url-not-allowed")
         back = client.post(

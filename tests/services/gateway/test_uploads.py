@@ -5,7 +5,7 @@ import os
 
 import pytest
 
-from tests.support.images import encode, png_header_only
+from tests.support.images import encode, jpeg_claiming, jpeg_with_stray_bytes, png_header_only
 
 PROBLEM = "application/problem+json"
 URN = "urn:garment-digitizer:problem:"
@@ -37,6 +37,18 @@ BAD_IMAGES = {
         ["not a JPEG, PNG or WebP image by its content", "74 68 69 73"],
     ),
     "truncated JPEG": (encode("JPEG", (640, 480))[:3000], 422, "truncated-image", ["640x480 JPEG", "truncated"]),
+    "JPEG header claiming 6000x6000 over 640x480 data": (
+        jpeg_claiming(6000, 6000),
+        422,
+        "truncated-image",
+        ["6000x6000 JPEG", "truncated", "premature end"],
+    ),
+    "progressive JPEG claiming 4000x3000": (
+        jpeg_claiming(4000, 3000, progressive=True),
+        422,
+        "truncated-image",
+        ["4000x3000 JPEG"],
+    ),
     "1x1 PNG": (encode("PNG", (1, 1)), 422, "image-too-small", ["1x1", "at least 64 pixels"]),
     "30000x30000 PNG header": (
         png_header_only(30000, 30000),
@@ -200,3 +212,17 @@ def test_accepted_formats(gateway, fmt, mode, filename):
         stored = client.get(job["artifacts"][0]["href"])
         assert stored.status_code == 200
         assert stored.headers["content-type"] == content_type and stored.content == data
+
+
+@pytest.mark.parametrize(
+    "name,data",
+    [
+        ("stray bytes before the end marker", jpeg_with_stray_bytes()),
+        ("CMYK", encode("JPEG", mode="CMYK")),
+        ("progressive", encode("JPEG", progressive=True)),
+    ],
+)
+def test_jpegs_that_libjpeg_reads_whole_are_accepted(gateway, name, data):
+    with gateway.client() as client:
+        response = post(client, data)
+    assert response.status_code == 202, (name, response.text)
