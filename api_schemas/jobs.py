@@ -56,7 +56,7 @@ AvatarBody = Literal[
     "default", "female_slim", "female_average", "female_heavy", "male_slim", "male_average", "male_heavy"
 ]
 InpaintMethod = Literal["auto", "network", "telea", "ns", "fsr", "offset", "ring"]
-BackStrategy = Literal["mirror", "copy", "tile", "inpaint"]
+BackStrategy = Literal["plain", "mirror", "copy", "tile", "inpaint"]
 
 
 class JobOptions(BaseModel):
@@ -69,7 +69,12 @@ class JobOptions(BaseModel):
     inpaint: InpaintMethod = Field(
         "auto", description="How hidden texels are filled: `auto` (the network on tops, `ring` on bottoms) or one."
     )
-    back: BackStrategy = Field("mirror", description="The back panels without a back photo.")
+    back: BackStrategy = Field(
+        "plain",
+        description="The back panels without a back photo: `plain` the front's fabric the same way round without "
+        "its prints (logos, words, chest motifs; their place inpainted), `mirror` the front as seen through the "
+        "cloth, `copy` the front as it is, `tile` a patch of it repeated, `inpaint` all filled.",
+    )
 
 
 class JobCreate(BaseModel):

@@ -27,8 +27,8 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--inpaint", default="auto", choices=list(INPAINT_METHODS))
     parser.add_argument(
         "--back-strategy",
-        default="mirror",
-        choices=["mirror", "copy", "tile", "inpaint"],
+        default="plain",
+        choices=["plain", "mirror", "copy", "tile", "inpaint"],
         help="facing-away texels without a back photo",
     )
     parser.add_argument("--no-outline", action="store_true", help="TPS on the landmarks only")

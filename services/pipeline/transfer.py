@@ -18,10 +18,11 @@ import numpy as np
 from api_schemas.garments import GARMENT_CLASS, GarmentType
 from services.pipeline import atlas as codes
 from services.pipeline.outline import outer_contour, outline_correspondences
+from services.pipeline.prints import print_mask
 from services.pipeline.tps import ThinPlateSpline
 from services.pipeline.views import OFF_MESH, CanonicalViews, remap_coordinates
 
-BackStrategy = Literal["mirror", "copy", "tile", "inpaint"]
+BackStrategy = Literal["plain", "mirror", "copy", "tile", "inpaint"]
 
 
 class TransferError(ValueError):
@@ -34,7 +35,7 @@ class TransferOptions:
     per_segment: int = 6  # outline points between two landmarks
     regularization: float = 1e3  # TPS smoothing, in units of U on canonical pixels
     min_confidence: float = 0.2  # landmarks below this are not used
-    back: BackStrategy = "mirror"  # facing-away texels without a back photo
+    back: BackStrategy = "plain"  # facing-away texels without a back photo
     step: int = 8  # TPS evaluated exactly every ``step`` canonical pixels
 
 
@@ -196,11 +197,16 @@ def transfer(
             colour, ok = sample(back_photo, back_segmentation, views.garment, back.remap(views.texel_remap))
             got = back_side & ok
             atlas[got], source[got] = colour[got], codes.SEEN_BACK
-    if back is None and options.back in ("mirror", "copy"):
+    if back is None and options.back in ("mirror", "copy", "plain"):
         # mirror: the back shows the front as if seen through the cloth (the paper's copy);
-        # copy: the front's picture as it is, so a print reads the same way round.
+        # copy: the front's picture as it is, so a print reads the same way round;
+        # plain: the copy without the front's prints, their texels left to the inpainting.
         positions = views.texel_remap if options.back == "mirror" else mirrored_positions(views)
-        colour, ok = sample(photo, segmentation, views.garment, front.remap(positions))
+        coords = front.remap(positions)
+        colour, ok = sample(photo, segmentation, views.garment, coords)
+        if options.back == "plain":
+            printed = print_mask(photo, segmentation == GARMENT_CLASS[views.garment]).astype(np.uint8)
+            ok &= cv2.remap(printed, coords[..., 0], coords[..., 1], cv2.INTER_NEAREST, borderValue=0) == 0
         got = back_side & ok
         atlas[got], source[got] = colour[got], codes.COPIED
     elif back is None and options.back == "tile":

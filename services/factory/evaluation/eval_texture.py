@@ -13,6 +13,11 @@ chosen without the network), each on ``THREADS`` threads; PSNR / SSIM over the f
 texels (the paper's whole-panel protocol) and over the hole texels only, with the hole
 fraction and the time per atlas.
 
+Back without a back photo: PSNR of the texels only the back panels show against the true
+atlas, for the ``mirror``, ``copy`` and ``plain`` strategies (true landmarks, the same hole
+fill as the service), over all garments and apart for fabrics with placed prints (the
+generator draws the print on the front only: the true back is plain fabric).
+
 Prints a table and writes ``reports/eval-texture.json`` keyed split -> garment -> metric.
 Usage: ``python -m services.factory.evaluation.eval_texture --data DIR [--split test] [--size 512]``
 """
@@ -83,6 +88,28 @@ def transfer_metrics(views, sample, landmarks, truth, seen, positions, outline: 
     }
 
 
+BACKS = ("mirror", "copy", "plain")  # the back strategies without a back photo, compared
+PRINTED = ("chest_print", "text")  # texture families with placed prints (a tiled word is one too)
+
+
+def back_metrics(views, sample, landmarks, truth, network=None) -> dict:
+    """PSNR of the back panels (the texels only the back shows) against the true atlas, for
+    each back strategy, after the same hole fill (the network, else ``ring``) as the service."""
+    back = views.seen["back"] & ~views.seen["front"] & (views.panel >= 0)
+    out = {}
+    for strategy in BACKS:
+        result = transfer(
+            views, sample["image"], landmarks, sample["segmentation"], options=TransferOptions(back=strategy)
+        )
+        holes = result.source == codes.HOLE
+        if network is not None:
+            filled = network.inpaint(result.atlas, holes, views.panel)
+        else:
+            filled = inpaint_classical(result.atlas, holes, views.panel, "ring", threads=THREADS)
+        out[f"back_{strategy}_psnr"] = psnr(filled, truth, back)
+    return out
+
+
 def inpaint_metrics(views, truth, seen, method: str, network=None) -> dict:
     front = views.seen["front"] & (views.panel >= 0)
     holes = front & ~seen
@@ -136,6 +163,16 @@ def evaluate(split: DatasetSplit, size: int, count: int, model=None, network=Non
                         continue
                     for name, value in m.items():
                         row.setdefault(f"{key}_{name}", []).append(value)
+            try:
+                backs = back_metrics(views, sample, marks["truth"], truth, network)
+            except ValueError:
+                backs = {}
+            printed = sample["record"].garments[g].texture.family in PRINTED
+            for name, value in backs.items():
+                row.setdefault(name, []).append(value)
+                row.setdefault(name.replace("back_", "printed_back_" if printed else "plain_fabric_back_"), []).append(
+                    value
+                )
             for method in ("network", *CLASSICAL) if network is not None else CLASSICAL:
                 for name, value in inpaint_metrics(views, truth, seen, method, network).items():
                     row.setdefault(f"inpaint_{method}_{name}", []).append(value)
@@ -159,6 +196,10 @@ def print_table(report: dict) -> None:
                         f"  {key:<28}{m[key + '_psnr']:>7.2f}{m[key + '_ssim']:>7.3f}{m[key + '_warp_error']:>10.4f}"
                         f"{m[key + '_seen_fraction']:>7.2f}"
                     )
+            print(f"  {'back (no back photo) PSNR':<28}" + "".join(f"{b:>8}" for b in BACKS))
+            for group, label in (("back", "all"), ("printed_back", "printed"), ("plain_fabric_back", "no print")):
+                if f"{group}_plain_psnr" in m:
+                    print(f"  {label:<28}" + "".join(f"{m[f'{group}_{b}_psnr']:>8.2f}" for b in BACKS))
             print(
                 f"  {'inpainting':<28}{'PSNR':>7}{'SSIM':>7}{'hole PSNR':>10}{'hole SSIM':>10}{'holes':>7}{'ms':>7}"
                 f"{'cpu ms':>8}"

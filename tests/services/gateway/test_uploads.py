@@ -124,7 +124,7 @@ def test_job_options(gateway):
             "body": "default",
             "atlas_size": 1024,
             "inpaint": "auto",
-            "back": "mirror",
+            "back": "plain",
         }
         for field, value in (("body", "giant"), ("atlas_size", "300"), ("inpaint", "magic"), ("back", "none")):
             problem = assert_problem(post(client, jpeg, **{field: value}), 422, "validation-error", field)

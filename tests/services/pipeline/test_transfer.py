@@ -34,7 +34,7 @@ def test_warp_puts_texels_near_where_the_renderer_put_them(photos):
     assert np.mean(errors) < 0.02
 
 
-@pytest.mark.parametrize("back", ["mirror", "copy", "tile", "inpaint"])
+@pytest.mark.parametrize("back", ["plain", "mirror", "copy", "tile", "inpaint"])
 def test_sources_and_known_texels(photos, back):
     i, g = garments_of(photos)[0]
     sample = photos[i]
