@@ -4,9 +4,9 @@ motif) rather than the fabric, so that a back made from the front can leave them
 A print is told apart by where its colours are, not by what they are: the garment's pixels
 are clustered by colour (CIELAB, lightness halved so shading splits fewer clusters), and a
 cluster that covers a small share of the garment, stays within a small part of its width and
-height and stands out from the fabric around it is a print. All-over patterns (stripes, checks, florals, a tiled word) spread every
-colour across the garment and keep them; a colour block spans the garment's width; a band
-of shading is close in colour to the fabric beside it.
+height and stands out from the fabric around it is a print. All-over patterns (stripes,
+checks, florals, a tiled word) spread every colour across the garment and keep them; a colour
+block spans the garment's width; a band of shading is close in colour to the fabric beside it.
 """
 
 import cv2
