@@ -22,8 +22,7 @@ from api_schemas.jobs import (
     output_content_type,
 )
 from services.formats import CONTENT_TYPES, sniff_format
-from services.gateway.problems import ProblemError
-from services.gateway.uploads import inspect_image
+from services.photos import PhotoError, inspect_photo
 from services.pipeline.digitize import Digitization, DigitizeError, DigitizeOptions
 from services.pipeline.imageio import ImageError, decode_image
 from services.pipeline.transfer import TransferOptions
@@ -170,8 +169,8 @@ class JobRunner:
                 f"{field} is not a JPEG, PNG or WebP image by its content (first bytes: {data[:8].hex(' ')})",
             )
         try:  # the upload checks: a header that claims more pixels than its data holds, say
-            inspect_image(data, field, self.settings.max_pixels, self.settings.min_side)
-        except ProblemError as exc:
+            inspect_photo(data, field, self.settings.max_pixels, self.settings.min_side)
+        except PhotoError as exc:
             raise JobFailed("unreadable-image", exc.detail) from None
         self.artifacts.put(record.id, kind, data)
         entry = ArtifactEntry(name=kind, content_type=CONTENT_TYPES[fmt], size=len(data))

@@ -29,6 +29,7 @@ from api_schemas.jobs import (
     JobStatus,
     Problem,
 )
+from services.formats import CONTENT_TYPES
 from services.gateway.apikeys import Principal, check_tenant
 from services.gateway.deps import (
     ArtifactsDep,
@@ -47,7 +48,6 @@ from services.gateway.events import job_ended
 from services.gateway.problems import ProblemError, validation_problem
 from services.gateway.queue import QueueUnavailable
 from services.gateway.ranges import Unsatisfiable, byte_range, etag, matches
-from services.gateway.uploads import CONTENT_TYPES as UPLOAD_CONTENT_TYPES
 from services.gateway.uploads import inspect_image
 from services.logs import current_job
 from services.settings import Settings
@@ -71,7 +71,7 @@ async def job_context(request: Request) -> None:
 
 router = APIRouter(prefix="/v1/jobs", tags=["jobs"], dependencies=[Depends(authenticate), Depends(job_context)])
 # What an artifact download may be: the photos' formats, the outputs' types, the fallback.
-ARTIFACT_MEDIA_TYPES = sorted({*UPLOAD_CONTENT_TYPES.values(), *OUTPUT_CONTENT_TYPES.values(), DEFAULT_CONTENT_TYPE})
+ARTIFACT_MEDIA_TYPES = sorted({*CONTENT_TYPES.values(), *OUTPUT_CONTENT_TYPES.values(), DEFAULT_CONTENT_TYPE})
 # The pattern is documented, not enforced: an id that cannot exist is a 404, like a missing one.
 JobId = Annotated[
     str,
@@ -144,7 +144,7 @@ def create_job(
     body: Annotated[AvatarBody, Form(description="The avatar body preset of `outfit.glb`.")] = "default",
     atlas_size: Annotated[int, Form(description="The atlas' side in pixels: 256, 512, 1024 or 2048.")] = 1024,
     inpaint: Annotated[InpaintMethod, Form(description="How hidden texels are filled.")] = "auto",
-    back: Annotated[BackStrategy, Form(description="The back panels without a back photo.")] = "mirror",
+    back: Annotated[BackStrategy, Form(description="The back panels without a back photo.")] = "plain",
     idempotency_key: Annotated[
         str | None,
         Header(min_length=1, max_length=MAX_KEY_LENGTH, description="Same key and payload: the same job."),

@@ -1,29 +1,16 @@
 """Upload checks: the body-size limit while the body streams in, and photo validation by
-content (format from the magic bytes, size from the header before any pixel is decoded).
-
-Pillow reads headers here; the pipeline decodes the photo later, in a worker. A JPEG's coded
-data is read through at 1/8 scale by libjpeg-turbo (simplejpeg), which reports the data that
-runs out before the header's size is filled: libjpeg makes that a warning and fills the missing
-blocks, which Pillow and OpenCV do not expose, so a 768x1024 photo could claim 6000x6000.
+content (``services.photos``: format from the magic bytes, size from the header before any
+pixel is decoded), answered as problems. The pipeline decodes the photo later, in a worker.
 """
 
 import asyncio
-import io
-from dataclasses import dataclass
 
-import simplejpeg
-from PIL import Image, ImageFile, JpegImagePlugin, PngImagePlugin, WebPImagePlugin
 from starlette.requests import Request
 from starlette.types import ASGIApp, Message, Receive, Scope, Send
 
-from services.formats import CONTENT_TYPES, sniff_format
 from services.gateway.problems import ProblemError, problem_response
+from services.photos import ImageInfo, PhotoError, inspect_photo
 
-PLUGINS: dict[str, type[ImageFile.ImageFile]] = {
-    "JPEG": JpegImagePlugin.JpegImageFile,
-    "PNG": PngImagePlugin.PngImageFile,
-    "WEBP": WebPImagePlugin.WebPImageFile,
-}
 DRAIN_FACTOR = 4  # read (and drop) up to this many limits of an oversized body so the client sees the 413
 DRAIN_S = 5.0  # and for at most this long: a client that declares a large body and sends nothing is not waited on
 
@@ -79,71 +66,9 @@ class BodyLimitMiddleware:
             total += len(message.get("body", b""))
 
 
-@dataclass(frozen=True)
-class ImageInfo:
-    format: str  # JPEG, PNG or WEBP
-    width: int
-    height: int
-
-    @property
-    def content_type(self) -> str:
-        return CONTENT_TYPES[self.format]
-
-
 def inspect_image(data: bytes, field: str, max_pixels: int, min_side: int) -> ImageInfo:
-    """Check an uploaded photo without decoding more than needed; raise a precise problem."""
-    if not data:
-        raise ProblemError(422, "empty-image", f"{field} is empty (0 bytes)")
-    fmt = sniff_format(data)
-    if fmt is None:
-        raise ProblemError(
-            415,
-            "unsupported-image-format",
-            f"{field} is not a JPEG, PNG or WebP image by its content (first bytes: "
-            f"{data[:8].hex(' ')}); the file name and declared type are not used",
-        )
+    """Check an uploaded photo (:func:`services.photos.inspect_photo`); raise a precise problem."""
     try:
-        # The plugin class reads the header only, without Image.open's own bomb check:
-        # the limit below is ours and its message is precise.
-        img = PLUGINS[fmt](io.BytesIO(data))
-    except (OSError, SyntaxError, ValueError, EOFError) as exc:
-        raise ProblemError(
-            422, "unreadable-image", f"{field} starts like a {fmt} file but its header cannot be read ({exc})"
-        ) from None
-    width, height = img.size
-    if width * height > max_pixels:
-        raise ProblemError(
-            413,
-            "too-many-pixels",
-            f"{field} is {width}x{height} = {width * height} pixels; the limit is {max_pixels} pixels",
-        )
-    if min(width, height) < min_side:
-        raise ProblemError(
-            422, "image-too-small", f"{field} is {width}x{height}; each side must be at least {min_side} pixels"
-        )
-    try:
-        _check_complete(img, fmt, data)
-    except (OSError, SyntaxError, ValueError, EOFError) as exc:
-        raise ProblemError(
-            422, "truncated-image", f"{field} is a {width}x{height} {fmt} whose data is truncated or corrupt ({exc})"
-        ) from None
-    return ImageInfo(format=fmt, width=width, height=height)
-
-
-def _check_complete(img: Image.Image, fmt: str, data: bytes) -> None:
-    """Read the whole coded stream as cheaply as the format allows."""
-    if fmt == "JPEG":
-        try:  # DCT scaling: 1/64 of the pixels
-            simplejpeg.decode_jpeg(data, "GRAY", min_height=img.size[1] // 8, min_width=img.size[0] // 8, strict=True)
-            return
-        except ValueError as exc:
-            if "premature end" in str(exc).lower():  # the data ran out: truncated, or a header that lies
-                raise
-            # Any other recoverable warning (stray bytes between markers, say) is common in
-            # real photos and harmless; Pillow judges those, and what libjpeg-turbo cannot read.
-        img.draft("RGB", (max(1, img.size[0] // 8), max(1, img.size[1] // 8)))
-        img.load()
-    elif fmt == "PNG":
-        img.verify()  # every chunk's CRC, through IEND, without inflating the pixels
-    else:
-        img.load()
+        return inspect_photo(data, field, max_pixels, min_side)
+    except PhotoError as exc:
+        raise ProblemError(exc.status, exc.kind, exc.detail) from None
