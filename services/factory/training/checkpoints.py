@@ -1,5 +1,6 @@
 """What the training scripts share: resumable checkpoints and the per-round log."""
 
+import hashlib
 import json
 from pathlib import Path
 from typing import IO
@@ -12,12 +13,27 @@ def save_checkpoint(path: Path, model, opt, sched, **progress) -> None:
     torch.save({"model": model.state_dict(), "opt": opt.state_dict(), "sched": sched.state_dict(), **progress}, path)
 
 
-def load_checkpoint(path: Path, model, opt, sched) -> dict | None:
+def run_id(**settings: object) -> str:
+    """A short digest of what a training run is (its data and settings), for its checkpoints."""
+    return hashlib.sha256(json.dumps(settings, sort_keys=True, default=str).encode()).hexdigest()[:16]
+
+
+def load_checkpoint(path: Path, model, opt, sched, run: str | None = None) -> dict | None:
     """Restore a checkpoint written by :func:`save_checkpoint`; its progress counters, or
-    None when there is none."""
+    None when there is none.
+
+    With ``run`` (:func:`run_id`), a checkpoint of another run (new data, other settings) is
+    not resumed: it and the log beside it are renamed ``*.stale`` and training starts afresh.
+    """
     if not path.exists():
         return None
     state = torch.load(path, weights_only=False)
+    if run is not None and state.get("run") != run:
+        print(f"{path} is of another run ({state.get('run')}, this is {run}): starting afresh")
+        for old in (path, path.parent / "log.jsonl"):
+            if old.exists():
+                old.replace(old.with_name(old.name + ".stale"))
+        return None
     model.load_state_dict(state.pop("model"))
     opt.load_state_dict(state.pop("opt"))
     sched.load_state_dict(state.pop("sched"))

@@ -2,7 +2,8 @@
 
 Usage: ``python -m services.factory.training.train_landmarks --data DIR [--data DIR ...] --val DIR
 --out models/landmarks.onnx [--epochs N] [--work build/landmarks]``. Resumes from the
-checkpoint in ``--work``; logs one JSON line per epoch to ``--work/log.jsonl``.
+checkpoint in ``--work`` when it is of the same run (data and settings), else starts afresh;
+logs one JSON line per epoch to ``--work/log.jsonl``.
 """
 
 import argparse
@@ -17,7 +18,7 @@ from tqdm import tqdm
 
 from api_schemas.garments import CATEGORY_TYPES, Category, GarmentType, flip_permutation
 from services.factory.synth.dataset import DatasetSplit
-from services.factory.training.checkpoints import load_checkpoint, log_entry, save_checkpoint
+from services.factory.training.checkpoints import load_checkpoint, log_entry, run_id, save_checkpoint
 from services.factory.training.landmark_net import INPUT_HW, LANDMARKS, STRIDE, LandmarkNet
 from services.pipeline.landmarks import CHANNELS, SOFT_ARGMAX_BETA
 
@@ -265,8 +266,9 @@ def main() -> None:
     torch.manual_seed(0)
     work = Path(args.work)
     work.mkdir(parents=True, exist_ok=True)
-    train = Samples([DatasetSplit(Path(d), "train") for d in args.data], train=True)
-    val = Samples([DatasetSplit(Path(args.val), "val")], train=False)
+    splits = [DatasetSplit(Path(d), "train") for d in args.data] + [DatasetSplit(Path(args.val), "val")]
+    train = Samples(splits[:-1], train=True)
+    val = Samples(splits[-1:], train=False)
     loader = torch.utils.data.DataLoader(
         train,
         batch_size=args.batch,
@@ -284,7 +286,11 @@ def main() -> None:
     sched = torch.optim.lr_scheduler.OneCycleLR(opt, max_lr=args.lr, total_steps=total, pct_start=0.1)
     start_epoch = 0
     ckpt = work / "checkpoint.pt"
-    progress = load_checkpoint(ckpt, model, opt, sched)
+    run = run_id(
+        splits=[(str(d.dir), d.meta, (d.dir / "samples.jsonl").stat().st_size) for d in splits],
+        **{k: v for k, v in vars(args).items() if k not in ("out", "work", "threads")},
+    )
+    progress = load_checkpoint(ckpt, model, opt, sched, run)
     if progress is not None:
         start_epoch = progress["epoch"] + 1
         print(f"resumed after epoch {progress['epoch']}")
@@ -322,7 +328,8 @@ def main() -> None:
             "seconds": round(time.perf_counter() - t0, 1),
         }
         log_entry(log, entry)
-        save_checkpoint(ckpt, model, opt, sched, epoch=epoch)
+        save_checkpoint(ckpt, model, opt, sched, epoch=epoch, run=run)
+    Path(args.out).parent.mkdir(parents=True, exist_ok=True)
     diff = export_onnx(model, Path(args.out))
     print(f"exported {args.out}; ONNX vs torch max difference {diff:.2e}")
 
