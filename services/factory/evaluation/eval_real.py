@@ -4,7 +4,9 @@ Three sets, each run through ``Digitizer`` as the product runs it:
 
 - ``model``: VITON model photos with LIP parsing maps (``--data``): IoU / precision / recall of
   our top class against upper clothes and of our bottom class against pants, and leak, the
-  share of pixels we call garment that the reference calls background, skin, face or hair.
+  share of pixels we call garment that the reference calls background, skin, face or hair;
+  and the texel leak: the share of the atlas texels taken from the photo whose pixel the
+  reference calls background, skin, face or hair.
 - ``product``: the VITON flat product photos with their garment masks: IoU / precision / recall
   of the garment (top or bottom pixels) against the mask.
 - ``landmarks``: FashionAI photos with hand-placed landmarks (``--landmarks``), by category:
@@ -40,10 +42,13 @@ from PIL import Image
 from tqdm import tqdm
 
 from api_schemas.garments import CATEGORY_CLASS, CATEGORY_LANDMARKS, Category, GarmentType, SegmentationClass
-from services.pipeline.digitize import MODELS, DigitizeError, DigitizeOptions, Digitizer
+from services.pipeline import atlas as codes
+from services.pipeline.digitize import MODELS, Digitization, DigitizeError, DigitizeOptions, Digitizer
 from services.pipeline.imageio import decode_image
 from services.pipeline.landmarks import Prediction, letterbox
 from services.pipeline.overlay import draw_overlay
+from services.pipeline.transfer import fit_warp
+from services.pipeline.views import canonical_views
 from services.settings import get_settings
 
 ROOT = Path(__file__).resolve().parents[3]
@@ -220,6 +225,23 @@ def leak_counts(segmentation: np.ndarray, reference: np.ndarray) -> np.ndarray:
     return np.array([np.sum(garment & np.isin(reference, LEAK_CLASSES)), np.sum(garment)])
 
 
+def texel_leak_counts(result: Digitization, reference: np.ndarray, options: DigitizeOptions) -> np.ndarray:
+    """Atlas texels taken from the photo whose photo pixel the reference (our classes, at the
+    photo's size) calls background, skin or hair, and all texels taken from it ``(2,) int``:
+    what goes into the texture that is not the garment. The front warp is fitted again from
+    the result's landmarks and segmentation, as the transfer fitted it."""
+    out = np.zeros(2, int)
+    h, w = reference.shape
+    for g, garment in result.garments.items():
+        views = canonical_views(g, options.atlas_size)
+        warp = fit_warp(views, garment.landmarks, result.segmentation, options.transfer)
+        xy = warp.at(views.texel_xy)[garment.source == codes.SEEN]
+        xy = xy[np.isfinite(xy).all(axis=1)]
+        labels = reference[np.clip(xy[:, 1].astype(int), 0, h - 1), np.clip(xy[:, 0].astype(int), 0, w - 1)]
+        out += [int(np.isin(labels, LEAK_CLASSES).sum()), len(labels)]
+    return out
+
+
 def auto_shares(found: list[list[GarmentType]]) -> dict:
     """Shares of photos where ``auto`` found a top, a bottom, nothing (``found``: the types of each photo)."""
     n = max(len(found), 1)
@@ -244,10 +266,12 @@ class Outcomes:
 
     def run(
         self, digitizer: Digitizer, name: str, image: np.ndarray, auto: Prediction, options: DigitizeOptions
-    ) -> None:
+    ) -> Digitization | None:
+        """The digitization, or None (counted as refused or failed)."""
         try:
-            digitizer.digitize(image, self.garment, options=options)
+            result = digitizer.digitize(image, self.garment, options=options)
             self.digitized += 1
+            return result
         except DigitizeError as exc:
             if self.garment == "auto" and not auto.garments:
                 self.refused += 1
@@ -256,6 +280,7 @@ class Outcomes:
                 self.failed.append({"photo": name, "error": f"DigitizeError: {exc}"})
         except Exception as exc:  # a bug, not the photo's fault: counted with its type, not fatal here
             self.failed.append({"photo": name, "error": f"{type(exc).__name__}: {exc}"})
+        return None
 
     def report(self) -> dict:
         return {
@@ -321,7 +346,7 @@ def evaluate_model(
 ) -> tuple[dict, WorstPhotos]:
     """The ``model`` set: segmentation against the LIP maps, auto detection, digitizations."""
     counts = {c: np.zeros(3, int) for c in Category}
-    leak = np.zeros(2, int)
+    leak, texel_leak = np.zeros(2, int), np.zeros(2, int)
     found, worst = [], WorstPhotos()
     outcomes = Outcomes("auto")
     top = CATEGORY_CLASS[Category.top]
@@ -337,9 +362,17 @@ def evaluate_model(
         iou = mask_scores(mask_counts(pred.segmentation == top, reference == top))["iou"]
         label = f"{i} IoU {iou:.2f} leak {photo_leak[0] / max(photo_leak[1], 1):.2f}"
         worst.add(iou, label, image, (pred.segmentation, pred.landmarks), (reference, {}))
-        outcomes.run(digitizer, i, image, pred, options)
+        result = outcomes.run(digitizer, i, image, pred, options)
+        if result is not None:
+            texel_leak += texel_leak_counts(result, reference, options)
     report: dict = {c.value: mask_scores(counts[c]) for c in Category}
-    report["all"] = {"photos": len(ids), "leak": leak[0] / max(leak[1], 1), **auto_shares(found), **outcomes.report()}
+    report["all"] = {
+        "photos": len(ids),
+        "leak": leak[0] / max(leak[1], 1),
+        "texel_leak": texel_leak[0] / max(texel_leak[1], 1),
+        **auto_shares(found),
+        **outcomes.report(),
+    }
     return report, worst
 
 
@@ -416,6 +449,8 @@ def print_tables(report: dict) -> None:
             if name != "all":
                 leak = f"{report[s]['all']['leak']:>7.3f}" if s == "model" else ""
                 print(f"{s:<10}{name:<10}{m['iou']:>7.3f}{m['precision']:>7.3f}{m['recall']:>7.3f}{leak}")
+    if "texel_leak" in report.get("model", {}).get("all", {}):
+        print(f"model photos: texture texels from background, skin or hair {report['model']['all']['texel_leak']:.4f}")
     print(f"\n{'landmarks':<10}{'garment':<10}{'NE':>8}{'PCK@.05':>9}{'points':>8}")
     for category, m in report.get("landmarks", {}).items():
         if "ne" in m:
@@ -460,6 +495,12 @@ def write_card(report: dict, path: Path, model: Path) -> None:
             if cls != "all":
                 leak = f"{report[name]['all']['leak']:.3f}" if name == "model" else "-"
                 lines.append(f"| {name} | {cls} | {m['iou']:.3f} | {m['precision']:.3f} | {m['recall']:.3f} | {leak} |")
+    if "texel_leak" in report.get("model", {}).get("all", {}):
+        lines += [
+            "",
+            f"Texture texels taken from pixels the reference calls background, skin or hair (model photos, "
+            f"digitized ones): {report['model']['all']['texel_leak']:.4f} of the texels taken from the photo.",
+        ]
     lines += ["", "Landmarks (FashionAI, hand-placed), the category asked for:", ""]
     lines += ["| category | NE | PCK@0.05 | points | type accuracy (photos with a reference) | types chosen |"]
     lines += ["| --- | --- | --- | --- | --- | --- |"]

@@ -26,6 +26,7 @@ REAL = (
     ("model/top/iou", +1, 0.01),
     ("model/bottom/iou", +1, 0.01),
     ("model/all/leak", -1, 0.01),
+    ("model/all/texel_leak", -1, 0.005),
     ("product/garment/iou", +1, 0.01),
     ("landmarks/blouse/ne", -1, 0.003),
     ("landmarks/trousers/ne", -1, 0.003),

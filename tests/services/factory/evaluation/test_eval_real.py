@@ -18,10 +18,13 @@ from services.factory.evaluation.eval_real import (
     read_annotations,
     reference_type,
     summarize_errors,
+    texel_leak_counts,
     type_scores,
 )
-from services.pipeline.digitize import DigitizeError
+from services.pipeline.digitize import DigitizeError, DigitizeOptions
 from services.pipeline.landmarks import Prediction
+from services.pipeline.transfer import transfer
+from services.pipeline.views import canonical_views
 
 FASHIONAI_COLUMNS = (
     "neckline_left,neckline_right,center_front,shoulder_left,shoulder_right,armpit_left,armpit_right,"
@@ -222,3 +225,21 @@ def test_the_card_holds_the_figures_of_every_set(tmp_path):
     assert "| model | top | 0.800 | 0.900 | 0.850 | 0.050 |" in text
     assert "| blouse | 0.0500 | 0.600 | 10 | 0.750 (4) | tshirt 1.00 |" in text
     assert "| landmarks/blouse | 2 | 1.000 | 0.500 | 0.000 | 2 | 0 | 0 | 0 |" in text
+
+
+def test_texel_leak_counts_the_texels_whose_pixel_the_reference_calls_no_garment(photos):
+    from types import SimpleNamespace
+
+    sample = photos[0]
+    options = DigitizeOptions(atlas_size=256)
+    garments = {}
+    for g, pts in sample["landmarks"].items():
+        g = GarmentType(g)
+        lm = np.column_stack([pts, np.ones(len(pts))])
+        moved = transfer(canonical_views(g, 256), sample["image"], lm, sample["segmentation"], options=options.transfer)
+        garments[g] = SimpleNamespace(landmarks=lm, source=moved.source)
+    result = SimpleNamespace(garments=garments, segmentation=sample["segmentation"])
+    leaked, taken = texel_leak_counts(result, sample["segmentation"], options)
+    assert taken > 1000 and leaked / taken < 0.02  # the true parsing: texels come from the garment
+    skin = np.full_like(sample["segmentation"], C.skin)
+    assert tuple(texel_leak_counts(result, skin, options)) == (taken, taken)
