@@ -17,6 +17,7 @@ import numpy as np
 
 from api_schemas.garments import GARMENT_CLASS, GarmentType
 from services.pipeline import atlas as codes
+from services.pipeline.albedo import remove_shading
 from services.pipeline.outline import outer_contour, outline_correspondences
 from services.pipeline.prints import print_mask
 from services.pipeline.tps import ThinPlateSpline
@@ -36,6 +37,7 @@ class TransferOptions:
     regularization: float = 1e3  # TPS smoothing, in units of U on canonical pixels
     min_confidence: float = 0.2  # landmarks below this are not used
     back: BackStrategy = "plain"  # facing-away texels without a back photo
+    albedo: bool = True  # divide the photo's smooth shading out of the texels (``albedo``)
     step: int = 8  # TPS evaluated exactly every ``step`` canonical pixels
 
 
@@ -214,4 +216,6 @@ def transfer(
         if patch is not None:
             tiled = tile(patch, s)
             atlas[back_side], source[back_side] = tiled[back_side], codes.COPIED
+    if options.albedo:
+        atlas = remove_shading(atlas, np.isin(source, (codes.SEEN, codes.SEEN_BACK, codes.COPIED)), views.panel)
     return Transfer(atlas=atlas, source=source, front=front, back=back, back_error=back_error)

@@ -13,6 +13,9 @@ chosen without the network), each on ``THREADS`` threads; PSNR / SSIM over the f
 texels (the paper's whole-panel protocol) and over the hole texels only, with the hole
 fraction and the time per atlas.
 
+Albedo: each transfer's PSNR also with the photo's shading removed (``albedo``), and the
+atlas through the renderer's own UV map (a perfect correspondence) with and without it.
+
 Back without a back photo: PSNR of the texels only the back panels show against the true
 atlas, for the ``mirror``, ``copy`` and ``plain`` strategies (true landmarks, the same hole
 fill as the service), over all garments and apart for fabrics with placed prints (the
@@ -34,6 +37,7 @@ from api_schemas.garments import GARMENT_CLASS, GarmentType
 from services.factory.evaluation.image_metrics import psnr, ssim
 from services.factory.synth.dataset import DatasetSplit
 from services.pipeline import atlas as codes
+from services.pipeline.albedo import remove_shading
 from services.pipeline.inpaint import CLASSICAL, inpaint_classical
 from services.pipeline.inpaint_net import WORK_ATLAS
 from services.pipeline.transfer import TransferOptions, transfer
@@ -68,20 +72,49 @@ def true_photo_positions(sample: dict, garment: GarmentType, size: int) -> np.nd
     return out.reshape(size, size, 2)
 
 
+def exact_atlas(sample: dict, garment: GarmentType, size: int) -> tuple[np.ndarray, np.ndarray]:
+    """The atlas the photo gives through the renderer's own UV map ``(s, s, 3) uint8`` (each
+    texel the mean of the pixels that show it) and where it has a pixel ``(s, s) bool``: the
+    transfer with a perfect correspondence, the bound for the warp."""
+    hit = sample["uv_garment"] == GARMENT_CLASS[garment]
+    uv = sample["uv"][hit]
+    flat = np.clip((uv[:, 1] * size).astype(int), 0, size - 1) * size + np.clip(
+        (uv[:, 0] * size).astype(int), 0, size - 1
+    )
+    count = np.bincount(flat, minlength=size * size)
+    colour = np.stack([np.bincount(flat, sample["image"][hit][:, c], size * size) for c in range(3)], axis=-1)
+    got = count > 0
+    out = np.zeros((size * size, 3), np.uint8)
+    out[got] = np.round(colour[got] / count[got, None]).astype(np.uint8)
+    return out.reshape(size, size, 3), got.reshape(size, size)
+
+
+def exact_metrics(views, sample, garment, truth, seen) -> dict:
+    """PSNR of the exact-UV atlas on the seen texels, as it is and with its shading removed."""
+    atlas, got = exact_atlas(sample, garment, views.atlas_size)
+    scored = got & seen & (views.panel >= 0)
+    return {
+        "exact_uv_psnr": psnr(atlas, truth, scored),
+        "exact_uv_albedo_psnr": psnr(remove_shading(atlas, got & (views.panel >= 0), views.panel), truth, scored),
+    }
+
+
 def transfer_metrics(views, sample, landmarks, truth, seen, positions, outline: bool) -> dict:
     result = transfer(
         views,
         sample["image"],
         landmarks,
         sample["segmentation"],
-        options=TransferOptions(outline=outline, back="inpaint"),
+        options=TransferOptions(outline=outline, back="inpaint", albedo=False),
     )
     scored = (result.source == codes.SEEN) & seen
+    albedo = remove_shading(result.atlas, result.source == codes.SEEN, views.panel)
     xy = result.front.at(views.texel_xy)
     both = views.seen["front"] & ~np.isnan(positions[..., 0]) & ~np.isnan(xy[..., 0])
     diag = float(np.hypot(*sample["image"].shape[:2]))
     return {
         "psnr": psnr(result.atlas, truth, scored),
+        "albedo_psnr": psnr(albedo, truth, scored),
         "ssim": ssim(result.atlas, truth, scored),
         "warp_error": float(np.linalg.norm(xy[both] - positions[both], axis=1).mean() / diag),
         "seen_fraction": float(scored.sum() / max(seen.sum(), 1)),
@@ -163,6 +196,8 @@ def evaluate(split: DatasetSplit, size: int, count: int, model=None, network=Non
                         continue
                     for name, value in m.items():
                         row.setdefault(f"{key}_{name}", []).append(value)
+            for name, value in exact_metrics(views, sample, g, truth, seen).items():
+                row.setdefault(name, []).append(value)
             try:
                 backs = back_metrics(views, sample, marks["truth"], truth, network)
             except ValueError:
@@ -189,12 +224,14 @@ def print_table(report: dict) -> None:
     for split, r in report.items():
         for g, m in r.items():
             print(f"\n{split} / {g} ({m['count']} garments)")
-            print(f"  {'transfer':<28}{'PSNR':>7}{'SSIM':>7}{'warp err':>10}{'seen':>7}")
+            print(f"  {'transfer':<28}{'PSNR':>7}{'albedo':>7}{'SSIM':>7}{'warp err':>10}{'seen':>7}")
+            if "exact_uv_psnr" in m:
+                print(f"  {'exact UV map':<28}{m['exact_uv_psnr']:>7.2f}{m['exact_uv_albedo_psnr']:>7.2f}")
             for key in ("truth_landmarks", "truth_outline", "predicted_landmarks", "predicted_outline"):
                 if f"{key}_psnr" in m:
                     print(
-                        f"  {key:<28}{m[key + '_psnr']:>7.2f}{m[key + '_ssim']:>7.3f}{m[key + '_warp_error']:>10.4f}"
-                        f"{m[key + '_seen_fraction']:>7.2f}"
+                        f"  {key:<28}{m[key + '_psnr']:>7.2f}{m[key + '_albedo_psnr']:>7.2f}{m[key + '_ssim']:>7.3f}"
+                        f"{m[key + '_warp_error']:>10.4f}{m[key + '_seen_fraction']:>7.2f}"
                     )
             print(f"  {'back (no back photo) PSNR':<28}" + "".join(f"{b:>8}" for b in BACKS))
             for group, label in (("back", "all"), ("printed_back", "printed"), ("plain_fabric_back", "no print")):
