@@ -8,6 +8,10 @@ Poisson solve with a DCT) and what was dropped is the shading. Only its smooth p
 (Gaussian, ``SMOOTH`` texels) is divided out, so the knit's fine texture stays, and each panel
 keeps the brightness of its well-lit texels (the ``LEVEL`` percentile). Colour ratios are
 kept: the light is taken as white.
+
+Optional (``TransferOptions.albedo``, ``--albedo``): on synthetic photos it gains about 2 dB
+against the true texture, but on real catalog photos it washes white knits out and lifts
+black garments towards grey, so the service keeps the photo's shading until it does not.
 """
 
 import cv2

@@ -37,7 +37,9 @@ class TransferOptions:
     regularization: float = 1e3  # TPS smoothing, in units of U on canonical pixels
     min_confidence: float = 0.2  # landmarks below this are not used
     back: BackStrategy = "plain"  # facing-away texels without a back photo
-    albedo: bool = True  # divide the photo's smooth shading out of the texels (``albedo``)
+    # Divide the photo's smooth shading out of the texels (``albedo``). Off by default: on real
+    # photos it washes out white knits and lifts black garments to grey (docs/texture_transfer.md).
+    albedo: bool = False
     step: int = 8  # TPS evaluated exactly every ``step`` canonical pixels
 
 
