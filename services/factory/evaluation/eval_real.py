@@ -478,7 +478,8 @@ def print_tables(report: dict) -> None:
 
 def write_card(report: dict, path: Path, model: Path) -> None:
     """The real-photo figures of ``report`` as a markdown card (figures only: no photo, no
-    picture made from one, goes into the repository)."""
+    picture made from one, goes into the repository). The sections of an existing card from
+    its first ``##`` heading on are notes written by hand and are kept after the figures."""
     lines = [
         f"# {model.name} on real photos (`make eval-real`)",
         "",
@@ -522,7 +523,11 @@ def write_card(report: dict, path: Path, model: Path) -> None:
             f"| {name} | {m['photos']} | {m['auto_top']:.3f} | {m['auto_bottom']:.3f} | {m['auto_nothing']:.3f} | "
             f"{m['digitized']} | {m['refused']} | {m['unsupported']} | {m['failures']} |"
         )
-    path.write_text("\n".join(lines) + "\n")
+    notes = ""
+    if path.exists():  # the card's own sections (## headings) are written by hand: they stay
+        old = path.read_text()
+        notes = old[old.index("\n## ") :] if "\n## " in old else ""
+    path.write_text("\n".join(lines) + "\n" + notes)
 
 
 def main() -> None:

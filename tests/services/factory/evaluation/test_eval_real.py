@@ -225,6 +225,12 @@ def test_the_card_holds_the_figures_of_every_set(tmp_path):
     assert "| model | top | 0.800 | 0.900 | 0.850 | 0.050 |" in text
     assert "| blouse | 0.0500 | 0.600 | 10 | 0.750 (4) | tshirt 1.00 |" in text
     assert "| landmarks/blouse | 2 | 1.000 | 0.500 | 0.000 | 2 | 0 | 0 | 0 |" in text
+    # Written again over a card with hand-written notes: new figures, the notes kept once.
+    path.write_text(text.replace("0.800", "0.100") + "\n## What still fails\n\nLong tunics.\n")
+    write_card(report | {"model": {"top": scores | {"iou": 0.7}, "all": report["model"]["all"]}}, path, path)
+    again = path.read_text()
+    assert "| model | top | 0.700 |" in again and "0.100" not in again
+    assert again.count("## What still fails\n\nLong tunics.\n") == 1 and again.endswith("Long tunics.\n")
 
 
 def test_texel_leak_counts_the_texels_whose_pixel_the_reference_calls_no_garment(photos):
