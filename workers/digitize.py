@@ -21,7 +21,6 @@ from api_schemas.jobs import (
     JobStatus,
     output_content_type,
 )
-from services.formats import CONTENT_TYPES, sniff_format
 from services.photos import PhotoError, inspect_photo
 from services.pipeline.digitize import Digitization, DigitizeError, DigitizeOptions
 from services.pipeline.imageio import ImageError, decode_image
@@ -162,18 +161,13 @@ class JobRunner:
             )
         except FetchError as exc:
             raise JobFailed(exc.code, str(exc).replace("image_url", field)) from None
-        fmt = sniff_format(data)
-        if fmt is None:
-            raise JobFailed(
-                "unsupported-image-format",
-                f"{field} is not a JPEG, PNG or WebP image by its content (first bytes: {data[:8].hex(' ')})",
-            )
-        try:  # the upload checks: a header that claims more pixels than its data holds, say
-            inspect_photo(data, field, self.settings.max_pixels, self.settings.min_side)
+        try:  # the upload checks: the format by content, a header that claims more pixels than its data holds
+            info = inspect_photo(data, field, self.settings.max_pixels, self.settings.min_side)
         except PhotoError as exc:
-            raise JobFailed("unreadable-image", exc.detail) from None
+            code = exc.kind if exc.kind == "unsupported-image-format" else "unreadable-image"
+            raise JobFailed(code, exc.detail) from None
         self.artifacts.put(record.id, kind, data)
-        entry = ArtifactEntry(name=kind, content_type=CONTENT_TYPES[fmt], size=len(data))
+        entry = ArtifactEntry(name=kind, content_type=info.content_type, size=len(data))
         return self.jobs.update(record.id, lambda r: {"artifacts": [*r.artifacts, entry]}) or record
 
     def _decode(self, job_id: str, name: InputArtifact) -> np.ndarray:

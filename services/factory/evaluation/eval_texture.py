@@ -56,14 +56,21 @@ def seen_texels(split: DatasetSplit, sample: dict, garment: GarmentType, size: i
     return cv2.morphologyEx(seen, cv2.MORPH_CLOSE, np.ones((3, 3), np.uint8)).astype(bool)
 
 
-def true_photo_positions(sample: dict, garment: GarmentType, size: int) -> np.ndarray:
-    """Mean photo position (pixel centres) of every texel the photo shows ``(s, s, 2)``, NaN elsewhere."""
+def texel_of_pixels(sample: dict, garment: GarmentType, size: int) -> tuple[np.ndarray, np.ndarray]:
+    """The photo's pixels of the garment ``(h, w) bool`` and the flat atlas texel index each
+    shows through the renderer's UV map ``(k,) int``."""
     hit = sample["uv_garment"] == GARMENT_CLASS[garment]
-    ys, xs = np.nonzero(hit)
     uv = sample["uv"][hit]
-    flat = np.clip((uv[:, 1] * size).astype(int), 0, size - 1) * size + np.clip(
+    texel = np.clip((uv[:, 1] * size).astype(int), 0, size - 1) * size + np.clip(
         (uv[:, 0] * size).astype(int), 0, size - 1
     )
+    return hit, texel
+
+
+def true_photo_positions(sample: dict, garment: GarmentType, size: int) -> np.ndarray:
+    """Mean photo position (pixel centres) of every texel the photo shows ``(s, s, 2)``, NaN elsewhere."""
+    hit, flat = texel_of_pixels(sample, garment, size)
+    ys, xs = np.nonzero(hit)
     count = np.bincount(flat, minlength=size * size)
     out = np.full((size * size, 2), np.nan)
     ok = count > 0
@@ -76,11 +83,7 @@ def exact_atlas(sample: dict, garment: GarmentType, size: int) -> tuple[np.ndarr
     """The atlas the photo gives through the renderer's own UV map ``(s, s, 3) uint8`` (each
     texel the mean of the pixels that show it) and where it has a pixel ``(s, s) bool``: the
     transfer with a perfect correspondence, the bound for the warp."""
-    hit = sample["uv_garment"] == GARMENT_CLASS[garment]
-    uv = sample["uv"][hit]
-    flat = np.clip((uv[:, 1] * size).astype(int), 0, size - 1) * size + np.clip(
-        (uv[:, 0] * size).astype(int), 0, size - 1
-    )
+    hit, flat = texel_of_pixels(sample, garment, size)
     count = np.bincount(flat, minlength=size * size)
     colour = np.stack([np.bincount(flat, sample["image"][hit][:, c], size * size) for c in range(3)], axis=-1)
     got = count > 0

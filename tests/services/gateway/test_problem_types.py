@@ -8,9 +8,11 @@ import re
 from services.gateway.problem_types import JOB_ERRORS, PROBLEMS
 from services.settings import ROOT
 
-# calls whose argument names a code: ProblemError(status, "kind", ...), JobFailed("code", ...),
-# FetchError("code", ...), self._fail(job_id, "code", ...), and code="..." keywords.
-POSITIONAL = {"ProblemError": 1, "JobFailed": 0, "FetchError": 0, "_fail": 1}
+# calls whose argument names a code: ProblemError(status, "kind", ...), PhotoError(status, "kind",
+# ...), JobFailed("code", ...), FetchError("code", ...), self._fail(job_id, "code", ...), and
+# code="..." keywords.
+POSITIONAL = {"ProblemError": 1, "PhotoError": 1, "JobFailed": 0, "FetchError": 0, "_fail": 1}
+PROBLEM_CALLS = ("ProblemError", "PhotoError")
 
 
 def codes_in_the_source() -> tuple[set[str], set[str]]:
@@ -24,7 +26,7 @@ def codes_in_the_source() -> tuple[set[str], set[str]]:
             name = getattr(node.func, "id", getattr(node.func, "attr", None))
             at = POSITIONAL.get(name)
             if at is not None and len(node.args) > at and isinstance(node.args[at], ast.Constant):
-                (problems if name == "ProblemError" else jobs).add(node.args[at].value)
+                (problems if name in PROBLEM_CALLS else jobs).add(node.args[at].value)
             for keyword in node.keywords:
                 if keyword.arg == "code" and isinstance(keyword.value, ast.Constant):
                     jobs.add(keyword.value.value)
