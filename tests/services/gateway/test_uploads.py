@@ -107,7 +107,10 @@ def test_a_declared_large_body_that_never_comes_is_not_waited_on(gateway):
             b"POST /v1/jobs HTTP/1.1\r\nHost: x\r\nContent-Type: multipart/form-data; boundary=b\r\n"
             b"Content-Length: 40000000\r\n\r\n"
         )
-        answer = conn.recv(4096)
+        answer = b""
+        # The status line and the problem body may come in separate segments.
+        while b"body-too-large" not in answer and (chunk := conn.recv(4096)):
+            answer += chunk
     assert answer.startswith(b"HTTP/1.1 413") and b"body-too-large" in answer
     assert time.monotonic() - started < DRAIN_S + 3
 
