@@ -12,7 +12,10 @@ def raw(gateway, request: bytes) -> bytes:
     """The head of the answer to ``request`` sent as is (a declared body that never comes)."""
     with socket.create_connection(("127.0.0.1", gateway.port), timeout=10) as sock:
         sock.sendall(request)
-        return sock.recv(65536).split(b"\r\n\r\n")[0]
+        answer = b""
+        while b"\r\n\r\n" not in answer and (chunk := sock.recv(65536)):
+            answer += chunk
+        return answer.split(b"\r\n\r\n")[0]
 
 
 def test_every_answer_carries_a_request_id_and_the_log_names_it(gateway):
