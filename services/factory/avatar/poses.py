@@ -108,11 +108,24 @@ def sample_pose(rng: np.random.Generator, avatar: Avatar) -> tuple[str, dict[str
 def hanging_pose(rng: np.random.Generator, avatar: Avatar) -> dict[str, np.ndarray]:
     """A top on a hanger, as shops photograph it: both sleeves hang straight down beside the
     body (upper arms lowered from the A-pose, forearms straightened), nearly symmetric."""
+    return _sleeves(rng, avatar, rng.uniform(0.25, 0.5), 0.04, 0.0)
+
+
+def laid_pose(rng: np.random.Generator, avatar: Avatar) -> dict[str, np.ndarray]:
+    """A top laid flat with its sleeves down along the body, as shops lay knits and long
+    sleeves: upper arms from a little above the A-pose to beside the body, forearms
+    straightened and bent a little in the table's plane, each side on its own."""
+    return _sleeves(rng, avatar, rng.uniform(-0.3, 0.45), 0.12, 0.25)
+
+
+def _sleeves(rng: np.random.Generator, avatar: Avatar, down: float, jitter: float, bend: float) -> dict[str, np.ndarray]:
+    """Both sleeves lowered by ``down`` rad from the A-pose (each side ``± jitter``), forearms
+    straightened and bent up to ``bend`` rad about the view axis."""
     world = {}
-    down, straight = rng.uniform(0.25, 0.5), rng.uniform(0.55, 0.8)
+    straight = rng.uniform(0.55, 0.8)
     for side in ("L", "R"):
-        upper = np.array([rng.uniform(-0.05, 0.05), 0.0, -(down + rng.uniform(-0.04, 0.04))])
-        lower = np.array([straight + rng.uniform(-0.05, 0.05), 0.0, -rng.uniform(0.0, 0.1)])
+        upper = np.array([rng.uniform(-0.05, 0.05), 0.0, -(down + rng.uniform(-jitter, jitter))])
+        lower = np.array([straight + rng.uniform(-0.05, 0.05), 0.0, -rng.uniform(0.0, 0.1) + rng.uniform(-bend, bend)])
         world[f"upperarm01.{side}"] = upper if side == "L" else _mirror(upper)
         world[f"lowerarm01.{side}"] = lower if side == "L" else _mirror(lower)
     rest = avatar.bodies["default"].bone_rest

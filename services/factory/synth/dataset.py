@@ -37,10 +37,11 @@ from api_schemas.garments import (
     GarmentType,
 )
 
-GENERATOR_VERSION = 4  # 2: outfits (skirts, dresses, jackets as other), every worn supported garment a target
+GENERATOR_VERSION = 5  # 2: outfits (skirts, dresses, jackets as other), every worn supported garment a target
 # 3: one-piece dresses (a bodice cut at the waist, mostly sleeveless, its skirt held out by it),
 # product tops on hangers (sleeves hanging down, the hook in view)
 # 4: tops of three lengths (cropped, regular, long to mid-thigh)
+# 5: fewer, shorter long tops; flat tops with their sleeves laid down along the body
 SPLITS = {"train": 0, "val": 1, "test": 2, "holdout": 3}
 
 
@@ -54,6 +55,7 @@ class GarmentRecord(BaseModel):
     landmarks: list[list[float]]  # (l, 3): x, y in pixels, visibility 2/1/0
     texture: TextureRecord
     length: str | None = None  # tops: cropped, regular or long (generator.TOP_LENGTHS)
+    sleeves: str | None = None  # tops laid flat: spread or laid (generator.FLAT_SLEEVES)
 
 
 class SampleRecord(BaseModel):
@@ -123,7 +125,6 @@ def write_dataset(args) -> float:
     """Generate one split; returns samples per second of this run."""
     out = Path(args.out)
     split_dir = out / args.split
-    split_dir.mkdir(parents=True, exist_ok=True)
     meta_path = out / "dataset.json"
     meta = (
         json.loads(meta_path.read_text())
@@ -135,6 +136,12 @@ def write_dataset(args) -> float:
             "splits": {},
         }
     )
+    if meta["generator_version"] != GENERATOR_VERSION:  # resuming would mix two worlds
+        raise ValueError(
+            f"{out} holds generator version {meta['generator_version']!r} data, this is version "
+            f"{GENERATOR_VERSION}: remove it or write elsewhere"
+        )
+    split_dir.mkdir(parents=True, exist_ok=True)
     config = _config(args)
     meta["splits"][args.split] = {
         "seed": args.seed,
@@ -282,7 +289,10 @@ def dataset_options(out: str | Path, **values: object) -> argparse.Namespace:
 
 def main(argv: list[str] | None = None) -> None:
     args = _parser().parse_args(argv)
-    rate = write_dataset(args)
+    try:
+        rate = write_dataset(args)
+    except ValueError as e:
+        raise SystemExit(f"dataset: {e}") from None
     print(f"{args.count} samples in {args.out}/{args.split}, {rate:.1f} samples/s")
 
 

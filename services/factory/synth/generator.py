@@ -66,7 +66,12 @@ HEADLESS = 0.25
 # range. Real catalogs show cropped tops and long ones (tunics, long blouses) to mid-thigh;
 # without them a long top's lower half reads as a dress's skirt. Long tops are not worn over
 # skirts (a skirt's flare would cut through them).
-TOP_LENGTHS = {"regular": (0.6, (0.9, 1.12)), "cropped": (0.12, (0.55, 0.85)), "long": (0.28, (1.25, 1.9))}
+# Version 4's 28 % of long tops to 1.9 taught the network that skin and trousers at the thigh
+# can be a top (real leak 7.6 % -> 9.2 %): fewer, and to the upper thigh.
+TOP_LENGTHS = {"regular": (0.73, (0.9, 1.12)), "cropped": (0.12, (0.55, 0.85)), "long": (0.15, (1.25, 1.6))}
+# A sleeved top laid flat: sleeves spread out (the T-posed drape) or laid down along the body,
+# as shops lay knits; with spread sleeves only, real flat long sleeves read as tank tops.
+FLAT_SLEEVES = {"spread": 0.4, "laid": 0.6}
 # Bones that hold a skirt: its vertices take the skinning of the nearest vertex on these.
 SKIRT_BONES = ("root", "pelvis", "spine05", "spine04", "upperleg", "lowerleg")
 
@@ -340,7 +345,7 @@ class Generator:
         tree = cKDTree(body_posed)
         flat = layout == "flat"
         wear = list(targets) if product else list(worn.values())
-        lengths = {}
+        lengths, laid_out = {}, {}
         for g in wear:
             t = self.templates[g]
             rest, joints, weights = drapes[g], t.joints, t.weights
@@ -351,9 +356,19 @@ class Generator:
                 band = rest[:, 1] < band_y  # the top's hem lies over the bottom's waistband
                 rest = rest + band[:, None] * 0.007 * vertex_normals(rest, t.faces)
             if flat:
-                v = (t.vertices_tpose if g.category is Category.top else t.vertices).astype(np.float64)
-                if g.category is Category.top:
-                    v = self._lengthen(g, v, scale, None)[0]
+                sleeves = (
+                    str(rng.choice(list(FLAT_SLEEVES), p=list(FLAT_SLEEVES.values())))
+                    if g in (GarmentType.tshirt, GarmentType.long_sleeve)
+                    else "spread" if g.category is Category.top else None
+                )
+                if sleeves:
+                    laid_out[g] = sleeves
+                if sleeves == "laid":
+                    v = self._pose(bone_rest, poses.laid_pose(rng, av), rest, joints, weights)
+                elif sleeves == "spread":
+                    v = self._lengthen(g, t.vertices_tpose.astype(np.float64), scale, None)[0]
+                else:
+                    v = t.vertices.astype(np.float64)
                 v = v.copy()
                 v[:, 2] = v[:, 2] * 0.04
             else:
@@ -452,6 +467,7 @@ class Generator:
             "garments": {
                 g.value: {"landmarks": landmarks[g.value], "texture": specs[g].to_json()}
                 | ({"length": lengths[g]} if g in lengths else {})
+                | ({"sleeves": laid_out[g]} if g in laid_out else {})
                 for g in targets
             },
             "other": {g.value: specs[g].to_json() for g in wear if g not in targets}

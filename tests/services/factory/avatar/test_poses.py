@@ -37,3 +37,21 @@ def test_a_hanging_pose_lowers_both_sleeves_beside_the_body():
         }
         # lower and closer to the body's side than in the A-pose
         assert wrist["posed"][1] < wrist["rest"][1] and abs(wrist["posed"][0]) < abs(wrist["rest"][0])
+
+
+def test_a_laid_pose_keeps_the_sleeves_below_the_shoulders_each_side_on_its_own():
+    from services.factory.avatar.poses import laid_pose
+    from services.pipeline import skinning
+
+    avatar = load_avatar()
+    rest = avatar.bodies["default"].bone_rest
+    heights = []
+    for seed in range(8):
+        pose = laid_pose(np.random.default_rng(seed), avatar)
+        assert set(pose) == {"upperarm01.L", "upperarm01.R", "lowerarm01.L", "lowerarm01.R"}
+        posed = skinning.forward_kinematics(rest, avatar.parents, skinning.pose_rotations(avatar.bone_names, pose))
+        elbow = {s: posed[avatar.bone_index[f"lowerarm01.{s}"], :3, 3] for s in ("L", "R")}
+        for side in ("L", "R"):
+            assert elbow[side][1] < rest[avatar.bone_index[f"upperarm01.{side}"], 1, 3]
+        heights.append(elbow["L"][1] - elbow["R"][1])
+    assert np.ptp(heights) > 0.01  # not mirrored copies of one another

@@ -130,3 +130,12 @@ def test_loader_rejects_malformed_records(data, tmp_path):
     (tmp_path / "x" / "samples.jsonl").write_text(json.dumps(good) + "\n")
     with pytest.raises(ValidationError):
         DatasetSplit(tmp_path, "x")
+
+
+def test_a_folder_of_another_generator_version_is_not_resumed(tmp_path):
+    from services.factory.synth.dataset import GENERATOR_VERSION, main
+
+    (tmp_path / "dataset.json").write_text(json.dumps({"generator_version": GENERATOR_VERSION - 1, "splits": {}}))
+    with pytest.raises(SystemExit, match=f"version {GENERATOR_VERSION - 1}.*remove it"):
+        main(["--out", str(tmp_path), "--split", "train", "--count", "1", "--no-progress"])
+    assert not (tmp_path / "train").exists()

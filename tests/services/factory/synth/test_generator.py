@@ -54,15 +54,34 @@ def test_product_tops_hang_on_a_hanger_whose_hook_is_background():
 
     config = Config(width=96, height=128, mode="product", garment="top", tops=("long_sleeve",))
     generator = Generator(config)
-    layouts = {}
-    for i in range(20):
-        sample = generator.sample(3, i)
-        layouts.setdefault(sample.record["mode"], sample)
-    assert {"product", "product_flat", "product_hanger"} <= set(layouts)
-    hung = layouts["product_hanger"]
-    top = np.argwhere(hung.segmentation == SegmentationClass.top)[:, 0].min()
-    above = hung.image[: max(top - 1, 1)].astype(int)
-    backdrop = np.median(hung.image[:2].reshape(-1, 3), axis=0)
+    samples = [generator.sample(3, i) for i in range(20)]
+    assert {"product", "product_flat", "product_hanger"} <= {s.record["mode"] for s in samples}
+    seen = []
+    for hung in (s for s in samples if s.record["mode"] == "product_hanger"):
+        top = np.argwhere(hung.segmentation == SegmentationClass.top)[:, 0].min()
+        above = hung.image[: max(top - 1, 1)].astype(int)
+        backdrop = np.median(hung.image[:2].reshape(-1, 3), axis=0)
+        seen.append((np.abs(above - backdrop).sum(axis=2) > 60).sum())
+        assert (hung.segmentation[: max(top - 1, 1)] == SegmentationClass.background).all()
     # something (the hook) differs from the backdrop above the garment, yet nothing there is labelled
-    assert (np.abs(above - backdrop).sum(axis=2) > 60).sum() > 3
-    assert (hung.segmentation[: max(top - 1, 1)] == SegmentationClass.background).all()
+    assert max(seen) > 3
+
+
+def test_flat_long_sleeves_lie_spread_out_or_down_along_the_body():
+    from api_schemas.garments import LANDMARK_NAMES, GarmentType
+
+    config = Config(width=96, height=128, mode="product", garment="top", tops=("long_sleeve",))
+    generator = Generator(config)
+    names = LANDMARK_NAMES[GarmentType.long_sleeve]
+    drop = {}  # cuffs below the armpits, in photo heights
+    for i in range(40):
+        record = generator.sample(5, i).record
+        garment = record["garments"]["long_sleeve"]
+        assert ("sleeves" in garment) == (record["mode"] == "product_flat")
+        if "sleeves" in garment:
+            lm = np.asarray(garment["landmarks"])
+            cuffs = lm[[names.index("cuff_left_outer"), names.index("cuff_right_outer")], 1].mean()
+            armpits = lm[[names.index("armpit_left"), names.index("armpit_right")], 1].mean()
+            drop.setdefault(garment["sleeves"], []).append((cuffs - armpits) / config.height)
+    assert set(drop) == {"spread", "laid"}
+    assert min(drop["laid"]) > max(drop["spread"])
