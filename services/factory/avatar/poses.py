@@ -118,7 +118,9 @@ def laid_pose(rng: np.random.Generator, avatar: Avatar) -> dict[str, np.ndarray]
     return _sleeves(rng, avatar, rng.uniform(-0.3, 0.45), 0.12, 0.25)
 
 
-def _sleeves(rng: np.random.Generator, avatar: Avatar, down: float, jitter: float, bend: float) -> dict[str, np.ndarray]:
+def _sleeves(
+    rng: np.random.Generator, avatar: Avatar, down: float, jitter: float, bend: float
+) -> dict[str, np.ndarray]:
     """Both sleeves lowered by ``down`` rad from the A-pose (each side ``± jitter``), forearms
     straightened and bent up to ``bend`` rad about the view axis."""
     world = {}
