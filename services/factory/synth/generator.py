@@ -359,7 +359,9 @@ class Generator:
                 sleeves = (
                     str(rng.choice(list(FLAT_SLEEVES), p=list(FLAT_SLEEVES.values())))
                     if g in (GarmentType.tshirt, GarmentType.long_sleeve)
-                    else "spread" if g.category is Category.top else None
+                    else "spread"
+                    if g.category is Category.top
+                    else None
                 )
                 if sleeves:
                     laid_out[g] = sleeves
