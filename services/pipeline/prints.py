@@ -18,15 +18,31 @@ MAX_SPREAD = 0.5  # and its 5-95 % extent is at most this share of the garment's
 MIN_SHARE = 0.0005  # smaller clusters are noise and JPEG ringing
 MIN_CONTRAST = 15.0  # CIELAB distance (lightness halved) from the fabric around it
 SAMPLES = 4000  # pixels the clusters are fitted on
+WORK_SIDE = 512  # the longer side, in pixels, prints are searched at
 
 
 def print_mask(photo: np.ndarray, garment: np.ndarray, seed: int = 0) -> np.ndarray:
     """Which pixels of ``photo (h, w, 3) uint8`` within ``garment (h, w) bool`` show a print,
-    ``(h, w) bool``; the letters' and motifs' gaps are closed and a margin of 2 pixels added."""
+    ``(h, w) bool``; the letters' and motifs' gaps are closed and a margin of 2 pixels added.
+    Photos larger than ``WORK_SIDE`` are searched shrunk to it (a print is tens of pixels)."""
     if photo.shape[:2] != garment.shape:
         raise ValueError(f"garment mask {garment.shape} does not match photo {photo.shape[:2]}")
+    h, w = garment.shape
+    scale = min(1.0, WORK_SIDE / max(h, w))
+    if scale < 1:
+        size = (max(1, round(w * scale)), max(1, round(h * scale)))
+        small = cv2.resize(photo, size, interpolation=cv2.INTER_AREA)
+        inside = cv2.resize(garment.astype(np.uint8), size, interpolation=cv2.INTER_NEAREST) > 0
+        found = cv2.resize(_prints(small, inside, seed), (w, h), interpolation=cv2.INTER_NEAREST)
+    else:
+        found = _prints(photo, garment, seed)
+    return (cv2.dilate(found, np.ones((5, 5), np.uint8)) > 0) & garment
+
+
+def _prints(photo: np.ndarray, garment: np.ndarray, seed: int) -> np.ndarray:
+    """The print clusters' pixels, gaps closed, ``(h, w) uint8`` 0/1."""
     ys, xs = np.nonzero(garment)
-    out = np.zeros(garment.shape, bool)
+    out = np.zeros(garment.shape, np.uint8)
     if len(ys) < 50 * CLUSTERS:
         return out
     lab = cv2.cvtColor(photo, cv2.COLOR_RGB2LAB)[ys, xs].astype(np.float32)
@@ -53,8 +69,6 @@ def print_mask(photo: np.ndarray, garment: np.ndarray, seed: int = 0) -> np.ndar
         around = (cv2.dilate(region, ring) > 0)[ys, xs] & ~sel  # the garment's pixels just outside it
         if around.any() and np.linalg.norm(centers[c] - np.median(lab[around], axis=0)) >= MIN_CONTRAST:
             printed |= sel
-    out[ys[printed], xs[printed]] = True
+    out[ys[printed], xs[printed]] = 1
     size = max(3, int(0.02 * max(extent)) | 1)  # letters' counters and a motif's thin gaps
-    out = cv2.morphologyEx(out.astype(np.uint8), cv2.MORPH_CLOSE, np.ones((size, size), np.uint8))
-    out = cv2.dilate(out, np.ones((5, 5), np.uint8)) > 0
-    return out & garment
+    return cv2.morphologyEx(out, cv2.MORPH_CLOSE, np.ones((size, size), np.uint8))

@@ -57,3 +57,16 @@ def test_bad_shapes_and_tiny_garments():
     tiny = np.zeros_like(mask)
     tiny[:5, :5] = True
     assert not print_mask(photo, tiny).any()
+
+
+def test_a_large_photo_is_searched_shrunk_and_answered_at_its_own_size():
+    fabric = np.full((320, 240, 3), (40, 90, 200), np.uint8)
+    cv2.circle(fabric, (120, 130), 28, (250, 220, 30), -1)
+    photo, mask = shirt(fabric.astype(np.float64))
+    big = cv2.resize(photo, (960, 1280), interpolation=cv2.INTER_LINEAR)
+    big_mask = cv2.resize(mask.astype(np.uint8), (960, 1280), interpolation=cv2.INTER_NEAREST) > 0
+    printed = print_mask(big, big_mask)
+    assert printed.shape == big_mask.shape and not printed[~big_mask].any()
+    yy, xx = np.mgrid[:1280, :960]
+    assert printed[np.hypot(xx - 480, yy - 520) < 104].all()
+    assert not printed[np.hypot(xx - 480, yy - 520) > 140].any()
