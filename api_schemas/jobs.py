@@ -67,7 +67,7 @@ class JobOptions(BaseModel):
     body: AvatarBody = Field("default", description="The avatar body preset that `outfit.glb` dresses.")
     atlas_size: Literal[256, 512, 1024, 2048] = Field(1024, description="The atlas' side in pixels.")
     inpaint: InpaintMethod = Field(
-        "auto", description="How hidden texels are filled: `auto` (the network on tops, `ring` on bottoms) or one."
+        "auto", description="How hidden texels are filled: `auto` (now `ring`, the fastest of the best) or one."
     )
     back: BackStrategy = Field(
         "plain",

@@ -30,10 +30,12 @@ from services.pipeline.views import canonical_views
 
 MODELS = Path(__file__).resolve().parents[2] / "models"
 INPAINT_METHODS = ("auto", "network", *CLASSICAL)
-# What ``auto`` runs: the network where it earns its time, on tops (+0.5 dB hole PSNR over the
-# per-panel best ring score on the test split, for 2.3 times its CPU), ``ring`` on bottoms
-# (0.09 dB short of the network, at 2.7 times less CPU) and wherever no network is loaded.
-AUTO_INPAINT: dict[Category, str] = {Category.top: "network", Category.bottom: "ring"}
+# What ``auto`` runs per category: ``ring`` (the network's candidates, chosen per panel by their
+# ring scores) or the network. On generator version 4's texture photos (60, hole PSNR) the
+# network no longer earns its time: tops 45.08 vs 45.07 dB at a 512 atlas and 43.43 vs 43.50 dB
+# at 1024, bottoms 1.2 and 0.4 dB behind, for 2.2 times the time. It was trained on a world of
+# T-shirts and trousers; ``--inpaint network`` runs it.
+AUTO_INPAINT: dict[Category, str] = {Category.top: "ring", Category.bottom: "ring"}
 
 
 # The share of a photo parsed as other clothing over which a photo without a top or bottom is

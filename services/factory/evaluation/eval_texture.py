@@ -326,10 +326,9 @@ def write_card(model_path: Path, report: dict, card: Path, log: Path, size: int,
   by its side over {WORK_ATLAS}, the weights upsampled and applied to the full-resolution fills;
   `ring` scores its candidates there too).
 - Size: {model_path.stat().st_size / 1e6:.2f} MB.
-- Use: the default inpainting (`auto`) of tops whenever this file is there; bottoms get `ring`, whose gap to
-  the network on them (the table below) did not pay for the network's time (`AUTO_INPAINT` in
-  `services/pipeline/digitize.py`). `--inpaint network`, `ring`, `offset` and the other classical
-  fills by name.
+- Use: `--inpaint network`; `auto` runs what `AUTO_INPAINT` in `services/pipeline/digitize.py` names per
+  category (now `ring` on both: the network has to earn its time over `ring` in the table below).
+  `ring`, `offset` and the other classical fills by name.
 
 Hole-only and whole-panel PSNR/SSIM against the true texture, atlas {size}, with the hole fraction
 of the front panels and the time per atlas (`make eval-texture`, this card's run; every method's

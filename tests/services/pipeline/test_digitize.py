@@ -86,10 +86,14 @@ def test_a_bug_inside_the_transfer_is_not_reported_as_the_photo_s_fault(photos, 
     assert not isinstance(caught.value, DigitizeError)
 
 
-def test_auto_is_the_network_on_tops_when_loaded_else_the_ring_fill(photos, tmp_path):
-    """With an inpainting network loaded, ``auto`` is the network on tops and ``ring`` on
-    bottoms; without one, ``ring`` everywhere, and asking for the network is an error. Every
+def test_auto_is_the_ring_fill_and_the_network_runs_when_asked_for(photos, tmp_path, monkeypatch):
+    """``auto`` is what ``AUTO_INPAINT`` names per category: the network where it names it
+    and one is loaded, else ``ring``; asking for the network without one is an error. Every
     fill fills the same holes and keeps every seen texel."""
+    from services.pipeline import digitize
+
+    assert digitize.AUTO_INPAINT == {Category.top: "ring", Category.bottom: "ring"}
+    monkeypatch.setitem(digitize.AUTO_INPAINT, Category.top, "network")  # as when a network earns it
     import torch
 
     from services.factory.training.inpaint_net import InpaintNet
@@ -121,6 +125,9 @@ def test_auto_is_the_network_on_tops_when_loaded_else_the_ring_fill(photos, tmp_
     assert runs["classical auto"].result_json()["inpainting"] == {"tshirt": "ring", "trousers": "ring"}
     with pytest.raises(DigitizeError, match="needs models/inpaint.onnx"):
         classical.from_prediction(sample["image"], truth(sample), options=DigitizeOptions(inpaint="network"))
+    monkeypatch.undo()
+    default = with_network.from_prediction(sample["image"], truth(sample), options=DigitizeOptions(atlas_size=256))
+    assert default.inpainting == {top: "ring", bottom: "ring"}
 
 
 def test_the_type_is_forced_or_the_category_s_default_and_absent_landmarks_are_dropped(photos):
