@@ -24,6 +24,10 @@ from services.pipeline.tps import ThinPlateSpline
 from services.pipeline.views import OFF_MESH, CanonicalViews, remap_coordinates
 
 BackStrategy = Literal["plain", "mirror", "copy", "tile", "inpaint"]
+# Share of the garment's bounding-box diagonal left out at the edge of its parse: texels there
+# take skin, hair or background (`make eval-real`'s texel leak, 100 model photos: 0.042 with
+# one pixel, 0.033 with 0.015) and are inpainted from the panel instead.
+EDGE = 0.015
 
 
 class TransferError(ValueError):
@@ -123,10 +127,19 @@ def sample(
     (s, s, 2)``, and where the photo pixel there is of the garment's class ``(s, s) bool``."""
     map_x, map_y = cv2.convertMaps(coords[..., 0], coords[..., 1], cv2.CV_16SC2)  # one conversion, two lookups
     colour = cv2.remap(photo, map_x, map_y, cv2.INTER_LINEAR, borderMode=cv2.BORDER_CONSTANT, borderValue=0)
-    # Eroded: bilinear samples on the garment's edge mix in the occluder's or background's colour.
-    garment_mask = cv2.erode((segmentation == GARMENT_CLASS[garment]).astype(np.uint8), np.ones((3, 3), np.uint8))
+    garment_mask = eroded_mask(segmentation == GARMENT_CLASS[garment])
     ok = cv2.remap(garment_mask, map_x, map_y, cv2.INTER_NEAREST, borderMode=cv2.BORDER_CONSTANT, borderValue=0)
     return colour, ok.astype(bool)
+
+
+def eroded_mask(mask: np.ndarray) -> np.ndarray:
+    """``mask (h, w) bool`` less a band of ``EDGE`` of its bounding box's diagonal (1 pixel at
+    least) at its edge, ``(h, w) uint8``: bilinear samples there mix in the neighbour's colour,
+    and a parse's edge is where a neck, an arm or the background is called garment."""
+    m = mask.astype(np.uint8)
+    _, _, w, h = cv2.boundingRect(m)
+    r = max(1, round(EDGE * float(np.hypot(w, h))))
+    return cv2.erode(m, cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * r + 1, 2 * r + 1)))
 
 
 def mirrored_positions(views: CanonicalViews) -> np.ndarray:
