@@ -96,3 +96,17 @@ def test_tiles_are_seamless_mirrors():
     out = tile(patch, 20)
     assert out.shape == (20, 20, 3)
     assert np.array_equal(out[:4, :6], patch) and np.array_equal(out[:4, 6:12], patch[:, ::-1])
+
+
+def test_the_parse_edge_left_out_grows_with_the_garment():
+    from services.pipeline.transfer import EDGE, eroded_mask
+
+    for side in (40, 400):
+        mask = np.zeros((side + 20, side + 20), bool)
+        mask[10 : 10 + side, 10 : 10 + side] = True
+        kept = eroded_mask(mask)
+        assert kept.dtype == np.uint8 and not kept[~mask].any()
+        band = max(1, round(EDGE * np.hypot(side, side)))
+        row = kept[10 + side // 2, 10 : 10 + side]
+        assert row[:band].sum() == 0 and row[band] == 1 and row[side // 2] == 1
+    assert not eroded_mask(np.zeros((8, 8), bool)).any()
