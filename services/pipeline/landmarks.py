@@ -19,6 +19,7 @@ from api_schemas.garments import (
     GarmentType,
     SegmentationClass,
 )
+from services.pipeline.parse_refine import refine_labels
 
 # Heatmap channels: the top's landmarks, then the bottom's.
 _TOP = len(CATEGORY_LANDMARKS[Category.top])
@@ -180,12 +181,11 @@ class LandmarkModel:
         heatmaps, parse, type_logits, box = self.run(image)
         stride = self.input_hw[0] / heatmaps.shape[1]
         labels = parse.argmax(axis=0).astype(np.uint8)
-        # Logits are upsampled before the argmax: smoother class edges than upsampled labels.
+        # Logits are upsampled before the class edges are refined on the photo (parse_refine).
         logits = cv2.resize(parse.transpose(1, 2, 0), self.input_hw[::-1], interpolation=cv2.INTER_LINEAR)
-        seg_input = logits.argmax(axis=2).astype(np.uint8)
         x0, y0 = int(round(box.offset_x)), int(round(box.offset_y))
         x1, y1 = x0 + int(round(w * box.scale)), y0 + int(round(h * box.scale))
-        segmentation = cv2.resize(seg_input[y0:y1, x0:x1], (w, h), interpolation=cv2.INTER_NEAREST)
+        segmentation = refine_labels(image, np.ascontiguousarray(logits[y0:y1, x0:x1]))
         forced: GarmentType | None = None
         if garment == "auto":
             # The parse alone calls a plain backdrop a bottom (no training photo lacks a
