@@ -26,7 +26,9 @@ from services.pipeline.views import OFF_MESH, CanonicalViews, remap_coordinates
 BackStrategy = Literal["plain", "mirror", "copy", "tile", "inpaint"]
 # Share of the garment's bounding-box diagonal left out at the edge of its parse: texels there
 # take skin, hair or background (`make eval-real`'s texel leak, 100 model photos: 0.042 with
-# one pixel, 0.033 with 0.015) and are inpainted from the panel instead.
+# one pixel, 0.036 with 0.015) and are inpainted from the panel instead. On 30 synthetic texture
+# photos (true parse) the texels taken fall from 93 % to 80 % of those seen, and the filled
+# front panels gain 0.13 dB: the edge's texels mix in the background.
 EDGE = 0.015
 
 
