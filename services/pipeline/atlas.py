@@ -35,3 +35,13 @@ def bleed(atlas: np.ndarray, index: np.ndarray) -> np.ndarray:
     """``atlas`` with every texel replaced by its nearest panel texel (panel texels keep
     their own colour); ``index`` from :func:`bleed_index`."""
     return atlas.reshape(-1, atlas.shape[-1])[index].reshape(atlas.shape)
+
+
+def put(dst: np.ndarray, src: np.ndarray, where: np.ndarray) -> None:
+    """``dst[where] = src[where]`` in place for images ``(h, w[, c])`` of one dtype and
+    ``where (h, w) bool``: OpenCV's masked copy, a hundredth of a boolean index's time."""
+    if dst.shape != src.shape or dst.dtype != src.dtype or where.shape != dst.shape[:2]:
+        raise ValueError(f"put: {dst.shape} {dst.dtype} <- {src.shape} {src.dtype} where {where.shape}")
+    out = cv2.copyTo(src, where.view(np.uint8), dst)
+    if out is not dst and not np.may_share_memory(out, dst):  # OpenCV copied instead of writing in place
+        dst[...] = out

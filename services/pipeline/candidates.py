@@ -10,6 +10,7 @@ ring of known texels around the holes. Offsets are ``(dy, dx)`` in texels, as in
 import cv2
 import numpy as np
 
+from services.pipeline.atlas import put
 from services.pipeline.offset_fill import (
     Search,
     colour_sum,
@@ -128,7 +129,7 @@ def candidate_fills(
         # other copies take Navier-Stokes from the hole's border there: one diffusion a crop
         fills[j] = diffuse_rest(copied.copy(), left) if j == 0 else copied
         if j > 0 and left.any():
-            fills[j][left] = diffusion()[left]
+            put(fills[j], diffusion(), left)
     return fills, distance
 
 

@@ -12,6 +12,7 @@ from typing import Literal
 import cv2
 import numpy as np
 
+from services.pipeline.atlas import put
 from services.pipeline.candidates import ring_fill
 from services.pipeline.offset_fill import offset_fill
 
@@ -125,7 +126,7 @@ def fill_panels(
     else:
         filled = [run(job) for job in jobs]
     for (rows, cols, hole, _), crop in zip(jobs, filled, strict=True):
-        out[rows, cols][hole] = crop[hole]
+        put(out[rows, cols], np.ascontiguousarray(crop), hole)
     return out
 
 

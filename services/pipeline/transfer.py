@@ -202,7 +202,8 @@ def transfer(
     front = fit_warp(views, landmarks, segmentation, options)
     colour, ok = sample(photo, segmentation, views.garment, front.remap(views.texel_remap))
     seen = ok & views.seen["front"] & (views.panel >= 0)
-    atlas[seen], source[seen] = colour[seen], codes.SEEN
+    codes.put(atlas, colour, seen)
+    source[seen] = codes.SEEN
     back_side = views.seen["back"] & (views.panel >= 0) & (source == codes.HOLE)
     back, back_error = None, None
     if back_photo is not None:
@@ -215,7 +216,8 @@ def transfer(
         else:
             colour, ok = sample(back_photo, back_segmentation, views.garment, back.remap(views.texel_remap))
             got = back_side & ok
-            atlas[got], source[got] = colour[got], codes.SEEN_BACK
+            codes.put(atlas, colour, got)
+            source[got] = codes.SEEN_BACK
     if back is None and options.back in ("mirror", "copy", "plain"):
         # mirror: the back shows the front as if seen through the cloth (the paper's copy);
         # copy: the front's picture as it is, so a print reads the same way round;
@@ -227,12 +229,14 @@ def transfer(
             printed = print_mask(photo, segmentation == GARMENT_CLASS[views.garment]).astype(np.uint8)
             ok &= cv2.remap(printed, coords[..., 0], coords[..., 1], cv2.INTER_NEAREST, borderValue=0) == 0
         got = back_side & ok
-        atlas[got], source[got] = colour[got], codes.COPIED
+        codes.put(atlas, colour, got)
+        source[got] = codes.COPIED
     elif back is None and options.back == "tile":
         patch = tile_patch(atlas, seen, views.panel)
         if patch is not None:
             tiled = tile(patch, s)
-            atlas[back_side], source[back_side] = tiled[back_side], codes.COPIED
+            codes.put(atlas, np.ascontiguousarray(tiled), back_side)
+            source[back_side] = codes.COPIED
     if options.albedo:
         atlas = remove_shading(atlas, np.isin(source, (codes.SEEN, codes.SEEN_BACK, codes.COPIED)), views.panel)
     return Transfer(atlas=atlas, source=source, front=front, back=back, back_error=back_error)
