@@ -24,6 +24,9 @@ ESTIMATE_SIDE = 320  # offsets are searched on the crop shrunk to at most this s
 MIN_SHIFT = 6  # texels at the search resolution: shorter shifts match any smooth texture
 MAX_RATIO = 0.25  # best match error over that of unrelated texels above which we do not copy
 REFINE_SAMPLES = 4096  # known texels an offset's refinement compares (16384 gave the same fills)
+# Navier-Stokes' neighbourhood, texels. 2 rather than 3: ring's hole PSNR 43.16 vs 43.23 dB on 38
+# garments of the texture photos at a 1024 atlas, at 84 % of the time (1: 42.92 dB, 76 %).
+NS_RADIUS = 2
 
 
 def colour_sum(a: np.ndarray) -> np.ndarray:
@@ -197,7 +200,7 @@ def ring_diffusion(image: np.ndarray, known: np.ndarray, hole: np.ndarray) -> tu
     """The ring ``(h, w) bool`` of known texels within ``RING`` of the hole, and Navier-Stokes
     over the hole and the ring ``(h, w, 3) uint8``, as if the ring were part of the hole."""
     band = cv2.dilate(hole.astype(np.uint8), np.ones((2 * RING + 1, 2 * RING + 1), np.uint8)).astype(bool) & known
-    return band, cv2.inpaint(image, (hole | band).astype(np.uint8), 3, cv2.INPAINT_NS)
+    return band, cv2.inpaint(image, (hole | band).astype(np.uint8), NS_RADIUS, cv2.INPAINT_NS)
 
 
 def ring_errors(
@@ -281,10 +284,10 @@ def offset_fill(image: np.ndarray, known: np.ndarray, hole: np.ndarray, max_rati
     """
     offset = find_offset(image, known, hole, max_ratio)
     if offset is None:
-        return cv2.inpaint(image, hole.astype(np.uint8), 3, cv2.INPAINT_NS)
+        return cv2.inpaint(image, hole.astype(np.uint8), NS_RADIUS, cv2.INPAINT_NS)
     return diffuse_rest(*copy_along(image, known, hole, offset)[:2])
 
 
 def diffuse_rest(copied: np.ndarray, left: np.ndarray) -> np.ndarray:
     """A copy with Navier-Stokes on the texels ``left`` that it did not reach."""
-    return cv2.inpaint(copied, left.astype(np.uint8), 3, cv2.INPAINT_NS) if left.any() else copied
+    return cv2.inpaint(copied, left.astype(np.uint8), NS_RADIUS, cv2.INPAINT_NS) if left.any() else copied

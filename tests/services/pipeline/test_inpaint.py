@@ -5,6 +5,7 @@ import pytest
 from services.pipeline import candidates
 from services.pipeline.candidates import candidate_fills
 from services.pipeline.inpaint import CLASSICAL, fill_from_nearest, fill_panels, inpaint_classical, ring_factor
+from services.pipeline.offset_fill import NS_RADIUS
 from tests.support.textures import blob_hole, checks
 
 
@@ -65,7 +66,7 @@ def test_panels_filled_on_threads_give_the_same_atlas():
     atlas[holes] = 0
 
     def fill(crop, hole, known):
-        return cv2.inpaint(crop, hole.astype(np.uint8), 3, cv2.INPAINT_NS)
+        return cv2.inpaint(crop, hole.astype(np.uint8), NS_RADIUS, cv2.INPAINT_NS)
 
     one = fill_panels(atlas, holes, panel, fill)
     assert np.array_equal(fill_panels(atlas, holes, panel, fill, threads=2), one)
@@ -89,7 +90,9 @@ def test_ring_takes_the_candidate_best_on_the_ring():
     yy, xx = np.mgrid[:150, :170]
     gradient = np.stack([yy + xx // 2, 2 * xx // 3, 60 + yy // 2], axis=-1).astype(np.uint8)
     atlas, panel = one_panel(gradient, hole)
-    assert np.array_equal(inpaint_classical(atlas, hole, panel, "ring"), inpaint_classical(atlas, hole, panel, "ns"))
+    assert np.array_equal(
+        inpaint_classical(atlas, hole, panel, "ring"), inpaint_classical(atlas, hole, panel, "ns", radius=NS_RADIUS)
+    )
 
 
 def test_ring_on_a_large_atlas_scores_at_the_network_resolution_and_makes_one_candidate(monkeypatch):

@@ -3,6 +3,7 @@ import numpy as np
 import pytest
 
 from services.pipeline.offset_fill import (
+    NS_RADIUS,
     best_offset,
     copy_along,
     match_errors,
@@ -42,7 +43,7 @@ def test_the_period_of_checks_is_found_and_a_hole_refilled_exactly():
     ), (dy, dx)
     out = offset_fill(damaged, ~hole, hole)
     assert np.array_equal(out, image)
-    diffused = cv2.inpaint(damaged, hole.astype(np.uint8), 3, cv2.INPAINT_NS)
+    diffused = cv2.inpaint(damaged, hole.astype(np.uint8), NS_RADIUS, cv2.INPAINT_NS)
     assert np.abs(diffused[hole].astype(int) - image[hole]).mean() > 30  # diffusion blurs the checks away
 
 
@@ -60,7 +61,7 @@ def test_a_texture_that_does_not_repeat_is_left_to_navier_stokes():
     hole = blob_hole(image.shape[:2], (60, 60), 18)
     damaged = image.copy()
     damaged[hole] = 0
-    expected = cv2.inpaint(damaged, hole.astype(np.uint8), 3, cv2.INPAINT_NS)
+    expected = cv2.inpaint(damaged, hole.astype(np.uint8), NS_RADIUS, cv2.INPAINT_NS)
     assert np.array_equal(offset_fill(damaged, ~hole, hole), expected)
 
 
