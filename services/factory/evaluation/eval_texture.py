@@ -399,7 +399,7 @@ def _timing_note(bench: Path) -> str:
     runs = [(k, g, e) for k, v in end.items() if isinstance(v, dict) for g, e in v.items() if "last_stages_ms" in e]
     if runs:
         cells = "; ".join(
-            f"{g} `--inpaint {k}` ({e['inpainting']}) {e['total_ms']:.0f} ms, the inpainting "
+            f"{g} `--inpaint {k}` ({_fills(e['inpainting'])}) {e['total_ms']:.0f} ms, the inpainting "
             f"{e['last_stages_ms']['inpaint'] / e['last_stages_ms']['total']:.0%} of the last run"
             for k, g, e in runs
         )
@@ -408,6 +408,11 @@ def _timing_note(bench: Path) -> str:
             f"the classical fills on one{_taken(end)}): {cells}.\n"
         )
     return note
+
+
+def _fills(inpainting: object) -> str:
+    """The fill that ran, from a ``bench.json`` run: one name, or a garment -> name mapping."""
+    return ", ".join(sorted(set(inpainting.values()))) if isinstance(inpainting, dict) else str(inpainting)
 
 
 def _taken(r: dict) -> str:
