@@ -215,7 +215,7 @@ class GarmentInfo(BaseModel):
         "given",
         examples=["network"],
         description="`network` (the landmark network's type head chose it), `forced` (the job asked for the "
-        "type), `default` (the category's default type: tops, whose type head is not trusted on real photos, "
+        "type), `default` (the category's default type: a top the type head is not sure is a long sleeve, "
         "or any category with a network without a type head), `given` (landmarks supplied by the caller).",
     )
     confidence: float | None = Field(

@@ -45,6 +45,12 @@ MIN_GARMENT_CONFIDENCE = 0.40
 # 176 blouses, most long sleeves called tank tops, confidently (0.10 above 0.9): tops keep
 # their category's default type until a network earns it.
 TYPE_HEAD_CATEGORIES = frozenset({Category.bottom})
+# Types the head chooses in a category it is not trusted on, where it gives them at least this.
+# Its long-sleeve probability tells long sleeves apart even where its choice among all three
+# types does not: with 0.4, 48 of 66 real model photos with long sleeves and 5 of 183 with short
+# ones or none are called long sleeves (their LIP arm skin over upper clothes under 0.12 or over
+# 0.25: accuracy 0.735 -> 0.908), and 50 of 160 FashionAI long-sleeve blouses, 3 of 10 T-shirts.
+SURE_TYPES: dict[Category, dict[GarmentType, float]] = {Category.top: {GarmentType.long_sleeve: 0.4}}
 
 
 def type_probabilities(logits: np.ndarray, category: Category) -> dict[GarmentType, float]:
@@ -137,10 +143,13 @@ class LandmarkModel:
         min_garment_confidence: float = MIN_GARMENT_CONFIDENCE,
         flip_test: bool = True,
         type_head_categories: frozenset[Category] = TYPE_HEAD_CATEGORIES,
+        sure_types: dict[Category, dict[GarmentType, float]] = SURE_TYPES,
     ) -> None:
         """``flip_test``: also run the mirrored photo and average (twice the time, lower error).
         ``auto`` finds a garment where at least ``min_area`` of the photo is parsed as it and
-        the median peak of its landmark heatmaps is at least ``min_garment_confidence``."""
+        the median peak of its landmark heatmaps is at least ``min_garment_confidence``. The type
+        head chooses the type of ``type_head_categories``, and elsewhere ``sure_types``' types
+        where it is at least that sure of them; other garments get their category's default."""
         import onnxruntime as ort  # the gateway never imports this module
 
         options = ort.SessionOptions()
@@ -156,6 +165,7 @@ class LandmarkModel:
         self.min_garment_confidence = min_garment_confidence
         self.flip_test = flip_test
         self.type_head_categories = type_head_categories
+        self.sure_types = sure_types
 
     def run(self, image: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray | None, Letterbox]:
         """Raw outputs for an RGB photo: heatmaps ``(22, h, w)``, parse logits ``(6, h, w)``
@@ -202,10 +212,14 @@ class LandmarkModel:
             trusted = type_logits is not None and c in self.type_head_categories
             probs = type_probabilities(type_logits, c) if trusted and type_logits is not None else None
             best = max(probs, key=probs.__getitem__) if probs else None
+            sure = self._sure_type(c, type_logits)
             if forced:
                 g, types[forced] = forced, "forced"
             elif best:
                 g, types[best] = best, "network"
+            elif sure and type_logits is not None:
+                g, types[sure] = sure, "network"
+                confidence[g] = round(type_probabilities(type_logits, c)[g], 3)
             else:
                 g, types[DEFAULT_TYPE[c]] = DEFAULT_TYPE[c], "default"
             if probs and best:
@@ -231,6 +245,14 @@ class LandmarkModel:
             warnings=warnings,
             other_share=other,
         )
+
+    def _sure_type(self, category: Category, type_logits: np.ndarray | None) -> GarmentType | None:
+        """The most probable of ``sure_types``' types of ``category`` that reach their threshold."""
+        if type_logits is None or not self.sure_types.get(category):
+            return None
+        probs = type_probabilities(type_logits, category)
+        sure = [t for t, at in self.sure_types[category].items() if probs[t] >= at]
+        return max(sure, key=probs.__getitem__) if sure else None
 
     def _found(self, category: Category, labels: np.ndarray, heatmaps: np.ndarray) -> bool:
         """Whether ``auto`` finds a garment of ``category``: enough of the parse is of its class

@@ -163,16 +163,28 @@ def test_a_network_without_a_type_head_gives_the_category_s_default(tmp_path):
     assert top.type_confidence == {}
 
 
-def test_by_default_only_the_bottom_types_come_from_the_type_head(tmp_path):
-    """Tops keep their default type: the head's top types fail on real photos (the module's
-    ``TYPE_HEAD_CATEGORIES``), whatever it says."""
+def test_by_default_bottom_types_come_from_the_type_head_and_tops_only_when_it_is_sure(tmp_path):
+    """The head's choice among the top types fails on real photos (the module's
+    ``TYPE_HEAD_CATEGORIES``): tops keep their default type unless the head is sure of a type
+    of ``SURE_TYPES`` (a long sleeve), and a forced top is never questioned."""
     from api_schemas.garments import GarmentType
-    from services.pipeline.landmarks import LandmarkModel
+    from services.pipeline.landmarks import SURE_TYPES, LandmarkModel
 
+    assert SURE_TYPES == {Category.top: {GarmentType.long_sleeve: 0.4}}
     image = np.random.default_rng(3).integers(0, 255, (256, 192, 3), dtype=np.uint8)
-    model = _with_type_logits(LandmarkModel(_random_network(tmp_path), flip_test=False), [0.0, 9.0, 0.0, 0.0, 9.0])
-    top = model.predict(image, "top")
-    assert top.garments == [GarmentType.tshirt] and top.type_source == {GarmentType.tshirt: "default"}
-    assert model.predict(image, "tshirt").warnings == []  # nor does it question a forced top
-    bottom = model.predict(image, "bottom")
-    assert bottom.garments == [GarmentType.shorts] and bottom.type_source == {GarmentType.shorts: "network"}
+    network = _random_network(tmp_path)
+    # top logits (tshirt, long sleeve, tank top): a tank top, then a long sleeve at 0.49, then at 0.16
+    for logits, expected, source in (
+        ([0.0, 0.0, 9.0, 0.0, 9.0], GarmentType.tshirt, "default"),
+        ([0.0, 1.0, 0.6, 0.0, 9.0], GarmentType.long_sleeve, "network"),
+        ([1.0, 0.0, 1.0, 0.0, 9.0], GarmentType.tshirt, "default"),
+    ):
+        model = _with_type_logits(LandmarkModel(network, flip_test=False), logits)
+        top = model.predict(image, "top")
+        assert top.garments == [expected] and top.type_source == {expected: source}
+        assert model.predict(image, "tshirt").warnings == []
+        bottom = model.predict(image, "bottom")
+        assert bottom.garments == [GarmentType.shorts] and bottom.type_source == {GarmentType.shorts: "network"}
+    assert top.type_confidence == {}
+    unsure = _with_type_logits(LandmarkModel(network, flip_test=False, sure_types={}), [0.0, 9.0, 0.0, 0.0, 9.0])
+    assert unsure.predict(image, "top").garments == [GarmentType.tshirt]
