@@ -217,9 +217,9 @@ class LandmarkModel:
                 g, types[forced] = forced, "forced"
             elif best:
                 g, types[best] = best, "network"
-            elif sure and type_logits is not None:
-                g, types[sure] = sure, "network"
-                confidence[g] = round(type_probabilities(type_logits, c)[g], 3)
+            elif sure:
+                g, types[sure[0]] = sure[0], "network"
+                confidence[g] = round(sure[1], 3)
             else:
                 g, types[DEFAULT_TYPE[c]] = DEFAULT_TYPE[c], "default"
             if probs and best:
@@ -246,13 +246,15 @@ class LandmarkModel:
             other_share=other,
         )
 
-    def _sure_type(self, category: Category, type_logits: np.ndarray | None) -> GarmentType | None:
-        """The most probable of ``sure_types``' types of ``category`` that reach their threshold."""
+    def _sure_type(self, category: Category, type_logits: np.ndarray | None) -> tuple[GarmentType, float] | None:
+        """The most probable of ``sure_types``' types of ``category`` that reach their threshold,
+        with its probability."""
         if type_logits is None or not self.sure_types.get(category):
             return None
         probs = type_probabilities(type_logits, category)
         sure = [t for t, at in self.sure_types[category].items() if probs[t] >= at]
-        return max(sure, key=probs.__getitem__) if sure else None
+        best = max(sure, key=probs.__getitem__) if sure else None
+        return (best, probs[best]) if best else None
 
     def _found(self, category: Category, labels: np.ndarray, heatmaps: np.ndarray) -> bool:
         """Whether ``auto`` finds a garment of ``category``: enough of the parse is of its class

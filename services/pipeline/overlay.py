@@ -5,6 +5,8 @@ from collections.abc import Mapping
 import cv2
 import numpy as np
 
+from services.pipeline.atlas import put
+
 # One colour per segmentation class of the design (RGB).
 CLASS_COLORS = np.array(
     [[0, 0, 0], [230, 60, 60], [60, 90, 230], [230, 200, 160], [120, 60, 20], [60, 200, 60]], np.uint8
@@ -23,7 +25,7 @@ def draw_overlay(image: np.ndarray, segmentation: np.ndarray, landmarks: Mapping
         rows = slice(top, top + 256)
         classes = np.minimum(segmentation[rows], len(CLASS_COLORS) - 1)
         blend = cv2.addWeighted(np.ascontiguousarray(image[rows]), 0.55, CLASS_COLORS[classes], 0.45, 0.0)
-        cv2.copyTo(blend, (classes > 0).view(np.uint8), tinted[rows])  # in place: a third of a boolean index's time
+        put(tinted[rows], blend, classes > 0)
     radius = max(3, round(max(image.shape[:2]) / 200))
     for pts in landmarks.values():
         for x, y, v, *_ in np.asarray(pts):

@@ -15,7 +15,7 @@ from typing import Literal
 import cv2
 import numpy as np
 
-from api_schemas.garments import GARMENT_CLASS, GarmentType
+from api_schemas.garments import GARMENT_CLASS
 from services.pipeline import atlas as codes
 from services.pipeline.albedo import remove_shading
 from services.pipeline.outline import outer_contour, outline_correspondences
@@ -122,15 +122,13 @@ def fit_warp(
     return SideWarp(map_x=map_x - 0.5, map_y=map_y - 0.5, controls=len(src), outline_points=outline_points)
 
 
-def sample(
-    photo: np.ndarray, segmentation: np.ndarray, garment: GarmentType, coords: np.ndarray
-) -> tuple[np.ndarray, np.ndarray]:
+def sample(photo: np.ndarray, usable: np.ndarray, coords: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Colours ``(s, s, 3) uint8`` of ``photo`` at ``cv2.remap`` coordinates ``coords
-    (s, s, 2)``, and where the photo pixel there is of the garment's class ``(s, s) bool``."""
+    (s, s, 2)``, and where the photo pixel there is ``usable`` (:func:`eroded_mask` of the
+    garment's class, ``(h, w) uint8``) ``(s, s) bool``."""
     map_x, map_y = cv2.convertMaps(coords[..., 0], coords[..., 1], cv2.CV_16SC2)  # one conversion, two lookups
     colour = cv2.remap(photo, map_x, map_y, cv2.INTER_LINEAR, borderMode=cv2.BORDER_CONSTANT, borderValue=0)
-    garment_mask = eroded_mask(segmentation == GARMENT_CLASS[garment])
-    ok = cv2.remap(garment_mask, map_x, map_y, cv2.INTER_NEAREST, borderMode=cv2.BORDER_CONSTANT, borderValue=0)
+    ok = cv2.remap(usable, map_x, map_y, cv2.INTER_NEAREST, borderMode=cv2.BORDER_CONSTANT, borderValue=0)
     return colour, ok.astype(bool)
 
 
@@ -200,7 +198,9 @@ def transfer(
     atlas = np.zeros((s, s, 3), np.uint8)
     source = np.where(views.panel >= 0, codes.HOLE, codes.OUTSIDE).astype(np.uint8)
     front = fit_warp(views, landmarks, segmentation, options)
-    colour, ok = sample(photo, segmentation, views.garment, front.remap(views.texel_remap))
+    garment = segmentation == GARMENT_CLASS[views.garment]
+    usable = eroded_mask(garment)  # the front photo's, for its view and for a copied back
+    colour, ok = sample(photo, usable, front.remap(views.texel_remap))
     seen = ok & views.seen["front"] & (views.panel >= 0)
     codes.put(atlas, colour, seen)
     source[seen] = codes.SEEN
@@ -214,7 +214,8 @@ def transfer(
         except TransferError as exc:  # an unusable back view: the front's strategy instead
             back_error = f"back photo not used: {exc}"
         else:
-            colour, ok = sample(back_photo, back_segmentation, views.garment, back.remap(views.texel_remap))
+            back_usable = eroded_mask(back_segmentation == GARMENT_CLASS[views.garment])
+            colour, ok = sample(back_photo, back_usable, back.remap(views.texel_remap))
             got = back_side & ok
             codes.put(atlas, colour, got)
             source[got] = codes.SEEN_BACK
@@ -224,9 +225,9 @@ def transfer(
         # plain: the copy without the front's prints, their texels left to the inpainting.
         positions = views.texel_remap if options.back == "mirror" else mirrored_positions(views)
         coords = front.remap(positions)
-        colour, ok = sample(photo, segmentation, views.garment, coords)
+        colour, ok = sample(photo, usable, coords)
         if options.back == "plain":
-            printed = print_mask(photo, segmentation == GARMENT_CLASS[views.garment]).astype(np.uint8)
+            printed = print_mask(photo, garment).astype(np.uint8)
             ok &= cv2.remap(printed, coords[..., 0], coords[..., 1], cv2.INTER_NEAREST, borderValue=0) == 0
         got = back_side & ok
         codes.put(atlas, colour, got)

@@ -356,21 +356,17 @@ class Generator:
                 band = rest[:, 1] < band_y  # the top's hem lies over the bottom's waistband
                 rest = rest + band[:, None] * 0.007 * vertex_normals(rest, t.faces)
             if flat:
-                sleeves = (
-                    str(rng.choice(list(FLAT_SLEEVES), p=list(FLAT_SLEEVES.values())))
-                    if g in (GarmentType.tshirt, GarmentType.long_sleeve)
-                    else "spread"
-                    if g.category is Category.top
-                    else None
-                )
-                if sleeves:
-                    laid_out[g] = sleeves
-                if sleeves == "laid":
-                    v = self._pose(bone_rest, poses.laid_pose(rng, av), rest, joints, weights)
-                elif sleeves == "spread":
-                    v = self._lengthen(g, t.vertices_tpose.astype(np.float64), scale, None)[0]
-                else:
+                if g.category is not Category.top:
                     v = t.vertices.astype(np.float64)
+                else:
+                    sleeved = g in (GarmentType.tshirt, GarmentType.long_sleeve)
+                    laid_out[g] = (
+                        str(rng.choice(list(FLAT_SLEEVES), p=list(FLAT_SLEEVES.values()))) if sleeved else "spread"
+                    )
+                    if laid_out[g] == "laid":
+                        v = self._pose(bone_rest, poses.laid_pose(rng, av), rest, joints, weights)
+                    else:
+                        v = self._lengthen(g, t.vertices_tpose.astype(np.float64), scale, None)[0]
                 v = v.copy()
                 v[:, 2] = v[:, 2] * 0.04
             else:
