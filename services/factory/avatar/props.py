@@ -2,7 +2,8 @@
 
 Short hair is the scalp shell of the head, offset outwards; shoulder-length and long hair
 add a curtain that hangs from the back and sides of the head down over the shoulders (and,
-when long, in front of them, where real hair covers necklines). Shoes are the feet inflated.
+when long, in front of them, where real hair covers necklines), and often a lock or two in
+front of a shoulder onto the chest. Shoes are the feet inflated.
 Every proxy is bound to the body's skinning weights, so it poses with the body by LBS.
 """
 
@@ -15,6 +16,9 @@ from services.factory.geometry import vertex_normals
 from services.pipeline.avatar import Avatar
 
 HAIR_STYLES = ("short", "shoulder", "long")
+# Shoulder-length and long hair that falls in front of a shoulder onto the chest, in locks
+# over one side or both: real model photos show it often, and it lies over the neckline.
+FRONT_LOCKS = {0: 0.55, 1: 0.3, 2: 0.15}
 HAIR_COLORS = (
     (0.02, 0.015, 0.01),
     (0.08, 0.04, 0.02),
@@ -76,13 +80,17 @@ class PropKit:
             return cap
         length = {"shoulder": rng.uniform(0.2, 0.28), "long": rng.uniform(0.35, 0.5)}[style]
         shift = body[self.scalp[0]].mean(axis=0) - (self.avatar.bodies["default"].vertices[self.scalp[0]]).mean(axis=0)
-        curtain = _curtain(self.avatar, self.head + shift, self.top + shift[1], length, rng)
-        n = len(cap.vertices)
+        parts = [cap, _curtain(self.avatar, self.head + shift, self.top + shift[1], length, rng)]
+        locks = int(rng.choice(list(FRONT_LOCKS), p=list(FRONT_LOCKS.values())))
+        sides = [1.0, -1.0] if locks == 2 else [float(rng.choice([1.0, -1.0]))] * locks
+        for side in sides:
+            parts.append(_lock(self.avatar, body, self.head + shift, self.top + shift[1], side, length, rng))
+        offsets = np.cumsum([0] + [len(p.vertices) for p in parts[:-1]])
         return Prop(
-            np.concatenate([cap.vertices, curtain.vertices]),
-            np.concatenate([cap.faces, curtain.faces + n]),
-            np.concatenate([cap.joints, curtain.joints]),
-            np.concatenate([cap.weights, curtain.weights]),
+            np.concatenate([p.vertices for p in parts]),
+            np.concatenate([p.faces + o for p, o in zip(parts, offsets, strict=True)]),
+            np.concatenate([p.joints for p in parts]),
+            np.concatenate([p.weights for p in parts]),
         )
 
 
@@ -116,6 +124,37 @@ def _curtain(avatar, head, top, length, rng, rings: int = 14, around: int = 40) 
     t = np.repeat(np.linspace(0.0, 1.0, rings), around)
     joints[:, 0], joints[:, 1] = avatar.bone_index["head"], avatar.bone_index["spine01"]
     weights[:, 0], weights[:, 1] = 1.0 - 0.7 * t, 0.7 * t
+    return Prop(verts, faces, joints, weights)
+
+
+def _lock(avatar, body, head, top, side: float, length: float, rng, rings: int = 12, across: int = 6) -> Prop:
+    """A lock of hair from the ``side`` (+1 the wearer's left) of the head down in front of
+    the shoulder onto the chest: a ribbon ``(rings, across)`` beside the head down to the jaw,
+    then 1.5-3 cm in front of ``body (n, 3)`` (rest pose), skinned like the curtain."""
+    x0 = head[0] + side * rng.uniform(0.085, 0.11)  # beside the head, under the curtain
+    x1 = head[0] + side * rng.uniform(0.07, 0.16)  # where it ends on the chest
+    width, gap = rng.uniform(0.04, 0.08), rng.uniform(0.015, 0.03)
+    jaw = head[1] - 0.04
+    heights = top - 0.09 - np.linspace(0.0, length, rings)
+    trunk = body[body[:, 1] < jaw]
+    verts = []
+    for y in heights:
+        f = np.clip((jaw - y) / 0.12, 0.0, 1.0)  # 0 beside the head, 1 on the chest
+        xc = x0 + (x1 - x0) * f
+        xs = xc + np.linspace(-width / 2, width / 2, across)
+        near = trunk[(np.abs(trunk[:, 1] - y) < 0.02) & (np.abs(trunk[:, 0] - xc) < width / 2 + 0.02)]
+        front = near[:, 2].max() + gap if len(near) else head[2]
+        z = head[2] + 0.01 + f * (max(front, head[2]) - head[2] - 0.01)
+        verts.append(np.column_stack([xs, np.full(across, y), np.full(across, z)]))
+    verts = np.concatenate(verts)
+    grid = np.arange(rings * across).reshape(rings, across)
+    a, b, c, d = grid[:-1, :-1], grid[:-1, 1:], grid[1:, :-1], grid[1:, 1:]
+    faces = np.concatenate([np.stack([a, c, b], -1).reshape(-1, 3), np.stack([b, c, d], -1).reshape(-1, 3)])
+    joints = np.zeros((len(verts), 4), np.uint16)
+    weights = np.zeros((len(verts), 4), np.float32)
+    t = np.repeat(np.linspace(0.0, 1.0, rings), across)
+    joints[:, 0], joints[:, 1] = avatar.bone_index["head"], avatar.bone_index["spine01"]
+    weights[:, 0], weights[:, 1] = 1.0 - 0.85 * t, 0.85 * t
     return Prop(verts, faces, joints, weights)
 
 

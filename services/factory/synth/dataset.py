@@ -37,11 +37,12 @@ from api_schemas.garments import (
     GarmentType,
 )
 
-GENERATOR_VERSION = 5  # 2: outfits (skirts, dresses, jackets as other), every worn supported garment a target
+GENERATOR_VERSION = 6  # 2: outfits (skirts, dresses, jackets as other), every worn supported garment a target
 # 3: one-piece dresses (a bodice cut at the waist, mostly sleeveless, its skirt held out by it),
 # product tops on hangers (sleeves hanging down, the hook in view)
 # 4: tops of three lengths (cropped, regular, long to mid-thigh)
 # 5: fewer, shorter long tops; flat tops with their sleeves laid down along the body
+# 6: scoop and V necklines cut into tops and dress bodices (neck_front at the cut's lowest point)
 SPLITS = {"train": 0, "val": 1, "test": 2, "holdout": 3}
 
 

@@ -23,7 +23,7 @@ from api_schemas.garments import GARMENT_CLASS, LANDMARK_NAMES, Category, Garmen
 from services.factory.avatar import poses, props
 from services.factory.avatar.measure import dominant_bones
 from services.factory.geometry import vertex_normals
-from services.factory.synth import others, textures
+from services.factory.synth import necklines, others, textures
 from services.factory.synth.render import Camera, Frame, Lighting, Mesh, Renderer, project
 from services.pipeline.atlas import bleed_index
 from services.pipeline.avatar import Avatar, load_avatar
@@ -262,8 +262,10 @@ class Generator:
         lengths = others.SKIRT_LENGTHS
         if style == "dress":
             waist += rng.uniform(-0.01, 0.1)  # natural waist up to an empire line
-            t = self.templates[outfit[Category.top]]
-            faces, band = others.bodice(drapes[outfit[Category.top]], t.faces, waist - 0.02)  # under the skirt
+            top = outfit[Category.top]
+            t = self.templates[top]
+            cut, _ = necklines.cut(t, top, drapes[top], necklines.sample_neckline(rng))
+            faces, band = others.bodice(drapes[top], cut, waist - 0.02)  # under the skirt
             out.append(("dress", others.Piece(drapes[outfit[Category.top]], faces, t.uv, t.joints, t.weights)))
             holders = np.concatenate([holders, band])
             name = str(rng.choice(list(others.DRESS_LENGTHS), p=list(others.DRESS_LENGTHS.values())))
@@ -345,11 +347,14 @@ class Generator:
         tree = cKDTree(body_posed)
         flat = layout == "flat"
         wear = list(targets) if product else list(worn.values())
-        lengths, laid_out = {}, {}
+        lengths, laid_out, cut_necks, faces, neck_points = {}, {}, {}, {}, {}
         for g in wear:
             t = self.templates[g]
             rest, joints, weights = drapes[g], t.joints, t.weights
+            faces[g] = t.faces
             if g.category is Category.top:
+                cut_necks[g] = necklines.sample_neckline(rng)
+                faces[g], neck_points[g] = necklines.cut(t, g, rest, cut_necks[g])
                 lengths[g], scale = self.top_length(style, rng)
                 band_y = rest[t.landmark_vertices[LANDMARK_NAMES[g].index("hem_center")], 1] + 0.08
                 rest, joints, weights = self._lengthen(g, rest, scale, body_rest)
@@ -385,7 +390,7 @@ class Generator:
             meshes.append(
                 Mesh(
                     v,
-                    t.faces,
+                    faces[g],
                     GARMENT_CLASS[g] if target else SegmentationClass.other,
                     uv=t.uv,
                     texture=self._texture(g, spec),
@@ -454,7 +459,9 @@ class Generator:
         bg_name, background = self._background(rng, product)
         frame = self.renderer.render(meshes, camera, lighting, background)
         image = _camera_effects(frame.color, rng)
-        landmarks = {g.value: self._landmarks(g, posed_garments[g], frame).tolist() for g in targets}
+        landmarks = {
+            g.value: self._landmarks(g, posed_garments[g], frame, neck_points.get(g)).tolist() for g in targets
+        }
         uv = np.zeros((c.height, c.width, 3), np.uint16)
         garment_px = frame.garment > 0
         uv[garment_px, :2] = frame.uv[garment_px]
@@ -466,6 +473,7 @@ class Generator:
                 g.value: {"landmarks": landmarks[g.value], "texture": specs[g].to_json()}
                 | ({"length": lengths[g]} if g in lengths else {})
                 | ({"sleeves": laid_out[g]} if g in laid_out else {})
+                | ({"neckline": cut_necks[g].to_json()} if g in cut_necks else {})
                 for g in targets
             },
             "other": {g.value: specs[g].to_json() for g in wear if g not in targets}
@@ -489,12 +497,17 @@ class Generator:
         }
         return Sample(image=image, segmentation=frame.classes, uv=uv, record=record)
 
-    def _landmarks(self, garment: GarmentType, vertices: np.ndarray, frame: Frame) -> np.ndarray:
+    def _landmarks(
+        self, garment: GarmentType, vertices: np.ndarray, frame: Frame, moved: dict[str, int] | None = None
+    ) -> np.ndarray:
         """``(l, 3)`` pixel x, y and visibility (2 visible, 1 occluded, 0 outside the frame or
-        absent from the type, at 0, 0)."""
+        absent from the type, at 0, 0); ``moved``: landmark name -> its vertex on a cut neckline."""
         c = self.config
         template = self.templates[garment]
-        pts = vertices[template.landmark_vertices]
+        index = template.landmark_vertices.copy()
+        for name, vertex in (moved or {}).items():
+            index[LANDMARK_NAMES[garment].index(name)] = vertex
+        pts = vertices[index]
         xy, depth = project(pts, frame.mvp, c.width, c.height)
         out = np.zeros((len(pts), 3))
         out[:, :2] = xy

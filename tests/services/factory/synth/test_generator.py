@@ -85,3 +85,22 @@ def test_flat_long_sleeves_lie_spread_out_or_down_along_the_body():
             drop.setdefault(garment["sleeves"], []).append((cuffs - armpits) / config.height)
     assert set(drop) == {"spread", "laid"}
     assert min(drop["laid"]) > max(drop["spread"])
+
+
+def test_tops_are_cut_with_the_neckline_their_record_names():
+    from api_schemas.garments import GarmentType
+    from services.factory.synth import necklines
+
+    config = Config(width=96, height=128, tops=("tshirt", "tank_top"), bottoms=("shorts",))
+    generator = Generator(config)
+    shapes = set()
+    for i in range(12):
+        record = generator.sample(3, i).record
+        for name, garment in record["garments"].items():
+            if GarmentType(name).category.value == "top":
+                neckline = garment["neckline"]
+                assert neckline["shape"] in necklines.NECKLINES
+                shapes.add(neckline["shape"])
+            else:
+                assert "neckline" not in garment
+    assert len(shapes) >= 2
