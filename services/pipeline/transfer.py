@@ -18,6 +18,7 @@ import numpy as np
 from api_schemas.garments import GARMENT_CLASS
 from services.pipeline import atlas as codes
 from services.pipeline.albedo import remove_shading
+from services.pipeline.lookalike import lookalike_mask
 from services.pipeline.outline import outer_contour, outline_correspondences
 from services.pipeline.prints import print_mask
 from services.pipeline.tps import ThinPlateSpline
@@ -142,6 +143,14 @@ def eroded_mask(mask: np.ndarray) -> np.ndarray:
     return cv2.erode(m, cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * r + 1, 2 * r + 1)))
 
 
+def usable_mask(photo: np.ndarray, segmentation: np.ndarray, garment: np.ndarray) -> np.ndarray:
+    """The pixels of ``garment (h, w) bool`` to sample, ``(h, w) uint8``: its
+    :func:`eroded_mask` less what looks like the wearer's skin or hair (``lookalike``)."""
+    usable = eroded_mask(garment)
+    usable[lookalike_mask(photo, segmentation, garment)] = 0
+    return usable
+
+
 def mirrored_positions(views: CanonicalViews) -> np.ndarray:
     """Texel canonical ``cv2.remap`` coordinates mirrored about the garment's centre line."""
     out = views.texel_xy.copy()
@@ -199,7 +208,7 @@ def transfer(
     source = np.where(views.panel >= 0, codes.HOLE, codes.OUTSIDE).astype(np.uint8)
     front = fit_warp(views, landmarks, segmentation, options)
     garment = segmentation == GARMENT_CLASS[views.garment]
-    usable = eroded_mask(garment)  # the front photo's, for its view and for a copied back
+    usable = usable_mask(photo, segmentation, garment)  # the front photo's, for its view and for a copied back
     colour, ok = sample(photo, usable, front.remap(views.texel_remap))
     seen = ok & views.seen["front"] & (views.panel >= 0)
     codes.put(atlas, colour, seen)
@@ -214,7 +223,7 @@ def transfer(
         except TransferError as exc:  # an unusable back view: the front's strategy instead
             back_error = f"back photo not used: {exc}"
         else:
-            back_usable = eroded_mask(back_segmentation == GARMENT_CLASS[views.garment])
+            back_usable = usable_mask(back_photo, back_segmentation, back_segmentation == GARMENT_CLASS[views.garment])
             colour, ok = sample(back_photo, back_usable, back.remap(views.texel_remap))
             got = back_side & ok
             codes.put(atlas, colour, got)
