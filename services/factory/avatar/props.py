@@ -114,16 +114,21 @@ def _curtain(avatar, head, top, length, rng, rings: int = 14, around: int = 40) 
             [head[0] + r * np.sin(angles), np.full(around, y), head[2] + 0.01 + 0.8 * r * np.cos(angles)], 1
         )
         verts.append(ring)
-    verts = np.concatenate(verts)
-    grid = np.arange(rings * around).reshape(rings, around)
+    return _hanging_sheet(avatar, verts, 0.7)
+
+
+def _hanging_sheet(avatar, rows: list[np.ndarray], spine: float) -> Prop:
+    """A grid of ``rows`` (each ``(k, 3)``, top first) as triangles, skinned to the head at
+    the top row, blending to the upper spine by ``spine`` at the bottom row."""
+    verts = np.concatenate(rows)
+    grid = np.arange(len(verts)).reshape(len(rows), -1)
     a, b, c, d = grid[:-1, :-1], grid[:-1, 1:], grid[1:, :-1], grid[1:, 1:]
     faces = np.concatenate([np.stack([a, c, b], -1).reshape(-1, 3), np.stack([b, c, d], -1).reshape(-1, 3)])
-    # Skin to the head for the top rows, blending to the upper spine lower down.
     joints = np.zeros((len(verts), 4), np.uint16)
     weights = np.zeros((len(verts), 4), np.float32)
-    t = np.repeat(np.linspace(0.0, 1.0, rings), around)
+    t = np.repeat(np.linspace(0.0, 1.0, len(rows)), grid.shape[1])
     joints[:, 0], joints[:, 1] = avatar.bone_index["head"], avatar.bone_index["spine01"]
-    weights[:, 0], weights[:, 1] = 1.0 - 0.7 * t, 0.7 * t
+    weights[:, 0], weights[:, 1] = 1.0 - spine * t, spine * t
     return Prop(verts, faces, joints, weights)
 
 
@@ -146,16 +151,7 @@ def _lock(avatar, body, head, top, side: float, length: float, rng, rings: int =
         front = near[:, 2].max() + gap if len(near) else head[2]
         z = head[2] + 0.01 + f * (max(front, head[2]) - head[2] - 0.01)
         verts.append(np.column_stack([xs, np.full(across, y), np.full(across, z)]))
-    verts = np.concatenate(verts)
-    grid = np.arange(rings * across).reshape(rings, across)
-    a, b, c, d = grid[:-1, :-1], grid[:-1, 1:], grid[1:, :-1], grid[1:, 1:]
-    faces = np.concatenate([np.stack([a, c, b], -1).reshape(-1, 3), np.stack([b, c, d], -1).reshape(-1, 3)])
-    joints = np.zeros((len(verts), 4), np.uint16)
-    weights = np.zeros((len(verts), 4), np.float32)
-    t = np.repeat(np.linspace(0.0, 1.0, rings), across)
-    joints[:, 0], joints[:, 1] = avatar.bone_index["head"], avatar.bone_index["spine01"]
-    weights[:, 0], weights[:, 1] = 1.0 - 0.85 * t, 0.85 * t
-    return Prop(verts, faces, joints, weights)
+    return _hanging_sheet(avatar, verts, 0.85)  # on the chest: mostly with the spine
 
 
 HANGER_COLORS = ((0.35, 0.2, 0.09), (0.02, 0.02, 0.02), (0.6, 0.6, 0.62), (0.85, 0.85, 0.82))
