@@ -10,8 +10,7 @@ drapes rather than by cloth simulation (not yet drafted as sewing patterns):
   not) cut off where its skirt starts, at the natural waist or higher, and a skirt held out
   by the bodice there so the two meet without a hem or a step between them;
 - an open jacket is a long-sleeve drape pushed out along its normals with its front centre
-  cut open;
-- a belt is a short skirt at the waist, pushed a little further out.
+  cut open.
 
 Every piece is skinned with the weights of the nearest rest-pose body vertex, so it poses
 with the body by LBS like the hair and shoes. Coordinates are glTF's (metres, Y up, Z forward).
