@@ -29,7 +29,7 @@ WORK_SIDE = 384  # px, the longer side it works at: the parse it corrects is coa
 
 def lookalike_mask(photo: np.ndarray, segmentation: np.ndarray, garment: np.ndarray) -> np.ndarray:
     """Pixels of ``garment (h, w) bool`` in ``photo (h, w, 3) uint8`` RGB that look like the
-    skin or the hair of ``segmentation (h, w)`` and join the garment's outside, ``(h, w) bool``."""
+    skin or the hair of ``segmentation (h, w)`` more than the fabric and touch it, ``(h, w) bool``."""
     if not garment.any():
         return np.zeros(garment.shape, bool)
     h, w = garment.shape

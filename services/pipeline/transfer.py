@@ -3,8 +3,9 @@
 Backward warping: every atlas texel is mapped to its canonical-view position (exact, see
 ``views``) and from there into the photo by a Thin-Plate-Spline fitted to the landmarks and,
 optionally, to matched points of the garment outline. A texel keeps the photo's colour only
-where the photo pixel is of the garment's class; arms, hair, other garments and background
-leave holes for the inpainting. Texels facing away come from the back photo when there is
+where the photo pixel is of the garment's class, away from its edge and not like the wearer's
+skin or hair (``usable_mask``); arms, hair, other garments and background leave holes for the
+inpainting. Texels facing away come from the back photo when there is
 one (flipped left-right, so the wearer's left is on the image's right as in a front photo),
 else from the front photo by the ``back`` strategy.
 """

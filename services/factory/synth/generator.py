@@ -266,7 +266,7 @@ class Generator:
             t = self.templates[top]
             cut, _ = necklines.cut(t, top, drapes[top], necklines.sample_neckline(rng))
             faces, band = others.bodice(drapes[top], cut, waist - 0.02)  # under the skirt
-            out.append(("dress", others.Piece(drapes[outfit[Category.top]], faces, t.uv, t.joints, t.weights)))
+            out.append(("dress", others.Piece(drapes[top], faces, t.uv, t.joints, t.weights)))
             holders = np.concatenate([holders, band])
             name = str(rng.choice(list(others.DRESS_LENGTHS), p=list(others.DRESS_LENGTHS.values())))
         elif style == "skirt":
