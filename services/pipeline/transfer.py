@@ -126,8 +126,8 @@ def fit_warp(
 
 def sample(photo: np.ndarray, usable: np.ndarray, coords: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Colours ``(s, s, 3) uint8`` of ``photo`` at ``cv2.remap`` coordinates ``coords
-    (s, s, 2)``, and where the photo pixel there is ``usable`` (:func:`eroded_mask` of the
-    garment's class, ``(h, w) uint8``) ``(s, s) bool``."""
+    (s, s, 2)``, and where the photo pixel there is ``usable`` (:func:`usable_mask`, ``(h, w)
+    uint8``) ``(s, s) bool``."""
     map_x, map_y = cv2.convertMaps(coords[..., 0], coords[..., 1], cv2.CV_16SC2)  # one conversion, two lookups
     colour = cv2.remap(photo, map_x, map_y, cv2.INTER_LINEAR, borderMode=cv2.BORDER_CONSTANT, borderValue=0)
     ok = cv2.remap(usable, map_x, map_y, cv2.INTER_NEAREST, borderMode=cv2.BORDER_CONSTANT, borderValue=0)

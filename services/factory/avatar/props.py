@@ -80,11 +80,12 @@ class PropKit:
             return cap
         length = {"shoulder": rng.uniform(0.2, 0.28), "long": rng.uniform(0.35, 0.5)}[style]
         shift = body[self.scalp[0]].mean(axis=0) - (self.avatar.bodies["default"].vertices[self.scalp[0]]).mean(axis=0)
-        parts = [cap, _curtain(self.avatar, self.head + shift, self.top + shift[1], length, rng)]
+        head, top = self.head + shift, self.top + shift[1]  # this body's head
+        parts = [cap, _curtain(self.avatar, head, top, length, rng)]
         locks = int(rng.choice(list(FRONT_LOCKS), p=list(FRONT_LOCKS.values())))
         sides = [1.0, -1.0] if locks == 2 else [float(rng.choice([1.0, -1.0]))] * locks
         for side in sides:
-            parts.append(_lock(self.avatar, body, self.head + shift, self.top + shift[1], side, length, rng))
+            parts.append(_lock(self.avatar, body, head, top, side, length, rng))
         offsets = np.cumsum([0] + [len(p.vertices) for p in parts[:-1]])
         return Prop(
             np.concatenate([p.vertices for p in parts]),
