@@ -37,12 +37,14 @@ from api_schemas.garments import (
     GarmentType,
 )
 
-GENERATOR_VERSION = 6  # 2: outfits (skirts, dresses, jackets as other), every worn supported garment a target
+GENERATOR_VERSION = 7  # 2: outfits (skirts, dresses, jackets as other), every worn supported garment a target
 # 3: one-piece dresses (a bodice cut at the waist, mostly sleeveless, its skirt held out by it),
 # product tops on hangers (sleeves hanging down, the hook in view)
 # 4: tops of three lengths (cropped, regular, long to mid-thigh)
 # 5: fewer, shorter long tops; flat tops with their sleeves laid down along the body
 # 6: scoop and V necklines cut into tops and dress bodices (neck_front at the cut's lowest point)
+# 7: waist-down framings (from the chest or the hips to the feet), as shops show bottoms;
+# ankle-length trousers and capris (hems.py)
 SPLITS = {"train": 0, "val": 1, "test": 2, "holdout": 3}
 
 
@@ -55,7 +57,7 @@ class TextureRecord(BaseModel):
 class GarmentRecord(BaseModel):
     landmarks: list[list[float]]  # (l, 3): x, y in pixels, visibility 2/1/0
     texture: TextureRecord
-    length: str | None = None  # tops: cropped, regular or long (generator.TOP_LENGTHS)
+    length: str | None = None  # tops: cropped, regular or long (generator.TOP_LENGTHS); trousers: hems.TROUSER_LENGTHS
     sleeves: str | None = None  # tops laid flat: spread or laid (generator.FLAT_SLEEVES)
 
 

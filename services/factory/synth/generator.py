@@ -23,7 +23,7 @@ from api_schemas.garments import GARMENT_CLASS, LANDMARK_NAMES, Category, Garmen
 from services.factory.avatar import poses, props
 from services.factory.avatar.measure import dominant_bones
 from services.factory.geometry import vertex_normals
-from services.factory.synth import necklines, others, textures
+from services.factory.synth import hems, necklines, others, textures
 from services.factory.synth.render import Camera, Frame, Lighting, Mesh, Renderer, project
 from services.pipeline.atlas import bleed_index
 from services.pipeline.avatar import Avatar, load_avatar
@@ -58,9 +58,11 @@ PRODUCT_LAYOUTS = {"flat": 0.35, "ghost": 0.3, "hanger": 0.35}
 OUTFITS = {"separates": 0.58, "skirt": 0.15, "dress": 0.12, "jacket": 0.15}  # drawn among Config.outfits
 # Real dresses are mostly sleeveless or short-sleeved; a long-sleeved one is a rarer case.
 DRESS_BODICES = {GarmentType.tank_top: 0.5, GarmentType.tshirt: 0.35, GarmentType.long_sleeve: 0.15}
-# How on-model photos are framed: the targets (tops to mid-thigh), the whole body, or head
-# to mid-thigh; any of them with the head cut off at the chin, as many shops crop.
-FRAMINGS = {"garments": 0.5, "full_body": 0.25, "upper_body": 0.25}
+# How on-model photos are framed: the targets (tops to mid-thigh), the whole body, head to
+# mid-thigh, or waist down (chest or waist to the feet, as shops show bottoms: without it real
+# waist-down photos of trousers read as shorts); any but the last with the head cut off at the
+# chin, as many shops crop.
+FRAMINGS = {"garments": 0.42, "full_body": 0.2, "upper_body": 0.2, "lower_body": 0.18}
 HEADLESS = 0.25
 # How far a top reaches: its torso below the armpits is scaled by a factor drawn from the
 # range. Real catalogs show cropped tops and long ones (tunics, long blouses) to mid-thigh;
@@ -347,19 +349,22 @@ class Generator:
         tree = cKDTree(body_posed)
         flat = layout == "flat"
         wear = list(targets) if product else list(worn.values())
-        lengths, laid_out, cut_necks, faces, neck_points = {}, {}, {}, {}, {}
+        lengths, laid_out, cut_necks, faces, moved = {}, {}, {}, {}, {}
         for g in wear:
             t = self.templates[g]
             rest, joints, weights = drapes[g], t.joints, t.weights
             faces[g] = t.faces
             if g.category is Category.top:
                 cut_necks[g] = necklines.sample_neckline(rng)
-                faces[g], neck_points[g] = necklines.cut(t, g, rest, cut_necks[g])
+                faces[g], moved[g] = necklines.cut(t, g, rest, cut_necks[g])
                 lengths[g], scale = self.top_length(style, rng)
                 band_y = rest[t.landmark_vertices[LANDMARK_NAMES[g].index("hem_center")], 1] + 0.08
                 rest, joints, weights = self._lengthen(g, rest, scale, body_rest)
                 band = rest[:, 1] < band_y  # the top's hem lies over the bottom's waistband
                 rest = rest + band[:, None] * 0.007 * vertex_normals(rest, t.faces)
+            elif g is GarmentType.trousers:
+                lengths[g], share = hems.sample_length(rng)
+                faces[g], moved[g] = hems.cut_legs(t, g, rest, share)
             if flat:
                 if g.category is not Category.top:
                     v = t.vertices.astype(np.float64)
@@ -447,7 +452,10 @@ class Generator:
         elif framing == "upper_body":
             crotch = bone_rest[av.bone_index["upperleg01.L"], 1, 3]
             lo[1] = crotch - rng.uniform(0.05, 0.3)
-        if not product and rng.random() < HEADLESS:  # cut at the chin
+        elif framing == "lower_body":  # the frame's top edge from the chest to the hips
+            crotch = bone_rest[av.bone_index["upperleg01.L"], 1, 3]
+            hi[1] = crotch + rng.uniform(0.1, 0.4)
+        if not product and framing != "lower_body" and rng.random() < HEADLESS:  # cut at the chin
             chin = self._pose(bone_rest, pose, bone_rest[av.bone_index["head"], :3, 3][None], *_rigid("head", av))
             # The camera adds a margin of about a tenth of the box above it: the frame's top
             # edge lands between the nose and the collarbones.
@@ -459,9 +467,7 @@ class Generator:
         bg_name, background = self._background(rng, product)
         frame = self.renderer.render(meshes, camera, lighting, background)
         image = _camera_effects(frame.color, rng)
-        landmarks = {
-            g.value: self._landmarks(g, posed_garments[g], frame, neck_points.get(g)).tolist() for g in targets
-        }
+        landmarks = {g.value: self._landmarks(g, posed_garments[g], frame, moved.get(g)).tolist() for g in targets}
         uv = np.zeros((c.height, c.width, 3), np.uint16)
         garment_px = frame.garment > 0
         uv[garment_px, :2] = frame.uv[garment_px]
@@ -501,7 +507,8 @@ class Generator:
         self, garment: GarmentType, vertices: np.ndarray, frame: Frame, moved: dict[str, int] | None = None
     ) -> np.ndarray:
         """``(l, 3)`` pixel x, y and visibility (2 visible, 1 occluded, 0 outside the frame or
-        absent from the type, at 0, 0); ``moved``: landmark name -> its vertex on a cut neckline."""
+        absent from the type, at 0, 0); ``moved``: landmark name -> its vertex on a cut neckline
+        or hem."""
         c = self.config
         template = self.templates[garment]
         index = template.landmark_vertices.copy()

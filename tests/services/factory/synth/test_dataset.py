@@ -48,7 +48,8 @@ def test_landmarks_lie_on_their_garment_or_under_an_occluder(data):
                     assert _near(own, x, y), (i, garment, x, y)
                 elif v == 1:  # hidden by the body, hair, another garment or its own sleeve/fold
                     occluded += 1
-                    assert _near(s["segmentation"] > 0, x, y, radius=0), (i, garment, x, y)
+                    # On an outline: a hand beside a hem leaves the backdrop at the point itself.
+                    assert _near(s["segmentation"] > 0, x, y), (i, garment, x, y)
                     if not _near(own, x, y, radius=0):
                         by_other += 1
     assert visible > 20 and by_other >= 1
