@@ -30,8 +30,11 @@ class Settings(BaseSettings):
     key_prefix: str = "gd:"  # every Redis key of the job store starts with it
     redis_timeout_s: float = Field(5.0, gt=0)  # connecting to Redis, and each command's answer
     # How long a worker's job store retries a Redis that cannot be reached (a restart) before
-    # the task gives up; the gateway answers 503 at once instead (services/store/connection.py).
+    # the task gives up, and how long a request waits for it before the gateway answers 503: a
+    # restart of the store (about 1 s under make run) must not be a client's error
+    # (services/store/connection.py).
     worker_store_wait_s: float = Field(60.0, ge=0)
+    gateway_store_wait_s: float = Field(5.0, ge=0)
 
     # Artifacts: a local folder (shared by gateway and workers on one machine), or, when
     # GD_S3_BUCKET is set, an S3-compatible bucket (MinIO, AWS S3, ...), one key prefix per job.

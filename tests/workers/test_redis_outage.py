@@ -1,11 +1,13 @@
 """The Valkey server of a running service crashes (SIGKILL) and comes back on the same port,
-or freezes (SIGSTOP) and thaws: the gateway answers 503 problems meanwhile, at once, and the
+or freezes (SIGSTOP) and thaws: a restart within the gateway's wait is not seen by clients; a
+longer outage gets 503 problems after that wait (a freeze after the command timeout), and the
 gateway and the worker recover by themselves. Valkey keeps an append-only file written at
 every command, so job records and queued messages survive the crash. The real pipeline runs
 (the landmark model is needed, as for the end-to-end tests)."""
 
 import os
 import signal
+import threading
 import time
 from datetime import datetime
 from pathlib import Path
@@ -23,11 +25,17 @@ pytestmark = pytest.mark.skipif(
 PROBLEM = "application/problem+json"
 ENDED = {"succeeded", "failed", "canceled"}
 REDIS_TIMEOUT_S = 1.0  # the gateway's wait for a frozen server's answer
+STORE_WAIT_S = 2.0  # and for a server that refuses connections to come back
 
 
 @pytest.fixture(scope="module")
 def stack(stack_factory):
-    return stack_factory(persistent=True, GD_LANDMARK_MODEL=str(MODEL), GD_REDIS_TIMEOUT_S=str(REDIS_TIMEOUT_S))
+    return stack_factory(
+        persistent=True,
+        GD_LANDMARK_MODEL=str(MODEL),
+        GD_REDIS_TIMEOUT_S=str(REDIS_TIMEOUT_S),
+        GD_GATEWAY_STORE_WAIT_S=str(STORE_WAIT_S),
+    )
 
 
 @pytest.fixture(scope="module")
@@ -42,8 +50,8 @@ def submit(client: httpx.Client, photo: bytes) -> str:
 
 
 def assert_unavailable(client: httpx.Client, photo: bytes, job_id: str, within_s: float) -> None:
-    """Every request that needs Redis gets a 503 problem with Retry-After within ``within_s``;
-    the liveness probe still answers."""
+    """Every request that needs Redis gets a 503 problem with Retry-After within ``within_s``
+    (each waits for the store first); the liveness probe still answers."""
     requests = {
         ("GET", "/readyz"): "not-ready",
         ("GET", f"/v1/jobs/{job_id}"): "store-unavailable",
@@ -72,7 +80,7 @@ def test_a_crash_of_redis_loses_no_job_and_the_service_recovers(stack, photo):
         wait_for_status(client, running, {"running"}, timeout=60)
         stack.valkey.kill()
         crashed_at = datetime.now().astimezone()
-        assert_unavailable(client, photo, queued, within_s=1.0)
+        assert_unavailable(client, photo, queued, within_s=STORE_WAIT_S + 1.5)
         assert client.get("/readyz").json()["detail"].startswith("redis: ")
 
         stack.valkey.start()  # the same port and folder: the append-only file is read back
@@ -91,6 +99,21 @@ def test_a_crash_of_redis_loses_no_job_and_the_service_recovers(stack, photo):
         assert after["status"] == "succeeded", after["error"]
     assert "Connection to broker lost" in stack.worker.output()
     assert stack.worker.running()
+
+
+def test_a_restart_of_redis_within_the_gateways_wait_is_not_seen_by_clients(stack, photo):
+    with stack.gateway.client() as client:
+        done = submit(client, photo)
+        assert wait_for_status(client, done, ENDED, timeout=120)["status"] == "succeeded"
+        stack.valkey.kill()
+        restart = threading.Timer(0.5, stack.valkey.start)
+        restart.start()
+        try:
+            job = submit(client, photo)  # waits for the store instead of answering 503
+            assert client.get(f"/v1/jobs/{done}").json()["status"] == "succeeded"
+        finally:
+            restart.join()
+        assert wait_for_status(client, job, ENDED, timeout=120)["status"] == "succeeded"
 
 
 def test_a_frozen_redis_gets_503s_after_the_timeout_not_a_hang(stack, photo):

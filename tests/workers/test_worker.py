@@ -1,6 +1,7 @@
 """Real Celery workers without the landmark model: the reasons jobs fail, the attempt cap,
 cancel, and recovery after Redis restarts."""
 
+import threading
 import time
 
 import pytest
@@ -12,7 +13,7 @@ from services.store.artifacts import LocalArtifactStore
 from services.store.connection import redis_client, retries_within
 from services.store.jobs import JobRecord, JobStore
 from tests.support.images import encode
-from tests.support.processes import free_port, wait_for_status, wait_until
+from tests.support.processes import Valkey, free_port, wait_for_status, wait_until
 from workers.celery_app import make_celery
 from workers.queues import broker_config
 
@@ -85,18 +86,37 @@ def test_celery_settings(stack):
     assert all(producer[name] == conf[name] for name in broker_config(stack.settings))
 
 
-def test_a_workers_job_store_waits_for_redis_and_the_gateways_does_not(stack):
+def test_the_job_stores_wait_for_redis_the_workers_longer(stack):
     """Against a port where nothing listens: a worker's client retries for about
-    ``worker_store_wait_s``, the gateway's gives up at once."""
+    ``worker_store_wait_s``, the gateway's for about ``gateway_store_wait_s``."""
     down = stack.settings.model_copy(
-        update={"redis_url": f"redis://127.0.0.1:{free_port()}/0", "worker_store_wait_s": 1.5}
+        update={
+            "redis_url": f"redis://127.0.0.1:{free_port()}/0",
+            "worker_store_wait_s": 1.5,
+            "gateway_store_wait_s": 0.5,
+        }
     )
-    for patient, low, high in ((True, 1.5, 3.0), (False, 0.0, 0.3)):
+    for patient, low, high in ((True, 1.5, 3.0), (False, 0.5, 1.2)):
         started = time.monotonic()
         with pytest.raises(redis.ConnectionError):
             redis_client(down, patient=patient).ping()
         assert low <= time.monotonic() - started < high, patient
     assert retries_within(0) == 0 and retries_within(0.1) == 1 and retries_within(60) == 63
+
+
+def test_the_gateways_job_store_rides_out_a_restart_within_its_wait(tmp_path, stack):
+    """A server that comes up while the gateway's client waits answers the same call."""
+    valkey = Valkey(tmp_path / "valkey")
+    settings = stack.settings.model_copy(update={"redis_url": valkey.url(), "gateway_store_wait_s": 5.0})
+    starter = threading.Timer(0.5, valkey.start)
+    starter.start()
+    try:
+        started = time.monotonic()
+        assert redis_client(settings).ping()
+        assert 0.4 < time.monotonic() - started < 5.0
+    finally:
+        starter.join()
+        valkey.stop()
 
 
 def test_service_recovers_after_redis_restarts(stack):
