@@ -19,7 +19,9 @@ from api_schemas.garments import (
     GarmentType,
     SegmentationClass,
 )
+from services.pipeline.lookalike import relabel_lookalikes
 from services.pipeline.parse_refine import refine_labels
+from services.pipeline.pieces import merge_pieces
 
 # Heatmap channels: the top's landmarks, then the bottom's.
 _TOP = len(CATEGORY_LANDMARKS[Category.top])
@@ -144,8 +146,12 @@ class LandmarkModel:
         flip_test: bool = True,
         type_head_categories: frozenset[Category] = TYPE_HEAD_CATEGORIES,
         sure_types: dict[Category, dict[GarmentType, float]] = SURE_TYPES,
+        merge_pieces: bool = True,
+        relabel: bool = True,
     ) -> None:
         """``flip_test``: also run the mirrored photo and average (twice the time, lower error).
+        ``merge_pieces``: same-fabric patches of ``other`` inside a garment go to it (``pieces``);
+        ``relabel``: garment pixels that look like the wearer's skin or hair go to those (``lookalike``).
         ``auto`` finds a garment where at least ``min_area`` of the photo is parsed as it and
         the median peak of its landmark heatmaps is at least ``min_garment_confidence``. The type
         head chooses the type of ``type_head_categories``, and elsewhere ``sure_types``' types
@@ -166,10 +172,13 @@ class LandmarkModel:
         self.flip_test = flip_test
         self.type_head_categories = type_head_categories
         self.sure_types = sure_types
+        self.merge_pieces = merge_pieces
+        self.relabel = relabel
 
     def run(self, image: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray | None, Letterbox]:
-        """Raw outputs for an RGB photo: heatmaps ``(22, h, w)``, parse logits ``(6, h, w)``
-        and type logits ``(5,)`` (None from a network without a type head)."""
+        """The network's outputs for an RGB photo: heatmaps ``(22, h, w)``, parse logits
+        ``(6, h, w)`` (with ``merge_pieces``, same-fabric patches merged) and type logits
+        ``(5,)`` (None from a network without a type head)."""
         boxed, box = letterbox(image, self.input_hw)
         x = (boxed.astype(np.float32) / 255.0).transpose(2, 0, 1)[None]
         name = self.session.get_inputs()[0].name
@@ -182,6 +191,8 @@ class LandmarkModel:
             heatmaps = (heatmaps + flip_heatmaps(flipped_heat)) / 2
             parse = (parse + flipped_parse[..., ::-1]) / 2
             types = [(t + f) / 2 for t, f in zip(types, flipped_types, strict=True)]
+        if self.merge_pieces:
+            parse = merge_pieces(boxed, parse)
         return heatmaps, parse, (types[0] if types else None), box
 
     def predict(self, image: np.ndarray, garment: GarmentType | Category | str = "auto") -> Prediction:
@@ -196,6 +207,8 @@ class LandmarkModel:
         x0, y0 = int(round(box.offset_x)), int(round(box.offset_y))
         x1, y1 = x0 + int(round(w * box.scale)), y0 + int(round(h * box.scale))
         segmentation = refine_labels(image, np.ascontiguousarray(logits[y0:y1, x0:x1]))
+        if self.relabel:
+            segmentation = relabel_lookalikes(image, segmentation)
         forced: GarmentType | None = None
         if garment == "auto":
             # The parse alone calls a plain backdrop a bottom (no training photo lacks a

@@ -9,6 +9,10 @@ pixel within ``DISTANCE`` of the skin's or hair's model and nearer to it than to
 in a region that touches the skin or hair, is not sampled. Its texels are inpainted from the
 panel. A garment that looks like the skin or the hair over half of it is left alone: the
 colours cannot tell them apart there.
+
+The landmark model gives such pixels back to the class they look like
+(:func:`relabel_lookalikes`), so the segmentation, the transfer's sampling mask and the
+garment's outline all leave them out.
 """
 
 import cv2
@@ -16,12 +20,13 @@ import numpy as np
 
 from api_schemas.garments import SegmentationClass
 
+TARGETS = (SegmentationClass.top, SegmentationClass.bottom)  # the garments relabelled
 # class -> the Lab channels of its colour model, and the most of the garment's pixels that
 # may look like it (more, and the colour does not tell them apart)
 MODELS = {SegmentationClass.skin: (slice(1, 3), 0.5), SegmentationClass.hair: (slice(0, 3), 0.5)}
 DISTANCE = 3.0  # Mahalanobis distance to the class's colour model
 FAR = 0.1  # of the garment's bounding-box diagonal: its pixels this far from the class model the fabric
-MIN_PIXELS = 200  # of the class, after the erosion, for a colour model
+MIN_PIXELS = 200  # of the class (after the erosion) and of the garment, for a colour model
 CORE = 5  # px: the class's pixels are eroded by this square first (its edge mixes colours)
 RIDGE = 4.0  # Lab units² added to the covariance's diagonal: a flat skin still has a spread
 WORK_SIDE = 384  # px, the longer side it works at: the parse it corrects is coarser still
@@ -30,8 +35,22 @@ WORK_SIDE = 384  # px, the longer side it works at: the parse it corrects is coa
 def lookalike_mask(photo: np.ndarray, segmentation: np.ndarray, garment: np.ndarray) -> np.ndarray:
     """Pixels of ``garment (h, w) bool`` in ``photo (h, w, 3) uint8`` RGB that look like the
     skin or the hair of ``segmentation (h, w)`` more than the fabric and touch it, ``(h, w) bool``."""
-    if not garment.any():
-        return np.zeros(garment.shape, bool)
+    found = lookalikes(photo, segmentation, garment)
+    return np.logical_or.reduce([*found.values(), np.zeros(garment.shape, bool)])
+
+
+def relabel_lookalikes(photo: np.ndarray, segmentation: np.ndarray) -> np.ndarray:
+    """``segmentation (h, w)`` with each target garment's lookalike pixels given the class they
+    look like (skin or hair); a new array."""
+    out = segmentation.copy()
+    for target in TARGETS:
+        for cls, mask in lookalikes(photo, segmentation, segmentation == target).items():
+            out[mask] = cls
+    return out
+
+
+def lookalikes(photo: np.ndarray, segmentation: np.ndarray, garment: np.ndarray) -> dict[int, np.ndarray]:
+    """:func:`lookalike_mask` by the class looked like: class -> ``(h, w) bool``."""
     h, w = garment.shape
     scale = WORK_SIDE / max(h, w)
     if scale >= 1:
@@ -42,7 +61,10 @@ def lookalike_mask(photo: np.ndarray, segmentation: np.ndarray, garment: np.ndar
         cv2.resize(segmentation, size, interpolation=cv2.INTER_NEAREST),
         cv2.resize(garment.astype(np.uint8), size, interpolation=cv2.INTER_NEAREST) > 0,
     )
-    return (cv2.resize(small.astype(np.uint8), (w, h), interpolation=cv2.INTER_NEAREST) > 0) & garment
+    return {
+        cls: (cv2.resize(mask.astype(np.uint8), (w, h), interpolation=cv2.INTER_NEAREST) > 0) & garment
+        for cls, mask in small.items()
+    }
 
 
 def _model(samples: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -56,8 +78,8 @@ def _distance2(colours: np.ndarray, model: tuple[np.ndarray, np.ndarray]) -> np.
     return np.einsum("ni,ij,nj->n", d, model[1], d)
 
 
-def _lookalike(photo: np.ndarray, segmentation: np.ndarray, garment: np.ndarray) -> np.ndarray:
-    out = np.zeros(garment.shape, bool)
+def _lookalike(photo: np.ndarray, segmentation: np.ndarray, garment: np.ndarray) -> dict[int, np.ndarray]:
+    out = {}
     lab = cv2.cvtColor(photo, cv2.COLOR_RGB2LAB).astype(np.float32)
     core = np.ones((CORE, CORE), np.uint8)
     _, _, w, h = cv2.boundingRect(garment.astype(np.uint8))
@@ -65,7 +87,7 @@ def _lookalike(photo: np.ndarray, segmentation: np.ndarray, garment: np.ndarray)
     for cls, (channels, max_share) in MODELS.items():
         mine = (segmentation == cls).astype(np.uint8)
         own = cv2.erode(mine, core) > 0
-        if own.sum() < MIN_PIXELS:
+        if own.sum() < MIN_PIXELS or garment.sum() < MIN_PIXELS:
             continue
         colours = lab[..., channels]
         # The garment's own colours, away from this class: what a leak beside it is not.
@@ -82,5 +104,5 @@ def _lookalike(photo: np.ndarray, segmentation: np.ndarray, garment: np.ndarray)
         joined = np.zeros(count, bool)
         joined[regions[(cv2.dilate(mine, np.ones((3, 3), np.uint8)) > 0) & (like > 0)]] = True
         joined[0] = False
-        out |= joined[regions]
+        out[int(cls)] = joined[regions]
     return out

@@ -3,8 +3,9 @@
 Backward warping: every atlas texel is mapped to its canonical-view position (exact, see
 ``views``) and from there into the photo by a Thin-Plate-Spline fitted to the landmarks and,
 optionally, to matched points of the garment outline. A texel keeps the photo's colour only
-where the photo pixel is of the garment's class, away from its edge and not like the wearer's
-skin or hair (``usable_mask``); arms, hair, other garments and background leave holes for the
+where the photo pixel is of the garment's class and away from its edge (``eroded_mask``; the
+landmark model has already given pixels that look like the wearer's skin or hair back to
+them, ``lookalike``); arms, hair, other garments and background leave holes for the
 inpainting. Texels facing away come from the back photo when there is
 one (flipped left-right, so the wearer's left is on the image's right as in a front photo),
 else from the front photo by the ``back`` strategy.
@@ -19,7 +20,6 @@ import numpy as np
 from api_schemas.garments import GARMENT_CLASS
 from services.pipeline import atlas as codes
 from services.pipeline.albedo import remove_shading
-from services.pipeline.lookalike import lookalike_mask
 from services.pipeline.outline import outer_contour, outline_correspondences
 from services.pipeline.prints import print_mask
 from services.pipeline.tps import ThinPlateSpline
@@ -126,7 +126,7 @@ def fit_warp(
 
 def sample(photo: np.ndarray, usable: np.ndarray, coords: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Colours ``(s, s, 3) uint8`` of ``photo`` at ``cv2.remap`` coordinates ``coords
-    (s, s, 2)``, and where the photo pixel there is ``usable`` (:func:`usable_mask`, ``(h, w)
+    (s, s, 2)``, and where the photo pixel there is ``usable`` (:func:`eroded_mask`, ``(h, w)
     uint8``) ``(s, s) bool``."""
     map_x, map_y = cv2.convertMaps(coords[..., 0], coords[..., 1], cv2.CV_16SC2)  # one conversion, two lookups
     colour = cv2.remap(photo, map_x, map_y, cv2.INTER_LINEAR, borderMode=cv2.BORDER_CONSTANT, borderValue=0)
@@ -142,14 +142,6 @@ def eroded_mask(mask: np.ndarray) -> np.ndarray:
     _, _, w, h = cv2.boundingRect(m)
     r = max(1, round(EDGE * float(np.hypot(w, h))))
     return cv2.erode(m, cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * r + 1, 2 * r + 1)))
-
-
-def usable_mask(photo: np.ndarray, segmentation: np.ndarray, garment: np.ndarray) -> np.ndarray:
-    """The pixels of ``garment (h, w) bool`` to sample, ``(h, w) uint8``: its
-    :func:`eroded_mask` less what looks like the wearer's skin or hair (``lookalike``)."""
-    usable = eroded_mask(garment)
-    usable[lookalike_mask(photo, segmentation, garment)] = 0
-    return usable
 
 
 def mirrored_positions(views: CanonicalViews) -> np.ndarray:
@@ -209,7 +201,7 @@ def transfer(
     source = np.where(views.panel >= 0, codes.HOLE, codes.OUTSIDE).astype(np.uint8)
     front = fit_warp(views, landmarks, segmentation, options)
     garment = segmentation == GARMENT_CLASS[views.garment]
-    usable = usable_mask(photo, segmentation, garment)  # the front photo's, for its view and for a copied back
+    usable = eroded_mask(garment)  # the front photo's, for its view and for a copied back
     colour, ok = sample(photo, usable, front.remap(views.texel_remap))
     seen = ok & views.seen["front"] & (views.panel >= 0)
     codes.put(atlas, colour, seen)
@@ -224,7 +216,7 @@ def transfer(
         except TransferError as exc:  # an unusable back view: the front's strategy instead
             back_error = f"back photo not used: {exc}"
         else:
-            back_usable = usable_mask(back_photo, back_segmentation, back_segmentation == GARMENT_CLASS[views.garment])
+            back_usable = eroded_mask(back_segmentation == GARMENT_CLASS[views.garment])
             colour, ok = sample(back_photo, back_usable, back.remap(views.texel_remap))
             got = back_side & ok
             codes.put(atlas, colour, got)

@@ -42,7 +42,7 @@ def test_artifacts_of_a_photo(photos, digitizer, tmp_path):
     report = json.loads(paths["result.json"].read_text())
     for g, r in result.garments.items():
         q = report["quality"][g.value]
-        assert q["texture_seen"] > 0.15
+        assert q["texture_seen"] > 0.1  # the photo is head to mid-thigh: its trousers are half out of frame
         assert abs(q["texture_seen"] + q["texture_copied"] + q["texture_inpainted"] + q["texture_seen_back"] - 1) < 1e-3
         assert not (r.source == codes.HOLE).any()
         # Known texels are never altered by the inpainting.

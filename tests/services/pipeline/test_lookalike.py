@@ -2,8 +2,7 @@ import cv2
 import numpy as np
 
 from api_schemas.garments import SegmentationClass as S
-from services.pipeline.lookalike import lookalike_mask
-from services.pipeline.transfer import eroded_mask, usable_mask
+from services.pipeline.lookalike import lookalike_mask, lookalikes, relabel_lookalikes
 
 SKIN, HAIR, FABRIC = (205, 150, 125), (40, 28, 20), (40, 70, 160)
 
@@ -55,12 +54,20 @@ def test_without_skin_or_hair_in_the_parse_nothing_is_found():
     assert not lookalike_mask(photo, seg, np.zeros(seg.shape, bool)).any()
 
 
-def test_the_usable_mask_is_the_eroded_garment_less_its_lookalikes():
+def test_relabelling_gives_each_lookalike_the_class_it_looks_like():
     photo, seg = _photo()
-    garment = seg == S.top
-    usable = usable_mask(photo, seg, garment)
-    assert usable.dtype == np.uint8 and usable[72:78, 55:105].mean() < 0.05
-    assert np.array_equal(usable[112:], eroded_mask(garment)[112:])
+    out = relabel_lookalikes(photo, seg)
+    assert (out[72:78, 55:105] == S.skin).mean() > 0.95  # the neck
+    assert (out[75:105, 112:120] == S.hair).mean() > 0.9  # the lock of hair
+    assert (out[120:140, 70:90] == S.top).all()  # the print stays
+    assert np.array_equal(out[112:, :108], seg[112:, :108]) and (seg[72:78, 55:105] == S.top).all()
+
+
+def test_a_garment_too_small_for_a_colour_model_is_left_alone():
+    photo, seg = _photo()
+    tiny = np.zeros(seg.shape, bool)
+    tiny[150:160, 40:50] = True
+    assert lookalikes(photo, seg, tiny) == {}
 
 
 def test_a_large_photo_is_judged_at_the_working_size_with_the_same_result():
