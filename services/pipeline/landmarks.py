@@ -176,9 +176,8 @@ class LandmarkModel:
         self.relabel = relabel
 
     def run(self, image: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray | None, Letterbox]:
-        """The network's outputs for an RGB photo: heatmaps ``(22, h, w)``, parse logits
-        ``(6, h, w)`` (with ``merge_pieces``, same-fabric patches merged) and type logits
-        ``(5,)`` (None from a network without a type head)."""
+        """Raw outputs for an RGB photo: heatmaps ``(22, h, w)``, parse logits ``(6, h, w)``
+        and type logits ``(5,)`` (None from a network without a type head)."""
         boxed, box = letterbox(image, self.input_hw)
         x = (boxed.astype(np.float32) / 255.0).transpose(2, 0, 1)[None]
         name = self.session.get_inputs()[0].name
@@ -191,15 +190,14 @@ class LandmarkModel:
             heatmaps = (heatmaps + flip_heatmaps(flipped_heat)) / 2
             parse = (parse + flipped_parse[..., ::-1]) / 2
             types = [(t + f) / 2 for t, f in zip(types, flipped_types, strict=True)]
-        if self.merge_pieces:
-            parse = merge_pieces(boxed, parse)
         return heatmaps, parse, (types[0] if types else None), box
 
     def predict(self, image: np.ndarray, garment: GarmentType | Category | str = "auto") -> Prediction:
         """Landmarks and segmentation of an RGB photo ``(h, w, 3) uint8``. ``garment``: ``auto``
         (every category found), a category (its type detected) or a type (forced)."""
         h, w = image.shape[:2]
-        heatmaps, parse, type_logits, box = self.run(image)
+        heatmaps, raw, type_logits, box = self.run(image)
+        parse = merge_pieces(letterbox(image, self.input_hw)[0], raw) if self.merge_pieces else raw
         stride = self.input_hw[0] / heatmaps.shape[1]
         labels = parse.argmax(axis=0).astype(np.uint8)
         # Logits are upsampled before the class edges are refined on the photo (parse_refine).
@@ -248,7 +246,9 @@ class LandmarkModel:
                     continue
                 vis[i] = 2 if segmentation[int(y), int(x)] == CATEGORY_CLASS[c] else 1
             landmarks[g] = np.column_stack([photo, vis, conf])
-        other = float((labels == SegmentationClass.other).mean())
+        # Patches merged into a garment that is not there stay other clothing: a dress is refused
+        # as unsupported, not as empty.
+        other = float(((labels if landmarks else raw.argmax(axis=0)) == SegmentationClass.other).mean())
         return Prediction(
             landmarks=landmarks,
             segmentation=segmentation,
