@@ -6,14 +6,11 @@ itself says better: the pixels the parse calls skin and hair give a colour model
 wearer's skin and hair (a Gaussian in CIE Lab; skin in its chroma a*, b* alone, so shading
 does not matter), the garment's pixels away from them a model of the fabric, and a garment
 pixel within ``DISTANCE`` of the skin's or hair's model and nearer to it than to the fabric's,
-in a region that touches the skin or hair, is not sampled. Its texels are inpainted from the
-panel. A garment that looks like the skin or the hair over half of it is left alone: the
-colours cannot tell them apart there.
-
-The landmark model gives such pixels back to the class they look like
-(:func:`relabel_lookalikes`), so the segmentation, the transfer's sampling mask and the
-garment's outline all leave them out.
-"""
+in a region that touches the skin or hair, takes that class (:func:`relabel_lookalikes`, which
+the landmark model applies to its segmentation): the transfer's sampling mask and the
+garment's outline then leave it out, and its texels are inpainted from the panel. A garment
+that looks like the skin or the hair over half of it is left alone: the colours cannot tell
+them apart there."""
 
 import cv2
 import numpy as np
@@ -32,13 +29,6 @@ RIDGE = 4.0  # Lab units² added to the covariance's diagonal: a flat skin still
 WORK_SIDE = 384  # px, the longer side it works at: the parse it corrects is coarser still
 
 
-def lookalike_mask(photo: np.ndarray, segmentation: np.ndarray, garment: np.ndarray) -> np.ndarray:
-    """Pixels of ``garment (h, w) bool`` in ``photo (h, w, 3) uint8`` RGB that look like the
-    skin or the hair of ``segmentation (h, w)`` more than the fabric and touch it, ``(h, w) bool``."""
-    found = lookalikes(photo, segmentation, garment)
-    return np.logical_or.reduce([*found.values(), np.zeros(garment.shape, bool)])
-
-
 def relabel_lookalikes(photo: np.ndarray, segmentation: np.ndarray) -> np.ndarray:
     """``segmentation (h, w)`` with each target garment's lookalike pixels given the class they
     look like (skin or hair); a new array."""
@@ -50,7 +40,10 @@ def relabel_lookalikes(photo: np.ndarray, segmentation: np.ndarray) -> np.ndarra
 
 
 def lookalikes(photo: np.ndarray, segmentation: np.ndarray, garment: np.ndarray) -> dict[int, np.ndarray]:
-    """:func:`lookalike_mask` by the class looked like: class -> ``(h, w) bool``."""
+    """Pixels of ``garment (h, w) bool`` in ``photo (h, w, 3) uint8`` RGB that look like the
+    skin or the hair of ``segmentation (h, w)`` more than the fabric and touch it, by the class
+    they look like: class -> ``(h, w) bool`` (a class without a colour model, or that the
+    garment looks like over half of it, is absent)."""
     h, w = garment.shape
     scale = WORK_SIDE / max(h, w)
     if scale >= 1:

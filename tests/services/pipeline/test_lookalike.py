@@ -2,9 +2,14 @@ import cv2
 import numpy as np
 
 from api_schemas.garments import SegmentationClass as S
-from services.pipeline.lookalike import lookalike_mask, lookalikes, relabel_lookalikes
+from services.pipeline.lookalike import lookalikes, relabel_lookalikes
 
 SKIN, HAIR, FABRIC = (205, 150, 125), (40, 28, 20), (40, 70, 160)
+
+
+def lookalike_mask(photo: np.ndarray, seg: np.ndarray, garment: np.ndarray) -> np.ndarray:
+    """Every lookalike of ``garment``, whatever it looks like."""
+    return np.logical_or.reduce([*lookalikes(photo, seg, garment).values(), np.zeros(garment.shape, bool)])
 
 
 def _photo(garment_colour=FABRIC):
