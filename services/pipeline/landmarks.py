@@ -41,6 +41,14 @@ CONTRADICT_CONFIDENCE = 0.9
 # 0.28; on real catalog photos of tops the peak is lower than on ours (0.45 found 64 % of them,
 # 0.40 finds 85 %), and on the synthetic test splits 0.40 scores as 0.45 (auto right 0.845 / 0.829).
 MIN_GARMENT_CONFIDENCE = 0.40
+# A photo with no one in it (skin and hair under PRODUCT_PERSON of the parse: a product shot)
+# finds a top from a median peak of PRODUCT_CONFIDENCE where the parse gives it PRODUCT_AREA of
+# the photo: real flat and hanging tops peak lower than worn ones (46 of the 59 real product
+# tops that 0.40 missed peak at 0.30 to 0.40), plain backdrops at most 0.28. Of 578 FashionAI
+# dresses, skirts and coats it finds a top in 20 more (14 of them flat skirts).
+PRODUCT_PERSON = 0.01
+PRODUCT_AREA = 0.2
+PRODUCT_CONFIDENCE = 0.30
 # The categories whose type the network's type head chooses. On real photos (make eval-real,
 # FashionAI photos with a reference type from their hand-placed points) its bottom types are
 # right for 0.69 of 179 trousers and shorts (always "trousers": 0.52), its top types for 0.18 of
@@ -131,6 +139,22 @@ class Prediction:
     type_confidence: dict[GarmentType, float] = field(default_factory=dict)  # the network's, for that type
     warnings: list[str] = field(default_factory=list)  # a forced type contradicted, clothing skipped
     other_share: float = 0.0  # share of the photo parsed as other clothing (skirts, dresses, coats)
+
+
+def garment_found(
+    category: Category, labels: np.ndarray, heatmaps: np.ndarray, min_area: float, min_confidence: float
+) -> bool:
+    """Whether ``auto`` finds a garment of ``category`` in the parse ``labels (h, w)`` and the
+    ``heatmaps (22, h, w)``: at least ``min_area`` of the parse is of its class and the median
+    peak of its landmark heatmaps is at least ``min_confidence`` (lower for a top alone in a
+    product shot: ``PRODUCT_*``)."""
+    channels = heatmaps[CHANNELS[category]]
+    sure = float(np.median(channels.reshape(len(channels), -1).max(axis=1)))
+    area = float((labels == CATEGORY_CLASS[category]).mean())
+    if area >= min_area and sure >= min_confidence:
+        return True
+    person = float(np.isin(labels, (SegmentationClass.skin, SegmentationClass.hair)).mean())
+    return category is Category.top and person < PRODUCT_PERSON and area >= PRODUCT_AREA and sure >= PRODUCT_CONFIDENCE
 
 
 class LandmarkModel:
@@ -270,9 +294,4 @@ class LandmarkModel:
         return (best, probs[best]) if best else None
 
     def _found(self, category: Category, labels: np.ndarray, heatmaps: np.ndarray) -> bool:
-        """Whether ``auto`` finds a garment of ``category``: enough of the parse is of its class
-        and the median peak of its landmark heatmaps is high enough."""
-        channels = heatmaps[CHANNELS[category]]
-        sure = float(np.median(channels.reshape(len(channels), -1).max(axis=1)))
-        area = float((labels == CATEGORY_CLASS[category]).mean())
-        return area >= self.min_area and sure >= self.min_garment_confidence
+        return garment_found(category, labels, heatmaps, self.min_area, self.min_garment_confidence)

@@ -1,7 +1,16 @@
 import numpy as np
+import pytest
 
-from api_schemas.garments import Category, flip_permutation
-from services.pipeline.landmarks import CHANNELS, SOFT_ARGMAX_BETA, decode_heatmaps, flip_heatmaps, letterbox
+from api_schemas.garments import Category, SegmentationClass, flip_permutation
+from services.pipeline.landmarks import (
+    CHANNELS,
+    MIN_GARMENT_CONFIDENCE,
+    SOFT_ARGMAX_BETA,
+    decode_heatmaps,
+    flip_heatmaps,
+    garment_found,
+    letterbox,
+)
 
 
 def gaussian(h: int, w: int, cx: float, cy: float, sigma: float = 1.5) -> np.ndarray:
@@ -188,3 +197,36 @@ def test_by_default_bottom_types_come_from_the_type_head_and_tops_only_when_it_i
     assert top.type_confidence == {}
     unsure = _with_type_logits(LandmarkModel(network, flip_test=False, sure_types={}), [0.0, 9.0, 0.0, 0.0, 9.0])
     assert unsure.predict(image, "top").garments == [GarmentType.tshirt]
+
+
+def _parse_and_peaks(top_share: float, person_share: float, peak: float) -> tuple[np.ndarray, np.ndarray]:
+    """A 64x48 parse with ``top_share`` of its cells top and ``person_share`` skin, and heatmaps
+    whose every channel peaks at ``peak``."""
+    labels = np.zeros(64 * 48, np.uint8)
+    n_top, n_skin = int(top_share * labels.size), int(person_share * labels.size)
+    labels[:n_top] = SegmentationClass.top
+    labels[n_top : n_top + n_skin] = SegmentationClass.skin
+    heatmaps = np.zeros((22, 64, 48), np.float32)
+    heatmaps[:, 10, 10] = peak
+    return labels.reshape(64, 48), heatmaps
+
+
+@pytest.mark.parametrize(
+    ("top", "person", "peak", "found"),
+    [
+        (0.3, 0.1, 0.45, True),  # worn, sure enough
+        (0.3, 0.1, 0.35, False),  # worn, unsure: a dress's bodice, say
+        (0.3, 0.0, 0.35, True),  # a product shot: no one in it
+        (0.1, 0.0, 0.35, False),  # too little of the photo for an unsure top
+        (0.3, 0.0, 0.28, False),  # as unsure as a plain backdrop
+    ],
+)
+def test_a_top_alone_in_a_product_shot_is_found_from_a_lower_peak(top, person, peak, found):
+    labels, heatmaps = _parse_and_peaks(top, person, peak)
+    assert garment_found(Category.top, labels, heatmaps, 0.02, MIN_GARMENT_CONFIDENCE) is found
+
+
+def test_a_bottom_needs_the_full_peak_in_a_product_shot_too():
+    labels, heatmaps = _parse_and_peaks(0.0, 0.0, 0.35)
+    labels[labels == SegmentationClass.background] = SegmentationClass.bottom
+    assert not garment_found(Category.bottom, labels, heatmaps, 0.02, MIN_GARMENT_CONFIDENCE)
