@@ -33,20 +33,21 @@ def merge_pieces(image: np.ndarray, parse: np.ndarray) -> np.ndarray:
     """``parse (c, h, w)`` logits of the network for ``image (H, W, 3) uint8`` RGB (its input,
     any size: it is averaged to the parse's grid) with same-fabric patches of ``other``
     inside a target garment raised to that garment; a new array, the input is not changed."""
-    c, h, w = parse.shape
+    _, h, w = parse.shape
     lab = cv2.cvtColor(cv2.resize(image, (w, h), interpolation=cv2.INTER_AREA), cv2.COLOR_RGB2LAB).astype(np.float32)
     lab[..., 0] *= 100 / 255  # OpenCV's 8-bit Lab: L in 0..255, a and b offset by 128
     lab[..., 1:] -= 128
     labels = parse.argmax(axis=0)
     out = parse.copy()
     kernel = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * RING + 1, 2 * RING + 1))
+    n, patches = cv2.connectedComponents((labels == SegmentationClass.other).astype(np.uint8), connectivity=8)
     for target in TARGETS:
         garment = labels == target
         if not garment.any():
             continue
         rows = np.flatnonzero(garment.any(axis=1))
         top_row, bottom_row = rows[0], rows[-1]
-        n, patches = cv2.connectedComponents((labels == SegmentationClass.other).astype(np.uint8), connectivity=8)
+        best = np.delete(out, target, axis=0).max(axis=0)  # the other classes: not changed below
         for k in range(1, n):
             patch = patches == k
             size = int(patch.sum())
@@ -58,6 +59,5 @@ def merge_pieces(image: np.ndarray, parse: np.ndarray) -> np.ndarray:
                 continue
             if np.linalg.norm(np.median(lab[patch], axis=0) - np.median(lab[around], axis=0)) > SAME_FABRIC:
                 continue
-            best = np.delete(out, target, axis=0).max(axis=0)
             out[target][patch] = best[patch] + MARGIN
     return out
