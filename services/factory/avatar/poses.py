@@ -1,15 +1,15 @@
 """Catalog poses: a documented distribution over the avatar's joint rotations.
 
-A pose is drawn in two steps. First a mode, with probabilities ``MODES``: arms relaxed
-down, hands on hips, one hand in a pocket, one hand at the hem, arms crossed, one arm raised
-to the hair. Then continuous jitter on every joint used: uniform within the ranges below,
-all angles in radians about world axes at the bone's head (glTF: X the wearer's left, Y up,
-Z forward; a positive Z rotation raises the left arm, a negative X rotation swings a limb
-forward). In the rest A-pose the forearms already point forward and down (elbows bent about
-45 degrees), so a positive X rotation of a forearm straightens it. Torso twist (up to ±0.52 rad
-= ±30° over three spine bones), head turn, weight shift onto one leg and a slight knee bend are
-added to every mode. Left and right are mirrored with equal probability, and the angles are
-clamped to joint limits.
+A pose is drawn in two steps. First a mode, with probabilities ``MODES``: arms relaxed down
+(out from the body or hanging against it), hands on hips, one hand in a pocket, one hand at
+the hem, arms crossed, one arm raised to the hair. Then continuous jitter on every joint used:
+uniform within the ranges below, all angles in radians about world axes at the bone's head
+(glTF: X the wearer's left, Y up, Z forward; a positive Z rotation raises the left arm, a
+negative X rotation swings a limb forward). In the rest A-pose the forearms already point
+forward and down (elbows bent about 45 degrees), so a positive X rotation of a forearm
+straightens it. Torso twist (up to ±0.52 rad = ±30° over three spine bones), head turn, weight
+shift onto one leg and a slight knee bend are added to every mode. Left and right are mirrored
+with equal probability, and the angles are clamped to joint limits.
 """
 
 import numpy as np
@@ -18,13 +18,17 @@ from services.pipeline import skinning
 from services.pipeline.avatar import Avatar
 
 MODES = {
-    "arms_down": 0.3,
+    "arms_down": 0.35,
     "hands_on_hips": 0.15,
     "hand_in_pocket": 0.15,
     "hand_at_hem": 0.1,
     "arms_crossed": 0.15,
-    "hand_to_hair": 0.15,
+    "hand_to_hair": 0.1,
 }
+# Upper arms lowered from the rest A-pose (41.6° from vertical) by up to this: real catalog arms
+# mostly hang beside the body, and without them a real long sleeve read as a bare forearm
+# (generator version 8).
+ARMS_DOWN_MAX = 0.62
 LIMITS = {"upperarm": 2.6, "lowerarm": 2.4, "spine": 0.25, "neck": 0.45, "upperleg": 0.35, "lowerleg": 0.5}
 
 
@@ -33,9 +37,9 @@ def _arm(rng, mode: str) -> dict:
 
     A list of rotation vectors is applied in order (first one first)."""
     u = rng.uniform
-    if mode == "arms_down":
+    if mode == "arms_down":  # from a little out to hanging against the body (6° from vertical)
         return {
-            "upperarm01": np.array([u(-0.25, 0.1), 0.0, -u(0.1, 0.35)]),
+            "upperarm01": np.array([u(-0.25, 0.1), 0.0, -u(0.1, ARMS_DOWN_MAX)]),
             "lowerarm01": np.array([u(-0.1, 0.6), 0.0, 0.0]),
         }
     if mode == "hands_on_hips":

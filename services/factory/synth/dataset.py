@@ -37,7 +37,7 @@ from api_schemas.garments import (
     GarmentType,
 )
 
-GENERATOR_VERSION = 7  # 2: outfits (skirts, dresses, jackets as other), every worn supported garment a target
+GENERATOR_VERSION = 8  # 2: outfits (skirts, dresses, jackets as other), every worn supported garment a target
 # 3: one-piece dresses (a bodice cut at the waist, mostly sleeveless, its skirt held out by it),
 # product tops on hangers (sleeves hanging down, the hook in view)
 # 4: tops of three lengths (cropped, regular, long to mid-thigh)
@@ -45,6 +45,7 @@ GENERATOR_VERSION = 7  # 2: outfits (skirts, dresses, jackets as other), every w
 # 6: scoop and V necklines cut into tops and dress bodices (neck_front at the cut's lowest point)
 # 7: waist-down framings (from the chest or the hips to the feet), as shops show bottoms;
 # ankle-length trousers and capris (hems.py)
+# 8: version 7 without its waist-down framings; arms that hang against the body (poses.ARMS_DOWN_MAX)
 SPLITS = {"train": 0, "val": 1, "test": 2, "holdout": 3}
 
 

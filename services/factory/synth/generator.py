@@ -58,11 +58,10 @@ PRODUCT_LAYOUTS = {"flat": 0.35, "ghost": 0.3, "hanger": 0.35}
 OUTFITS = {"separates": 0.58, "skirt": 0.15, "dress": 0.12, "jacket": 0.15}  # drawn among Config.outfits
 # Real dresses are mostly sleeveless or short-sleeved; a long-sleeved one is a rarer case.
 DRESS_BODICES = {GarmentType.tank_top: 0.5, GarmentType.tshirt: 0.35, GarmentType.long_sleeve: 0.15}
-# How on-model photos are framed: the targets (tops to mid-thigh), the whole body, head to
-# mid-thigh, or waist down (chest or waist to the feet, as shops show bottoms: without it real
-# waist-down photos of trousers read as shorts); any but the last with the head cut off at the
-# chin, as many shops crop.
-FRAMINGS = {"garments": 0.42, "full_body": 0.2, "upper_body": 0.2, "lower_body": 0.18}
+# How on-model photos are framed: the targets (tops to mid-thigh), the whole body, or head
+# to mid-thigh; any of them with the head cut off at the chin, as many shops crop. (Version 7's
+# waist-down framings made real head-to-thigh photos of a top and trousers read as a dress.)
+FRAMINGS = {"garments": 0.5, "full_body": 0.25, "upper_body": 0.25}
 HEADLESS = 0.25
 # How far a top reaches: its torso below the armpits is scaled by a factor drawn from the
 # range. Real catalogs show cropped tops and long ones (tunics, long blouses) to mid-thigh;
@@ -452,10 +451,7 @@ class Generator:
         elif framing == "upper_body":
             crotch = bone_rest[av.bone_index["upperleg01.L"], 1, 3]
             lo[1] = crotch - rng.uniform(0.05, 0.3)
-        elif framing == "lower_body":  # the frame's top edge from the chest to the hips
-            crotch = bone_rest[av.bone_index["upperleg01.L"], 1, 3]
-            hi[1] = crotch + rng.uniform(0.1, 0.4)
-        if not product and framing != "lower_body" and rng.random() < HEADLESS:  # cut at the chin
+        if not product and rng.random() < HEADLESS:  # cut at the chin
             chin = self._pose(bone_rest, pose, bone_rest[av.bone_index["head"], :3, 3][None], *_rigid("head", av))
             # The camera adds a margin of about a tenth of the box above it: the frame's top
             # edge lands between the nose and the collarbones.

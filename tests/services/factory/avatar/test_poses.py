@@ -55,3 +55,22 @@ def test_a_laid_pose_keeps_the_sleeves_below_the_shoulders_each_side_on_its_own(
             assert elbow[side][1] < rest[avatar.bone_index[f"upperarm01.{side}"], 1, 3]
         heights.append(elbow["L"][1] - elbow["R"][1])
     assert np.ptp(heights) > 0.01  # not mirrored copies of one another
+
+
+def test_arms_down_reaches_arms_hanging_against_the_body():
+    from services.pipeline import skinning
+
+    avatar = load_avatar()
+    rest = avatar.bodies["default"].bone_rest
+    angles = []
+    for i in range(200):
+        mode, pose = sample_pose(np.random.default_rng(i), avatar)
+        if mode != "arms_down":
+            continue
+        posed = skinning.forward_kinematics(rest, avatar.parents, skinning.pose_rotations(avatar.bone_names, pose))
+        for side in ("L", "R"):
+            elbow, shoulder = (posed[avatar.bone_index[f"{b}01.{side}"], :3, 3] for b in ("lowerarm", "upperarm"))
+            upper = elbow - shoulder
+            angles.append(np.degrees(np.arctan2(abs(upper[0]), -upper[1])))
+    # the rest A-pose holds the upper arms 41.6 degrees out; real catalog arms hang nearly straight
+    assert min(angles) < 12 and max(angles) > 30
