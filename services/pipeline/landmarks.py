@@ -21,6 +21,7 @@ from api_schemas.garments import (
 )
 from services.pipeline.lookalike import relabel_lookalikes
 from services.pipeline.parse_refine import refine_labels
+from services.pipeline.hem import reclaim_hem
 from services.pipeline.pieces import merge_pieces
 
 # Heatmap channels: the top's landmarks, then the bottom's.
@@ -171,10 +172,12 @@ class LandmarkModel:
         type_head_categories: frozenset[Category] = TYPE_HEAD_CATEGORIES,
         sure_types: dict[Category, dict[GarmentType, float]] = SURE_TYPES,
         merge_pieces: bool = True,
+        hem: bool = True,
         relabel: bool = True,
     ) -> None:
         """``flip_test``: also run the mirrored photo and average (twice the time, lower error).
         ``merge_pieces``: same-fabric patches of ``other`` inside a garment go to it (``pieces``);
+        ``hem``: the bottom's cells that are the top's hem by their colour go to the top (``hem``);
         ``relabel``: garment pixels that look like the wearer's skin or hair go to those (``lookalike``).
         ``auto`` finds a garment where at least ``min_area`` of the photo is parsed as it and
         the median peak of its landmark heatmaps is at least ``min_garment_confidence``. The type
@@ -197,6 +200,7 @@ class LandmarkModel:
         self.type_head_categories = type_head_categories
         self.sure_types = sure_types
         self.merge_pieces = merge_pieces
+        self.hem = hem
         self.relabel = relabel
 
     def run(self, image: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray | None, Letterbox]:
@@ -221,7 +225,9 @@ class LandmarkModel:
         (every category found), a category (its type detected) or a type (forced)."""
         h, w = image.shape[:2]
         heatmaps, raw, type_logits, box = self.run(image)
-        parse = merge_pieces(letterbox(image, self.input_hw)[0], raw) if self.merge_pieces else raw
+        boxed = letterbox(image, self.input_hw)[0]
+        parse = merge_pieces(boxed, raw) if self.merge_pieces else raw
+        parse = reclaim_hem(boxed, parse) if self.hem else parse
         stride = self.input_hw[0] / heatmaps.shape[1]
         labels = parse.argmax(axis=0).astype(np.uint8)
         # Logits are upsampled before the class edges are refined on the photo (parse_refine).

@@ -29,14 +29,21 @@ RING = 3  # cells: the garment's own cells this near a patch give its colour the
 MARGIN = 0.1  # logit above the best other class for a cell given to the garment
 
 
+def grid_lab(image: np.ndarray, hw: tuple[int, int]) -> np.ndarray:
+    """``image (H, W, 3) uint8`` RGB area-averaged to the grid ``hw`` as CIE Lab ``(h, w, 3)
+    float32`` (L in 0..100, a and b centred on 0)."""
+    h, w = hw
+    lab = cv2.cvtColor(cv2.resize(image, (w, h), interpolation=cv2.INTER_AREA), cv2.COLOR_RGB2LAB).astype(np.float32)
+    lab[..., 0] *= 100 / 255  # OpenCV's 8-bit Lab: L in 0..255, a and b offset by 128
+    lab[..., 1:] -= 128
+    return lab
+
+
 def merge_pieces(image: np.ndarray, parse: np.ndarray) -> np.ndarray:
     """``parse (c, h, w)`` logits of the network for ``image (H, W, 3) uint8`` RGB (its input,
     any size: it is averaged to the parse's grid) with same-fabric patches of ``other``
     inside a target garment raised to that garment; a new array, the input is not changed."""
-    _, h, w = parse.shape
-    lab = cv2.cvtColor(cv2.resize(image, (w, h), interpolation=cv2.INTER_AREA), cv2.COLOR_RGB2LAB).astype(np.float32)
-    lab[..., 0] *= 100 / 255  # OpenCV's 8-bit Lab: L in 0..255, a and b offset by 128
-    lab[..., 1:] -= 128
+    lab = grid_lab(image, parse.shape[1:])
     labels = parse.argmax(axis=0)
     out = parse.copy()
     kernel = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * RING + 1, 2 * RING + 1))
