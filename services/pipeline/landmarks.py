@@ -19,9 +19,9 @@ from api_schemas.garments import (
     GarmentType,
     SegmentationClass,
 )
+from services.pipeline.hem import reclaim_hem
 from services.pipeline.lookalike import relabel_lookalikes
 from services.pipeline.parse_refine import refine_labels
-from services.pipeline.hem import reclaim_hem
 from services.pipeline.pieces import merge_pieces
 
 # Heatmap channels: the top's landmarks, then the bottom's.
