@@ -203,6 +203,18 @@ def summarize_errors(errors: np.ndarray, names: tuple[str, ...]) -> dict:
     }
 
 
+def errors_by_type(errors: np.ndarray, references: list[GarmentType | None], names: tuple[str, ...]) -> dict:
+    """NE and PCK@0.05 of errors ``(n, l) float`` by the reference type of each photo
+    (``references``, n; None: no reference), ``{type: {photos, ne, pck05}}``: the targets are
+    set for short sleeves and trousers, and the category mixes in the others."""
+    out = {}
+    for t in sorted({r for r in references if r is not None}, key=lambda g: g.value):
+        rows = [i for i, r in enumerate(references) if r is t]
+        scores = summarize_errors(errors[rows], names)
+        out[t.value] = {"photos": len(rows), "ne": scores["ne"], "pck05": scores["pck05"]}
+    return out
+
+
 def mask_counts(predicted: np.ndarray, reference: np.ndarray) -> np.ndarray:
     """Intersection, predicted and reference pixel counts ``(3,) int`` of two ``(h, w) bool`` masks."""
     return np.array([np.sum(predicted & reference), np.sum(predicted), np.sum(reference)])
@@ -437,7 +449,13 @@ def evaluate_landmarks(
         entry = {"photos": len(mine), **auto_shares(found)}
         if asked is not None:
             names = CATEGORY_LANDMARKS[asked]
-            entry = {"garment": asked.value, **summarize_errors(np.array(errors), names), **type_scores(types), **entry}
+            entry = {
+                "garment": asked.value,
+                **summarize_errors(np.array(errors), names),
+                "by_reference_type": errors_by_type(np.array(errors), [r for r, _ in types], names),
+                **type_scores(types),
+                **entry,
+            }
         report[category] = entry | outcomes.report()
     return report, worst
 
@@ -462,6 +480,10 @@ def print_tables(report: dict) -> None:
             )
             cells = ", ".join(f"{n} {v:.3f}" for n, v in m["ne_per_landmark"].items() if v is not None)
             print(f"  per landmark: {cells}")
+            cells = ", ".join(
+                f"{t} {v['ne']:.4f} ({v['photos']})" for t, v in m["by_reference_type"].items() if v["ne"] is not None
+            )
+            print(f"  NE by reference type: {cells}")
     head = f"{'set':<20}{'photos':>7}{'top':>8}{'bottom':>8}{'nothing':>8}{'garment':>10}{'done':>6}{'refused':>8}"
     print(f"\nauto finds (share of photos); end-to-end digitization (photos)\n{head}{'unsupp':>7}{'failed':>7}")
     rows = [(s, report[s]["all"]) for s in ("model", "product") if s in report]
@@ -513,6 +535,12 @@ def write_card(report: dict, path: Path, model: Path) -> None:
                 f"| {category} | {m['ne']:.4f} | {m['pck05']:.3f} | {m['count']} | "
                 f"{accuracy} ({m['type_reference_photos']}) | {chosen} |"
             )
+    lines += ["", "Landmark NE by the type the hand-placed points describe (sleeve or leg length; photos):", ""]
+    lines += ["| category | type | photos | NE | PCK@0.05 |", "| --- | --- | --- | --- | --- |"]
+    for category, m in report.get("landmarks", {}).items():
+        for t, v in m.get("by_reference_type", {}).items():
+            if v["ne"] is not None:
+                lines.append(f"| {category} | {t} | {v['photos']} | {v['ne']:.4f} | {v['pck05']:.3f} |")
     lines += ["", "What `auto` finds and what end-to-end digitization does (photos):", ""]
     lines += ["| set | photos | top | bottom | nothing | digitized | refused | unsupported | failed |"]
     lines += ["| --- | --- | --- | --- | --- | --- | --- | --- | --- |"]

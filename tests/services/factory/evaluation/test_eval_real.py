@@ -10,6 +10,7 @@ from services.factory.evaluation.eval_real import (
     Outcomes,
     WorstPhotos,
     auto_shares,
+    errors_by_type,
     landmark_errors,
     leak_counts,
     mask_counts,
@@ -94,6 +95,15 @@ def test_summarize_errors_pools_visible_landmarks():
     assert report["pck05"] == pytest.approx(2 / 3)
     assert report["count"] == 3
     assert report["ne_per_landmark"] == {"a": pytest.approx(0.04), "b": pytest.approx(0.03), "c": None}
+
+
+def test_errors_by_type_split_the_photos_by_their_reference_type():
+    errors = np.array([[0.01, np.nan], [0.07, 0.03], [0.2, 0.2]])
+    refs = [GarmentType.tshirt, GarmentType.long_sleeve, None]
+    report = errors_by_type(errors, refs, ("a", "b"))
+    assert set(report) == {"tshirt", "long_sleeve"}  # the photo without a reference is in neither
+    assert report["tshirt"] == {"photos": 1, "ne": pytest.approx(0.01), "pck05": 1.0}
+    assert report["long_sleeve"] == {"photos": 1, "ne": pytest.approx(0.05), "pck05": 0.5}
 
 
 def test_mask_scores_exact_values():
@@ -217,13 +227,24 @@ def test_the_card_holds_the_figures_of_every_set(tmp_path):
     report = {
         "model": {"top": scores, "all": {"leak": 0.05, **shares, **outcome}},
         "product": {"garment": scores, "all": {**shares, **outcome}},
-        "landmarks": {"blouse": {"ne": 0.05, "pck05": 0.6, "count": 10, **types, **shares, **outcome}},
+        "landmarks": {
+            "blouse": {
+                "ne": 0.05,
+                "pck05": 0.6,
+                "count": 10,
+                "by_reference_type": {"tshirt": {"photos": 3, "ne": 0.04, "pck05": 0.7}},
+                **types,
+                **shares,
+                **outcome,
+            }
+        },
     }
     path = tmp_path / "card.md"
     write_card(report, path, tmp_path / "landmarks.onnx")
     text = path.read_text()
     assert "| model | top | 0.800 | 0.900 | 0.850 | 0.050 |" in text
     assert "| blouse | 0.0500 | 0.600 | 10 | 0.750 (4) | tshirt 1.00 |" in text
+    assert "| blouse | tshirt | 3 | 0.0400 | 0.700 |" in text
     assert "| landmarks/blouse | 2 | 1.000 | 0.500 | 0.000 | 2 | 0 | 0 | 0 |" in text
     # Written again over a card with hand-written notes: new figures, the notes kept once.
     path.write_text(text.replace("0.800", "0.100") + "\n## What still fails\n\nLong tunics.\n")
