@@ -18,14 +18,13 @@ import cv2
 import numpy as np
 
 from api_schemas.garments import SegmentationClass
-from services.pipeline.pieces import grid_lab
+from services.pipeline.pieces import give_cells, grid_lab
 
 AWAY = 8  # cells from the other garment: the fabric's own colour
 DISTINCT = 10.0  # CIE Lab units (ΔE*76) between the two fabrics' medians
 NEARER = 0.7  # a cell's distance to the top's fabric over its distance to the bottom's
 SAME_FABRIC = 30.0  # CIE Lab units from the top's fabric
 MIN_CELLS = 12  # of each fabric, for a median
-MARGIN = 0.1  # logit above the best other class for a cell given to the top
 
 
 def reclaim_hem(image: np.ndarray, parse: np.ndarray) -> np.ndarray:
@@ -52,7 +51,5 @@ def reclaim_hem(image: np.ndarray, parse: np.ndarray) -> np.ndarray:
     joined = np.zeros(n, bool)
     joined[regions[like & (cv2.dilate(top.astype(np.uint8), np.ones((3, 3), np.uint8)) > 0)]] = True
     joined[0] = False
-    cells = joined[regions]
-    best = np.delete(out, SegmentationClass.top, axis=0).max(axis=0)
-    out[SegmentationClass.top][cells] = best[cells] + MARGIN
+    give_cells(out, SegmentationClass.top, joined[regions])
     return out

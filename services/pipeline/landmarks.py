@@ -207,6 +207,10 @@ class LandmarkModel:
         """Raw outputs for an RGB photo: heatmaps ``(22, h, w)``, parse logits ``(6, h, w)``
         and type logits ``(5,)`` (None from a network without a type head)."""
         boxed, box = letterbox(image, self.input_hw)
+        return (*self._infer(boxed), box)
+
+    def _infer(self, boxed: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray | None]:
+        """:meth:`run`'s outputs for a photo already letterboxed to the network's input."""
         x = (boxed.astype(np.float32) / 255.0).transpose(2, 0, 1)[None]
         name = self.session.get_inputs()[0].name
         heatmaps, parse, *types = (a[0] for a in self.session.run(None, {name: x}))
@@ -218,14 +222,14 @@ class LandmarkModel:
             heatmaps = (heatmaps + flip_heatmaps(flipped_heat)) / 2
             parse = (parse + flipped_parse[..., ::-1]) / 2
             types = [(t + f) / 2 for t, f in zip(types, flipped_types, strict=True)]
-        return heatmaps, parse, (types[0] if types else None), box
+        return heatmaps, parse, (types[0] if types else None)
 
     def predict(self, image: np.ndarray, garment: GarmentType | Category | str = "auto") -> Prediction:
         """Landmarks and segmentation of an RGB photo ``(h, w, 3) uint8``. ``garment``: ``auto``
         (every category found), a category (its type detected) or a type (forced)."""
         h, w = image.shape[:2]
-        heatmaps, raw, type_logits, box = self.run(image)
-        boxed = letterbox(image, self.input_hw)[0]
+        boxed, box = letterbox(image, self.input_hw)
+        heatmaps, raw, type_logits = self._infer(boxed)
         parse = merge_pieces(boxed, raw) if self.merge_pieces else raw
         parse = reclaim_hem(boxed, parse) if self.hem else parse
         stride = self.input_hw[0] / heatmaps.shape[1]

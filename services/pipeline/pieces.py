@@ -39,6 +39,14 @@ def grid_lab(image: np.ndarray, hw: tuple[int, int]) -> np.ndarray:
     return lab
 
 
+def give_cells(parse: np.ndarray, cls: int, cells: np.ndarray) -> None:
+    """Raise the logits of class ``cls`` in ``parse (c, h, w)`` at ``cells (h, w) bool`` just
+    above the best other class (``MARGIN``), in place: the labels, the refined segmentation and
+    ``auto``'s areas all follow."""
+    best = np.delete(parse, cls, axis=0).max(axis=0)
+    parse[cls][cells] = best[cells] + MARGIN
+
+
 def merge_pieces(image: np.ndarray, parse: np.ndarray) -> np.ndarray:
     """``parse (c, h, w)`` logits of the network for ``image (H, W, 3) uint8`` RGB (its input,
     any size: it is averaged to the parse's grid) with same-fabric patches of ``other``
@@ -54,7 +62,7 @@ def merge_pieces(image: np.ndarray, parse: np.ndarray) -> np.ndarray:
             continue
         rows = np.flatnonzero(garment.any(axis=1))
         top_row, bottom_row = rows[0], rows[-1]
-        best = np.delete(out, target, axis=0).max(axis=0)  # the other classes: not changed below
+        taken = np.zeros(labels.shape, bool)
         for k in range(1, n):
             patch = patches == k
             size = int(patch.sum())
@@ -66,5 +74,6 @@ def merge_pieces(image: np.ndarray, parse: np.ndarray) -> np.ndarray:
                 continue
             if np.linalg.norm(np.median(lab[patch], axis=0) - np.median(lab[around], axis=0)) > SAME_FABRIC:
                 continue
-            out[target][patch] = best[patch] + MARGIN
+            taken |= patch
+        give_cells(out, target, taken)
     return out

@@ -124,13 +124,13 @@ def _random_network(tmp_path, type_head: bool = True):
 
 def _with_type_logits(model, logits):
     """``model`` whose type head answers ``logits (5,)`` (the rest is the network's own)."""
-    run = model.run
+    infer = model._infer
 
-    def fixed(image):
-        heat, parse, _, box = run(image)
-        return heat, parse, np.asarray(logits, np.float32), box
+    def fixed(boxed):
+        heat, parse, _ = infer(boxed)
+        return heat, parse, np.asarray(logits, np.float32)
 
-    model.run = fixed
+    model._infer = fixed
     return model
 
 
