@@ -14,7 +14,7 @@ HEIGHT ?= 512
 WORKERS ?= 2
 DATA ?= data/landmarks
 
-.PHONY: help setup setup-factory lint format test test-slow run demo assets dataset contact-sheet bench bench-memory bench-batch chaos train-landmarks gate-landmarks eval-landmarks eval-real train-inpaint eval-texture texture-figure clean
+.PHONY: help setup setup-factory lint format test test-slow run demo assets dataset contact-sheet bench bench-memory bench-batch chaos train-landmarks gate-landmarks eval-landmarks eval-real train-inpaint train-correspondence eval-texture texture-figure clean
 
 help:  ## this list
 	@grep -E '^[a-z-]+:.*## ' $(MAKEFILE_LIST) | sed -E 's/^([a-z-]+):.*## (.*)/  \1\t\2/' | expand -t 18
@@ -172,6 +172,20 @@ train-inpaint: setup-factory  ## train models/inpaint.onnx
 	$(PY) -m services.factory.training.train_inpaint --data $(LM_DATA) --steps $(INPAINT_STEPS) --out models/inpaint.onnx
 	$(TEX_GEN)
 	$(PY) -m services.factory.evaluation.eval_texture --data $(TEX_DATA) --split test --count 60 --card models/inpaint.md
+
+# Dense-correspondence network: the landmark data (generated when missing), training (resumable),
+# ONNX export, then the texture figures with and without it and its card.
+CORR_EPOCHS ?= 5
+train-correspondence: setup-factory  ## train models/correspondence.onnx (about 60 min here, after the landmark data)
+	test -f $(LM_DATA)/train/samples.jsonl || $(LM_GEN) --out $(LM_DATA) --split train --count 7000 --seed 11 $(LM_TRAIN)
+	test -f $(LM_DATA)-product/train/samples.jsonl || \
+		$(LM_GEN) --out $(LM_DATA)-product --split train --count 1500 --seed 12 --mode product $(LM_TRAIN)
+	test -f $(LM_DATA)/val/samples.jsonl || $(LM_GEN) --out $(LM_DATA) --split val --count 400 --seed 11 $(LM_TRAIN)
+	$(PY) -m services.factory.training.train_correspondence --data $(LM_DATA) --data $(LM_DATA)-product \
+		--val $(LM_DATA) --epochs $(CORR_EPOCHS) --out models/correspondence.onnx
+	$(TEX_GEN)
+	$(PY) -m services.factory.evaluation.eval_texture --data $(TEX_DATA) --split test --count 60 \
+		--correspondence-card models/correspondence.md
 
 # Texture transfer and inpainting: 60 photos at 768x1024 (generated once), atlas 512.
 TEX_DATA = $(if $(filter command line,$(origin DATA)),$(DATA),data/texture)

@@ -242,7 +242,12 @@ class JobResult(BaseModel):
     versions: dict[str, Any] = Field(
         default_factory=dict,
         examples=[
-            {"landmarks": "sha256:3f1c0a9e7b2d", "inpaint": None, "templates": {"tshirt": "sha256:9a8b7c6d5e4f"}}
+            {
+                "landmarks": "sha256:3f1c0a9e7b2d",
+                "inpaint": None,
+                "correspondence": "sha256:5d2e8f1a0c3b",
+                "templates": {"tshirt": "sha256:9a8b7c6d5e4f"},
+            }
         ],
         description="The models and templates that made the result (the start of each file's SHA-256).",
     )

@@ -7,14 +7,16 @@
   ``cv2.ThinPlateSplineShapeTransformer.warpImage`` producing a 1024x1024 image from the same
   14 points.
 - ``landmarks``: the ONNX landmark network per photo (pre- and post-processing included).
+- ``correspondence``: the ONNX dense-correspondence network per photo, when it is shipped.
 - ``inpaint``: the holes of that photo's T-shirt atlas (1024x1024) filled by the network (its
   panels on ``THREADS`` threads) and by each classical method (on one thread, as ``digitize``
   runs them; ``ring``, the network's candidates without the network, on ``THREADS`` too)
   (bleeding excluded).
-- ``end_to_end``: decoded 1024x1365 photo -> landmarks -> transfer -> inpaint -> GLBs, model
+- ``end_to_end``: decoded 1024x1365 photo -> landmarks (and dense correspondence) -> transfer ->
+  inpaint -> GLBs, model
   loading excluded, with the default inpainting (``auto``) and with ``ring``.
 
-Usage: ``python -m services.benchmarks.pipeline [--only tps,landmarks,inpaint,end_to_end,dataset]``
+Usage: ``python -m services.benchmarks.pipeline [--only tps,landmarks,correspondence,inpaint,end_to_end,dataset]``
 """
 
 import argparse
@@ -22,8 +24,10 @@ import json
 import os
 import tempfile
 import time
+from collections.abc import Callable
 from functools import partial
 from pathlib import Path
+from typing import Any
 
 import cv2
 import numpy as np
@@ -35,6 +39,7 @@ from services.pipeline.views import canonical_views
 
 ROOT = Path(__file__).resolve().parents[2]
 MODEL = ROOT / "models" / "landmarks.onnx"
+CORRESPONDENCE_MODEL = ROOT / "models" / "correspondence.onnx"
 THREADS = 2  # the digitizer's model threads (the network's panels run on them)
 END_TO_END_INPAINTING = ("auto", "ring")
 
@@ -115,12 +120,11 @@ def bench_tps(sample: dict, repeat: int = 10) -> dict:
     }
 
 
-def bench_landmarks(sample: dict, repeat: int = 20) -> dict:
-    from services.pipeline.landmarks import LandmarkModel
-
+def bench_network(sample: dict, load: Callable[[int], Any], repeat: int = 20) -> dict:
+    """A network's ``predict`` per photo on 1 and 2 threads; ``load(threads)`` gives the model."""
     out = {}
     for threads in (1, 2):
-        model = LandmarkModel(MODEL, threads=threads)
+        model = load(threads)
         model.predict(sample["image"])
         out[f"threads_{threads}_ms"] = best_ms(partial(model.predict, sample["image"]), repeat)
     out["photo"] = "x".join(map(str, sample["image"].shape[1::-1]))
@@ -192,16 +196,22 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__)
     parser.add_argument("--count", type=int, default=200, help="samples per dataset benchmark")
     parser.add_argument("--workers", type=int, default=2)
-    parser.add_argument("--only", default="tps,landmarks,inpaint,end_to_end,dataset")
+    parser.add_argument("--only", default="tps,landmarks,correspondence,inpaint,end_to_end,dataset")
     args = parser.parse_args()
     only = set(args.only.split(","))
     report: dict = {}
     with tempfile.TemporaryDirectory() as tmp:
-        sample = photo_sample(tmp) if only & {"tps", "landmarks", "inpaint", "end_to_end"} else None
+        sample = photo_sample(tmp) if only & {"tps", "landmarks", "correspondence", "inpaint", "end_to_end"} else None
         if "tps" in only:
             report["tps"] = bench_tps(sample)
         if "landmarks" in only and MODEL.exists():
-            report["landmarks"] = bench_landmarks(sample)
+            from services.pipeline.landmarks import LandmarkModel
+
+            report["landmarks"] = bench_network(sample, partial(LandmarkModel, MODEL))
+        if "correspondence" in only and CORRESPONDENCE_MODEL.exists():
+            from services.pipeline.correspondence import CorrespondenceModel
+
+            report["correspondence"] = bench_network(sample, partial(CorrespondenceModel, CORRESPONDENCE_MODEL))
         if "inpaint" in only and MODEL.exists():
             report["inpaint"] = bench_inpaint(sample)
         if "end_to_end" in only and MODEL.exists():
@@ -224,11 +234,10 @@ def print_table(report: dict) -> None:
             f"tps warp, 1024^2 atlas, {r['landmarks']} points: ours {r['ours_ms']} ms, "
             f"cv2 warpImage {r['opencv_warpimage_ms']} ms, {r['speedup']}x"
         )
-    if "landmarks" in report:
-        r = report["landmarks"]
-        print(
-            f"landmark network on {r['photo']}: {r['threads_1_ms']} ms (1 thread), {r['threads_2_ms']} ms (2 threads)"
-        )
+    for name, label in (("landmarks", "landmark network"), ("correspondence", "dense correspondence")):
+        if name in report:
+            r = report[name]
+            print(f"{label} on {r['photo']}: {r['threads_1_ms']} ms (1 thread), {r['threads_2_ms']} ms (2 threads)")
     if "inpaint" in report:
         r = report["inpaint"]
         times = ", ".join(f"{k[:-3]} {v} ms" for k, v in r.items() if k.endswith("_ms"))

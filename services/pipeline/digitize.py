@@ -19,6 +19,7 @@ import numpy as np
 from api_schemas.garments import LANDMARK_NAMES, Category, GarmentType
 from services.pipeline import atlas as codes
 from services.pipeline.avatar import Avatar, load_avatar
+from services.pipeline.correspondence import DenseField
 from services.pipeline.export import garment_glb, outfit_glb
 from services.pipeline.imageio import encode_png
 from services.pipeline.inpaint import CLASSICAL, ClassicalMethod, inpaint_classical
@@ -174,9 +175,11 @@ class Digitizer:
         landmark_model: Path | str | None = MODELS / "landmarks.onnx",
         threads: int = 1,
         inpaint_model: Path | str | None = MODELS / "inpaint.onnx",
+        correspondence_model: Path | str | None = MODELS / "correspondence.onnx",
     ) -> None:
         """``landmark_model`` None: no network, only :meth:`from_prediction` works.
-        ``inpaint_model`` None or missing: classical inpainting only."""
+        ``inpaint_model`` None or missing: classical inpainting only.
+        ``correspondence_model`` None or missing: the warp from the landmarks and outline only."""
         self.threads = threads
         self.landmarks = None
         if landmark_model is not None:
@@ -189,11 +192,21 @@ class Digitizer:
             from services.pipeline.inpaint_net import InpaintModel
 
             self.inpainter = InpaintModel(inpaint_model, threads=threads)
+        self.correspondence = None
+        if correspondence_model is not None and Path(correspondence_model).exists():
+            from services.pipeline.correspondence import CorrespondenceModel
+
+            self.correspondence = CorrespondenceModel(correspondence_model, threads=threads)
         self.avatar: Avatar = load_avatar()
         self.templates: dict[GarmentType, GarmentTemplate] = {g: load_template(g) for g in GarmentType}
         self.model_versions = {
             "landmarks": file_version(Path(landmark_model)) if landmark_model is not None else None,
             "inpaint": file_version(Path(inpaint_model)) if self.inpainter is not None and inpaint_model else None,
+            "correspondence": (
+                file_version(Path(correspondence_model))
+                if self.correspondence is not None and correspondence_model
+                else None
+            ),
         }
         self.template_versions = {g: file_version(TEMPLATE_DIR / g.value / "template.npz") for g in GarmentType}
 
@@ -244,7 +257,12 @@ class Digitizer:
         t0 = time.perf_counter()
         prediction, back = self.predict(image, garment, back_image)
         timings = {"landmarks": (time.perf_counter() - t0) * 1e3}
-        return self.from_prediction(image, prediction, back, options, timings)
+        dense = None
+        if self.correspondence is not None and options.transfer.dense:
+            t0 = time.perf_counter()
+            dense = self.correspondence.predict(image)
+            timings["correspondence"] = (time.perf_counter() - t0) * 1e3
+        return self.from_prediction(image, prediction, back, options, timings, dense)
 
     def from_prediction(
         self,
@@ -253,9 +271,11 @@ class Digitizer:
         back: tuple[np.ndarray, Prediction] | None = None,
         options: DigitizeOptions = DigitizeOptions(),
         timings: dict | None = None,
+        dense: DenseField | None = None,
     ) -> Digitization:
         """The stages after the landmarks, for a given prediction (also used with the
-        ground-truth landmarks of synthetic samples)."""
+        ground-truth landmarks of synthetic samples); ``dense``: the photo's dense
+        correspondence, for the front's warp."""
         timings = dict(timings or {})
         method = options.inpaint
         if method not in INPAINT_METHODS:
@@ -278,7 +298,9 @@ class Digitizer:
                     "back_segmentation": back[1].segmentation,
                 }
             try:
-                moved = transfer(views, image, lm, prediction.segmentation, options=options.transfer, **back_args)
+                moved = transfer(
+                    views, image, lm, prediction.segmentation, options=options.transfer, dense=dense, **back_args
+                )
             except TransferError as exc:  # the photo's fault; any other error is a bug and propagates
                 raise DigitizeError(f"{g.value}: {exc}") from exc
             timings["transfer"] += (time.perf_counter() - t) * 1e3

@@ -23,20 +23,23 @@ def _kernel(d2: np.ndarray) -> np.ndarray:
 class ThinPlateSpline:
     """A TPS fitted to ``source (n, 2) -> target (n, 2)`` float correspondences, n >= 3."""
 
-    def __init__(self, source: np.ndarray, target: np.ndarray, regularization: float = 0.0) -> None:
+    def __init__(self, source: np.ndarray, target: np.ndarray, regularization: float | np.ndarray = 0.0) -> None:
+        """``regularization``: one value, or one per control ``(n,)`` (a looser fit to the
+        less certain ones)."""
         source = np.asarray(source, np.float64)
         target = np.asarray(target, np.float64)
         if source.ndim != 2 or source.shape[1] != 2 or source.shape != target.shape:
             raise ValueError(f"source {source.shape} and target {target.shape} must both be (n, 2)")
         if len(source) < 3:
             raise ValueError(f"a TPS needs at least 3 control points, got {len(source)}")
-        if regularization < 0:
-            raise ValueError(f"regularization must be >= 0, got {regularization}")
         n = len(source)
+        regularization = np.broadcast_to(np.asarray(regularization, np.float64), (n,))
+        if (regularization < 0).any():
+            raise ValueError(f"regularization must be >= 0, got {regularization.min()}")
         # Centre and scale the source for conditioning; the kernel is evaluated in pixels.
         self.center = source.mean(axis=0)
         self.scale = float(np.abs(source - self.center).max()) or 1.0
-        k = _kernel(((source[:, None] - source[None]) ** 2).sum(-1)) + regularization * np.eye(n)
+        k = _kernel(((source[:, None] - source[None]) ** 2).sum(-1)) + np.diag(regularization)
         p = np.hstack([np.ones((n, 1)), (source - self.center) / self.scale])
         system = np.zeros((n + 3, n + 3))
         system[:n, :n], system[:n, n:], system[n:, :n] = k, p, p.T

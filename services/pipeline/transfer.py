@@ -20,6 +20,7 @@ import numpy as np
 from api_schemas.garments import GARMENT_CLASS
 from services.pipeline import atlas as codes
 from services.pipeline.albedo import remove_shading
+from services.pipeline.correspondence import DenseField
 from services.pipeline.outline import outer_contour, outline_correspondences
 from services.pipeline.prints import print_mask
 from services.pipeline.tps import ThinPlateSpline
@@ -49,6 +50,13 @@ class TransferOptions:
     # photos it washes out white knits and lifts black garments to grey (docs/texture_transfer.md).
     albedo: bool = False
     step: int = 8  # TPS evaluated exactly every ``step`` canonical pixels
+    # Dense correspondences (``correspondence``), where a field is given: the front-facing
+    # garment cells surer than ``dense_scale`` metres, at most ``dense_points`` of them, each
+    # with ``dense_regularization`` (the landmarks keep ``regularization``).
+    dense: bool = True
+    dense_scale: float = 0.03
+    dense_points: int = 400
+    dense_regularization: float = 1e4
 
 
 @dataclass
@@ -60,6 +68,7 @@ class SideWarp:
     map_y: np.ndarray
     controls: int
     outline_points: int
+    dense_points: int = 0
 
     def remap(self, canonical: np.ndarray) -> np.ndarray:
         """Photo ``cv2.remap`` coordinates ``(..., 2) float32`` of canonical ``cv2.remap``
@@ -85,12 +94,17 @@ class Transfer:
 
 
 def fit_warp(
-    views: CanonicalViews, landmarks: np.ndarray, segmentation: np.ndarray, options: TransferOptions
+    views: CanonicalViews,
+    landmarks: np.ndarray,
+    segmentation: np.ndarray,
+    options: TransferOptions,
+    dense: DenseField | None = None,
 ) -> SideWarp:
     """TPS from the canonical view to the photo, evaluated over the canonical image.
 
     ``landmarks (l, 4)``: x, y, visibility, confidence in photo pixels;
-    ``segmentation (h, w) uint8`` class ids of the photo.
+    ``segmentation (h, w) uint8`` class ids of the photo; ``dense``: the photo's dense
+    correspondence, whose confident cells join the landmarks (``TransferOptions.dense``).
     """
     landmarks = np.asarray(landmarks, np.float64)
     if landmarks.shape != (len(views.landmarks), 4):
@@ -119,9 +133,23 @@ def fit_warp(
         )
         src, dst = np.vstack([src, c]), np.vstack([dst, p])
         outline_points = len(c)
-    tps = ThinPlateSpline(src, dst, options.regularization)
+    regularization = np.full(len(src), options.regularization)
+    dense_points = 0
+    if dense is not None and options.dense:
+        mask = eroded_mask(segmentation == GARMENT_CLASS[views.garment]).astype(bool)
+        c, p = dense.points(views, mask, options.dense_scale, options.dense_points)
+        src, dst = np.vstack([src, c]), np.vstack([dst, p])
+        regularization = np.concatenate([regularization, np.full(len(c), options.dense_regularization)])
+        dense_points = len(c)
+    tps = ThinPlateSpline(src, dst, regularization)
     map_x, map_y = tps.dense_map(views.shape, options.step)
-    return SideWarp(map_x=map_x - 0.5, map_y=map_y - 0.5, controls=len(src), outline_points=outline_points)
+    return SideWarp(
+        map_x=map_x - 0.5,
+        map_y=map_y - 0.5,
+        controls=len(src),
+        outline_points=outline_points,
+        dense_points=dense_points,
+    )
 
 
 def sample(photo: np.ndarray, usable: np.ndarray, coords: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -186,11 +214,13 @@ def transfer(
     back_landmarks: np.ndarray | None = None,
     back_segmentation: np.ndarray | None = None,
     options: TransferOptions = TransferOptions(),
+    dense: DenseField | None = None,
 ) -> Transfer:
     """Warp ``photo (h, w, 3) uint8`` into the atlas of ``views``' garment.
 
     The back photo, when given, is already flipped left-right and comes with its own
-    landmarks and segmentation (predicted on the flipped image).
+    landmarks and segmentation (predicted on the flipped image). ``dense``: the front
+    photo's dense correspondence (the back photo's warp keeps its landmarks and outline).
     """
     if photo.ndim != 3 or photo.shape[2] != 3 or photo.dtype != np.uint8:
         raise TransferError(f"photo must be (h, w, 3) uint8, got {photo.shape} {photo.dtype}")
@@ -199,7 +229,7 @@ def transfer(
     s = views.atlas_size
     atlas = np.zeros((s, s, 3), np.uint8)
     source = np.where(views.panel >= 0, codes.HOLE, codes.OUTSIDE).astype(np.uint8)
-    front = fit_warp(views, landmarks, segmentation, options)
+    front = fit_warp(views, landmarks, segmentation, options, dense)
     garment = segmentation == GARMENT_CLASS[views.garment]
     usable = eroded_mask(garment)  # the front photo's, for its view and for a copied back
     colour, ok = sample(photo, usable, front.remap(views.texel_remap))

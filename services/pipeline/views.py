@@ -38,6 +38,33 @@ class CanonicalViews:
     panel: np.ndarray  # (s, s) int16 panel index of every texel, -1 between panels
     silhouette: np.ndarray  # (h, w) uint8 0/1, the garment's outline in the canonical view
     landmarks: np.ndarray  # (l, 2) float canonical pixel of each landmark, category order; NaN where absent
+    # The projection: canonical x = (X - origin[0]) * pixels_per_metre + MARGIN,
+    # y = (origin[1] - Y) * pixels_per_metre + MARGIN, X and Y in metres on the A-posed avatar.
+    origin: tuple[float, float] = (0.0, 0.0)
+    pixels_per_metre: float = 1.0
+
+    def canonical_of(self, metres: np.ndarray) -> np.ndarray:
+        """Canonical pixels ``(..., 2)`` of avatar-space positions ``metres (..., 2)`` (X, Y)."""
+        m = np.asarray(metres, np.float64)
+        return np.stack(
+            [
+                (m[..., 0] - self.origin[0]) * self.pixels_per_metre + MARGIN,
+                (self.origin[1] - m[..., 1]) * self.pixels_per_metre + MARGIN,
+            ],
+            -1,
+        )
+
+    def metres_of(self, canonical_xy: np.ndarray) -> np.ndarray:
+        """Avatar-space X, Y ``(..., 2)`` in metres of canonical pixels ``(..., 2)``: the frame
+        every type shares (one avatar), which the dense correspondence predicts."""
+        c = np.asarray(canonical_xy, np.float64)
+        return np.stack(
+            [
+                (c[..., 0] - MARGIN) / self.pixels_per_metre + self.origin[0],
+                self.origin[1] - (c[..., 1] - MARGIN) / self.pixels_per_metre,
+            ],
+            -1,
+        )
 
 
 def smoothed_vertices(template: GarmentTemplate, iterations: int = SMOOTHING) -> np.ndarray:
@@ -127,6 +154,8 @@ def build_views(template: GarmentTemplate, size: int | None = None, smoothing: i
         panel=template.panel_masks(size),
         silhouette=silhouette,
         landmarks=np.where(template.landmark_present[:, None], project(vertices[template.landmark_vertices]), np.nan),
+        origin=(float(lo[0]), float(hi[1])),
+        pixels_per_metre=float(scale),
     )
 
 

@@ -3,8 +3,9 @@
 Transfer: the atlas made from a photo against the ground-truth texture, PSNR / SSIM on the
 texels that were visible in the photo, and ``warp_error``: the mean distance between where the
 warp and where the renderer put each visible texel, over the photo's diagonal. With the
-true landmarks and (when the model exists) the predicted ones; TPS on the landmarks alone
-and with the outline points.
+true landmarks and (when the model exists) the predicted ones; TPS on the landmarks alone,
+with the outline points, and (when ``models/correspondence.onnx`` exists) with the outline and
+the dense correspondence's points.
 
 Inpainting: holes of the real shapes (front-facing texels the photo did not show: arms,
 hair, folds) cut into the ground-truth atlas and filled by the network and by every classical
@@ -46,6 +47,7 @@ from services.pipeline.views import canonical_views
 ROOT = Path(__file__).resolve().parents[3]
 MODEL = ROOT / "models" / "landmarks.onnx"
 INPAINT_MODEL = ROOT / "models" / "inpaint.onnx"
+CORRESPONDENCE_MODEL = ROOT / "models" / "correspondence.onnx"
 BENCH = ROOT / "reports" / "bench.json"
 THREADS = 2  # the inpainted panels' threads, every method alike
 
@@ -102,13 +104,14 @@ def exact_metrics(views, sample, garment, truth, seen) -> dict:
     }
 
 
-def transfer_metrics(views, sample, landmarks, truth, seen, positions, outline: bool) -> dict:
+def transfer_metrics(views, sample, landmarks, truth, seen, positions, outline: bool, dense=None) -> dict:
     result = transfer(
         views,
         sample["image"],
         landmarks,
         sample["segmentation"],
         options=TransferOptions(outline=outline, back="inpaint", albedo=False),
+        dense=dense,
     )
     scored = (result.source == codes.SEEN) & seen
     albedo = remove_shading(result.atlas, result.source == codes.SEEN, views.panel)
@@ -121,6 +124,7 @@ def transfer_metrics(views, sample, landmarks, truth, seen, positions, outline: 
         "ssim": ssim(result.atlas, truth, scored),
         "warp_error": float(np.linalg.norm(xy[both] - positions[both], axis=1).mean() / diag),
         "seen_fraction": float(scored.sum() / max(seen.sum(), 1)),
+        "dense_points": float(result.front.dense_points),
     }
 
 
@@ -168,11 +172,16 @@ def inpaint_metrics(views, truth, seen, method: str, network=None) -> dict:
     }
 
 
-def evaluate(split: DatasetSplit, size: int, count: int, model=None, network=None) -> dict:
+def evaluate(split: DatasetSplit, size: int, count: int, model=None, network=None, correspondence=None) -> dict:
     rows: dict[GarmentType, dict[str, list[float]]] = {}
     for i in range(min(count, len(split))):
         sample = split[i]
         predicted = model.predict(sample["image"], "auto") if model is not None else None
+        field = correspondence.predict(sample["image"]) if correspondence is not None else None
+        # The TPS on the landmarks, with the outline, and with the outline and the dense points.
+        variants = [("landmarks", False, None), ("outline", True, None)] + (
+            [("dense", True, field)] if field is not None else []
+        )
         for g, pts in sample["landmarks"].items():
             g = GarmentType(g)
             views = canonical_views(g, size)
@@ -190,10 +199,10 @@ def evaluate(split: DatasetSplit, size: int, count: int, model=None, network=Non
                 )
             row = rows.setdefault(g, {})
             for source, lm in marks.items():
-                for outline in (False, True):
-                    key = f"{source}_{'outline' if outline else 'landmarks'}"
+                for variant, outline, dense in variants:
+                    key = f"{source}_{variant}"
                     try:
-                        m = transfer_metrics(views, sample, lm, truth, seen, positions, outline)
+                        m = transfer_metrics(views, sample, lm, truth, seen, positions, outline, dense)
                     except ValueError:  # too few usable predicted landmarks: counted, not scored
                         row.setdefault(f"{key}_failed", []).append(1.0)
                         continue
@@ -230,7 +239,7 @@ def print_table(report: dict) -> None:
             print(f"  {'transfer':<28}{'PSNR':>7}{'albedo':>7}{'SSIM':>7}{'warp err':>10}{'seen':>7}")
             if "exact_uv_psnr" in m:
                 print(f"  {'exact UV map':<28}{m['exact_uv_psnr']:>7.2f}{m['exact_uv_albedo_psnr']:>7.2f}")
-            for key in ("truth_landmarks", "truth_outline", "predicted_landmarks", "predicted_outline"):
+            for key in (f"{s}_{v}" for s in ("truth", "predicted") for v in ("landmarks", "outline", "dense")):
                 if f"{key}_psnr" in m:
                     print(
                         f"  {key:<28}{m[key + '_psnr']:>7.2f}{m[key + '_albedo_psnr']:>7.2f}{m[key + '_ssim']:>7.3f}"
@@ -263,12 +272,17 @@ def main() -> None:
     parser.add_argument("--count", type=int, default=100, help="photos per split")
     parser.add_argument("--model", default=str(MODEL), help="landmark model; skipped when missing")
     parser.add_argument("--inpaint-model", default=str(INPAINT_MODEL), help="skipped when missing")
+    parser.add_argument("--correspondence-model", default=str(CORRESPONDENCE_MODEL), help="skipped when missing")
     parser.add_argument("--card", default="", help="also write the inpainting network's model card here")
     parser.add_argument(
         "--log", default=str(ROOT / "build" / "inpaint" / "log.jsonl"), help="training log, for the card"
     )
     args = parser.parse_args()
-    model = network = None
+    model = network = correspondence = None
+    if Path(args.correspondence_model).exists():
+        from services.pipeline.correspondence import CorrespondenceModel
+
+        correspondence = CorrespondenceModel(args.correspondence_model, threads=2)
     if Path(args.model).exists():
         from services.pipeline.landmarks import LandmarkModel
 
@@ -278,7 +292,7 @@ def main() -> None:
 
         network = InpaintModel(args.inpaint_model, threads=THREADS)
     report = {
-        s: evaluate(DatasetSplit(Path(args.data), s), args.size, args.count, model, network)
+        s: evaluate(DatasetSplit(Path(args.data), s), args.size, args.count, model, network, correspondence)
         for s in args.split or ["test"]
     }
     print_table(report)

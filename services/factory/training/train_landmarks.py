@@ -9,6 +9,7 @@ logs one JSON line per epoch to ``--work/log.jsonl``.
 import argparse
 import time
 from pathlib import Path
+from typing import NamedTuple
 
 import cv2
 import numpy as np
@@ -62,10 +63,18 @@ def flip_combined(points: np.ndarray, width: int) -> np.ndarray:
     return out
 
 
-def augment(image, seg, points, rng):
+class Augmented(NamedTuple):
+    image: np.ndarray  # (H, W, 3) uint8 at the network's input size
+    segmentation: np.ndarray  # (H, W) uint8
+    points: np.ndarray  # (22, 3)
+    maps: np.ndarray | None  # (H, W, c) float32, warped as the segmentation, 0 outside the photo
+    flipped: bool  # mirrored left-right (the caller mirrors what the maps' values mean)
+
+
+def augment(image, seg, points, rng, maps: np.ndarray | None = None) -> Augmented:
     """Random crop/scale/rotation (a quarter zoomed in past the frame), flip with the landmark
     swap, colour jitter, blur, noise, JPEG artefacts and random erasing; the photo ends at the
-    network's input size."""
+    network's input size. ``maps (h, w, c) float32`` (dense targets) follow the segmentation."""
     H, W = INPUT_HW
     h, w = image.shape[:2]
     # A quarter of the photos zoomed in past the frame: crops that cut the body, as shops crop.
@@ -79,13 +88,17 @@ def augment(image, seg, points, rng):
         image, m, (W, H), flags=cv2.INTER_LINEAR, borderValue=tuple(int(v) for v in rng.integers(0, 256, 3))
     )
     seg = cv2.warpAffine(seg, m, (W, H), flags=cv2.INTER_NEAREST, borderValue=0)
+    if maps is not None:
+        maps = cv2.warpAffine(maps, m, (W, H), flags=cv2.INTER_NEAREST, borderValue=0).reshape(H, W, -1)
     pts = points.copy()
     pts[:, :2] = points[:, :2] @ m[:, :2].T + m[:, 2]
     outside = (pts[:, 0] < 0) | (pts[:, 0] >= W) | (pts[:, 1] < 0) | (pts[:, 1] >= H)
     pts[outside, 2] = 0
-    if rng.random() < 0.5:
+    flipped = bool(rng.random() < 0.5)
+    if flipped:
         image, seg = image[:, ::-1], seg[:, ::-1]
         pts = flip_combined(pts, W)
+        maps = None if maps is None else np.ascontiguousarray(maps[:, ::-1])
     img = image.astype(np.float32)
     img = img * rng.uniform(0.7, 1.3) + rng.uniform(-25, 25)  # contrast, brightness
     gray = img.mean(axis=2, keepdims=True)
@@ -102,7 +115,7 @@ def augment(image, seg, points, rng):
         eh, ew = int(rng.uniform(0.1, 0.3) * H), int(rng.uniform(0.1, 0.3) * W)
         y0, x0 = int(rng.integers(0, H - eh)), int(rng.integers(0, W - ew))
         img[y0 : y0 + eh, x0 : x0 + ew] = rng.integers(0, 256, (eh, ew, 3))
-    return np.ascontiguousarray(img), np.ascontiguousarray(seg), pts
+    return Augmented(np.ascontiguousarray(img), np.ascontiguousarray(seg), pts, maps, flipped)
 
 
 def heatmap_targets(points: np.ndarray) -> np.ndarray:
@@ -131,7 +144,7 @@ class Samples(torch.utils.data.Dataset):
         image, seg, pts = sample["image"], sample["segmentation"], combined_landmarks(sample)
         if self.train:
             rng = np.random.default_rng([self.seed, self.epoch, k])
-            image, seg, pts = augment(image, seg, pts, rng)
+            image, seg, pts = augment(image, seg, pts, rng)[:3]
         else:
             from services.pipeline.landmarks import letterbox
 

@@ -5,7 +5,9 @@ import pytest
 
 from api_schemas.garments import GarmentType
 from services.factory.evaluation.eval_texture import true_photo_positions
+from services.factory.training.dense_targets import FRONT, VALID, dense_targets
 from services.pipeline import atlas as codes
+from services.pipeline.correspondence import COORD_CENTER, COORD_SCALE, DenseField
 from services.pipeline.transfer import TransferError, TransferOptions, fit_warp, tile, transfer
 from services.pipeline.views import canonical_views
 
@@ -21,17 +23,39 @@ def garments_of(photos):
     return [(i, GarmentType(g)) for i in range(len(photos)) for g in photos[i]["landmarks"]]
 
 
+def true_field(sample, step: int = 8) -> DenseField:
+    """The dense correspondence the generator's UV map gives, on cells every ``step`` pixels."""
+    targets = dense_targets(sample)
+    h, w = targets.shape[:2]
+    ys, xs = np.mgrid[step // 2 : h : step, step // 2 : w : step]
+    cell = targets[ys, xs]
+    return DenseField(
+        metres=np.asarray(COORD_CENTER) + COORD_SCALE * cell[..., :2],
+        scale=np.where(cell[..., VALID] > 0, 0.005, 1.0),
+        front=(cell[..., FRONT] == 1).astype(float),
+        photo_xy=np.stack([xs + 0.5, ys + 0.5], -1),
+    )
+
+
+def warp_error(sample, g, dense=None) -> float:
+    views = canonical_views(g, SIZE)
+    warp = fit_warp(views, truth_landmarks(sample, g), sample["segmentation"], TransferOptions(), dense)
+    got, want = warp.at(views.texel_xy), true_photo_positions(sample, g, SIZE)
+    both = views.seen["front"] & ~np.isnan(want[..., 0])
+    return float(np.linalg.norm(got[both] - want[both], axis=1).mean() / np.hypot(*sample["image"].shape[:2]))
+
+
 def test_warp_puts_texels_near_where_the_renderer_put_them(photos):
-    errors = []
-    for i, g in garments_of(photos):
-        sample = photos[i]
-        views = canonical_views(g, SIZE)
-        warp = fit_warp(views, truth_landmarks(sample, g), sample["segmentation"], TransferOptions())
-        got, want = warp.at(views.texel_xy), true_photo_positions(sample, g, SIZE)
-        both = views.seen["front"] & ~np.isnan(want[..., 0])
-        errors.append(np.linalg.norm(got[both] - want[both], axis=1).mean() / np.hypot(*sample["image"].shape[:2]))
     # A 2D warp of a 3D garment in another pose: about 1% of the diagonal on average.
-    assert np.mean(errors) < 0.02
+    assert np.mean([warp_error(photos[i], g) for i, g in garments_of(photos)]) < 0.02
+
+
+def test_dense_correspondences_bring_the_texels_closer(photos):
+    pairs = [
+        (warp_error(photos[i], g), warp_error(photos[i], g, true_field(photos[i]))) for i, g in garments_of(photos)
+    ]
+    without, dense = np.mean(pairs, axis=0)
+    assert dense < 0.6 * without
 
 
 @pytest.mark.parametrize("back", ["plain", "mirror", "copy", "tile", "inpaint"])

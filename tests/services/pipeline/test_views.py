@@ -45,3 +45,19 @@ def test_views_are_left_right_symmetric():
     mirrored = views.silhouette[:, ::-1]
     overlap = (mirrored & views.silhouette).sum() / views.silhouette.sum()
     assert overlap > 0.97
+
+
+@pytest.mark.parametrize("garment", [GarmentType.tshirt, GarmentType.shorts])
+def test_metres_and_canonical_pixels_map_back_and_forth(garment):
+    views = canonical_views(garment, 256)
+    xy = np.array([[0.0, 0.0], [17.5, 40.25], [views.shape[1], views.shape[0]]])
+    assert np.allclose(views.canonical_of(views.metres_of(xy)), xy)
+    # The landmarks come in mirrored pairs about the avatar's centre line X = 0.
+    x = views.metres_of(views.landmarks[np.isfinite(views.landmarks).all(1)])[:, 0]
+    assert abs(x.min() + x.max()) < 0.01
+
+
+def test_every_type_shares_the_avatar_frame():
+    # The same body, so a T-shirt's and a long sleeve's shoulders sit at one point in metres.
+    a, b = canonical_views(GarmentType.tshirt, 256), canonical_views(GarmentType.long_sleeve, 256)
+    assert np.abs(a.metres_of(a.landmarks[:4]) - b.metres_of(b.landmarks[:4])).max() < 0.03

@@ -1,0 +1,204 @@
+"""Train the dense-correspondence network on synthetic data, export it to ONNX.
+
+Usage: ``python -m services.factory.training.train_correspondence --data DIR [--data DIR ...]
+--val DIR --out models/correspondence.onnx [--epochs N] [--work build/correspondence]``.
+Resumes from the checkpoint in ``--work`` when it is of the same run; logs one JSON line per
+epoch to ``--work/log.jsonl``.
+
+The targets are ``dense_targets``' (the generator's UV map through the templates).
+"""
+
+import argparse
+import time
+from pathlib import Path
+
+import cv2
+import numpy as np
+import torch
+from torch.nn import functional as F
+from tqdm import tqdm
+
+from services.factory.synth.dataset import DatasetSplit
+from services.factory.training.checkpoints import load_checkpoint, log_entry, run_id, save_checkpoint
+from services.factory.training.correspondence_net import COORD_SCALE, INPUT_HW, CorrespondenceNet
+from services.factory.training.dense_targets import FRONT, VALID, X, dense_targets
+from services.factory.training.train_landmarks import augment, combined_landmarks
+
+NLL_WEIGHT = 0.5
+FRONT_WEIGHT = 0.5
+
+
+class Samples(torch.utils.data.Dataset):
+    def __init__(self, splits: list[DatasetSplit], train: bool, seed: int = 0) -> None:
+        self.items = [(s, i) for s in splits for i in range(len(s))]
+        self.train, self.seed, self.epoch = train, seed, 0
+
+    def __len__(self) -> int:
+        return len(self.items)
+
+    def __getitem__(self, k: int):
+        split, i = self.items[k]
+        sample = split[i]
+        image, maps = sample["image"], dense_targets(sample)
+        if self.train:
+            rng = np.random.default_rng([self.seed, self.epoch, k])
+            a = augment(image, sample["segmentation"], combined_landmarks(sample), rng, maps)
+            image, maps = a.image, a.maps
+            if a.flipped:  # the templates are symmetric about X = 0: a mirrored photo shows -X
+                maps[..., X] = -maps[..., X]
+        else:
+            from services.pipeline.landmarks import letterbox
+
+            image, box = letterbox(image, INPUT_HW)
+            m = np.float32([[box.scale, 0, box.offset_x], [0, box.scale, box.offset_y]])
+            maps = cv2.warpAffine(maps, m, INPUT_HW[::-1], flags=cv2.INTER_NEAREST, borderValue=0)
+        return (
+            torch.from_numpy(image.transpose(2, 0, 1).astype(np.float32) / 255.0),
+            torch.from_numpy(np.ascontiguousarray(maps.transpose(2, 0, 1))),
+        )
+
+
+def predict_full(model: CorrespondenceNet, image: torch.Tensor) -> torch.Tensor:
+    """The network's output upsampled to the input ``(b, 4, H, W)``, as the pipeline reads it."""
+    return F.interpolate(model(image), size=INPUT_HW, mode="bilinear", align_corners=False)
+
+
+def losses(model, batch):
+    """L1 on the position, the Laplace negative log-likelihood (which learns the confidence),
+    and the side's cross-entropy, over the garment pixels."""
+    image, target = batch
+    out = predict_full(model, image)
+    valid = target[:, VALID] > 0
+    n = valid.sum().clamp(min=1)
+    err = (out[:, :2] - target[:, :2]).abs().sum(1)
+    log_scale = out[:, 2].clamp(-8, 4)
+    l1 = (err * valid).sum() / n
+    nll = NLL_WEIGHT * ((err.detach() * torch.exp(-log_scale) + 2 * log_scale) * valid).sum() / n
+    sided = valid & (target[:, FRONT] >= 0)
+    side = (
+        FRONT_WEIGHT
+        * F.binary_cross_entropy_with_logits(out[:, 3][sided], target[:, FRONT][sided], reduction="sum")
+        / sided.sum().clamp(min=1)
+    )
+    return l1 + nll + side, l1.item(), nll.item(), side.item()
+
+
+@torch.no_grad()
+def validate(model, loader) -> dict:
+    """Mean position error in metres over garment pixels, over the most confident half of each
+    photo's, and the side's accuracy."""
+    model.eval()
+    errors, confident, right, sided = [], [], 0, 0
+    for image, target in loader:
+        out = predict_full(model, image)
+        for b in range(len(image)):
+            valid = target[b, VALID] > 0
+            if not valid.any():
+                continue
+            e = (out[b, :2] - target[b, :2]).norm(dim=0)[valid] * COORD_SCALE
+            scale = out[b, 2][valid]
+            errors.append(float(e.mean()))
+            confident.append(float(e[scale <= scale.median()].mean()))
+            s = valid & (target[b, FRONT] >= 0)
+            right += int(((out[b, 3][s] > 0).float() == target[b, FRONT][s]).sum())
+            sided += int(s.sum())
+    model.train()
+    return {
+        "error_m": float(np.mean(errors)),
+        "confident_error_m": float(np.mean(confident)),
+        "side_accuracy": right / max(sided, 1),
+    }
+
+
+def export_onnx(model: CorrespondenceNet, path: Path) -> float:
+    """Write the ONNX file and return the largest difference from torch on a random batch."""
+    import onnxruntime as ort
+
+    model.eval().to(memory_format=torch.contiguous_format)
+    x = torch.rand(1, 3, *INPUT_HW)
+    torch.onnx.export(
+        model, (x,), str(path), input_names=["image"], output_names=["dense"], opset_version=17, dynamo=False
+    )
+    session = ort.InferenceSession(str(path), providers=["CPUExecutionProvider"])
+    with torch.no_grad():
+        ref = model(x).numpy()
+    return float(np.abs(session.run(None, {"image": x.numpy()})[0] - ref).max())
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__)
+    parser.add_argument("--data", action="append", required=True, help="dataset dir with a train split")
+    parser.add_argument("--val", required=True, help="dataset dir with a val split")
+    parser.add_argument("--out", default="models/correspondence.onnx")
+    parser.add_argument("--work", default="build/correspondence")
+    parser.add_argument("--epochs", type=int, default=6)
+    parser.add_argument("--batch", type=int, default=16)
+    parser.add_argument("--lr", type=float, default=2e-3)
+    parser.add_argument("--width", type=int, default=16)
+    parser.add_argument("--limit", type=int, default=0, help="train on the first N samples of each split (0: all)")
+    parser.add_argument("--threads", type=int, default=2)
+    args = parser.parse_args()
+    torch.set_num_threads(args.threads)
+    torch.manual_seed(0)
+    work = Path(args.work)
+    work.mkdir(parents=True, exist_ok=True)
+    splits = [DatasetSplit(Path(d), "train") for d in args.data] + [DatasetSplit(Path(args.val), "val")]
+    train = Samples(splits[:-1], train=True)
+    if args.limit:
+        train.items = [(s, i) for s, i in train.items if i < args.limit]
+    val = Samples(splits[-1:], train=False)
+    loader = torch.utils.data.DataLoader(
+        train,
+        batch_size=args.batch,
+        shuffle=True,
+        num_workers=1,
+        generator=torch.Generator().manual_seed(0),
+        drop_last=True,
+    )
+    val_loader = torch.utils.data.DataLoader(val, batch_size=32, num_workers=1)
+    model = CorrespondenceNet(args.width).to(memory_format=torch.channels_last)
+    opt = torch.optim.AdamW(model.parameters(), lr=args.lr, weight_decay=1e-4)
+    sched = torch.optim.lr_scheduler.OneCycleLR(
+        opt, max_lr=args.lr, total_steps=args.epochs * len(loader), pct_start=0.1
+    )
+    ckpt = work / "checkpoint.pt"
+    run = run_id(
+        splits=[(str(d.dir), d.meta, (d.dir / "samples.jsonl").stat().st_size) for d in splits],
+        **{k: v for k, v in vars(args).items() if k not in ("out", "work", "threads")},
+    )
+    progress = load_checkpoint(ckpt, model, opt, sched, run)
+    start_epoch = 0 if progress is None else progress["epoch"] + 1
+    if progress is not None:
+        print(f"resumed after epoch {progress['epoch']}")
+    log = (work / "log.jsonl").open("a")
+    for epoch in range(start_epoch, args.epochs):
+        train.epoch = epoch
+        t0, sums, n = time.perf_counter(), np.zeros(4), 0
+        bar = tqdm(loader, desc=f"epoch {epoch + 1}", unit="batch", disable=None, leave=False)
+        for image, target in bar:
+            loss, l1, nll, side = losses(model, (image.contiguous(memory_format=torch.channels_last), target))
+            opt.zero_grad()
+            loss.backward()
+            opt.step()
+            sched.step()
+            sums += (loss.item(), l1, nll, side)
+            n += 1
+        metrics = validate(model, val_loader)
+        entry = {
+            "epoch": epoch,
+            "loss": sums[0] / n,
+            "l1": sums[1] / n,
+            "nll": sums[2] / n,
+            "side": sums[3] / n,
+            **{f"val_{k}": v for k, v in metrics.items()},
+            "seconds": round(time.perf_counter() - t0, 1),
+        }
+        log_entry(log, entry)
+        save_checkpoint(ckpt, model, opt, sched, epoch=epoch, run=run)
+    Path(args.out).parent.mkdir(parents=True, exist_ok=True)
+    diff = export_onnx(model, Path(args.out))
+    print(f"exported {args.out}; ONNX vs torch max difference {diff:.2e}")
+
+
+if __name__ == "__main__":
+    main()
