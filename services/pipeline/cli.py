@@ -32,6 +32,9 @@ def main(argv: list[str] | None = None) -> int:
         help="facing-away texels without a back photo",
     )
     parser.add_argument("--no-outline", action="store_true", help="TPS on the landmarks only")
+    parser.add_argument(
+        "--no-dense", action="store_true", help="no dense correspondence in the TPS (landmarks and outline)"
+    )
     parser.add_argument("--albedo", action="store_true", help="divide the photo's smooth shading out of the atlas")
     parser.add_argument("--atlas-size", type=int, default=1024)
     parser.add_argument("--body", default="default", help="avatar body preset of outfit.glb")
@@ -47,7 +50,9 @@ def main(argv: list[str] | None = None) -> int:
         back = decode_image(args.back.read_bytes(), **limits) if args.back else None
         digitizer = Digitizer(args.model, threads=args.threads)
         options = DigitizeOptions(
-            transfer=TransferOptions(outline=not args.no_outline, back=args.back_strategy, albedo=args.albedo),
+            transfer=TransferOptions(
+                outline=not args.no_outline, dense=not args.no_dense, back=args.back_strategy, albedo=args.albedo
+            ),
             inpaint=args.inpaint,
             atlas_size=args.atlas_size,
             body=args.body,

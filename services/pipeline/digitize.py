@@ -26,7 +26,7 @@ from services.pipeline.inpaint import CLASSICAL, ClassicalMethod, inpaint_classi
 from services.pipeline.landmarks import LandmarkModel, Prediction
 from services.pipeline.overlay import draw_overlay
 from services.pipeline.template import TEMPLATE_DIR, GarmentTemplate, load_template
-from services.pipeline.transfer import TransferError, TransferOptions, transfer
+from services.pipeline.transfer import SideWarp, TransferError, TransferOptions, transfer
 from services.pipeline.views import canonical_views
 
 MODELS = Path(__file__).resolve().parents[2] / "models"
@@ -77,6 +77,7 @@ class GarmentResult:
     landmarks: np.ndarray  # (l, 4) x, y, visibility, confidence in photo pixels
     glb: bytes
     quality: dict[str, float]
+    warp: SideWarp  # the front photo's warp (canonical view -> photo) the atlas came through
     warnings: list[str] = field(default_factory=list)  # what the client should know (a back photo not used)
 
 
@@ -322,6 +323,7 @@ class Digitizer:
                 glb=glb,
                 quality=quality(source, lm),
                 warnings=[moved.back_error] if moved.back_error else [],
+                warp=moved.front,
             )
         t = time.perf_counter()
         outfit = outfit_glb(self.avatar, {g: (self.templates[g], r.atlas) for g, r in results.items()}, options.body)

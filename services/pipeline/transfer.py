@@ -52,11 +52,14 @@ class TransferOptions:
     step: int = 8  # TPS evaluated exactly every ``step`` canonical pixels
     # Dense correspondences (``correspondence``), where a field is given: the front-facing
     # garment cells surer than ``dense_scale`` metres, at most ``dense_points`` of them, each
-    # with ``dense_regularization`` (the landmarks keep ``regularization``).
+    # with ``dense_regularization`` (the landmarks keep ``regularization``). A cell further than
+    # ``dense_outlier`` of the garment's diagonal from where the landmarks' spline puts it is
+    # dropped: the network is wrong there (an arm read as a sleeve), not the spline.
     dense: bool = True
     dense_scale: float = 0.03
     dense_points: int = 400
-    dense_regularization: float = 1e4
+    dense_regularization: float = 1e3
+    dense_outlier: float = 0.08
 
 
 @dataclass
@@ -136,8 +139,13 @@ def fit_warp(
     regularization = np.full(len(src), options.regularization)
     dense_points = 0
     if dense is not None and options.dense:
-        mask = eroded_mask(segmentation == GARMENT_CLASS[views.garment]).astype(bool)
-        c, p = dense.points(views, mask, options.dense_scale, options.dense_points)
+        garment = segmentation == GARMENT_CLASS[views.garment]
+        c, p = dense.points(views, eroded_mask(garment).astype(bool), options.dense_scale, options.dense_points)
+        if len(c):
+            _, _, w, h = cv2.boundingRect(garment.astype(np.uint8))
+            off = np.linalg.norm(ThinPlateSpline(src, dst, regularization)(c) - p, axis=1)
+            near = off <= options.dense_outlier * float(np.hypot(w, h))
+            c, p = c[near], p[near]
         src, dst = np.vstack([src, c]), np.vstack([dst, p])
         regularization = np.concatenate([regularization, np.full(len(c), options.dense_regularization)])
         dense_points = len(c)

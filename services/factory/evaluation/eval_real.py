@@ -47,7 +47,7 @@ from services.pipeline.digitize import MODELS, Digitization, DigitizeError, Digi
 from services.pipeline.imageio import decode_image
 from services.pipeline.landmarks import Prediction, letterbox
 from services.pipeline.overlay import draw_overlay
-from services.pipeline.transfer import fit_warp
+from services.pipeline.transfer import TransferOptions
 from services.pipeline.views import canonical_views
 from services.settings import get_settings
 
@@ -240,14 +240,13 @@ def leak_counts(segmentation: np.ndarray, reference: np.ndarray) -> np.ndarray:
 def texel_leak_counts(result: Digitization, reference: np.ndarray, options: DigitizeOptions) -> np.ndarray:
     """Atlas texels taken from the photo whose photo pixel the reference (our classes, at the
     photo's size) calls background, skin or hair, and all texels taken from it ``(2,) int``:
-    what goes into the texture that is not the garment. The front warp is fitted again from
-    the result's landmarks and segmentation, as the transfer fitted it."""
+    what goes into the texture that is not the garment, through the front warp the transfer
+    used."""
     out = np.zeros(2, int)
     h, w = reference.shape
     for g, garment in result.garments.items():
         views = canonical_views(g, options.atlas_size)
-        warp = fit_warp(views, garment.landmarks, result.segmentation, options.transfer)
-        xy = warp.at(views.texel_xy)[garment.source == codes.SEEN]
+        xy = garment.warp.at(views.texel_xy)[garment.source == codes.SEEN]
         xy = xy[np.isfinite(xy).all(axis=1)]
         labels = reference[np.clip(xy[:, 1].astype(int), 0, h - 1), np.clip(xy[:, 0].astype(int), 0, w - 1)]
         out += [int(np.isin(labels, LEAK_CLASSES).sum()), len(labels)]
@@ -568,9 +567,12 @@ def main() -> None:
     parser.add_argument("--card", type=Path, default=None, help="also write the figures as a markdown card here")
     parser.add_argument("--model", type=Path, default=MODELS / "landmarks.onnx", help="the landmark network")
     parser.add_argument("--out", type=Path, default=ROOT / "reports" / "eval-real.json", help="the report (JSON)")
+    parser.add_argument(
+        "--no-dense", action="store_true", help="warp by the landmarks and outline alone (no dense correspondence)"
+    )
     args = parser.parse_args()
     digitizer = Digitizer(landmark_model=args.model, threads=args.threads)
-    options = DigitizeOptions()
+    options = DigitizeOptions(transfer=TransferOptions(dense=not args.no_dense))
     ids = (args.data / "index.txt").read_text().split()[: args.count]
     photos = read_annotations(args.landmarks)
     if args.count is not None:

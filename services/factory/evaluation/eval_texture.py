@@ -273,6 +273,7 @@ def main() -> None:
     parser.add_argument("--model", default=str(MODEL), help="landmark model; skipped when missing")
     parser.add_argument("--inpaint-model", default=str(INPAINT_MODEL), help="skipped when missing")
     parser.add_argument("--correspondence-model", default=str(CORRESPONDENCE_MODEL), help="skipped when missing")
+    parser.add_argument("--correspondence-card", default="", help="also write the correspondence network's card here")
     parser.add_argument("--card", default="", help="also write the inpainting network's model card here")
     parser.add_argument(
         "--log", default=str(ROOT / "build" / "inpaint" / "log.jsonl"), help="training log, for the card"
@@ -299,6 +300,13 @@ def main() -> None:
     out = ROOT / "reports" / "eval-texture.json"
     out.parent.mkdir(exist_ok=True)
     out.write_text(json.dumps(report, indent=1) + "\n")
+    if args.correspondence_card:
+        from services.factory.evaluation.correspondence_card import write_card as write_correspondence_card
+
+        if correspondence is None:
+            raise SystemExit(f"no correspondence network at {args.correspondence_model}: no card to write")
+        log = ROOT / "build" / "correspondence" / "log.jsonl"
+        write_correspondence_card(Path(args.correspondence_model), report, Path(args.correspondence_card), log, BENCH)
     if args.card:
         if network is None:
             raise SystemExit(f"no inpainting network at {args.inpaint_model}: no card to write")

@@ -1,8 +1,9 @@
 """Before/after pictures of the texture transfer for ``docs/images/``.
 
-For each photo: the photo with the landmarks and segmentation used, the raw TPS atlas with
-its holes, the inpainted atlas, the ground-truth atlas, and a front and back render of the
-textured garments on the avatar.
+For each photo: the photo with the landmarks and segmentation used, the raw atlas with its
+holes through the TPS of the landmarks and outline alone and (when the dense-correspondence
+network is shipped) with its points too, the inpainted atlas, the ground-truth atlas, and a
+front and back render of the textured garments on the avatar.
 
 Usage: ``python -m services.factory.evaluation.texture_figure --data DIR [--split test] [--count 2]
 [--landmarks predicted|truth] --out docs/images/texture_transfer.jpg``
@@ -19,6 +20,7 @@ from services.factory.preview import Drawable, render
 from services.factory.synth.dataset import DatasetSplit
 from services.pipeline.digitize import MODELS, DigitizeOptions, Digitizer
 from services.pipeline.landmarks import Prediction
+from services.pipeline.transfer import TransferOptions
 
 TILE = 384
 
@@ -46,20 +48,24 @@ def outfit_renders(digitizer: Digitizer, atlases: dict[GarmentType, np.ndarray])
 
 def figure(split: DatasetSplit, indices: list[int], digitizer: Digitizer, predicted: bool) -> np.ndarray:
     rows = []
+    tps_only = DigitizeOptions(transfer=TransferOptions(dense=False))
     for i in indices:
         sample = split[i]
         if predicted:
-            result = digitizer.digitize(sample["image"], "auto")
+            prediction, _ = digitizer.predict(sample["image"], "auto")
         else:
             marks = {GarmentType(g): np.column_stack([p, np.ones(len(p))]) for g, p in sample["landmarks"].items()}
             prediction = Prediction(landmarks=marks, segmentation=sample["segmentation"], garments=list(marks))
-            result = digitizer.from_prediction(sample["image"], prediction, options=DigitizeOptions())
+        dense = digitizer.correspondence.predict(sample["image"]) if digitizer.correspondence is not None else None
+        result = digitizer.from_prediction(sample["image"], prediction, dense=dense)
+        before = digitizer.from_prediction(sample["image"], prediction, options=tps_only) if dense is not None else None
         for g, r in result.garments.items():
             truth = split.atlas(i, g, r.atlas.shape[0])
             rows.append(
                 np.hstack(
                     [
                         fit(result.overlay),
+                        *([fit(before.garments[g].raw_atlas)] if before is not None else []),
                         fit(r.raw_atlas),
                         fit(r.atlas),
                         fit(truth),
@@ -80,7 +86,7 @@ def main() -> None:
     args = parser.parse_args()
     split = DatasetSplit(Path(args.data), args.split)
     predicted = args.landmarks == "predicted"
-    digitizer = Digitizer(MODELS / "landmarks.onnx" if predicted else None, threads=2)
+    digitizer = Digitizer(MODELS / "landmarks.onnx" if predicted else None, threads=2)  # the shipped correspondence
     picture = figure(split, list(range(min(args.count, len(split)))), digitizer, predicted)
     cv2.imwrite(args.out, picture[..., ::-1], [cv2.IMWRITE_JPEG_QUALITY, 88])
     print(f"wrote {args.out}")
