@@ -14,6 +14,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from services.pipeline.landmarks import Letterbox, letterbox
+from services.pipeline.onnx_session import cpu_session
 from services.pipeline.views import CanonicalViews
 
 # The network's output units (shared with training): metres = CENTER + SCALE * output, about
@@ -67,14 +68,7 @@ class CorrespondenceModel:
 
     def __init__(self, path, threads: int = 1, flip_test: bool = False) -> None:
         """``flip_test``: also run the mirrored photo and average (twice the time)."""
-        import onnxruntime as ort  # the gateway never imports this module
-
-        options = ort.SessionOptions()
-        options.intra_op_num_threads = threads
-        options.inter_op_num_threads = 1
-        options.execution_mode = ort.ExecutionMode.ORT_SEQUENTIAL
-        options.graph_optimization_level = ort.GraphOptimizationLevel.ORT_ENABLE_ALL
-        self.session = ort.InferenceSession(str(path), options, providers=["CPUExecutionProvider"])
+        self.session = cpu_session(path, threads)
         shape = self.session.get_inputs()[0].shape
         self.input_hw = (int(shape[2]), int(shape[3]))
         self.flip_test = flip_test

@@ -26,6 +26,7 @@ import numpy as np
 from services.pipeline.candidates import candidate_fills, full_size_offsets, network_input, scored_search
 from services.pipeline.inpaint import fill_panels
 from services.pipeline.offset_fill import shrink
+from services.pipeline.onnx_session import cpu_session
 
 WORK_ATLAS = 512  # the atlas resolution the network was trained at
 PRIOR = 8.0  # weight of the classical offset fill (candidate 0) relative to the network's
@@ -50,13 +51,7 @@ def calibrate(weights: np.ndarray, ring: np.ndarray | None = None) -> np.ndarray
 
 class InpaintModel:
     def __init__(self, path: Path | str, threads: int = 1) -> None:
-        import onnxruntime as ort  # the gateway never imports this module
-
-        options = ort.SessionOptions()
-        options.intra_op_num_threads = 1  # the panels run on the threads instead: faster on 2 cores
-        options.inter_op_num_threads = 1
-        options.execution_mode = ort.ExecutionMode.ORT_SEQUENTIAL
-        self.session = ort.InferenceSession(str(path), options, providers=["CPUExecutionProvider"])
+        self.session = cpu_session(path, 1)  # the panels run on the threads instead: faster on 2 cores
         self.threads = threads
 
     def weights(self, x: np.ndarray) -> np.ndarray:

@@ -21,6 +21,7 @@ from api_schemas.garments import (
 )
 from services.pipeline.hem import reclaim_hem
 from services.pipeline.lookalike import relabel_lookalikes
+from services.pipeline.onnx_session import cpu_session
 from services.pipeline.parse_refine import refine_labels
 from services.pipeline.pieces import merge_pieces
 
@@ -183,14 +184,7 @@ class LandmarkModel:
         the median peak of its landmark heatmaps is at least ``min_garment_confidence``. The type
         head chooses the type of ``type_head_categories``, and elsewhere ``sure_types``' types
         where it is at least that sure of them; other garments get their category's default."""
-        import onnxruntime as ort  # the gateway never imports this module
-
-        options = ort.SessionOptions()
-        options.intra_op_num_threads = threads
-        options.inter_op_num_threads = 1
-        options.execution_mode = ort.ExecutionMode.ORT_SEQUENTIAL
-        options.graph_optimization_level = ort.GraphOptimizationLevel.ORT_ENABLE_ALL
-        self.session = ort.InferenceSession(str(path), options, providers=["CPUExecutionProvider"])
+        self.session = cpu_session(path, threads)
         shape = self.session.get_inputs()[0].shape
         self.input_hw = (int(shape[2]), int(shape[3]))
         self.min_confidence = min_confidence

@@ -46,3 +46,39 @@ def log_entry(log: IO[str], entry: dict) -> None:
     print(line, flush=True)
     log.write(line + "\n")
     log.flush()
+
+
+def resume_epoch(work: Path, model, opt, sched, splits: list, settings: dict) -> tuple[int, str]:
+    """The first epoch to train and the run's id: after the checkpoint in ``work`` when it is of
+    this run (the same ``splits``, dataset splits with ``dir`` and ``meta``, and ``settings``)."""
+    run = run_id(splits=[(str(d.dir), d.meta, (d.dir / "samples.jsonl").stat().st_size) for d in splits], **settings)
+    progress = load_checkpoint(work / "checkpoint.pt", model, opt, sched, run)
+    if progress is None:
+        return 0, run
+    print(f"resumed after epoch {progress['epoch']}")
+    return progress["epoch"] + 1, run
+
+
+def export_onnx(model, example, path: Path, input_name: str, output_names: list[str], **export_args) -> float:
+    """Write ``model`` to ``path`` as ONNX and return the largest difference between its outputs
+    and torch's on ``example`` (one input tensor)."""
+    import numpy as np
+    import onnxruntime as ort
+
+    model.eval()
+    torch.onnx.export(
+        model,
+        (example,),
+        str(path),
+        input_names=[input_name],
+        output_names=output_names,
+        opset_version=17,
+        dynamo=False,
+        **export_args,
+    )
+    session = ort.InferenceSession(str(path), providers=["CPUExecutionProvider"])
+    with torch.no_grad():
+        ref = model(example)
+    ref = [ref] if isinstance(ref, torch.Tensor) else list(ref)
+    got = session.run(None, {input_name: example.numpy()})
+    return float(max(np.abs(a.numpy() - b).max() for a, b in zip(ref, got, strict=True)))

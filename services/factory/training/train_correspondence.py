@@ -19,22 +19,20 @@ from torch.nn import functional as F
 from tqdm import tqdm
 
 from services.factory.synth.dataset import DatasetSplit
-from services.factory.training.checkpoints import load_checkpoint, log_entry, run_id, save_checkpoint
+from services.factory.training.checkpoints import export_onnx as write_onnx
+from services.factory.training.checkpoints import log_entry, resume_epoch, save_checkpoint
 from services.factory.training.correspondence_net import COORD_SCALE, INPUT_HW, CorrespondenceNet
 from services.factory.training.dense_targets import FRONT, VALID, X, dense_targets
+from services.factory.training.train_landmarks import Samples as LandmarkSamples
 from services.factory.training.train_landmarks import augment, combined_landmarks
 
 NLL_WEIGHT = 0.5
 FRONT_WEIGHT = 0.5
 
 
-class Samples(torch.utils.data.Dataset):
-    def __init__(self, splits: list[DatasetSplit], train: bool, seed: int = 0) -> None:
-        self.items = [(s, i) for s in splits for i in range(len(s))]
-        self.train, self.seed, self.epoch = train, seed, 0
-
-    def __len__(self) -> int:
-        return len(self.items)
+class Samples(LandmarkSamples):
+    """The photos with their dense targets ``(4, H, W)``; augmented in training (the landmark
+    network's augmentation), letterboxed for validation."""
 
     def __getitem__(self, k: int):
         split, i = self.items[k]
@@ -112,17 +110,8 @@ def validate(model, loader) -> dict:
 
 def export_onnx(model: CorrespondenceNet, path: Path) -> float:
     """Write the ONNX file and return the largest difference from torch on a random batch."""
-    import onnxruntime as ort
-
-    model.eval().to(memory_format=torch.contiguous_format)
-    x = torch.rand(1, 3, *INPUT_HW)
-    torch.onnx.export(
-        model, (x,), str(path), input_names=["image"], output_names=["dense"], opset_version=17, dynamo=False
-    )
-    session = ort.InferenceSession(str(path), providers=["CPUExecutionProvider"])
-    with torch.no_grad():
-        ref = model(x).numpy()
-    return float(np.abs(session.run(None, {"image": x.numpy()})[0] - ref).max())
+    model.to(memory_format=torch.contiguous_format)
+    return write_onnx(model, torch.rand(1, 3, *INPUT_HW), path, "image", ["dense"])
 
 
 def main() -> None:
@@ -161,15 +150,8 @@ def main() -> None:
     sched = torch.optim.lr_scheduler.OneCycleLR(
         opt, max_lr=args.lr, total_steps=args.epochs * len(loader), pct_start=0.1
     )
-    ckpt = work / "checkpoint.pt"
-    run = run_id(
-        splits=[(str(d.dir), d.meta, (d.dir / "samples.jsonl").stat().st_size) for d in splits],
-        **{k: v for k, v in vars(args).items() if k not in ("out", "work", "threads")},
-    )
-    progress = load_checkpoint(ckpt, model, opt, sched, run)
-    start_epoch = 0 if progress is None else progress["epoch"] + 1
-    if progress is not None:
-        print(f"resumed after epoch {progress['epoch']}")
+    settings = {k: v for k, v in vars(args).items() if k not in ("out", "work", "threads")}
+    start_epoch, run = resume_epoch(work, model, opt, sched, splits, settings)
     log = (work / "log.jsonl").open("a")
     for epoch in range(start_epoch, args.epochs):
         train.epoch = epoch
@@ -194,7 +176,7 @@ def main() -> None:
             "seconds": round(time.perf_counter() - t0, 1),
         }
         log_entry(log, entry)
-        save_checkpoint(ckpt, model, opt, sched, epoch=epoch, run=run)
+        save_checkpoint(work / "checkpoint.pt", model, opt, sched, epoch=epoch, run=run)
     Path(args.out).parent.mkdir(parents=True, exist_ok=True)
     diff = export_onnx(model, Path(args.out))
     print(f"exported {args.out}; ONNX vs torch max difference {diff:.2e}")

@@ -33,6 +33,7 @@ from torch.nn import functional as F
 from api_schemas.garments import GarmentType
 from services.factory.evaluation.image_metrics import psnr
 from services.factory.synth.dataset import DatasetSplit
+from services.factory.training.checkpoints import export_onnx as write_onnx
 from services.factory.training.checkpoints import load_checkpoint, log_entry, save_checkpoint
 from services.factory.training.inpaint_net import InpaintNet, blend
 from services.factory.training.quantize import quantize_onnx
@@ -262,26 +263,10 @@ def validate(model: InpaintNet, batches: list) -> dict:
 def export_onnx(model: InpaintNet, path: Path) -> float:
     """Write the ONNX file (any size, multiples of 8) and return the largest difference from
     torch on a random input."""
-    import onnxruntime as ort
-
-    model.eval()
     x = torch.rand(1, model.e0.conv.in_channels, 96, 136)
     x[:, -1] = (x[:, -1] > 0.7).float()
     axes = {2: "height", 3: "width"}
-    torch.onnx.export(
-        model,
-        (x,),
-        str(path),
-        input_names=["input"],
-        output_names=["weights"],
-        opset_version=17,
-        dynamic_axes={"input": axes, "weights": axes},
-        dynamo=False,
-    )
-    session = ort.InferenceSession(str(path), providers=["CPUExecutionProvider"])
-    with torch.no_grad():
-        ref = model(x).numpy()
-    return float(np.abs(session.run(None, {"input": x.numpy()})[0] - ref).max())
+    return write_onnx(model, x, path, "input", ["weights"], dynamic_axes={"input": axes, "weights": axes})
 
 
 def quantized_psnr(path: Path, batches: list) -> float:

@@ -19,7 +19,8 @@ from tqdm import tqdm
 
 from api_schemas.garments import CATEGORY_TYPES, Category, GarmentType, flip_permutation
 from services.factory.synth.dataset import DatasetSplit
-from services.factory.training.checkpoints import load_checkpoint, log_entry, run_id, save_checkpoint
+from services.factory.training.checkpoints import export_onnx as write_onnx
+from services.factory.training.checkpoints import log_entry, resume_epoch, save_checkpoint
 from services.factory.training.landmark_net import INPUT_HW, LANDMARKS, STRIDE, LandmarkNet
 from services.pipeline.landmarks import CHANNELS, SOFT_ARGMAX_BETA
 
@@ -236,24 +237,8 @@ def validate(model, loader) -> dict:
 
 def export_onnx(model: LandmarkNet, path: Path) -> float:
     """Write the ONNX file and return the largest difference from torch on a random batch."""
-    import onnxruntime as ort
-
-    model.eval().to(memory_format=torch.contiguous_format)
-    x = torch.rand(1, 3, *INPUT_HW)
-    torch.onnx.export(
-        model,
-        (x,),
-        str(path),
-        input_names=["image"],
-        output_names=["heatmaps", "parse", "types"],
-        opset_version=17,
-        dynamo=False,
-    )
-    session = ort.InferenceSession(str(path), providers=["CPUExecutionProvider"])
-    with torch.no_grad():
-        ref = [t.numpy() for t in model(x)]
-    got = session.run(None, {"image": x.numpy()})
-    return float(max(np.abs(a - b).max() for a, b in zip(ref, got, strict=True)))
+    model.to(memory_format=torch.contiguous_format)
+    return write_onnx(model, torch.rand(1, 3, *INPUT_HW), path, "image", ["heatmaps", "parse", "types"])
 
 
 def main() -> None:
@@ -297,16 +282,8 @@ def main() -> None:
     opt = torch.optim.AdamW(model.parameters(), lr=args.lr, weight_decay=1e-4)
     total = args.epochs * len(loader)
     sched = torch.optim.lr_scheduler.OneCycleLR(opt, max_lr=args.lr, total_steps=total, pct_start=0.1)
-    start_epoch = 0
-    ckpt = work / "checkpoint.pt"
-    run = run_id(
-        splits=[(str(d.dir), d.meta, (d.dir / "samples.jsonl").stat().st_size) for d in splits],
-        **{k: v for k, v in vars(args).items() if k not in ("out", "work", "threads")},
-    )
-    progress = load_checkpoint(ckpt, model, opt, sched, run)
-    if progress is not None:
-        start_epoch = progress["epoch"] + 1
-        print(f"resumed after epoch {progress['epoch']}")
+    settings = {k: v for k, v in vars(args).items() if k not in ("out", "work", "threads")}
+    start_epoch, run = resume_epoch(work, model, opt, sched, splits, settings)
     log = (work / "log.jsonl").open("a")
     for epoch in range(start_epoch, args.epochs + args.restart_epochs):
         train.epoch = epoch
@@ -341,7 +318,7 @@ def main() -> None:
             "seconds": round(time.perf_counter() - t0, 1),
         }
         log_entry(log, entry)
-        save_checkpoint(ckpt, model, opt, sched, epoch=epoch, run=run)
+        save_checkpoint(work / "checkpoint.pt", model, opt, sched, epoch=epoch, run=run)
     Path(args.out).parent.mkdir(parents=True, exist_ok=True)
     diff = export_onnx(model, Path(args.out))
     print(f"exported {args.out}; ONNX vs torch max difference {diff:.2e}")
