@@ -1,5 +1,7 @@
-"""What the training scripts share: resumable checkpoints and the per-round log."""
+"""What the training scripts share: their common options and data loaders, resumable
+checkpoints, the per-round log and the ONNX export."""
 
+import argparse
 import hashlib
 import json
 from pathlib import Path
@@ -82,3 +84,26 @@ def export_onnx(model, example, path: Path, input_name: str, output_names: list[
     ref = [ref] if isinstance(ref, torch.Tensor) else list(ref)
     got = session.run(None, {input_name: example.numpy()})
     return float(max(np.abs(a.numpy() - b).max() for a, b in zip(ref, got, strict=True)))
+
+
+def photo_arguments(parser: argparse.ArgumentParser, out: str, work: str, epochs: int) -> None:
+    """The options of the trainers on synthetic photos: data, validation, output, work folder,
+    epochs, batch, learning rate, network width, threads."""
+    parser.add_argument("--data", action="append", required=True, help="dataset dir with a train split")
+    parser.add_argument("--val", required=True, help="dataset dir with a val split")
+    parser.add_argument("--out", default=out)
+    parser.add_argument("--work", default=work)
+    parser.add_argument("--epochs", type=int, default=epochs)
+    parser.add_argument("--batch", type=int, default=16)
+    parser.add_argument("--lr", type=float, default=2e-3)
+    parser.add_argument("--width", type=int, default=16)
+    parser.add_argument("--threads", type=int, default=2)
+
+
+def photo_loaders(train, val, batch: int) -> tuple:
+    """The shuffled training loader (seeded, whole batches) and the validation loader, one
+    worker process each: the other core trains."""
+    loader = torch.utils.data.DataLoader(
+        train, batch_size=batch, shuffle=True, num_workers=1, generator=torch.Generator().manual_seed(0), drop_last=True
+    )
+    return loader, torch.utils.data.DataLoader(val, batch_size=32, num_workers=1)

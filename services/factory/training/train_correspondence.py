@@ -20,7 +20,13 @@ from tqdm import tqdm
 
 from services.factory.synth.dataset import DatasetSplit
 from services.factory.training.checkpoints import export_onnx as write_onnx
-from services.factory.training.checkpoints import log_entry, resume_epoch, save_checkpoint
+from services.factory.training.checkpoints import (
+    log_entry,
+    photo_arguments,
+    photo_loaders,
+    resume_epoch,
+    save_checkpoint,
+)
 from services.factory.training.correspondence_net import COORD_SCALE, INPUT_HW, CorrespondenceNet
 from services.factory.training.dense_targets import FRONT, VALID, X, dense_targets
 from services.factory.training.train_landmarks import Samples as LandmarkSamples
@@ -116,16 +122,8 @@ def export_onnx(model: CorrespondenceNet, path: Path) -> float:
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__)
-    parser.add_argument("--data", action="append", required=True, help="dataset dir with a train split")
-    parser.add_argument("--val", required=True, help="dataset dir with a val split")
-    parser.add_argument("--out", default="models/correspondence.onnx")
-    parser.add_argument("--work", default="build/correspondence")
-    parser.add_argument("--epochs", type=int, default=6)
-    parser.add_argument("--batch", type=int, default=16)
-    parser.add_argument("--lr", type=float, default=2e-3)
-    parser.add_argument("--width", type=int, default=16)
+    photo_arguments(parser, "models/correspondence.onnx", "build/correspondence", 6)
     parser.add_argument("--limit", type=int, default=0, help="train on the first N samples of each split (0: all)")
-    parser.add_argument("--threads", type=int, default=2)
     args = parser.parse_args()
     torch.set_num_threads(args.threads)
     torch.manual_seed(0)
@@ -136,15 +134,7 @@ def main() -> None:
     if args.limit:
         train.items = [(s, i) for s, i in train.items if i < args.limit]
     val = Samples(splits[-1:], train=False)
-    loader = torch.utils.data.DataLoader(
-        train,
-        batch_size=args.batch,
-        shuffle=True,
-        num_workers=1,
-        generator=torch.Generator().manual_seed(0),
-        drop_last=True,
-    )
-    val_loader = torch.utils.data.DataLoader(val, batch_size=32, num_workers=1)
+    loader, val_loader = photo_loaders(train, val, args.batch)
     model = CorrespondenceNet(args.width).to(memory_format=torch.channels_last)
     opt = torch.optim.AdamW(model.parameters(), lr=args.lr, weight_decay=1e-4)
     sched = torch.optim.lr_scheduler.OneCycleLR(

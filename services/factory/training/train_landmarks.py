@@ -20,7 +20,13 @@ from tqdm import tqdm
 from api_schemas.garments import CATEGORY_TYPES, Category, GarmentType, flip_permutation
 from services.factory.synth.dataset import DatasetSplit
 from services.factory.training.checkpoints import export_onnx as write_onnx
-from services.factory.training.checkpoints import log_entry, resume_epoch, save_checkpoint
+from services.factory.training.checkpoints import (
+    log_entry,
+    photo_arguments,
+    photo_loaders,
+    resume_epoch,
+    save_checkpoint,
+)
 from services.factory.training.landmark_net import INPUT_HW, LANDMARKS, STRIDE, LandmarkNet
 from services.pipeline.landmarks import CHANNELS, SOFT_ARGMAX_BETA
 
@@ -243,13 +249,7 @@ def export_onnx(model: LandmarkNet, path: Path) -> float:
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__)
-    parser.add_argument("--data", action="append", required=True, help="dataset dir with a train split")
-    parser.add_argument("--val", required=True, help="dataset dir with a val split")
-    parser.add_argument("--out", default="models/landmarks.onnx")
-    parser.add_argument("--work", default="build/landmarks")
-    parser.add_argument("--epochs", type=int, default=12)
-    parser.add_argument("--batch", type=int, default=16)
-    parser.add_argument("--lr", type=float, default=2e-3)
+    photo_arguments(parser, "models/landmarks.onnx", "build/landmarks", 12)
     parser.add_argument(
         "--restart-epochs",
         type=int,
@@ -257,8 +257,6 @@ def main() -> None:
         help="epochs after the one-cycle schedule, on a cosine from --restart-lr down to zero",
     )
     parser.add_argument("--restart-lr", type=float, default=5e-4)
-    parser.add_argument("--width", type=int, default=16)
-    parser.add_argument("--threads", type=int, default=2)
     args = parser.parse_args()
     torch.set_num_threads(args.threads)
     torch.manual_seed(0)
@@ -267,16 +265,7 @@ def main() -> None:
     splits = [DatasetSplit(Path(d), "train") for d in args.data] + [DatasetSplit(Path(args.val), "val")]
     train = Samples(splits[:-1], train=True)
     val = Samples(splits[-1:], train=False)
-    loader = torch.utils.data.DataLoader(
-        train,
-        batch_size=args.batch,
-        shuffle=True,
-        num_workers=1,
-        generator=torch.Generator().manual_seed(0),
-        drop_last=True,
-        persistent_workers=False,
-    )
-    val_loader = torch.utils.data.DataLoader(val, batch_size=32, num_workers=1)
+    loader, val_loader = photo_loaders(train, val, args.batch)
     # channels-last convolutions: 0.72 s a training step of 16 here, against 0.93 s.
     model = LandmarkNet(args.width).to(memory_format=torch.channels_last)
     opt = torch.optim.AdamW(model.parameters(), lr=args.lr, weight_decay=1e-4)
