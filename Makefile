@@ -174,8 +174,9 @@ train-inpaint: setup-factory  ## train models/inpaint.onnx
 	$(PY) -m services.factory.evaluation.eval_texture --data $(TEX_DATA) --split test --count 60 --card models/inpaint.md
 
 # Dense-correspondence network: the landmark data (generated when missing), training (resumable),
-# ONNX export, then the texture figures with and without it and its card.
-CORR_EPOCHS ?= 5
+# ONNX export, then the texture figures with and without it and its card. It is guided by the
+# shipped landmark network's heatmaps: retrain it after a new landmark network ships.
+CORR_EPOCHS ?= 4
 train-correspondence: setup-factory  ## train models/correspondence.onnx (about 60 min here, after the landmark data)
 	test -f $(LM_DATA)/train/samples.jsonl || $(LM_GEN) --out $(LM_DATA) --split train --count 7000 --seed 11 $(LM_TRAIN)
 	test -f $(LM_DATA)-product/train/samples.jsonl || \

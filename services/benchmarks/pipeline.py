@@ -120,14 +120,14 @@ def bench_tps(sample: dict, repeat: int = 10) -> dict:
     }
 
 
-def bench_network(sample: dict, load: Callable[[int], Any], repeat: int = 20) -> dict:
-    """A network's ``predict`` per photo on 1 and 2 threads; ``load(threads)`` gives the model."""
+def bench_network(load: Callable[[int], Any], inputs: tuple, photo: np.ndarray, repeat: int = 20) -> dict:
+    """A network's ``predict(*inputs)`` per photo on 1 and 2 threads; ``load(threads)`` gives the model."""
     out = {}
     for threads in (1, 2):
         model = load(threads)
-        model.predict(sample["image"])
-        out[f"threads_{threads}_ms"] = best_ms(partial(model.predict, sample["image"]), repeat)
-    out["photo"] = "x".join(map(str, sample["image"].shape[1::-1]))
+        model.predict(*inputs)
+        out[f"threads_{threads}_ms"] = best_ms(partial(model.predict, *inputs), repeat)
+    out["photo"] = "x".join(map(str, photo.shape[1::-1]))
     return out
 
 
@@ -200,18 +200,21 @@ def main() -> None:
     args = parser.parse_args()
     only = set(args.only.split(","))
     report: dict = {}
+    from services.pipeline.landmarks import LandmarkModel
+
     with tempfile.TemporaryDirectory() as tmp:
         sample = photo_sample(tmp) if only & {"tps", "landmarks", "correspondence", "inpaint", "end_to_end"} else None
         if "tps" in only:
             report["tps"] = bench_tps(sample)
         if "landmarks" in only and MODEL.exists():
-            from services.pipeline.landmarks import LandmarkModel
-
-            report["landmarks"] = bench_network(sample, partial(LandmarkModel, MODEL))
-        if "correspondence" in only and CORRESPONDENCE_MODEL.exists():
+            report["landmarks"] = bench_network(partial(LandmarkModel, MODEL), (sample["image"],), sample["image"])
+        if "correspondence" in only and CORRESPONDENCE_MODEL.exists() and MODEL.exists():
             from services.pipeline.correspondence import CorrespondenceModel
 
-            report["correspondence"] = bench_network(sample, partial(CorrespondenceModel, CORRESPONDENCE_MODEL))
+            heatmaps = LandmarkModel(MODEL).predict(sample["image"]).heatmaps
+            report["correspondence"] = bench_network(
+                partial(CorrespondenceModel, CORRESPONDENCE_MODEL), (sample["image"], heatmaps), sample["image"]
+            )
         if "inpaint" in only and MODEL.exists():
             report["inpaint"] = bench_inpaint(sample)
         if "end_to_end" in only and MODEL.exists():

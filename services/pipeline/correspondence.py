@@ -13,7 +13,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from services.pipeline.landmarks import Letterbox, letterbox
+from services.pipeline.landmarks import Letterbox, flip_heatmaps, letterbox
 from services.pipeline.onnx_session import cpu_session
 from services.pipeline.views import CanonicalViews
 
@@ -73,15 +73,16 @@ class CorrespondenceModel:
         self.input_hw = (int(shape[2]), int(shape[3]))
         self.flip_test = flip_test
 
-    def predict(self, image: np.ndarray) -> DenseField:
-        """The dense field of an RGB photo ``(h, w, 3) uint8``."""
+    def predict(self, image: np.ndarray, heatmaps: np.ndarray) -> DenseField:
+        """The dense field of an RGB photo ``(h, w, 3) uint8``, given the landmark network's
+        heatmaps ``(22, H/4, W/4)`` on the same letterboxed input (``Prediction.heatmaps``)."""
         boxed, box = letterbox(image, self.input_hw)
         x = (boxed.astype(np.float32) / 255.0).transpose(2, 0, 1)[None]
-        name = self.session.get_inputs()[0].name
-        out = self.session.run(None, {name: x})[0][0].astype(np.float64)  # (4, gh, gw)
+        heat = np.ascontiguousarray(heatmaps, np.float32)[None]
+        out = self.session.run(None, {"image": x, "heatmaps": heat})[0][0].astype(np.float64)  # (4, gh, gw)
         if self.flip_test:
-            mirrored = self.session.run(None, {name: np.ascontiguousarray(x[..., ::-1])})[0][0, :, :, ::-1]
-            mirrored = mirrored.astype(np.float64)
+            mirrored_input = {"image": np.ascontiguousarray(x[..., ::-1]), "heatmaps": flip_heatmaps(heat[0])[None]}
+            mirrored = self.session.run(None, mirrored_input)[0][0, :, :, ::-1].astype(np.float64)
             mirrored[0] = -mirrored[0]  # the templates are symmetric about X = 0
             out = (out + mirrored) / 2
         return field_of(out, box, self.input_hw)

@@ -259,9 +259,9 @@ class Digitizer:
         prediction, back = self.predict(image, garment, back_image)
         timings = {"landmarks": (time.perf_counter() - t0) * 1e3}
         dense = None
-        if self.correspondence is not None and options.transfer.dense:
+        if self.correspondence is not None and options.transfer.dense and prediction.heatmaps is not None:
             t0 = time.perf_counter()
-            dense = self.correspondence.predict(image)
+            dense = self.correspondence.predict(image, prediction.heatmaps)
             timings["correspondence"] = (time.perf_counter() - t0) * 1e3
         return self.from_prediction(image, prediction, back, options, timings, dense)
 

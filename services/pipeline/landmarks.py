@@ -141,6 +141,7 @@ class Prediction:
     type_confidence: dict[GarmentType, float] = field(default_factory=dict)  # the network's, for that type
     warnings: list[str] = field(default_factory=list)  # a forced type contradicted, clothing skipped
     other_share: float = 0.0  # share of the photo parsed as other clothing (skirts, dresses, coats)
+    heatmaps: np.ndarray | None = None  # (22, H/4, W/4) the network's, on the letterboxed photo
 
 
 def garment_found(
@@ -285,6 +286,7 @@ class LandmarkModel:
             type_confidence=confidence,
             warnings=warnings,
             other_share=other,
+            heatmaps=heatmaps,
         )
 
     def _sure_type(self, category: Category, type_logits: np.ndarray | None) -> tuple[GarmentType, float] | None:

@@ -20,6 +20,13 @@ def _kernel(d2: np.ndarray) -> np.ndarray:
         return np.where(d2 > 0, d2 * np.log(np.maximum(d2, 1e-300)), 0.0)
 
 
+def _squared_distances(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """``(n, m)`` squared distances between ``a (n, 2)`` and ``b (m, 2)``, by one matrix product
+    (a broadcast difference is several times slower with hundreds of controls)."""
+    d2 = (a * a).sum(1)[:, None] + (b * b).sum(1)[None] - 2.0 * (a @ b.T)
+    return np.maximum(d2, 0.0)
+
+
 class ThinPlateSpline:
     """A TPS fitted to ``source (n, 2) -> target (n, 2)`` float correspondences, n >= 3."""
 
@@ -39,7 +46,7 @@ class ThinPlateSpline:
         # Centre and scale the source for conditioning; the kernel is evaluated in pixels.
         self.center = source.mean(axis=0)
         self.scale = float(np.abs(source - self.center).max()) or 1.0
-        k = _kernel(((source[:, None] - source[None]) ** 2).sum(-1)) + np.diag(regularization)
+        k = _kernel(_squared_distances(source, source)) + np.diag(regularization)
         p = np.hstack([np.ones((n, 1)), (source - self.center) / self.scale])
         system = np.zeros((n + 3, n + 3))
         system[:n, :n], system[:n, n:], system[n:, :n] = k, p, p.T
@@ -61,7 +68,7 @@ class ThinPlateSpline:
         out = np.empty_like(flat)
         for start in range(0, len(flat), 65536):  # bounded memory: chunk x n distances
             chunk = flat[start : start + 65536]
-            u = _kernel(((chunk[:, None] - self.controls[None]) ** 2).sum(-1))
+            u = _kernel(_squared_distances(chunk, self.controls))
             out[start : start + 65536] = (
                 self.affine[0] + ((chunk - self.center) / self.scale) @ self.affine[1:] + u @ self.weights
             )

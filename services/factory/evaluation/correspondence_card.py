@@ -61,12 +61,15 @@ def write_card(model_path: Path, report: dict, card: Path, log: Path, bench: Pat
         f"""# {model_path.name}: dense correspondence
 
 - Network: `services/factory/training/correspondence_net.py`, an encoder to 1/16 with dilated
-  context and a decoder to 1/4 (64x48 cells on the 256x192 input), trained from scratch.
+  context and a decoder to 1/4 (64x48 cells on the 256x192 input), trained from scratch. The
+  shipped landmark network's heatmaps join its features at 1/4: it is trained with that
+  network's heatmaps of each augmented photo, so a new landmark network needs it retrained.
 - Output: `dense (1, 4, 64, 48)`: per cell the position on the garment draped on the default
   avatar in its A-pose (X, Y in metres, `0.5 * output + (0, 0.9)`: the frame of every
   template's canonical view, shared by all types), the log of a Laplace scale over it (its
   uncertainty) and a logit that the point faces the front. Input: `image (1, 3, 256, 192)`
-  RGB in [0, 1], the photo letterboxed as for the landmark network.
+  RGB in [0, 1], the photo letterboxed as for the landmark network, and `heatmaps (1, 22, 64, 48)`,
+  the landmark network's on that input.
 - Data: the synthetic photos of `make train-landmarks` (on-model and product shots); targets
   from the generator's UV map through the templates (`services/factory/training/dense_targets.py`),
   on the target garments' visible pixels; the landmark network's augmentation, the mirrored

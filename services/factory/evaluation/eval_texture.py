@@ -177,7 +177,9 @@ def evaluate(split: DatasetSplit, size: int, count: int, model=None, network=Non
     for i in range(min(count, len(split))):
         sample = split[i]
         predicted = model.predict(sample["image"], "auto") if model is not None else None
-        field = correspondence.predict(sample["image"]) if correspondence is not None else None
+        field = None
+        if correspondence is not None and predicted is not None and predicted.heatmaps is not None:
+            field = correspondence.predict(sample["image"], predicted.heatmaps)
         # The TPS on the landmarks, with the outline, and with the outline and the dense points.
         variants = [("landmarks", False, None), ("outline", True, None)] + (
             [("dense", True, field)] if field is not None else []

@@ -61,18 +61,19 @@ def resume_epoch(work: Path, model, opt, sched, splits: list, settings: dict) ->
     return progress["epoch"] + 1, run
 
 
-def export_onnx(model, example, path: Path, input_name: str, output_names: list[str], **export_args) -> float:
+def export_onnx(model, inputs: dict, path: Path, output_names: list[str], **export_args) -> float:
     """Write ``model`` to ``path`` as ONNX and return the largest difference between its outputs
-    and torch's on ``example`` (one input tensor)."""
+    and torch's on ``inputs`` (name -> example tensor, in the order of ``forward``'s arguments)."""
     import numpy as np
     import onnxruntime as ort
 
     model.eval()
+    examples = tuple(inputs.values())
     torch.onnx.export(
         model,
-        (example,),
+        examples,
         str(path),
-        input_names=[input_name],
+        input_names=list(inputs),
         output_names=output_names,
         opset_version=17,
         dynamo=False,
@@ -80,9 +81,9 @@ def export_onnx(model, example, path: Path, input_name: str, output_names: list[
     )
     session = ort.InferenceSession(str(path), providers=["CPUExecutionProvider"])
     with torch.no_grad():
-        ref = model(example)
+        ref = model(*examples)
     ref = [ref] if isinstance(ref, torch.Tensor) else list(ref)
-    got = session.run(None, {input_name: example.numpy()})
+    got = session.run(None, {k: v.numpy() for k, v in inputs.items()})
     return float(max(np.abs(a.numpy() - b).max() for a, b in zip(ref, got, strict=True)))
 
 

@@ -10,6 +10,7 @@ The targets are ``dense_targets``' (the generator's UV map through the templates
 
 import argparse
 import time
+from functools import lru_cache
 from pathlib import Path
 
 import cv2
@@ -27,18 +28,39 @@ from services.factory.training.checkpoints import (
     resume_epoch,
     save_checkpoint,
 )
-from services.factory.training.correspondence_net import COORD_SCALE, INPUT_HW, CorrespondenceNet
+from services.factory.training.correspondence_net import COORD_SCALE, INPUT_HW, STRIDE, CorrespondenceNet
 from services.factory.training.dense_targets import FRONT, VALID, X, dense_targets
+from services.factory.training.landmark_net import LANDMARKS
 from services.factory.training.train_landmarks import Samples as LandmarkSamples
 from services.factory.training.train_landmarks import augment, combined_landmarks
+from services.pipeline.digitize import file_version
+from services.pipeline.onnx_session import cpu_session
 
+LANDMARK_MODEL = Path(__file__).resolve().parents[3] / "models" / "landmarks.onnx"
 NLL_WEIGHT = 0.5
 FRONT_WEIGHT = 0.5
 
 
+@lru_cache(maxsize=1)
+def landmark_session(path: str):
+    """The landmark network, once per data-loading process, on one thread."""
+    return cpu_session(path, 1)
+
+
+def guide_heatmaps(image: np.ndarray, landmarks: Path) -> np.ndarray:
+    """The landmark network's heatmaps ``(22, H/4, W/4) float32`` of a network-size photo
+    ``(H, W, 3)`` (0-255): what the correspondence network is given beside the photo."""
+    x = (np.asarray(image, np.float32) / 255.0).transpose(2, 0, 1)[None]
+    return landmark_session(str(landmarks)).run(None, {"image": x})[0][0]
+
+
 class Samples(LandmarkSamples):
-    """The photos with their dense targets ``(4, H, W)``; augmented in training (the landmark
-    network's augmentation), letterboxed for validation."""
+    """The photos with the landmark network's heatmaps and their dense targets ``(4, H, W)``;
+    augmented in training (the landmark network's augmentation), letterboxed for validation."""
+
+    def __init__(self, splits: list[DatasetSplit], train: bool, landmarks: Path, seed: int = 0) -> None:
+        super().__init__(splits, train, seed)
+        self.landmarks = landmarks
 
     def __getitem__(self, k: int):
         split, i = self.items[k]
@@ -58,20 +80,21 @@ class Samples(LandmarkSamples):
             maps = cv2.warpAffine(maps, m, INPUT_HW[::-1], flags=cv2.INTER_NEAREST, borderValue=0)
         return (
             torch.from_numpy(image.transpose(2, 0, 1).astype(np.float32) / 255.0),
+            torch.from_numpy(guide_heatmaps(image, self.landmarks)),
             torch.from_numpy(np.ascontiguousarray(maps.transpose(2, 0, 1))),
         )
 
 
-def predict_full(model: CorrespondenceNet, image: torch.Tensor) -> torch.Tensor:
+def predict_full(model: CorrespondenceNet, image: torch.Tensor, heatmaps: torch.Tensor) -> torch.Tensor:
     """The network's output upsampled to the input ``(b, 4, H, W)``, as the pipeline reads it."""
-    return F.interpolate(model(image), size=INPUT_HW, mode="bilinear", align_corners=False)
+    return F.interpolate(model(image, heatmaps), size=INPUT_HW, mode="bilinear", align_corners=False)
 
 
 def losses(model, batch):
     """L1 on the position, the Laplace negative log-likelihood (which learns the confidence),
     and the side's cross-entropy, over the garment pixels."""
-    image, target = batch
-    out = predict_full(model, image)
+    image, heatmaps, target = batch
+    out = predict_full(model, image, heatmaps)
     valid = target[:, VALID] > 0
     n = valid.sum().clamp(min=1)
     err = (out[:, :2] - target[:, :2]).abs().sum(1)
@@ -93,8 +116,8 @@ def validate(model, loader) -> dict:
     photo's, and the side's accuracy."""
     model.eval()
     errors, confident, right, sided = [], [], 0, 0
-    for image, target in loader:
-        out = predict_full(model, image)
+    for image, heatmaps, target in loader:
+        out = predict_full(model, image, heatmaps)
         for b in range(len(image)):
             valid = target[b, VALID] > 0
             if not valid.any():
@@ -117,12 +140,15 @@ def validate(model, loader) -> dict:
 def export_onnx(model: CorrespondenceNet, path: Path) -> float:
     """Write the ONNX file and return the largest difference from torch on a random batch."""
     model.to(memory_format=torch.contiguous_format)
-    return write_onnx(model, torch.rand(1, 3, *INPUT_HW), path, "image", ["dense"])
+    h, w = INPUT_HW[0] // STRIDE, INPUT_HW[1] // STRIDE
+    inputs = {"image": torch.rand(1, 3, *INPUT_HW), "heatmaps": torch.rand(1, LANDMARKS, h, w)}
+    return write_onnx(model, inputs, path, ["dense"])
 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__)
     photo_arguments(parser, "models/correspondence.onnx", "build/correspondence", 6)
+    parser.add_argument("--landmarks", default=str(LANDMARK_MODEL), help="the landmark network that guides it")
     parser.add_argument("--limit", type=int, default=0, help="train on the first N samples of each split (0: all)")
     args = parser.parse_args()
     torch.set_num_threads(args.threads)
@@ -130,10 +156,10 @@ def main() -> None:
     work = Path(args.work)
     work.mkdir(parents=True, exist_ok=True)
     splits = [DatasetSplit(Path(d), "train") for d in args.data] + [DatasetSplit(Path(args.val), "val")]
-    train = Samples(splits[:-1], train=True)
+    train = Samples(splits[:-1], train=True, landmarks=Path(args.landmarks))
     if args.limit:
         train.items = [(s, i) for s, i in train.items if i < args.limit]
-    val = Samples(splits[-1:], train=False)
+    val = Samples(splits[-1:], train=False, landmarks=Path(args.landmarks))
     loader, val_loader = photo_loaders(train, val, args.batch)
     model = CorrespondenceNet(args.width).to(memory_format=torch.channels_last)
     opt = torch.optim.AdamW(model.parameters(), lr=args.lr, weight_decay=1e-4)
@@ -141,14 +167,16 @@ def main() -> None:
         opt, max_lr=args.lr, total_steps=args.epochs * len(loader), pct_start=0.1
     )
     settings = {k: v for k, v in vars(args).items() if k not in ("out", "work", "threads")}
+    settings["landmarks"] = file_version(Path(args.landmarks))  # a new landmark network is a new run
     start_epoch, run = resume_epoch(work, model, opt, sched, splits, settings)
     log = (work / "log.jsonl").open("a")
     for epoch in range(start_epoch, args.epochs):
         train.epoch = epoch
         t0, sums, n = time.perf_counter(), np.zeros(4), 0
         bar = tqdm(loader, desc=f"epoch {epoch + 1}", unit="batch", disable=None, leave=False)
-        for image, target in bar:
-            loss, l1, nll, side = losses(model, (image.contiguous(memory_format=torch.channels_last), target))
+        for image, heatmaps, target in bar:
+            batch = (image.contiguous(memory_format=torch.channels_last), heatmaps, target)
+            loss, l1, nll, side = losses(model, batch)
             opt.zero_grad()
             loss.backward()
             opt.step()

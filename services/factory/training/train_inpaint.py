@@ -266,7 +266,7 @@ def export_onnx(model: InpaintNet, path: Path) -> float:
     x = torch.rand(1, model.e0.conv.in_channels, 96, 136)
     x[:, -1] = (x[:, -1] > 0.7).float()
     axes = {2: "height", 3: "width"}
-    return write_onnx(model, x, path, "input", ["weights"], dynamic_axes={"input": axes, "weights": axes})
+    return write_onnx(model, {"input": x}, path, ["weights"], dynamic_axes={"input": axes, "weights": axes})
 
 
 def quantized_psnr(path: Path, batches: list) -> float:

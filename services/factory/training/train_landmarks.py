@@ -244,7 +244,7 @@ def validate(model, loader) -> dict:
 def export_onnx(model: LandmarkNet, path: Path) -> float:
     """Write the ONNX file and return the largest difference from torch on a random batch."""
     model.to(memory_format=torch.contiguous_format)
-    return write_onnx(model, torch.rand(1, 3, *INPUT_HW), path, "image", ["heatmaps", "parse", "types"])
+    return write_onnx(model, {"image": torch.rand(1, 3, *INPUT_HW)}, path, ["heatmaps", "parse", "types"])
 
 
 def main() -> None:
