@@ -264,7 +264,7 @@ def test_texel_leak_counts_the_texels_whose_pixel_the_reference_calls_no_garment
         g = GarmentType(g)
         lm = np.column_stack([pts, np.ones(len(pts))])
         moved = transfer(canonical_views(g, 256), sample["image"], lm, sample["segmentation"], options=options.transfer)
-        garments[g] = SimpleNamespace(landmarks=lm, source=moved.source)
+        garments[g] = SimpleNamespace(landmarks=lm, source=moved.source, warp=moved.front)
     result = SimpleNamespace(garments=garments, segmentation=sample["segmentation"])
     leaked, taken = texel_leak_counts(result, sample["segmentation"], options)
     assert taken > 1000 and leaked / taken < 0.02  # the true parsing: texels come from the garment
