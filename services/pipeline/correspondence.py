@@ -39,8 +39,9 @@ class DenseField:
 
     def points(
         self, views: CanonicalViews, mask: np.ndarray, max_scale: float, max_points: int
-    ) -> tuple[np.ndarray, np.ndarray]:
-        """Correspondences ``canonical (k, 2), photo (k, 2)`` of ``views``' garment: the cells
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Correspondences ``canonical (k, 2), photo (k, 2)`` of ``views``' garment and their
+        scales ``(k,)`` (metres): the cells
         inside ``mask (h, w) bool`` (the garment's pixels) that face the front, are surer than
         ``max_scale`` metres and land on the garment's canonical silhouette; at most
         ``max_points``, spread evenly over the garment."""
@@ -60,7 +61,7 @@ class DenseField:
         idx = np.flatnonzero(keep)
         if len(idx) > max_points:  # every k-th cell in raster order: the whole garment, thinned
             idx = idx[np.linspace(0, len(idx) - 1, max_points).round().astype(int)]
-        return canonical[idx], xy[idx].astype(np.float64)
+        return canonical[idx], xy[idx].astype(np.float64), self.scale.ravel()[idx]
 
 
 class CorrespondenceModel:

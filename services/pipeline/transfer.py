@@ -52,13 +52,14 @@ class TransferOptions:
     step: int = 8  # TPS evaluated exactly every ``step`` canonical pixels
     # Dense correspondences (``correspondence``), where a field is given: the front-facing
     # garment cells surer than ``dense_scale`` metres, at most ``dense_points`` of them, each
-    # with ``dense_regularization`` (the landmarks keep ``regularization``). A cell further than
-    # ``dense_outlier`` of the garment's diagonal from where the landmarks' spline puts it is
-    # dropped: the network is wrong there (an arm read as a sleeve), not the spline.
+    # with ``dense_regularization`` times its squared scale over ``dense_scale``'s (the spline's
+    # smoothing weighs a point by its variance; the landmarks keep ``regularization``). A cell
+    # further than ``dense_outlier`` of the garment's diagonal from where the landmarks' spline
+    # puts it is dropped: the network is wrong there (an arm read as a sleeve), not the spline.
     dense: bool = True
-    dense_scale: float = 0.03
-    dense_points: int = 400
-    dense_regularization: float = 1e3
+    dense_scale: float = 0.06
+    dense_points: int = 200
+    dense_regularization: float = 1e5
     dense_outlier: float = 0.08
 
 
@@ -140,14 +141,16 @@ def fit_warp(
     dense_points = 0
     if dense is not None and options.dense:
         garment = segmentation == GARMENT_CLASS[views.garment]
-        c, p = dense.points(views, eroded_mask(garment).astype(bool), options.dense_scale, options.dense_points)
+        mask = eroded_mask(garment).astype(bool)
+        c, p, scale = dense.points(views, mask, options.dense_scale, options.dense_points)
         if len(c):
             _, _, w, h = cv2.boundingRect(garment.astype(np.uint8))
             off = np.linalg.norm(ThinPlateSpline(src, dst, regularization)(c) - p, axis=1)
             near = off <= options.dense_outlier * float(np.hypot(w, h))
-            c, p = c[near], p[near]
+            c, p, scale = c[near], p[near], scale[near]
         src, dst = np.vstack([src, c]), np.vstack([dst, p])
-        regularization = np.concatenate([regularization, np.full(len(c), options.dense_regularization)])
+        weights = options.dense_regularization * (scale / options.dense_scale) ** 2
+        regularization = np.concatenate([regularization, weights])
         dense_points = len(c)
     tps = ThinPlateSpline(src, dst, regularization)
     map_x, map_y = tps.dense_map(views.shape, options.step)

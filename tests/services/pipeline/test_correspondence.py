@@ -38,11 +38,12 @@ def test_points_keep_the_sure_front_cells_of_the_garment_on_its_silhouette():
     field = field_of(out, Letterbox(scale=1.0, offset_x=0.0, offset_y=0.0), (gh * 4, gw * 4))
     mask = np.ones((gh * 4, gw * 4), bool)
     mask[:, : gw * 2] = False  # the photo's left half is not garment
-    c, p = field.points(views, mask, max_scale=0.1, max_points=1000)
+    c, p, scale = field.points(views, mask, max_scale=0.1, max_points=1000)
+    assert np.allclose(scale, COORD_SCALE * np.exp(-3.0))
     assert len(c) == len(p) == (gh - 2) * (gw // 2)  # right half, less the two rows
     assert (p[:, 0] > gw * 2).all()
     assert np.allclose(views.canonical_of(views.metres_of(c)), c)
-    c2, _ = field.points(views, np.ones_like(mask), max_scale=0.1, max_points=1000)
+    c2, _, _ = field.points(views, np.ones_like(mask), max_scale=0.1, max_points=1000)
     assert len(c2) == (gh - 2) * gw - 1  # the cell off the silhouette is dropped
     assert len(field.points(views, mask, 0.1, 10)[0]) == 10
 
@@ -52,5 +53,5 @@ def test_points_beyond_the_cap_are_thinned_evenly():
     inside = np.argwhere(views.silhouette > 0)[:, ::-1] + 0.5
     canonical = inside[np.linspace(0, len(inside) - 1, 24).astype(int)].reshape(4, 6, 2)
     field = field_of(raw_output(views, canonical), Letterbox(1.0, 0.0, 0.0), (16, 24))
-    c, _ = field.points(views, np.ones((16, 24), bool), max_scale=1.0, max_points=3)
+    c, _, _ = field.points(views, np.ones((16, 24), bool), max_scale=1.0, max_points=3)
     assert np.allclose(c, canonical.reshape(-1, 2)[[0, 12, 23]])
