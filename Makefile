@@ -186,7 +186,7 @@ train-correspondence: setup-factory  ## train models/correspondence.onnx (about 
 		--val $(LM_DATA) --epochs $(CORR_EPOCHS) --out models/correspondence.onnx
 	$(TEX_GEN)
 	$(PY) -m services.factory.evaluation.eval_texture --data $(TEX_DATA) --split test --count 60 \
-		--correspondence-card models/correspondence.md
+		--transfer-only --correspondence-card models/correspondence.md
 
 # Texture transfer and inpainting: 60 photos at 768x1024 (generated once), atlas 512.
 TEX_DATA = $(if $(filter command line,$(origin DATA)),$(DATA),data/texture)

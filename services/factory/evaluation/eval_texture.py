@@ -172,7 +172,10 @@ def inpaint_metrics(views, truth, seen, method: str, network=None) -> dict:
     }
 
 
-def evaluate(split: DatasetSplit, size: int, count: int, model=None, network=None, correspondence=None) -> dict:
+def evaluate(
+    split: DatasetSplit, size: int, count: int, model=None, network=None, correspondence=None, fills: bool = True
+) -> dict:
+    """The report of one split; ``fills`` False: the transfers alone (no back or inpainting rows)."""
     rows: dict[GarmentType, dict[str, list[float]]] = {}
     for i in range(min(count, len(split))):
         sample = split[i]
@@ -212,6 +215,8 @@ def evaluate(split: DatasetSplit, size: int, count: int, model=None, network=Non
                         row.setdefault(f"{key}_{name}", []).append(value)
             for name, value in exact_metrics(views, sample, g, truth, seen).items():
                 row.setdefault(name, []).append(value)
+            if not fills:
+                continue
             try:
                 backs = back_metrics(views, sample, marks["truth"], truth, network)
             except ValueError:
@@ -276,6 +281,7 @@ def main() -> None:
     parser.add_argument("--inpaint-model", default=str(INPAINT_MODEL), help="skipped when missing")
     parser.add_argument("--correspondence-model", default=str(CORRESPONDENCE_MODEL), help="skipped when missing")
     parser.add_argument("--correspondence-card", default="", help="also write the correspondence network's card here")
+    parser.add_argument("--transfer-only", action="store_true", help="the transfers alone: no back or inpainting rows")
     parser.add_argument("--card", default="", help="also write the inpainting network's model card here")
     parser.add_argument(
         "--log", default=str(ROOT / "build" / "inpaint" / "log.jsonl"), help="training log, for the card"
@@ -295,7 +301,15 @@ def main() -> None:
 
         network = InpaintModel(args.inpaint_model, threads=THREADS)
     report = {
-        s: evaluate(DatasetSplit(Path(args.data), s), args.size, args.count, model, network, correspondence)
+        s: evaluate(
+            DatasetSplit(Path(args.data), s),
+            args.size,
+            args.count,
+            model,
+            network,
+            correspondence,
+            not args.transfer_only,
+        )
         for s in args.split or ["test"]
     }
     print_table(report)
