@@ -57,9 +57,9 @@ class TransferOptions:
     # further than ``dense_outlier`` of the garment's diagonal from where the landmarks' spline
     # puts it is dropped: the network is wrong there (an arm read as a sleeve), not the spline.
     dense: bool = True
-    dense_scale: float = 0.06
+    dense_scale: float = 0.04
     dense_points: int = 200
-    dense_regularization: float = 1e5
+    dense_regularization: float = 3e6
     dense_outlier: float = 0.08
 
 

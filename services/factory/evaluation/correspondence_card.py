@@ -34,12 +34,35 @@ def transfer_rows(report: dict) -> list[str]:
     return rows
 
 
+def gain_note(report: dict) -> str:
+    """Where the dense points win: per landmark source, the types whose warp error they lower and
+    the mean over garments with and without them."""
+    lines = []
+    for split, r in report.items():
+        for source in ("truth", "predicted"):
+            ok = {g: m for g, m in r.items() if f"{source}_dense_warp_error" in m}
+            if not ok:
+                continue
+            wins = [g for g, m in ok.items() if m[f"{source}_dense_warp_error"] < m[f"{source}_outline_warp_error"]]
+            n = sum(m["count"] for m in ok.values())
+            mean = {
+                v: sum(m[f"{source}_{v}_warp_error"] * m["count"] for m in ok.values()) / n
+                for v in ("outline", "dense")
+            }
+            lines.append(
+                f"- {split}, {source} landmarks: the dense points lower the warp error on {len(wins)} of "
+                f"{len(ok)} types ({', '.join(wins) or 'none'}); over the {n} garments {mean['outline']:.4f} -> {mean['dense']:.4f}.\n"
+            )
+    return "\n" + "".join(lines) if lines else ""
+
+
 def training_note(log: Path) -> str:
     if not log.exists():
-        return f"\nNo training log at `{log}` when this card was written.\n"
+        return f"\nNo training log at `{log.name}` when this card was written.\n"
     last = json.loads(log.read_text().splitlines()[-1])
     return (
-        f"\nValidation after the last epoch (`{log}`, epoch {last['epoch'] + 1}): mean position error "
+        f"\nValidation after the last epoch (`build/correspondence/{log.name}`, epoch {last['epoch'] + 1}): "
+        f"mean position error "
         f"{100 * last['val_error_m']:.2f} cm over garment pixels, {100 * last['val_confident_error_m']:.2f} cm over "
         f"the more confident half of each photo's; side right for {last['val_side_accuracy']:.1%} of the pixels.\n"
     )
@@ -94,6 +117,7 @@ photo's diagonal; PSNR against the true atlas, as transferred and with the shadi
 """
         + "\n".join(transfer_rows(report))
         + "\n"
+        + gain_note(report)
         + training_note(log)
         + timing_note(bench)
     )

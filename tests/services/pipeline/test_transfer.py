@@ -31,7 +31,7 @@ def true_field(sample, step: int = 8) -> DenseField:
     cell = targets[ys, xs]
     return DenseField(
         metres=np.asarray(COORD_CENTER) + COORD_SCALE * cell[..., :2],
-        scale=np.where(cell[..., VALID] > 0, 0.005, 1.0),
+        scale=np.where(cell[..., VALID] > 0, 0.001, 1.0),  # sure to a millimetre: the spline follows it
         front=(cell[..., FRONT] == 1).astype(float),
         photo_xy=np.stack([xs + 0.5, ys + 0.5], -1),
     )
