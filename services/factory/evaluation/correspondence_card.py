@@ -51,7 +51,8 @@ def gain_note(report: dict) -> str:
             }
             lines.append(
                 f"- {split}, {source} landmarks: the dense points lower the warp error on {len(wins)} of "
-                f"{len(ok)} types ({', '.join(wins) or 'none'}); over the {n} garments {mean['outline']:.4f} -> {mean['dense']:.4f}.\n"
+                f"{len(ok)} types ({', '.join(wins) or 'none'}); over the {n} garments "
+                f"{mean['outline']:.4f} -> {mean['dense']:.4f}.\n"
             )
     return "\n" + "".join(lines) if lines else ""
 
