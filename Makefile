@@ -198,7 +198,7 @@ eval-texture: setup  ## texture transfer and inpainting figures
 
 # Before/after pictures of the texture transfer (predicted landmarks, data of eval-texture).
 texture-figure: setup-factory  ## the texture figure in docs/images
-	$(PY) -m services.factory.evaluation.texture_figure --data $(TEX_DATA) --split test --count 2 --out docs/images/texture_transfer.jpg
+	$(PY) -m services.factory.evaluation.texture_figure --data $(TEX_DATA) --split test --count 6 --out docs/images/texture_transfer.jpg
 
 bench: setup  ## pipeline and service benchmarks (reports/)
 	$(PY) -m services.benchmarks.pipeline

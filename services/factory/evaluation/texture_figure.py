@@ -62,6 +62,8 @@ def figure(split: DatasetSplit, indices: list[int], digitizer: Digitizer, predic
         result = digitizer.from_prediction(sample["image"], prediction, dense=dense)
         before = digitizer.from_prediction(sample["image"], prediction, options=tps_only) if dense is not None else None
         for g, r in result.garments.items():
+            if g not in sample["record"].garments:  # a type the network got wrong: no true atlas to show
+                continue
             truth = split.atlas(i, g, r.atlas.shape[0])
             rows.append(
                 np.hstack(
