@@ -41,10 +41,9 @@ class DenseField:
         self, views: CanonicalViews, mask: np.ndarray, max_scale: float, max_points: int
     ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Correspondences ``canonical (k, 2), photo (k, 2)`` of ``views``' garment and their
-        scales ``(k,)`` (metres): the cells
-        inside ``mask (h, w) bool`` (the garment's pixels) that face the front, are surer than
-        ``max_scale`` metres and land on the garment's canonical silhouette; at most
-        ``max_points``, spread evenly over the garment."""
+        scales ``(k,)`` (metres): the cells inside ``mask (h, w) bool`` (the garment's pixels)
+        that face the front, are surer than ``max_scale`` metres and land on the garment's
+        canonical silhouette; at most ``max_points``, spread evenly over the garment."""
         h, w = mask.shape
         xy = self.photo_xy.reshape(-1, 2)
         px = np.floor(xy).astype(int)

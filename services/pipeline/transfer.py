@@ -103,12 +103,14 @@ def fit_warp(
     segmentation: np.ndarray,
     options: TransferOptions,
     dense: DenseField | None = None,
+    garment_usable: np.ndarray | None = None,
 ) -> SideWarp:
     """TPS from the canonical view to the photo, evaluated over the canonical image.
 
     ``landmarks (l, 4)``: x, y, visibility, confidence in photo pixels;
     ``segmentation (h, w) uint8`` class ids of the photo; ``dense``: the photo's dense
-    correspondence, whose confident cells join the landmarks (``TransferOptions.dense``).
+    correspondence, whose confident cells join the landmarks (``TransferOptions.dense``) where
+    the photo's garment is usable (``garment_usable``, :func:`eroded_mask`; made here when not given).
     """
     landmarks = np.asarray(landmarks, np.float64)
     if landmarks.shape != (len(views.landmarks), 4):
@@ -141,7 +143,7 @@ def fit_warp(
     dense_points = 0
     if dense is not None and options.dense:
         garment = segmentation == GARMENT_CLASS[views.garment]
-        mask = eroded_mask(garment).astype(bool)
+        mask = (eroded_mask(garment) if garment_usable is None else garment_usable).astype(bool)
         c, p, scale = dense.points(views, mask, options.dense_scale, options.dense_points)
         if len(c):
             _, _, w, h = cv2.boundingRect(garment.astype(np.uint8))
@@ -240,9 +242,9 @@ def transfer(
     s = views.atlas_size
     atlas = np.zeros((s, s, 3), np.uint8)
     source = np.where(views.panel >= 0, codes.HOLE, codes.OUTSIDE).astype(np.uint8)
-    front = fit_warp(views, landmarks, segmentation, options, dense)
     garment = segmentation == GARMENT_CLASS[views.garment]
-    usable = eroded_mask(garment)  # the front photo's, for its view and for a copied back
+    usable = eroded_mask(garment)  # the front photo's, for its view, its dense points and a copied back
+    front = fit_warp(views, landmarks, segmentation, options, dense, usable)
     colour, ok = sample(photo, usable, front.remap(views.texel_remap))
     seen = ok & views.seen["front"] & (views.panel >= 0)
     codes.put(atlas, colour, seen)
