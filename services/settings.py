@@ -76,6 +76,7 @@ class Settings(BaseSettings):
     # Workers.
     landmark_model: Path = ROOT / "models" / "landmarks.onnx"
     inpaint_model: Path = ROOT / "models" / "inpaint.onnx"
+    correspondence_model: Path = ROOT / "models" / "correspondence.onnx"  # missing: the warp without it
     model_threads: int = Field(1, gt=0)
     max_attempts: int = Field(3, gt=0)  # deliveries that may die with their worker
     task_soft_time_limit_s: float = Field(300, gt=0)

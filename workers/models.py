@@ -21,12 +21,16 @@ def digitizer(settings: Settings) -> Digitizer:
         # ``GD_MODEL_THREADS`` for it as for ONNX Runtime, N processes share N cores.
         cv2.setNumThreads(settings.model_threads)
         _digitizer = Digitizer(
-            landmark_model=settings.landmark_model, inpaint_model=settings.inpaint_model, threads=settings.model_threads
+            landmark_model=settings.landmark_model,
+            inpaint_model=settings.inpaint_model,
+            correspondence_model=settings.correspondence_model,
+            threads=settings.model_threads,
         )
         log.info(
-            "models loaded: landmarks %s, inpainting %s",
+            "models loaded: landmarks %s, inpainting %s, dense correspondence %s",
             settings.landmark_model,
             "network" if _digitizer.inpainter is not None else "classical (offset)",
+            settings.correspondence_model if _digitizer.correspondence is not None else "none",
         )
     return _digitizer
 

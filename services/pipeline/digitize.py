@@ -19,7 +19,6 @@ import numpy as np
 from api_schemas.garments import LANDMARK_NAMES, Category, GarmentType
 from services.pipeline import atlas as codes
 from services.pipeline.avatar import Avatar, load_avatar
-from services.pipeline.correspondence import DenseField
 from services.pipeline.export import garment_glb, outfit_glb
 from services.pipeline.imageio import encode_png
 from services.pipeline.inpaint import CLASSICAL, ClassicalMethod, inpaint_classical
@@ -258,12 +257,7 @@ class Digitizer:
         t0 = time.perf_counter()
         prediction, back = self.predict(image, garment, back_image)
         timings = {"landmarks": (time.perf_counter() - t0) * 1e3}
-        dense = None
-        if self.correspondence is not None and options.transfer.dense and prediction.heatmaps is not None:
-            t0 = time.perf_counter()
-            dense = self.correspondence.predict(image, prediction.heatmaps)
-            timings["correspondence"] = (time.perf_counter() - t0) * 1e3
-        return self.from_prediction(image, prediction, back, options, timings, dense)
+        return self.from_prediction(image, prediction, back, options, timings)
 
     def from_prediction(
         self,
@@ -272,12 +266,17 @@ class Digitizer:
         back: tuple[np.ndarray, Prediction] | None = None,
         options: DigitizeOptions = DigitizeOptions(),
         timings: dict | None = None,
-        dense: DenseField | None = None,
     ) -> Digitization:
         """The stages after the landmarks, for a given prediction (also used with the
-        ground-truth landmarks of synthetic samples); ``dense``: the photo's dense
-        correspondence, for the front's warp."""
+        ground-truth landmarks of synthetic samples). The dense correspondence joins the front's
+        warp where there is a network, the options ask for it and the prediction has the landmark
+        network's heatmaps that guide it (ground truth has none)."""
         timings = dict(timings or {})
+        dense = None
+        if self.correspondence is not None and options.transfer.dense and prediction.heatmaps is not None:
+            t = time.perf_counter()
+            dense = self.correspondence.predict(image, prediction.heatmaps)
+            timings["correspondence"] = (time.perf_counter() - t) * 1e3
         method = options.inpaint
         if method not in INPAINT_METHODS:
             raise DigitizeError(f"unknown inpainting method {method!r}; choose from {INPAINT_METHODS}")

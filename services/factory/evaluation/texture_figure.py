@@ -56,11 +56,10 @@ def figure(split: DatasetSplit, indices: list[int], digitizer: Digitizer, predic
         else:
             marks = {GarmentType(g): np.column_stack([p, np.ones(len(p))]) for g, p in sample["landmarks"].items()}
             prediction = Prediction(landmarks=marks, segmentation=sample["segmentation"], garments=list(marks))
-        dense = None
-        if digitizer.correspondence is not None and prediction.heatmaps is not None:  # guided by the landmark network
-            dense = digitizer.correspondence.predict(sample["image"], prediction.heatmaps)
-        result = digitizer.from_prediction(sample["image"], prediction, dense=dense)
-        before = digitizer.from_prediction(sample["image"], prediction, options=tps_only) if dense is not None else None
+        result = digitizer.from_prediction(sample["image"], prediction)
+        # The dense correspondence is guided by the landmark network's heatmaps: predictions only.
+        dense = digitizer.correspondence is not None and prediction.heatmaps is not None
+        before = digitizer.from_prediction(sample["image"], prediction, options=tps_only) if dense else None
         for g, r in result.garments.items():
             if g not in sample["record"].garments:  # a type the network got wrong: no true atlas to show
                 continue
