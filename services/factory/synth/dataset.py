@@ -37,7 +37,7 @@ from api_schemas.garments import (
     GarmentType,
 )
 
-GENERATOR_VERSION = 8  # 2: outfits (skirts, dresses, jackets as other), every worn supported garment a target
+GENERATOR_VERSION = 9  # 2: outfits (skirts, dresses, jackets as other), every worn supported garment a target
 # 3: one-piece dresses (a bodice cut at the waist, mostly sleeveless, its skirt held out by it),
 # product tops on hangers (sleeves hanging down, the hook in view)
 # 4: tops of three lengths (cropped, regular, long to mid-thigh)
@@ -46,6 +46,7 @@ GENERATOR_VERSION = 8  # 2: outfits (skirts, dresses, jackets as other), every w
 # 7: waist-down framings (from the chest or the hips to the feet), as shops show bottoms;
 # ankle-length trousers and capris (hems.py)
 # 8: version 7 without its waist-down framings; arms that hang against the body (poses.ARMS_DOWN_MAX)
+# 9: loose tops: sleeves wide at the cuff and boxy bodies (generator.LOOSE_SLEEVES, LOOSE_BODY)
 SPLITS = {"train": 0, "val": 1, "test": 2, "holdout": 3}
 
 
@@ -60,6 +61,7 @@ class GarmentRecord(BaseModel):
     texture: TextureRecord
     length: str | None = None  # tops: cropped, regular or long (generator.TOP_LENGTHS); trousers: hems.TROUSER_LENGTHS
     sleeves: str | None = None  # tops laid flat: spread or laid (generator.FLAT_SLEEVES)
+    ease: dict[str, float] | None = None  # tops: the ease of the sleeves and body in metres (generator.LOOSE_*)
 
 
 class SampleRecord(BaseModel):

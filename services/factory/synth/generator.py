@@ -73,6 +73,11 @@ TOP_LENGTHS = {"regular": (0.73, (0.9, 1.12)), "cropped": (0.12, (0.55, 0.85)), 
 # A sleeved top laid flat: sleeves spread out (the T-posed drape) or laid down along the body,
 # as shops lay knits; with spread sleeves only, real flat long sleeves read as tank tops.
 FLAT_SLEEVES = {"spread": 0.4, "laid": 0.6}
+# Loose cuts (version 9): real catalog tops are mostly looser than a drape on the body, sleeves
+# wide at the cuff and bodies boxy below the armpits. Share of tops and the ease in metres, along
+# the normals, growing from nothing at the armhole (sleeves) or the armpits (body).
+LOOSE_SLEEVES = (0.6, (0.01, 0.045))
+LOOSE_BODY = (0.5, (0.005, 0.03))
 # Bones that hold a skirt: its vertices take the skinning of the nearest vertex on these.
 SKIRT_BONES = ("root", "pelvis", "spine05", "spine04", "upperleg", "lowerleg")
 
@@ -311,6 +316,31 @@ class Generator:
             out[below] += 0.012 * vertex_normals(out, t.faces)[below]  # over the bottom's legs
         return out, joints, weights
 
+    def _loosen(self, g: GarmentType, vertices: np.ndarray, rng) -> tuple[np.ndarray, dict[str, float]]:
+        """A top's ``vertices (n, 3)`` made looser (``LOOSE_*``): sleeves pushed out along their
+        normals by up to their ease at the cuff, the body by up to its ease at the hem. Returns
+        the vertices and the eases drawn, in metres."""
+        t = self.templates[g]
+        names, lm = LANDMARK_NAMES[g], t.landmark_vertices
+        normals = vertex_normals(vertices, t.faces)
+        push = np.zeros(len(vertices))
+        ease = {"sleeves": 0.0, "body": 0.0}
+        if rng.random() < LOOSE_BODY[0]:
+            ease["body"] = float(rng.uniform(*LOOSE_BODY[1]))
+            armpit = vertices[[lm[names.index("armpit_left")], lm[names.index("armpit_right")]], 1].mean()
+            hem = vertices[lm[names.index("hem_center")], 1]
+            torso = np.isin(t.vertex_panel, [t.panel_names.index("front"), t.panel_names.index("back")])
+            push[torso] = ease["body"] * np.clip((armpit - vertices[torso, 1]) / max(armpit - hem, 1e-6), 0, 1)
+        if t.landmark_present[names.index("cuff_left_outer")] and rng.random() < LOOSE_SLEEVES[0]:
+            ease["sleeves"] = float(rng.uniform(*LOOSE_SLEEVES[1]))
+            for side in ("left", "right"):
+                sleeve = t.vertex_panel == t.panel_names.index(f"sleeve_{side[0]}")
+                shoulder = vertices[lm[names.index(f"shoulder_{side}")]]
+                axis = vertices[lm[names.index(f"cuff_{side}_outer")]] - shoulder
+                along = (vertices[sleeve] - shoulder) @ axis / max(float(axis @ axis), 1e-9)
+                push[sleeve] = ease["sleeves"] * np.clip(along, 0, 1) ** 0.7
+        return vertices + push[:, None] * normals, {k: round(v, 4) for k, v in ease.items()}
+
     def sample(self, seed: int, index: int) -> Sample:
         """Sample ``index`` of the stream ``seed``; ``seed % 4`` is the split code, which the
         texture seeds keep, so that splits never share a texture."""
@@ -348,7 +378,7 @@ class Generator:
         tree = cKDTree(body_posed)
         flat = layout == "flat"
         wear = list(targets) if product else list(worn.values())
-        lengths, laid_out, cut_necks, faces, moved = {}, {}, {}, {}, {}
+        lengths, laid_out, cut_necks, faces, moved, eases = {}, {}, {}, {}, {}, {}
         for g in wear:
             t = self.templates[g]
             rest, joints, weights = drapes[g], t.joints, t.weights
@@ -359,6 +389,7 @@ class Generator:
                 lengths[g], scale = self.top_length(style, rng)
                 band_y = rest[t.landmark_vertices[LANDMARK_NAMES[g].index("hem_center")], 1] + 0.08
                 rest, joints, weights = self._lengthen(g, rest, scale, body_rest)
+                rest, eases[g] = self._loosen(g, rest, rng)
                 band = rest[:, 1] < band_y  # the top's hem lies over the bottom's waistband
                 rest = rest + band[:, None] * 0.007 * vertex_normals(rest, t.faces)
             elif g is GarmentType.trousers:
@@ -475,6 +506,7 @@ class Generator:
                 g.value: {"landmarks": landmarks[g.value], "texture": specs[g].to_json()}
                 | ({"length": lengths[g]} if g in lengths else {})
                 | ({"sleeves": laid_out[g]} if g in laid_out else {})
+                | ({"ease": eases[g]} if g in eases else {})
                 | ({"neckline": cut_necks[g].to_json()} if g in cut_necks else {})
                 for g in targets
             },

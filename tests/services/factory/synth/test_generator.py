@@ -104,3 +104,32 @@ def test_tops_are_cut_with_the_neckline_their_record_names():
             else:
                 assert "neckline" not in garment
     assert len(shapes) >= 2
+
+
+def test_loose_tops_widen_at_the_cuffs_and_hem_and_not_at_the_shoulders():
+    from api_schemas.garments import LANDMARK_NAMES, GarmentType
+
+    generator = Generator(Config(width=96, height=128, tops=("long_sleeve", "tank_top")))
+    g = GarmentType.long_sleeve
+    t = generator.templates[g]
+    lm, names = t.landmark_vertices, LANDMARK_NAMES[g]
+    rest = t.vertices.astype(np.float64)
+    drawn = []
+    for seed in range(20):
+        moved, ease = generator._loosen(g, rest, np.random.default_rng(seed))
+        shift = np.linalg.norm(moved - rest, axis=1)
+        drawn.append(ease)
+        assert shift[lm[names.index("shoulder_left")]] < 1e-9
+        assert shift[lm[names.index("neck_front")]] < 1e-9
+        assert abs(shift[lm[names.index("cuff_left_outer")]] - ease["sleeves"]) < 1e-4
+        assert abs(shift[lm[names.index("hem_center")]] - ease["body"]) < 1e-4
+    assert any(e["sleeves"] > 0 for e in drawn) and any(e["sleeves"] == 0 for e in drawn)
+    assert any(e["body"] > 0 for e in drawn) and any(e["body"] == 0 for e in drawn)
+    tank = GarmentType.tank_top
+    assert all(
+        generator._loosen(tank, generator.templates[tank].vertices.astype(np.float64), np.random.default_rng(s))[1][
+            "sleeves"
+        ]
+        == 0
+        for s in range(10)
+    )
