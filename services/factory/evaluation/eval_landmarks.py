@@ -35,13 +35,16 @@ def evaluate(model: LandmarkModel, split: DatasetSplit, per_sample: list | None 
     """Metrics of one split; ``per_sample`` (if given) receives ``(index, mean NE)``.
 
     Types: each target's category is asked for and the type the network chooses is scored
-    (``confusion[category][true][chosen]``). Refusal: photos without a target (a dress) must
-    find nothing under ``auto`` and show other clothing over ``OTHER_SHARE`` of the photo.
+    (``confusion[category][true][chosen]``), and apart for photos under an open jacket, whose
+    sleeves are the jacket's (``type_accuracy_<category>_jacket`` / ``_seen``). Refusal: photos
+    without a target (a dress) must find nothing under ``auto`` and show other clothing over
+    ``OTHER_SHARE`` of the photo.
     """
     errors = {g: [[] for _ in LANDMARK_NAMES[g]] for g in GarmentType}
     auto_right = 0
     confusion = {c: {t: dict.fromkeys(CATEGORY_TYPES[c], 0) for t in CATEGORY_TYPES[c]} for c in Category}
     refusals, unsupported = 0, 0
+    by_outfit = {c: {"jacket": [0, 0], "seen": [0, 0]} for c in Category}  # [right, all]
     inter = np.zeros(len(SEGMENTATION_CLASSES))
     union = np.zeros(len(SEGMENTATION_CLASSES))
     for i in tqdm(range(len(split)), desc=split.dir.name, unit="photo", disable=None, leave=False):
@@ -62,6 +65,9 @@ def evaluate(model: LandmarkModel, split: DatasetSplit, per_sample: list | None 
             asked = model.predict(sample["image"], garment=g.category)
             (chosen,) = asked.garments
             confusion[g.category][g][chosen] += 1
+            tally = by_outfit[g.category]["jacket" if sample["record"].outfit == "jacket" else "seen"]
+            tally[0] += chosen == g
+            tally[1] += 1
             guess = asked.landmarks[chosen]
             for k, ((x, y, v), (px, py, _, _)) in enumerate(zip(pts, guess, strict=True)):
                 if v == 2:
@@ -96,6 +102,9 @@ def evaluate(model: LandmarkModel, split: DatasetSplit, per_sample: list | None 
         table = confusion[c]
         total = sum(sum(row.values()) for row in table.values())
         report["all"][f"type_accuracy_{c.value}"] = sum(table[t][t] for t in table) / total if total else None
+        for group, (right, n) in by_outfit[c].items():
+            report["all"][f"type_accuracy_{c.value}_{group}"] = right / n if n else None
+            report["all"][f"type_photos_{c.value}_{group}"] = n
         report["all"][f"type_confusion_{c.value}"] = {
             t.value: {k.value: n for k, n in row.items()} for t, row in table.items()
         }
@@ -228,6 +237,7 @@ for the categories of `TYPE_HEAD_CATEGORIES` in `services/pipeline/landmarks.py`
 others their default type); rows are the truth:
 
 {types}
+{_outfit_note(report)}
 
 NE per landmark ({first} split):
 
@@ -237,6 +247,29 @@ NE per landmark ({first} split):
         + _inference_note()
         + _training_note(log)
     )
+
+
+def _outfit_note(report: dict) -> str:
+    """Type accuracy apart for the photos under an open jacket: the sleeves seen there are the
+    jacket's, so a top's type is mostly not in the photo."""
+    rows = []
+    for split, r in report.items():
+        a = r["all"]
+        for c in Category:
+            seen, jacket = a.get(f"type_accuracy_{c.value}_seen"), a.get(f"type_accuracy_{c.value}_jacket")
+            if seen is None or jacket is None:
+                continue
+            rows.append(
+                f"| {split} | {c.value} | {seen:.3f} ({a[f'type_photos_{c.value}_seen']}) | "
+                f"{jacket:.3f} ({a[f'type_photos_{c.value}_jacket']}) |"
+            )
+    if not rows:
+        return ""
+    head = (
+        "Type accuracy apart for the photos under an open jacket, whose sleeves are the jacket's "
+        "(photos in brackets):\n\n| split | category | sleeves seen | under a jacket |\n| --- | --- | --- | --- |\n"
+    )
+    return head + "\n".join(rows) + "\n"
 
 
 def _type_table(split: str, overall: dict, category: Category) -> str:
