@@ -66,6 +66,10 @@ LIP_TO_CLASS[[0, 2, 5, 9]] = [
 ]
 LIP_TO_CLASS[[13, 14, 15, 16, 17]] = SegmentationClass.skin
 LEAK_CLASSES = [SegmentationClass.background, SegmentationClass.skin, SegmentationClass.hair]
+# A model photo's sleeves from its LIP map: the arms' skin (14, 15) over the upper clothes (5).
+# Under LONG_ARMS the sleeves are long, over SHORT_ARMS short or none; between, no reference.
+LIP_ARMS, LIP_UPPER = (14, 15), 5
+LONG_ARMS, SHORT_ARMS = 0.12, 0.25
 
 # Our landmark -> FashionAI's column. FashionAI's sides are the image's, ours the wearer's, so
 # every pair swaps; hem_center and waist_center have no FashionAI point.
@@ -253,6 +257,26 @@ def texel_leak_counts(result: Digitization, reference: np.ndarray, options: Digi
     return out
 
 
+def long_sleeves(lip: np.ndarray) -> bool | None:
+    """Whether a LIP parsing map ``(h, w)`` shows long sleeves (True), short ones or none
+    (False), or does not tell (None: no upper clothes, or arm skin between the bounds)."""
+    upper = int((lip == LIP_UPPER).sum())
+    if upper == 0:
+        return None
+    arms = int(np.isin(lip, LIP_ARMS).sum()) / upper
+    return True if arms < LONG_ARMS else False if arms > SHORT_ARMS else None
+
+
+def sleeve_scores(pairs: list[tuple[bool, GarmentType]]) -> dict:
+    """Long or not, against ``(reference long_sleeves, type chosen)`` pairs of found tops."""
+    confusion = Counter((("long" if r else "short or none"), c.value) for r, c in pairs)
+    return {
+        "sleeve_accuracy": sum(r == (c is GarmentType.long_sleeve) for r, c in pairs) / len(pairs) if pairs else None,
+        "sleeve_photos": len(pairs),
+        "sleeve_confusion": {f"{r} -> {c}": n for (r, c), n in sorted(confusion.items())},
+    }
+
+
 def auto_shares(found: list[list[GarmentType]]) -> dict:
     """Shares of photos where ``auto`` found a top, a bottom, nothing (``found``: the types of each photo)."""
     n = max(len(found), 1)
@@ -358,14 +382,18 @@ def evaluate_model(
     """The ``model`` set: segmentation against the LIP maps, auto detection, digitizations."""
     counts = {c: np.zeros(3, int) for c in Category}
     leak, texel_leak = np.zeros(2, int), np.zeros(2, int)
-    found, worst = [], WorstPhotos()
+    found, sleeves, worst = [], [], WorstPhotos()
     outcomes = Outcomes("auto")
     top = CATEGORY_CLASS[Category.top]
     for i in tqdm(ids, desc="model photos", unit="photo", disable=None, leave=False):
         image = read_rgb(root / "image" / f"{i}_0.jpg")
-        reference = LIP_TO_CLASS[np.asarray(Image.open(root / "image-parse" / f"{i}_0.png"))]
+        lip = np.asarray(Image.open(root / "image-parse" / f"{i}_0.png"))
+        reference = LIP_TO_CLASS[lip]
         pred = digitizer.landmarks.predict(image, "auto")
         found.append(pred.garments)
+        chosen = [g for g in pred.garments if g.category is Category.top]
+        if chosen and (long := long_sleeves(lip)) is not None:
+            sleeves.append((long, chosen[0]))
         for c in Category:
             counts[c] += mask_counts(pred.segmentation == CATEGORY_CLASS[c], reference == CATEGORY_CLASS[c])
         photo_leak = leak_counts(pred.segmentation, reference)
@@ -377,6 +405,7 @@ def evaluate_model(
         if result is not None:
             texel_leak += texel_leak_counts(result, reference, options)
     report: dict = {c.value: mask_scores(counts[c]) for c in Category}
+    report["top"] |= sleeve_scores(sleeves)
     report["all"] = {
         "photos": len(ids),
         "leak": leak[0] / max(leak[1], 1),
@@ -466,6 +495,12 @@ def print_tables(report: dict) -> None:
             if name != "all":
                 leak = f"{report[s]['all']['leak']:>7.3f}" if s == "model" else ""
                 print(f"{s:<10}{name:<10}{m['iou']:>7.3f}{m['precision']:>7.3f}{m['recall']:>7.3f}{leak}")
+    top = report.get("model", {}).get("top", {})
+    if top.get("sleeve_accuracy") is not None:
+        print(
+            f"model photos: long sleeves or not (LIP arm skin) {top['sleeve_accuracy']:.3f} of "
+            f"{top['sleeve_photos']} found tops; {top['sleeve_confusion']}"
+        )
     if "texel_leak" in report.get("model", {}).get("all", {}):
         print(f"model photos: texture texels from background, skin or hair {report['model']['all']['texel_leak']:.4f}")
     print(f"\n{'landmarks':<10}{'garment':<10}{'NE':>8}{'PCK@.05':>9}{'points':>8}")
@@ -522,6 +557,15 @@ def write_card(report: dict, path: Path, model: Path) -> None:
             "",
             f"Texture texels taken from pixels the reference calls background, skin or hair (model photos, "
             f"digitized ones): {report['model']['all']['texel_leak']:.4f} of the texels taken from the photo.",
+        ]
+    top = report.get("model", {}).get("top", {})
+    if top.get("sleeve_accuracy") is not None:
+        confusion = "; ".join(f"{k} {n}" for k, n in top["sleeve_confusion"].items())
+        lines += [
+            "",
+            f"Long sleeves or not on the model photos (the reference from the LIP map: arm skin under "
+            f"{LONG_ARMS} of the upper clothes long, over {SHORT_ARMS} short or none): "
+            f"{top['sleeve_accuracy']:.3f} of {top['sleeve_photos']} found tops ({confusion}).",
         ]
     lines += ["", "Landmarks (FashionAI, hand-placed), the category asked for:", ""]
     lines += ["| category | NE | PCK@0.05 | points | type accuracy (photos with a reference) | types chosen |"]

@@ -13,11 +13,13 @@ from services.factory.evaluation.eval_real import (
     errors_by_type,
     landmark_errors,
     leak_counts,
+    long_sleeves,
     mask_counts,
     mask_scores,
     parse_point,
     read_annotations,
     reference_type,
+    sleeve_scores,
     summarize_errors,
     texel_leak_counts,
     type_scores,
@@ -217,6 +219,32 @@ def test_type_scores_count_only_photos_with_a_reference():
     assert type_scores([(None, t)])["type_accuracy"] is None
 
 
+def test_long_sleeves_are_read_from_the_arm_skin_over_the_upper_clothes():
+    lip = np.zeros((20, 20), np.uint8)
+    assert long_sleeves(lip) is None  # no upper clothes
+    lip[:10] = 5  # 200 pixels of upper clothes
+    assert long_sleeves(lip) is True
+    lip[10, :10] = 14  # 10 pixels of arm: 0.05
+    assert long_sleeves(lip) is True
+    lip[11:13, :] = 15  # 50 pixels of arm: 0.25, between the bounds
+    assert long_sleeves(lip) is None
+    lip[13, :] = 14  # 70: 0.35
+    assert long_sleeves(lip) is False
+
+
+def test_sleeve_scores_tell_long_sleeves_from_the_rest():
+    t, ls, tank = GarmentType.tshirt, GarmentType.long_sleeve, GarmentType.tank_top
+    scores = sleeve_scores([(True, ls), (True, t), (False, tank), (False, t)])
+    assert scores["sleeve_accuracy"] == 0.75 and scores["sleeve_photos"] == 4
+    assert scores["sleeve_confusion"] == {
+        "long -> long_sleeve": 1,
+        "long -> tshirt": 1,
+        "short or none -> tank_top": 1,
+        "short or none -> tshirt": 1,
+    }
+    assert sleeve_scores([])["sleeve_accuracy"] is None
+
+
 def test_the_card_holds_the_figures_of_every_set(tmp_path):
     from services.factory.evaluation.eval_real import write_card
 
@@ -225,7 +253,10 @@ def test_the_card_holds_the_figures_of_every_set(tmp_path):
     outcome = {"photos": 2, "digitized": 2, "refused": 0, "unsupported": 0, "failures": 0}
     types = {"type_accuracy": 0.75, "type_reference_photos": 4, "types_chosen": {"tshirt": 1.0}}
     report = {
-        "model": {"top": scores, "all": {"leak": 0.05, **shares, **outcome}},
+        "model": {
+            "top": scores | {"sleeve_accuracy": 0.9, "sleeve_photos": 10, "sleeve_confusion": {"long -> tshirt": 1}},
+            "all": {"leak": 0.05, **shares, **outcome},
+        },
         "product": {"garment": scores, "all": {**shares, **outcome}},
         "landmarks": {
             "blouse": {
@@ -243,6 +274,7 @@ def test_the_card_holds_the_figures_of_every_set(tmp_path):
     write_card(report, path, tmp_path / "landmarks.onnx")
     text = path.read_text()
     assert "| model | top | 0.800 | 0.900 | 0.850 | 0.050 |" in text
+    assert "0.900 of 10 found tops (long -> tshirt 1)" in text
     assert "| blouse | 0.0500 | 0.600 | 10 | 0.750 (4) | tshirt 1.00 |" in text
     assert "| blouse | tshirt | 3 | 0.0400 | 0.700 |" in text
     assert "| landmarks/blouse | 2 | 1.000 | 0.500 | 0.000 | 2 | 0 | 0 | 0 |" in text
