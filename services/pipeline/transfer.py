@@ -122,10 +122,10 @@ def fit_warp(
     if usable.sum() < 3:
         raise TransferError(f"only {int(usable.sum())} usable landmarks for {views.garment.value}; at least 3 needed")
     src, dst = views.landmarks[usable], landmarks[usable, :2]
+    garment = segmentation == GARMENT_CLASS[views.garment]
     outline_points = 0
     if options.outline:
-        garment_mask = segmentation == GARMENT_CLASS[views.garment]
-        photo_contour = outer_contour(garment_mask, near=dst)
+        photo_contour = outer_contour(garment, near=dst)
         canon_contour = outer_contour(views.silhouette)
         on_edge = usable & (landmarks[:, 2] == 2)
         c, p = outline_correspondences(
@@ -142,7 +142,6 @@ def fit_warp(
     regularization = np.full(len(src), options.regularization)
     dense_points = 0
     if dense is not None and options.dense:
-        garment = segmentation == GARMENT_CLASS[views.garment]
         mask = (eroded_mask(garment) if garment_usable is None else garment_usable).astype(bool)
         c, p, scale = dense.points(views, mask, options.dense_scale, options.dense_points)
         if len(c):
