@@ -59,10 +59,11 @@ PRODUCT_CONFIDENCE = 0.30
 TYPE_HEAD_CATEGORIES = frozenset({Category.bottom})
 # Types the head chooses in a category it is not trusted on, where it gives them at least this.
 # Its long-sleeve probability tells long sleeves apart even where its choice among all three
-# types does not: with 0.4, 48 of 66 real model photos with long sleeves and 5 of 183 with short
-# ones or none are called long sleeves (their LIP arm skin over upper clothes under 0.12 or over
-# 0.25: accuracy 0.735 -> 0.908), and 50 of 160 FashionAI long-sleeve blouses, 3 of 10 T-shirts.
-SURE_TYPES: dict[Category, dict[GarmentType, float]] = {Category.top: {GarmentType.long_sleeve: 0.4}}
+# types does not. Swept on the shipped network (generator version 9), long sleeves or not right
+# on the real model photos (LIP arm skin over upper clothes under 0.12 or over 0.25, 241 tops)
+# / FashionAI long-sleeve blouses called long (of 160) / synthetic test tops called long wrongly
+# (of 248): 0.4: 0.880 / 89 / 2; 0.3: 0.925 / 105 / 3; 0.2: 0.942 / 123 / 3; 0.15: 0.950 / 133 / 4.
+SURE_TYPES: dict[Category, dict[GarmentType, float]] = {Category.top: {GarmentType.long_sleeve: 0.2}}
 
 
 def type_probabilities(logits: np.ndarray, category: Category) -> dict[GarmentType, float]:

@@ -179,7 +179,7 @@ def test_by_default_bottom_types_come_from_the_type_head_and_tops_only_when_it_i
     from api_schemas.garments import GarmentType
     from services.pipeline.landmarks import SURE_TYPES, LandmarkModel
 
-    assert SURE_TYPES == {Category.top: {GarmentType.long_sleeve: 0.4}}
+    assert SURE_TYPES == {Category.top: {GarmentType.long_sleeve: 0.2}}
     image = np.random.default_rng(3).integers(0, 255, (256, 192, 3), dtype=np.uint8)
     network = _random_network(tmp_path)
     # top logits (tshirt, long sleeve, tank top): a tank top, then a long sleeve at 0.49, then at 0.16
