@@ -28,11 +28,13 @@ from services.pipeline.views import OFF_MESH, CanonicalViews, remap_coordinates
 
 BackStrategy = Literal["plain", "mirror", "copy", "tile", "inpaint"]
 # Share of the garment's bounding-box diagonal left out at the edge of its parse: texels there
-# take skin, hair or background (`make eval-real`'s texel leak, 100 model photos: 0.042 with
-# one pixel, 0.036 with 0.015) and are inpainted from the panel instead. On 30 synthetic texture
-# photos (true parse) the texels taken fall from 93 % to 80 % of those seen, and the filled
-# front panels gain 0.13 dB: the edge's texels mix in the background.
-EDGE = 0.015
+# take skin, hair or background and are inpainted from the panel instead. Swept with the
+# version-9 network (real: `make eval-real`'s texel leak, first 100 model photos; synthetic: the
+# front panel's PSNR after the network's fill, 60 texture test photos, predicted landmarks and
+# parse, tops / bottoms): 0.015: 0.0084, 15.62 / 14.89 dB; 0.025: 0.0062, 15.67 / 15.00 dB, 10 %
+# fewer texels taken; 0.035: 0.0051, 15.72 / 15.15 dB, 19 % fewer. PSNR favours the smooth fill,
+# while a wider band loses prints at the edge and narrow sleeves: 0.025.
+EDGE = 0.025
 
 
 class TransferError(ValueError):
