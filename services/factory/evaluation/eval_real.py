@@ -8,7 +8,8 @@ Three sets, each run through ``Digitizer`` as the product runs it:
   and the texel leak: the share of the atlas texels taken from the photo whose pixel the
   reference calls background, skin, face or hair.
 - ``product``: the VITON flat product photos with their garment masks: IoU / precision / recall
-  of the garment (top or bottom pixels) against the mask.
+  of the garment (top or bottom pixels) against the mask, over all photos (``garment``) and over
+  those whose mask passes ``plausible_mask`` (``garment_checked``).
 - ``landmarks``: FashionAI photos with hand-placed landmarks (``--landmarks``), by category:
   NE / PCK@0.05 with the category asked for (``blouse`` -> top, all sleeve lengths; ``trousers``
   -> bottom, shorts too), the type the network chooses against a reference type read from the
@@ -66,6 +67,13 @@ LIP_TO_CLASS[[0, 2, 5, 9]] = [
 ]
 LIP_TO_CLASS[[13, 14, 15, 16, 17]] = SegmentationClass.skin
 LEAK_CLASSES = [SegmentationClass.background, SegmentationClass.skin, SegmentationClass.hair]
+# plausible_mask: on the 300 VITON product photos it rejects 7 masks that keep under 0.7 of a red
+# or pink garment (0.16 to 0.68; the others 0.93 and up) and 2 that fill the frame; white
+# garments on white, nearly nothing off the backdrop, are not judged.
+BACKDROP_STEP = 30  # max channel difference from the backdrop's colour that is the object
+MASK_OBJECT = 0.1
+MASK_COVER = 0.8
+MASK_BORDER = 0.5
 # A model photo's sleeves from its LIP map: the arms' skin (14, 15) over the upper clothes (5).
 # Under LONG_ARMS the sleeves are long, over SHORT_ARMS short or none; between, no reference.
 LIP_ARMS, LIP_UPPER = (14, 15), 5
@@ -416,11 +424,25 @@ def evaluate_model(
     return report, worst
 
 
+def plausible_mask(image: np.ndarray, mask: np.ndarray) -> bool:
+    """Whether a product photo's reference ``mask (h, w) bool`` can be right for ``image (h, w, 3)
+    uint8``, judged from the photo alone (never from our prediction): it covers at least
+    ``MASK_COVER`` of the pixels clearly off the backdrop (the border's median colour) where those
+    are at least ``MASK_OBJECT`` of the photo, and at most ``MASK_BORDER`` of the photo's border.
+    Some VITON masks keep only a red or pink garment's shadows, or are the whole frame."""
+    border = np.concatenate([image[0], image[-1], image[:, 0], image[:, -1]]).astype(np.int16)
+    off = np.abs(image.astype(np.int16) - np.median(border, axis=0)).max(axis=2) > BACKDROP_STEP
+    off = cv2.morphologyEx(off.astype(np.uint8), cv2.MORPH_OPEN, np.ones((5, 5), np.uint8)).astype(bool)
+    edge = np.concatenate([mask[0], mask[-1], mask[:, 0], mask[:, -1]])
+    missed = off.mean() >= MASK_OBJECT and (mask & off).sum() < MASK_COVER * off.sum()
+    return not missed and edge.mean() <= MASK_BORDER
+
+
 def evaluate_product(
     digitizer: Digitizer, root: Path, ids: list[str], options: DigitizeOptions
 ) -> tuple[dict, WorstPhotos]:
     """The ``product`` set: garment pixels against the cloth masks, auto detection, digitizations."""
-    counts = np.zeros(3, int)
+    counts, checked, implausible = np.zeros(3, int), np.zeros(3, int), []
     found, worst = [], WorstPhotos()
     outcomes = Outcomes("auto")
     for i in tqdm(ids, desc="product photos", unit="photo", disable=None, leave=False):
@@ -430,14 +452,18 @@ def evaluate_product(
         found.append(pred.garments)
         photo = mask_counts(np.isin(pred.segmentation, GARMENT_CLASSES), mask)
         counts += photo
+        plausible = plausible_mask(image, mask)
+        checked += photo if plausible else 0
+        implausible += [] if plausible else [i]
         iou = mask_scores(photo)["iou"]
-        label = f"{i} IoU {iou:.2f}{'' if pred.garments else ' refused'}"
+        label = f"{i} IoU {iou:.2f}{'' if pred.garments else ' refused'}{'' if plausible else ' bad mask'}"
         reference = np.where(mask, SegmentationClass.top, SegmentationClass.background)
         worst.add(iou, label, image, (pred.segmentation, pred.landmarks), (reference, {}))
         outcomes.run(digitizer, i, image, pred, options)
     report = {
         "garment": mask_scores(counts),
-        "all": {"photos": len(ids), **auto_shares(found), **outcomes.report()},
+        "garment_checked": mask_scores(checked),
+        "all": {"photos": len(ids), "implausible_masks": implausible, **auto_shares(found), **outcomes.report()},
     }
     return report, worst
 
@@ -501,6 +527,9 @@ def print_tables(report: dict) -> None:
             f"model photos: long sleeves or not (LIP arm skin) {top['sleeve_accuracy']:.3f} of "
             f"{top['sleeve_photos']} found tops; {top['sleeve_confusion']}"
         )
+    bad = report.get("product", {}).get("all", {}).get("implausible_masks")
+    if bad is not None:
+        print(f"product photos: {len(bad)} masks fail plausible_mask, left out of garment_checked: {', '.join(bad)}")
     if "texel_leak" in report.get("model", {}).get("all", {}):
         print(f"model photos: texture texels from background, skin or hair {report['model']['all']['texel_leak']:.4f}")
     print(f"\n{'landmarks':<10}{'garment':<10}{'NE':>8}{'PCK@.05':>9}{'points':>8}")
@@ -552,6 +581,13 @@ def write_card(report: dict, path: Path, model: Path) -> None:
             if cls != "all":
                 leak = f"{report[name]['all']['leak']:.3f}" if name == "model" else "-"
                 lines.append(f"| {name} | {cls} | {m['iou']:.3f} | {m['precision']:.3f} | {m['recall']:.3f} | {leak} |")
+    bad = report.get("product", {}).get("all", {}).get("implausible_masks")
+    if bad is not None:
+        lines += [
+            "",
+            f"`garment_checked`: the product photos whose mask passes `plausible_mask` ({len(bad)} left out: "
+            f"{', '.join(bad) or 'none'}).",
+        ]
     if "texel_leak" in report.get("model", {}).get("all", {}):
         lines += [
             "",

@@ -17,6 +17,7 @@ from services.factory.evaluation.eval_real import (
     mask_counts,
     mask_scores,
     parse_point,
+    plausible_mask,
     read_annotations,
     reference_type,
     sleeve_scores,
@@ -120,6 +121,20 @@ def test_mask_scores_exact_values():
         "recall": pytest.approx(2 / 6),
     }
     assert mask_scores(np.zeros(3, int)) == {"iou": 0.0, "precision": 0.0, "recall": 0.0}
+
+
+def test_a_mask_that_misses_the_garment_or_fills_the_frame_is_implausible():
+    photo = np.full((40, 30, 3), 250, np.uint8)
+    photo[5:35, 5:25] = (200, 30, 60)  # a red garment on white
+    right = np.zeros((40, 30), bool)
+    right[5:35, 5:25] = True
+    assert plausible_mask(photo, right)
+    shadows = np.zeros_like(right)
+    shadows[25:35, 5:25] = True  # a third of it
+    assert not plausible_mask(photo, shadows)
+    assert not plausible_mask(photo, np.ones_like(right))
+    white = np.full_like(photo, 250)  # white on white: nothing to judge the mask by
+    assert plausible_mask(white, shadows)
 
 
 def test_lip_ids_map_to_our_classes():
@@ -257,7 +272,11 @@ def test_the_card_holds_the_figures_of_every_set(tmp_path):
             "top": scores | {"sleeve_accuracy": 0.9, "sleeve_photos": 10, "sleeve_confusion": {"long -> tshirt": 1}},
             "all": {"leak": 0.05, **shares, **outcome},
         },
-        "product": {"garment": scores, "all": {**shares, **outcome}},
+        "product": {
+            "garment": scores,
+            "garment_checked": scores | {"iou": 0.9},
+            "all": {"implausible_masks": ["000001"], **shares, **outcome},
+        },
         "landmarks": {
             "blouse": {
                 "ne": 0.05,
@@ -275,6 +294,7 @@ def test_the_card_holds_the_figures_of_every_set(tmp_path):
     text = path.read_text()
     assert "| model | top | 0.800 | 0.900 | 0.850 | 0.050 |" in text
     assert "0.900 of 10 found tops (long -> tshirt 1)" in text
+    assert "| product | garment_checked | 0.900 |" in text and "(1 left out: 000001)" in text
     assert "| blouse | 0.0500 | 0.600 | 10 | 0.750 (4) | tshirt 1.00 |" in text
     assert "| blouse | tshirt | 3 | 0.0400 | 0.700 |" in text
     assert "| landmarks/blouse | 2 | 1.000 | 0.500 | 0.000 | 2 | 0 | 0 | 0 |" in text
