@@ -33,8 +33,9 @@ BackStrategy = Literal["plain", "mirror", "copy", "tile", "inpaint"]
 # front panel's PSNR after the network's fill, 60 texture test photos, predicted landmarks and
 # parse, tops / bottoms): 0.015: 0.0084, 15.62 / 14.89 dB; 0.025: 0.0062, 15.67 / 15.00 dB, 10 %
 # fewer texels taken; 0.035: 0.0051, 15.72 / 15.15 dB, 19 % fewer. PSNR favours the smooth fill,
-# while a wider band loses prints at the edge and narrow sleeves: 0.025.
-EDGE = 0.025
+# while a wider band loses prints at the edge and narrow sleeves. On all 300 real photos 0.025
+# gives 0.0101, over the 1 % the texture may take from elsewhere: 0.03.
+EDGE = 0.03
 
 
 class TransferError(ValueError):
