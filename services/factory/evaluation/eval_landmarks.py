@@ -26,23 +26,28 @@ from api_schemas.garments import (
 )
 from services.factory.synth.dataset import DatasetSplit
 from services.pipeline.digitize import OTHER_SHARE
-from services.pipeline.landmarks import LandmarkModel
+from services.pipeline.landmarks import SURE_TYPES, TYPE_HEAD_CATEGORIES, LandmarkModel
 
 ROOT = Path(__file__).resolve().parents[3]
 
 
-def evaluate(model: LandmarkModel, split: DatasetSplit, per_sample: list | None = None) -> dict:
+def evaluate(
+    model: LandmarkModel, split: DatasetSplit, per_sample: list | None = None, service: LandmarkModel | None = None
+) -> dict:
     """Metrics of one split; ``per_sample`` (if given) receives ``(index, mean NE)``.
 
     Types: each target's category is asked for and the type the network chooses is scored
     (``confusion[category][true][chosen]``), and apart for photos under an open jacket, whose
-    sleeves are the jacket's (``type_accuracy_<category>_jacket`` / ``_seen``). Refusal: photos
+    sleeves are the jacket's (``type_accuracy_<category>_jacket`` / ``_seen``). ``service``: a
+    model with the service's type rules (``TYPE_HEAD_CATEGORIES``, ``SURE_TYPES``), whose choice
+    is scored too (``service_type_accuracy_<category>``, ``service_type_confusion_<category>``). Refusal: photos
     without a target (a dress) must find nothing under ``auto`` and show other clothing over
     ``OTHER_SHARE`` of the photo.
     """
     errors = {g: [[] for _ in LANDMARK_NAMES[g]] for g in GarmentType}
     auto_right = 0
     confusion = {c: {t: dict.fromkeys(CATEGORY_TYPES[c], 0) for t in CATEGORY_TYPES[c]} for c in Category}
+    served = {c: {t: dict.fromkeys(CATEGORY_TYPES[c], 0) for t in CATEGORY_TYPES[c]} for c in Category}
     refusals, unsupported = 0, 0
     by_outfit = {c: {"jacket": [0, 0], "seen": [0, 0]} for c in Category}  # [right, all]
     inter = np.zeros(len(SEGMENTATION_CLASSES))
@@ -65,6 +70,8 @@ def evaluate(model: LandmarkModel, split: DatasetSplit, per_sample: list | None 
             asked = model.predict(sample["image"], garment=g.category)
             (chosen,) = asked.garments
             confusion[g.category][g][chosen] += 1
+            if service is not None:
+                served[g.category][g][service.predict(sample["image"], garment=g.category).garments[0]] += 1
             tally = by_outfit[g.category]["jacket" if sample["record"].outfit == "jacket" else "seen"]
             tally[0] += chosen == g
             tally[1] += 1
@@ -99,15 +106,19 @@ def evaluate(model: LandmarkModel, split: DatasetSplit, per_sample: list | None 
         "unsupported_refused": refusals / unsupported if unsupported else None,
     }
     for c in Category:
-        table = confusion[c]
-        total = sum(sum(row.values()) for row in table.values())
-        report["all"][f"type_accuracy_{c.value}"] = sum(table[t][t] for t in table) / total if total else None
+        for prefix, table in (("", confusion[c]), ("service_", served[c])):
+            if prefix and service is None:
+                continue
+            total = sum(sum(row.values()) for row in table.values())
+            report["all"][f"{prefix}type_accuracy_{c.value}"] = (
+                sum(table[t][t] for t in table) / total if total else None
+            )
+            report["all"][f"{prefix}type_confusion_{c.value}"] = {
+                t.value: {k.value: n for k, n in row.items()} for t, row in table.items()
+            }
         for group, (right, n) in by_outfit[c].items():
             report["all"][f"type_accuracy_{c.value}_{group}"] = right / n if n else None
             report["all"][f"type_photos_{c.value}_{group}"] = n
-        report["all"][f"type_confusion_{c.value}"] = {
-            t.value: {k.value: n for k, n in row.items()} for t, row in table.items()
-        }
     return report
 
 
@@ -151,10 +162,11 @@ def main() -> None:
     # The type head for every category: what the network can tell (the service trusts it for
     # the categories of services.pipeline.landmarks.TYPE_HEAD_CATEGORIES only).
     model = LandmarkModel(args.model, threads=2, type_head_categories=frozenset(Category))
+    service = LandmarkModel(args.model, threads=2)
     report, ranked = {}, {}
     for s in args.split or ["test"]:
         ranked[s] = []
-        report[s] = evaluate(model, DatasetSplit(Path(args.data), s), ranked[s])
+        report[s] = evaluate(model, DatasetSplit(Path(args.data), s), ranked[s], service)
     print(f"{'split':<10}{'garment':<10}{'NE':>8}{'PCK@.05':>9}{'IoU':>7}{'mIoU':>7}")
     for s, r in report.items():
         for g in GarmentType:
@@ -237,7 +249,7 @@ for the categories of `TYPE_HEAD_CATEGORIES` in `services/pipeline/landmarks.py`
 others their default type); rows are the truth:
 
 {types}
-{_outfit_note(report)}
+{_outfit_note(report)}{_service_note(report)}
 
 NE per landmark ({first} split):
 
@@ -272,13 +284,34 @@ def _outfit_note(report: dict) -> str:
     return head + "\n".join(rows) + "\n"
 
 
-def _type_table(split: str, overall: dict, category: Category) -> str:
-    confusion = overall[f"type_confusion_{category.value}"]
+def _type_table(split: str, overall: dict, category: Category, prefix: str = "") -> str:
+    """The confusion table of ``prefix`` (``""``: the head's choice, ``"service_"``: the service's)."""
+    confusion = overall[f"{prefix}type_confusion_{category.value}"]
     names = list(confusion)
-    head = f"| {split}: {category.value} ({overall[f'type_accuracy_{category.value}'] or 0:.3f}) | " + " | ".join(names)
+    accuracy = overall[f"{prefix}type_accuracy_{category.value}"] or 0
+    head = f"| {split}: {category.value} ({accuracy:.3f}) | " + " | ".join(names)
     lines = [head + " |", "| --- " * (len(names) + 1) + "|"]
     lines += [f"| {t} | " + " | ".join(str(confusion[t][k]) for k in names) + " |" for t in names]
     return "\n".join(lines) + "\n"
+
+
+def _service_note(report: dict) -> str:
+    """The type the service chooses where it does not trust the head (``SURE_TYPES``)."""
+    tables = [
+        _type_table(split, r["all"], c, "service_")
+        for split, r in report.items()
+        for c in Category
+        if c not in TYPE_HEAD_CATEGORIES and f"service_type_confusion_{c.value}" in r["all"]
+    ]
+    if not tables:
+        return ""
+    sure = "; ".join(
+        f"{c.value}: " + ", ".join(f"{t.value} from {p}" for t, p in v.items()) for c, v in SURE_TYPES.items()
+    )
+    return (
+        "\nThe type the service chooses where it does not trust the head (the category's default type,\n"
+        f"unless the head gives a type of `SURE_TYPES` its threshold; {sure}):\n\n" + "\n".join(tables)
+    )
 
 
 def _inference_note() -> str:

@@ -1,4 +1,5 @@
-from services.factory.evaluation.eval_landmarks import _outfit_note, evaluate
+from api_schemas.garments import Category, GarmentType
+from services.factory.evaluation.eval_landmarks import _outfit_note, _service_note, evaluate
 from services.pipeline.landmarks import LandmarkModel
 from services.settings import ROOT
 
@@ -23,3 +24,31 @@ def test_the_card_shows_the_jacket_photos_apart():
     assert "| test | top | 0.983 (301) | 0.500 (58) |" in note
     assert "bottom" not in note
     assert _outfit_note({"test": {"all": {}}}) == ""
+
+
+def test_the_service_choice_is_scored_beside_the_head_choice(photos):
+    head = LandmarkModel(ROOT / "models" / "landmarks.onnx", type_head_categories=frozenset(Category))
+    service = LandmarkModel(ROOT / "models" / "landmarks.onnx", type_head_categories=frozenset(), sure_types={})
+    overall = evaluate(head, photos, service=service)["all"]
+    # without the head and without sure types every target gets its category's default type
+    for category, default in ((Category.top, GarmentType.tshirt), (Category.bottom, GarmentType.trousers)):
+        table = overall[f"service_type_confusion_{category.value}"]
+        assert all(n == 0 for row in table.values() for t, n in row.items() if t != default.value)
+        assert sum(row[default.value] for row in table.values()) == sum(
+            sum(r.values()) for r in overall[f"type_confusion_{category.value}"].values()
+        )
+    assert "service_type_accuracy_top" not in evaluate(head, photos)["all"]
+
+
+def test_the_card_shows_the_service_choice_for_the_categories_it_does_not_trust_the_head_on():
+    confusion = {
+        "tshirt": {"tshirt": 3, "long_sleeve": 1, "tank_top": 0},
+        "long_sleeve": {"tshirt": 0, "long_sleeve": 2, "tank_top": 0},
+        "tank_top": {"tshirt": 2, "long_sleeve": 0, "tank_top": 0},
+    }
+    note = _service_note(
+        {"test": {"all": {"service_type_confusion_top": confusion, "service_type_accuracy_top": 0.625}}}
+    )
+    assert "| test: top (0.625) | tshirt | long_sleeve | tank_top |" in note
+    assert "| tank_top | 2 | 0 | 0 |" in note and "long_sleeve from 0.2" in note
+    assert _service_note({"test": {"all": {}}}) == ""
