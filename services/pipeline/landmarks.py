@@ -63,7 +63,16 @@ TYPE_HEAD_CATEGORIES = frozenset({Category.bottom})
 # on the real model photos (LIP arm skin over upper clothes under 0.12 or over 0.25, 241 tops)
 # / FashionAI long-sleeve blouses called long (of 160) / synthetic test tops called long wrongly
 # (of 248): 0.4: 0.880 / 89 / 2; 0.3: 0.925 / 105 / 3; 0.2: 0.942 / 123 / 3; 0.15: 0.950 / 133 / 4.
-SURE_TYPES: dict[Category, dict[GarmentType, float]] = {Category.top: {GarmentType.long_sleeve: 0.2}}
+# Tank tops from 0.95: on the 183 real model photos with short sleeves or none, 47 reach it and
+# 45 of them are sleeveless (looked at); from 0.9 sleeved tops join, from 0.8 long sleeves.
+SURE_TYPES: dict[Category, dict[GarmentType, float]] = {
+    Category.top: {GarmentType.long_sleeve: 0.2, GarmentType.tank_top: 0.95}
+}
+# Sure types worn on bare arms: chosen only where the parse shows skin over at least this share
+# of the garment's area. The head gives flat sleeved sweaters a tank top's probability (7 of
+# 170 FashionAI blouses over 0.95, skin 0 to 0.16 of the top), while the real model photos'
+# tank tops show 0.53 to 1.8.
+BARE_ARMS: dict[GarmentType, float] = {GarmentType.tank_top: 0.3}
 
 
 def type_probabilities(logits: np.ndarray, category: Category) -> dict[GarmentType, float]:
@@ -253,7 +262,7 @@ class LandmarkModel:
             trusted = type_logits is not None and c in self.type_head_categories
             probs = type_probabilities(type_logits, c) if trusted and type_logits is not None else None
             best = max(probs, key=probs.__getitem__) if probs else None
-            sure = self._sure_type(c, type_logits)
+            sure = self._sure_type(c, type_logits, segmentation)
             if forced:
                 g, types[forced] = forced, "forced"
             elif best:
@@ -290,13 +299,19 @@ class LandmarkModel:
             heatmaps=heatmaps,
         )
 
-    def _sure_type(self, category: Category, type_logits: np.ndarray | None) -> tuple[GarmentType, float] | None:
-        """The most probable of ``sure_types``' types of ``category`` that reach their threshold,
-        with its probability."""
+    def _sure_type(
+        self, category: Category, type_logits: np.ndarray | None, segmentation: np.ndarray
+    ) -> tuple[GarmentType, float] | None:
+        """The most probable of ``sure_types``' types of ``category`` that reach their threshold
+        (and show the skin of ``BARE_ARMS`` in ``segmentation (h, w)``), with its probability."""
         if type_logits is None or not self.sure_types.get(category):
             return None
         probs = type_probabilities(type_logits, category)
         sure = [t for t, at in self.sure_types[category].items() if probs[t] >= at]
+        if any(t in BARE_ARMS for t in sure):
+            area = max(int((segmentation == CATEGORY_CLASS[category]).sum()), 1)
+            skin = int((segmentation == SegmentationClass.skin).sum()) / area
+            sure = [t for t in sure if skin >= BARE_ARMS.get(t, 0.0)]
         best = max(sure, key=probs.__getitem__) if sure else None
         return (best, probs[best]) if best else None
 

@@ -310,7 +310,8 @@ def _service_note(report: dict) -> str:
     )
     return (
         "\nThe type the service chooses where it does not trust the head (the category's default type,\n"
-        f"unless the head gives a type of `SURE_TYPES` its threshold; {sure}):\n\n" + "\n".join(tables)
+        "unless the head gives a type of `SURE_TYPES` its threshold, and a type of `BARE_ARMS` sees skin\n"
+        f"beside it; {sure}):\n\n" + "\n".join(tables)
     )
 
 

@@ -179,7 +179,8 @@ def test_by_default_bottom_types_come_from_the_type_head_and_tops_only_when_it_i
     from api_schemas.garments import GarmentType
     from services.pipeline.landmarks import SURE_TYPES, LandmarkModel
 
-    assert SURE_TYPES == {Category.top: {GarmentType.long_sleeve: 0.2}}
+    assert SURE_TYPES == {Category.top: {GarmentType.long_sleeve: 0.2, GarmentType.tank_top: 0.95}}
+    long_only = {Category.top: {GarmentType.long_sleeve: 0.2}}  # the tank top's skin rule: below
     image = np.random.default_rng(3).integers(0, 255, (256, 192, 3), dtype=np.uint8)
     network = _random_network(tmp_path)
     # top logits (tshirt, long sleeve, tank top): a tank top, then a long sleeve at 0.49, then at 0.16
@@ -188,7 +189,7 @@ def test_by_default_bottom_types_come_from_the_type_head_and_tops_only_when_it_i
         ([0.0, 1.0, 0.6, 0.0, 9.0], GarmentType.long_sleeve, "network"),
         ([1.0, 0.0, 1.0, 0.0, 9.0], GarmentType.tshirt, "default"),
     ):
-        model = _with_type_logits(LandmarkModel(network, flip_test=False), logits)
+        model = _with_type_logits(LandmarkModel(network, flip_test=False, sure_types=long_only), logits)
         top = model.predict(image, "top")
         assert top.garments == [expected] and top.type_source == {expected: source}
         assert model.predict(image, "tshirt").warnings == []
@@ -230,3 +231,21 @@ def test_a_bottom_needs_the_full_peak_in_a_product_shot_too():
     labels, heatmaps = _parse_and_peaks(0.0, 0.0, 0.35)
     labels[labels == SegmentationClass.background] = SegmentationClass.bottom
     assert not garment_found(Category.bottom, labels, heatmaps, 0.02, MIN_GARMENT_CONFIDENCE)
+
+
+def test_a_sure_tank_top_needs_bare_arms_beside_it(tmp_path):
+    """The head gives flat sleeved sweaters a tank top's probability: a tank top is chosen only
+    where the parse shows skin over ``BARE_ARMS`` of the top's area."""
+    from api_schemas.garments import GarmentType, SegmentationClass
+    from services.pipeline.landmarks import BARE_ARMS, LandmarkModel
+
+    model = LandmarkModel(_random_network(tmp_path), flip_test=False)
+    logits = np.array([0.0, 0.0, 9.0, 0.0, 9.0], np.float32)  # a tank top at 0.9998
+    segmentation = np.full((40, 30), SegmentationClass.top, np.uint8)
+    assert model._sure_type(Category.top, logits, segmentation) is None  # laid flat: no skin
+    segmentation[:, :10] = SegmentationClass.skin  # skin over half the top's area
+    assert BARE_ARMS[GarmentType.tank_top] < 0.5
+    sure = model._sure_type(Category.top, logits, segmentation)
+    assert sure is not None and sure[0] is GarmentType.tank_top and sure[1] > 0.99
+    less_sure = np.array([0.0, 0.0, 2.5, 0.0, 9.0], np.float32)  # 0.86: under 0.95
+    assert model._sure_type(Category.top, less_sure, segmentation) is None
