@@ -64,7 +64,8 @@ TYPE_HEAD_CATEGORIES = frozenset({Category.bottom})
 # / FashionAI long-sleeve blouses called long (of 160) / synthetic test tops called long wrongly
 # (of 248): 0.4: 0.880 / 89 / 2; 0.3: 0.925 / 105 / 3; 0.2: 0.942 / 123 / 3; 0.15: 0.950 / 133 / 4.
 # Tank tops from 0.95: on the 183 real model photos with short sleeves or none, 47 reach it and
-# 45 of them are sleeveless (looked at); from 0.9 sleeved tops join, from 0.8 long sleeves.
+# 45 of them are sleeveless (looked at); from 0.9 sleeved tops join and 2 of 66 long sleeves
+# (8 from 0.8).
 SURE_TYPES: dict[Category, dict[GarmentType, float]] = {
     Category.top: {GarmentType.long_sleeve: 0.2, GarmentType.tank_top: 0.95}
 }
