@@ -51,26 +51,38 @@ def vertex_normals(vertices: np.ndarray, faces: np.ndarray) -> np.ndarray:
     return normals / np.maximum(np.linalg.norm(normals, axis=1, keepdims=True), 1e-12)
 
 
-def _quaternion(r: np.ndarray) -> list[float]:
-    """(x, y, z, w) of a rotation matrix (orthonormalised first)."""
+def _quaternion(r: np.ndarray) -> np.ndarray:
+    """(x, y, z, w) of an orthonormal rotation matrix ``(3, 3)`` whose angle is near 180 degrees
+    (the trace near -1, where the usual formula divides by nearly zero)."""
+    i = int(np.argmax(np.diag(r)))
+    j, k = (i + 1) % 3, (i + 2) % 3
+    q = np.zeros(4)
+    q[i] = np.sqrt(max(0.0, 1.0 + r[i, i] - r[j, j] - r[k, k])) / 2.0
+    q[j] = (r[j, i] + r[i, j]) / (4 * q[i])
+    q[k] = (r[k, i] + r[i, k]) / (4 * q[i])
+    q[3] = (r[k, j] - r[j, k]) / (4 * q[i])
+    return q
+
+
+def quaternions(r: np.ndarray) -> np.ndarray:
+    """Unit quaternions ``(b, 4)`` (x, y, z, w) of rotation matrices ``r (b, 3, 3)``,
+    orthonormalised first."""
     u, _, vt = np.linalg.svd(r)
     r = u @ vt
-    w = np.sqrt(max(0.0, 1.0 + np.trace(r))) / 2.0
-    if w > 1e-6:
-        x = (r[2, 1] - r[1, 2]) / (4 * w)
-        y = (r[0, 2] - r[2, 0]) / (4 * w)
-        z = (r[1, 0] - r[0, 1]) / (4 * w)
-    else:
-        i = int(np.argmax(np.diag(r)))
-        j, k = (i + 1) % 3, (i + 2) % 3
-        q = np.zeros(3)
-        q[i] = np.sqrt(max(0.0, 1.0 + r[i, i] - r[j, j] - r[k, k])) / 2.0
-        q[j] = (r[j, i] + r[i, j]) / (4 * q[i])
-        q[k] = (r[k, i] + r[i, k]) / (4 * q[i])
-        w = (r[k, j] - r[j, k]) / (4 * q[i])
-        x, y, z = q
-    q = np.array([x, y, z, w])
-    return (q / np.linalg.norm(q)).tolist()
+    w = np.sqrt(np.maximum(0.0, 1.0 + np.trace(r, axis1=1, axis2=2))) / 2.0
+    safe = np.maximum(w, 1e-6)
+    q = np.stack(
+        [
+            (r[:, 2, 1] - r[:, 1, 2]) / (4 * safe),
+            (r[:, 0, 2] - r[:, 2, 0]) / (4 * safe),
+            (r[:, 1, 0] - r[:, 0, 1]) / (4 * safe),
+            w,
+        ],
+        axis=1,
+    )
+    for n in np.flatnonzero(w <= 1e-6):
+        q[n] = _quaternion(r[n])
+    return q / np.linalg.norm(q, axis=1, keepdims=True)
 
 
 class _Builder:
@@ -123,16 +135,13 @@ def glb_bytes(parts: list[MeshPart], skeleton: Skeleton | None = None) -> bytes:
     skin_index = None
     if skeleton is not None:
         posed = skeleton.bone_rest if skeleton.bone_posed is None else skeleton.bone_posed
+        # every bone's transform relative to its parent, orthonormalised, in one batch (per bone,
+        # the inverses and SVDs were most of a GLB's time)
+        parents = np.asarray(skeleton.parents)
+        local = np.where((parents < 0)[:, None, None], posed, np.linalg.inv(posed[np.maximum(parents, 0)]) @ posed)
+        rotations = quaternions(local[:, :3, :3]).tolist()
         for i, name in enumerate(skeleton.names):
-            p = skeleton.parents[i]
-            local = posed[i] if p < 0 else np.linalg.inv(posed[p]) @ posed[i]
-            g["nodes"].append(
-                {
-                    "name": name,
-                    "translation": local[:3, 3].tolist(),
-                    "rotation": _quaternion(local[:3, :3]),
-                }
-            )
+            g["nodes"].append({"name": name, "translation": local[i, :3, 3].tolist(), "rotation": rotations[i]})
         for i, p in enumerate(skeleton.parents):
             if p >= 0:
                 g["nodes"][p].setdefault("children", []).append(i)

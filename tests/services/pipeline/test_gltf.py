@@ -45,3 +45,28 @@ def test_skinned_textured_glb_round_trips(tmp_path):
     loaded = trimesh.load(path, force="mesh")
     assert len(loaded.faces) == 2
     assert np.allclose(np.sort(loaded.bounds.ravel()), np.sort([[0, 0, 0], [1, 1, 0]], axis=None))
+
+
+def _matrix(q: np.ndarray) -> np.ndarray:
+    x, y, z, w = q
+    return np.array(
+        [
+            [1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
+            [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
+            [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)],
+        ]
+    )
+
+
+def test_quaternions_of_a_batch_rebuild_its_rotations_half_turns_included():
+    from services.pipeline.gltf import quaternions
+
+    rng = np.random.default_rng(0)
+    rotations = [np.linalg.qr(rng.normal(size=(3, 3)))[0] for _ in range(20)]
+    rotations = [r * np.sign(np.linalg.det(r)) for r in rotations]  # proper rotations
+    rotations += [np.diag([1.0, -1.0, -1.0]), np.diag([-1.0, 1.0, -1.0]), np.diag([-1.0, -1.0, 1.0])]  # half turns
+    batch = np.stack(rotations)
+    q = quaternions(batch * 1.001)  # a little off orthonormal, as a scaled bone is
+    assert q.shape == (23, 4) and np.allclose(np.linalg.norm(q, axis=1), 1.0)
+    for r, qi in zip(rotations, q, strict=True):
+        assert np.allclose(_matrix(qi), r, atol=1e-9)
