@@ -184,7 +184,10 @@ def eroded_mask(mask: np.ndarray) -> np.ndarray:
     m = mask.astype(np.uint8)
     _, _, w, h = cv2.boundingRect(m)
     r = max(1, round(EDGE * float(np.hypot(w, h))))
-    return cv2.erode(m, cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * r + 1, 2 * r + 1)))
+    # Kept where the nearest pixel off the mask is further than r: an erosion by a disc, in a
+    # time that does not grow with r (OpenCV's erosion by a disc of 30 pixels took 70-140 ms on
+    # a 1024x1365 photo, and the band grows with the photo).
+    return (cv2.distanceTransform(m, cv2.DIST_L2, cv2.DIST_MASK_5) > r).astype(np.uint8)
 
 
 def mirrored_positions(views: CanonicalViews) -> np.ndarray:
