@@ -71,7 +71,9 @@ def evaluate(
             (chosen,) = asked.garments
             confusion[g.category][g][chosen] += 1
             if service is not None:
-                served[g.category][g][service.predict(sample["image"], garment=g.category).garments[0]] += 1
+                # where both trust the head the service chooses as the head does: no second pass
+                both = g.category in service.type_head_categories and g.category in model.type_head_categories
+                served[g.category][g][chosen if both else service.predict(sample["image"], g.category).garments[0]] += 1
             tally = by_outfit[g.category]["jacket" if sample["record"].outfit == "jacket" else "seen"]
             tally[0] += chosen == g
             tally[1] += 1
