@@ -12,10 +12,10 @@ import numpy as np
 
 from services.pipeline.atlas import put
 from services.pipeline.offset_fill import (
-    NS_RADIUS,
     Search,
     colour_sum,
     copy_along,
+    diffuse,
     diffuse_rest,
     refine_offsets,
     ring_diffusion,
@@ -114,7 +114,7 @@ def candidate_fills(
 
     def diffusion() -> np.ndarray:
         if not diffused:
-            diffused.append(cv2.inpaint(image, hole.astype(np.uint8), NS_RADIUS, cv2.INPAINT_NS))
+            diffused.append(diffuse(image, hole))
         return diffused[0]
 
     for j in np.flatnonzero(keep):

@@ -20,6 +20,8 @@ from typing import NamedTuple
 import cv2
 import numpy as np
 
+from services.pipeline.atlas import put
+
 ESTIMATE_SIDE = 320  # offsets are searched on the crop shrunk to at most this side, then refined
 MIN_SHIFT = 6  # texels at the search resolution: shorter shifts match any smooth texture
 MAX_RATIO = 0.25  # best match error over that of unrelated texels above which we do not copy
@@ -27,6 +29,11 @@ REFINE_SAMPLES = 4096  # known texels an offset's refinement compares (16384 gav
 # Navier-Stokes' neighbourhood, texels. 2 rather than 3: ring's hole PSNR 43.16 vs 43.23 dB on 38
 # garments of the texture photos at a 1024 atlas, at 84 % of the time (1: 42.92 dB, 76 %).
 NS_RADIUS = 2
+# :func:`diffuse` solves the hole deeper than DEEP_BAND texels from its border DEEP_FACTOR times
+# smaller. ring's hole PSNR on 93 garments of the texture photos at a 1024 atlas: 42.15 dB with the
+# whole hole at full size; band 6: factor 2 41.95, 4 42.41, 8 42.42; factor 4: band 3 42.08, 10 42.33.
+DEEP_BAND = 6
+DEEP_FACTOR = 8
 
 
 def colour_sum(a: np.ndarray) -> np.ndarray:
@@ -63,9 +70,9 @@ def match_errors(image: np.ndarray, known: np.ndarray, hole: np.ndarray) -> tupl
     squares = _correlate(spectrum(colour_sum(colour**2) * k), fk)
     # sum over pairs of |a|^2 + |b|^2 - 2 a.b; the |b|^2 term is the |a|^2 one at -d
     total = squares + np.roll(squares[::-1, ::-1], 1, axis=(0, 1))
-    for c in range(3):
-        fc = spectrum(colour[..., c] * k)
-        total -= 2 * _correlate(fc, fc)
+    # the colours' correlations summed as spectra: one inverse transform instead of three
+    cross = sum(cv2.mulSpectrums(fc, fc, 0, conjB=True) for fc in (spectrum(colour[..., c] * k) for c in range(3)))
+    total -= 2 * cv2.idft(cross, flags=cv2.DFT_SCALE | cv2.DFT_REAL_OUTPUT)
     reach = _correlate(spectrum(hole.astype(np.float32)), fk)
     return np.maximum(total, 0) / np.maximum(pairs, 1.0) / 3, pairs, reach
 
@@ -200,7 +207,7 @@ def ring_diffusion(image: np.ndarray, known: np.ndarray, hole: np.ndarray) -> tu
     """The ring ``(h, w) bool`` of known texels within ``RING`` of the hole, and Navier-Stokes
     over the hole and the ring ``(h, w, 3) uint8``, as if the ring were part of the hole."""
     band = cv2.dilate(hole.astype(np.uint8), np.ones((2 * RING + 1, 2 * RING + 1), np.uint8)).astype(bool) & known
-    return band, cv2.inpaint(image, (hole | band).astype(np.uint8), NS_RADIUS, cv2.INPAINT_NS)
+    return band, diffuse(image, hole | band)
 
 
 def ring_errors(
@@ -215,6 +222,29 @@ def ring_errors(
         return np.inf, 0.0
     truth = image[scored].astype(np.float32)
     return (float(((copied[scored] - truth) ** 2).mean()), float(((diffused[scored] - truth) ** 2).mean()))
+
+
+def diffuse(image: np.ndarray, hole: np.ndarray) -> np.ndarray:
+    """``image (h, w, 3) uint8`` with ``hole (h, w) bool`` filled by Navier-Stokes
+    (``NS_RADIUS``): at full size within ``DEEP_BAND`` texels of the hole's border, deeper from
+    the same fill of the image ``DEEP_FACTOR`` times smaller. Deep in a hole diffusion is smooth,
+    and OpenCV's cost grows with the hole's area."""
+    mask = hole.astype(np.uint8)
+    deep = cv2.distanceTransform(mask, cv2.DIST_L2, 3) > DEEP_BAND
+    h, w = hole.shape
+    if not deep.any() or min(h, w) < 4 * DEEP_FACTOR:
+        return cv2.inpaint(image, mask, NS_RADIUS, cv2.INPAINT_NS)
+    size = (w // DEEP_FACTOR, h // DEEP_FACTOR)
+    # the small image from known texels only (normalised): what the hole holds is no colour
+    known = (~hole).astype(np.float32)
+    weight = cv2.resize(known, size, interpolation=cv2.INTER_AREA)
+    total = cv2.resize(image.astype(np.float32) * known[..., None], size, interpolation=cv2.INTER_AREA)
+    small_hole = weight < 1e-3
+    small_image = np.clip(total / np.maximum(weight, 1e-3)[..., None] + 0.5, 0, 255).astype(np.uint8)
+    small = cv2.inpaint(small_image, small_hole.astype(np.uint8), NS_RADIUS, cv2.INPAINT_NS)
+    out = image.copy()
+    put(out, cv2.resize(small, (w, h), interpolation=cv2.INTER_LINEAR), deep)
+    return cv2.inpaint(out, (hole & ~deep).astype(np.uint8), NS_RADIUS, cv2.INPAINT_NS)
 
 
 class Search(NamedTuple):
@@ -284,10 +314,10 @@ def offset_fill(image: np.ndarray, known: np.ndarray, hole: np.ndarray, max_rati
     """
     offset = find_offset(image, known, hole, max_ratio)
     if offset is None:
-        return cv2.inpaint(image, hole.astype(np.uint8), NS_RADIUS, cv2.INPAINT_NS)
+        return diffuse(image, hole)
     return diffuse_rest(*copy_along(image, known, hole, offset)[:2])
 
 
 def diffuse_rest(copied: np.ndarray, left: np.ndarray) -> np.ndarray:
     """A copy with Navier-Stokes on the texels ``left`` that it did not reach."""
-    return cv2.inpaint(copied, left.astype(np.uint8), NS_RADIUS, cv2.INPAINT_NS) if left.any() else copied
+    return diffuse(copied, left) if left.any() else copied

@@ -9,7 +9,7 @@ from services.pipeline.candidates import (
     shift_errors,
     spread,
 )
-from services.pipeline.offset_fill import NS_RADIUS, offset_fill, ring_diffusion, search_offsets
+from services.pipeline.offset_fill import diffuse, offset_fill, ring_diffusion, search_offsets
 from tests.support.textures import blob_hole, checks
 
 
@@ -45,7 +45,7 @@ def test_fill_candidates_are_offset_diffusion_then_copies_with_their_evidence():
     assert fills.shape == (5, *image.shape) and fills.dtype == np.uint8
     assert evidence.shape == distance.shape == (5, *hole.shape) and evidence.dtype == np.float32
     assert np.array_equal(fills[0], offset_fill(damaged, ~hole, hole))
-    assert np.array_equal(fills[1], cv2.inpaint(damaged, hole.astype(np.uint8), NS_RADIUS, cv2.INPAINT_NS))
+    assert np.array_equal(fills[1], diffuse(damaged, hole))
     assert np.array_equal(fills[2], image)  # the copy along the period is exact
     for f in fills:
         assert np.array_equal(f[~hole], damaged[~hole])

@@ -5,7 +5,7 @@ import pytest
 from services.pipeline import candidates
 from services.pipeline.candidates import candidate_fills
 from services.pipeline.inpaint import CLASSICAL, fill_from_nearest, fill_panels, inpaint_classical, ring_factor
-from services.pipeline.offset_fill import NS_RADIUS
+from services.pipeline.offset_fill import NS_RADIUS, diffuse
 from tests.support.textures import blob_hole, checks
 
 
@@ -91,7 +91,7 @@ def test_ring_takes_the_candidate_best_on_the_ring():
     gradient = np.stack([yy + xx // 2, 2 * xx // 3, 60 + yy // 2], axis=-1).astype(np.uint8)
     atlas, panel = one_panel(gradient, hole)
     assert np.array_equal(
-        inpaint_classical(atlas, hole, panel, "ring"), inpaint_classical(atlas, hole, panel, "ns", radius=NS_RADIUS)
+        inpaint_classical(atlas, hole, panel, "ring"), fill_panels(atlas, hole, panel, lambda c, h, k: diffuse(c, h))
     )
 
 

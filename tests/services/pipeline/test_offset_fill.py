@@ -3,9 +3,11 @@ import numpy as np
 import pytest
 
 from services.pipeline.offset_fill import (
+    DEEP_BAND,
     NS_RADIUS,
     best_offset,
     copy_along,
+    diffuse,
     match_errors,
     offset_fill,
     refine_offsets,
@@ -61,8 +63,26 @@ def test_a_texture_that_does_not_repeat_is_left_to_navier_stokes():
     hole = blob_hole(image.shape[:2], (60, 60), 18)
     damaged = image.copy()
     damaged[hole] = 0
-    expected = cv2.inpaint(damaged, hole.astype(np.uint8), NS_RADIUS, cv2.INPAINT_NS)
-    assert np.array_equal(offset_fill(damaged, ~hole, hole), expected)
+    assert np.array_equal(offset_fill(damaged, ~hole, hole), diffuse(damaged, hole))
+
+
+def test_diffuse_is_navier_stokes_near_the_border_and_close_to_it_deep_in_a_hole():
+    yy, xx = np.mgrid[:200, :220]
+    image = np.stack([yy, xx, (yy + xx) // 2], axis=-1).astype(np.uint8)  # smooth: diffusion's case
+    small = blob_hole(image.shape[:2], (100, 110), DEEP_BAND // 2)  # no texel deeper than the band
+    assert np.array_equal(diffuse(image, small), cv2.inpaint(image, small.astype(np.uint8), NS_RADIUS, cv2.INPAINT_NS))
+    hole = blob_hole(image.shape[:2], (100, 110), 40)
+    damaged = image.copy()
+    damaged[hole] = 0  # the small image must not see these zeros as colours
+    out = diffuse(damaged, hole)
+    assert np.array_equal(out[~hole], image[~hole])
+    whole = cv2.inpaint(damaged, hole.astype(np.uint8), NS_RADIUS, cv2.INPAINT_NS)
+    assert np.abs(out[hole].astype(int) - whole[hole]).mean() < 4
+
+    def error(a):
+        return np.abs(a[hole].astype(int) - image[hole]).mean()
+
+    assert error(out) < error(whole) + 0.5
 
 
 def test_only_the_known_texels_are_copied_from():
