@@ -190,14 +190,6 @@ def eroded_mask(mask: np.ndarray) -> np.ndarray:
     return (cv2.distanceTransform(m, cv2.DIST_L2, cv2.DIST_MASK_5) > r).astype(np.uint8)
 
 
-def mirrored_positions(views: CanonicalViews) -> np.ndarray:
-    """Texel canonical ``cv2.remap`` coordinates mirrored about the garment's centre line."""
-    out = views.texel_xy.copy()
-    center = np.nanmean(views.landmarks[:, 0])  # the landmarks come in mirrored pairs (and centre points)
-    out[..., 0] = 2 * center - out[..., 0]
-    return remap_coordinates(out)
-
-
 def tile_patch(atlas: np.ndarray, known: np.ndarray, panel: np.ndarray, max_size: int = 128) -> np.ndarray | None:
     """The largest square of known texels (at most ``max_size``) within one panel, or None."""
     best = None
@@ -273,7 +265,7 @@ def transfer(
         # mirror: the back shows the front as if seen through the cloth (the paper's copy);
         # copy: the front's picture as it is, so a print reads the same way round;
         # plain: the copy without the front's prints, their texels left to the inpainting.
-        positions = views.texel_remap if options.back == "mirror" else mirrored_positions(views)
+        positions = views.texel_remap if options.back == "mirror" else views.mirrored_remap
         coords = front.remap(positions)
         colour, ok = sample(photo, usable, coords)
         if options.back == "plain":

@@ -11,7 +11,7 @@ photo); visibility is the surface nearest to each camera.
 """
 
 from dataclasses import dataclass
-from functools import lru_cache
+from functools import cached_property, lru_cache
 
 import cv2
 import numpy as np
@@ -42,6 +42,15 @@ class CanonicalViews:
     # y = (origin[1] - Y) * pixels_per_metre + MARGIN, X and Y in metres on the A-posed avatar.
     origin: tuple[float, float] = (0.0, 0.0)
     pixels_per_metre: float = 1.0
+
+    @cached_property
+    def mirrored_remap(self) -> np.ndarray:
+        """``texel_remap`` mirrored about the garment's centre line ``(s, s, 2) float32``: where
+        a copied back samples the front (once per cached view, not per photo)."""
+        out = self.texel_xy.copy()
+        center = np.nanmean(self.landmarks[:, 0])  # the landmarks come in mirrored pairs (and centre points)
+        out[..., 0] = 2 * center - out[..., 0]
+        return remap_coordinates(out)
 
     def canonical_of(self, metres: np.ndarray) -> np.ndarray:
         """Canonical pixels ``(..., 2)`` of avatar-space positions ``metres (..., 2)`` (X, Y)."""

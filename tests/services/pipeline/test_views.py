@@ -61,3 +61,13 @@ def test_every_type_shares_the_avatar_frame():
     # The same body, so a T-shirt's and a long sleeve's shoulders sit at one point in metres.
     a, b = canonical_views(GarmentType.tshirt, 256), canonical_views(GarmentType.long_sleeve, 256)
     assert np.abs(a.metres_of(a.landmarks[:4]) - b.metres_of(b.landmarks[:4])).max() < 0.03
+
+
+def test_the_mirrored_remap_reflects_every_texel_about_the_centre_line():
+    views = canonical_views(GarmentType.tshirt, 256)
+    on = ~np.isnan(views.texel_xy[..., 0])
+    center = np.nanmean(views.landmarks[:, 0])
+    x, mirrored = views.texel_remap[..., 0][on], views.mirrored_remap[..., 0][on]
+    assert np.allclose(x + mirrored, 2 * center - 1, atol=1e-3)  # remap coordinates: pixel centres less 0.5
+    assert np.array_equal(views.mirrored_remap[..., 1], views.texel_remap[..., 1])
+    assert views.mirrored_remap is views.mirrored_remap  # made once per cached view
