@@ -22,19 +22,22 @@ SOURCE_NAMES = {
 
 
 def bleed_index(panel: np.ndarray) -> np.ndarray:
-    """For every atlas texel, the flat index of the nearest panel texel ``(s, s) int``."""
+    """For every atlas texel, the column and row of the nearest panel texel ``(s, s, 2) int16``
+    (a ``cv2.remap`` map: a gather through it is a tenth of numpy's fancy index)."""
     inside = (panel >= 0).astype(np.uint8)
     _, labels = cv2.distanceTransformWithLabels(1 - inside, cv2.DIST_L2, 3, labelType=cv2.DIST_LABEL_PIXEL)
     flat = np.flatnonzero(inside.ravel())
     lut = np.zeros(labels.max() + 1, np.int64)
     lut[labels.ravel()[flat]] = flat
-    return lut[labels]
+    nearest = lut[labels]
+    w = panel.shape[1]
+    return np.stack([nearest % w, nearest // w], axis=-1).astype(np.int16)
 
 
 def bleed(atlas: np.ndarray, index: np.ndarray) -> np.ndarray:
     """``atlas`` with every texel replaced by its nearest panel texel (panel texels keep
     their own colour); ``index`` from :func:`bleed_index`."""
-    return atlas.reshape(-1, atlas.shape[-1])[index].reshape(atlas.shape)
+    return cv2.remap(atlas, index, None, cv2.INTER_NEAREST)
 
 
 def put(dst: np.ndarray, src: np.ndarray, where: np.ndarray) -> None:

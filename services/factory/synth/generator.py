@@ -25,7 +25,7 @@ from services.factory.avatar.measure import dominant_bones
 from services.factory.geometry import vertex_normals
 from services.factory.synth import hems, necklines, others, textures
 from services.factory.synth.render import Camera, Frame, Lighting, Mesh, Renderer, project
-from services.pipeline.atlas import bleed_index
+from services.pipeline.atlas import bleed, bleed_index
 from services.pipeline.avatar import Avatar, load_avatar
 from services.pipeline.template import load_template
 
@@ -581,11 +581,12 @@ def _push_out(points, body, normals, tree, margin: float) -> tuple[np.ndarray, f
     return out, float((depth < 0).mean())
 
 
-def render_atlas(spec, x, y, panel, chest, bleed: np.ndarray) -> np.ndarray:
+def render_atlas(spec, x, y, panel, chest, nearest: np.ndarray) -> np.ndarray:
     """The ground-truth atlas ``(s, s, 3) uint8`` of a texture spec, bled past the panels
-    (gaps filled from the nearest panel texel, so mip-mapping does not show seams)."""
+    (gaps filled from the ``nearest`` panel texel of :func:`bleed_index`, so mip-mapping does not
+    show seams)."""
     atlas = textures.render_texture(spec, x, y, panel, 0, chest)
-    return atlas.reshape(-1, 3)[bleed]
+    return bleed(atlas, nearest)
 
 
 def _rigid(bone: str, avatar: Avatar) -> tuple[np.ndarray, np.ndarray]:
