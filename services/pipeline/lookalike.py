@@ -31,11 +31,22 @@ WORK_SIDE = 384  # px, the longer side it works at: the parse it corrects is coa
 
 def relabel_lookalikes(photo: np.ndarray, segmentation: np.ndarray) -> np.ndarray:
     """``segmentation (h, w)`` with each target garment's lookalike pixels given the class they
-    look like (skin or hair); a new array."""
-    out = segmentation.copy()
+    look like (skin or hair); a new array. The colour models are made once for all targets, and
+    the relabelling found at the working size is brought to the photo's in one pass."""
+    scene = _Scene(photo, segmentation)
+    change = np.zeros(scene.segmentation.shape, np.uint8)
     for target in TARGETS:
-        for cls, mask in lookalikes(photo, segmentation, segmentation == target).items():
-            out[mask] = cls
+        for cls, mask in scene.lookalikes(scene.segmentation == target).items():
+            change[mask] = cls
+    out = segmentation.copy()
+    if scene.scale >= 1:
+        keep = change > 0
+    else:
+        # a photo pixel takes its working cell's new class where it is of that cell's garment
+        size = segmentation.shape[::-1]
+        change = cv2.resize(change, size, interpolation=cv2.INTER_NEAREST)
+        keep = (change > 0) & (segmentation == cv2.resize(scene.segmentation, size, interpolation=cv2.INTER_NEAREST))
+    np.copyto(out, change, where=keep)
     return out
 
 
@@ -44,16 +55,11 @@ def lookalikes(photo: np.ndarray, segmentation: np.ndarray, garment: np.ndarray)
     skin or the hair of ``segmentation (h, w)`` more than the fabric and touch it, by the class
     they look like: class -> ``(h, w) bool`` (a class without a colour model, or that the
     garment looks like over half of it, is absent)."""
+    scene = _Scene(photo, segmentation)
+    if scene.scale >= 1:
+        return scene.lookalikes(garment)
     h, w = garment.shape
-    scale = WORK_SIDE / max(h, w)
-    if scale >= 1:
-        return _lookalike(photo, segmentation, garment)
-    size = (max(1, round(w * scale)), max(1, round(h * scale)))
-    small = _lookalike(
-        cv2.resize(photo, size, interpolation=cv2.INTER_LINEAR),
-        cv2.resize(segmentation, size, interpolation=cv2.INTER_NEAREST),
-        cv2.resize(garment.astype(np.uint8), size, interpolation=cv2.INTER_NEAREST) > 0,
-    )
+    small = scene.lookalikes(cv2.resize(garment.astype(np.uint8), scene.size, interpolation=cv2.INTER_NEAREST) > 0)
     return {
         cls: (cv2.resize(mask.astype(np.uint8), (w, h), interpolation=cv2.INTER_NEAREST) > 0) & garment
         for cls, mask in small.items()
@@ -71,31 +77,64 @@ def _distance2(colours: np.ndarray, model: tuple[np.ndarray, np.ndarray]) -> np.
     return np.einsum("ni,ij,nj->n", d, model[1], d)
 
 
-def _lookalike(photo: np.ndarray, segmentation: np.ndarray, garment: np.ndarray) -> dict[int, np.ndarray]:
-    out = {}
-    lab = cv2.cvtColor(photo, cv2.COLOR_RGB2LAB).astype(np.float32)
-    core = np.ones((CORE, CORE), np.uint8)
-    _, _, w, h = cv2.boundingRect(garment.astype(np.uint8))
-    far = FAR * float(np.hypot(w, h))
-    for cls, (channels, max_share) in MODELS.items():
-        mine = (segmentation == cls).astype(np.uint8)
-        own = cv2.erode(mine, core) > 0
-        if own.sum() < MIN_PIXELS or garment.sum() < MIN_PIXELS:
-            continue
-        colours = lab[..., channels]
-        # The garment's own colours, away from this class: what a leak beside it is not.
-        away = garment & (cv2.distanceTransform(1 - mine, cv2.DIST_L2, 3) > far)
-        fabric = colours[away if away.sum() >= MIN_PIXELS else garment]
-        pixels = colours[garment]
-        d2 = _distance2(pixels, _model(colours[own]))
-        near = (d2 < DISTANCE**2) & (d2 < _distance2(pixels, _model(fabric)))
-        if near.sum() > max_share * garment.sum():
-            continue
-        like = np.zeros(garment.shape, np.uint8)
-        like[garment] = near
-        count, regions = cv2.connectedComponents(like)
-        joined = np.zeros(count, bool)
-        joined[regions[(cv2.dilate(mine, np.ones((3, 3), np.uint8)) > 0) & (like > 0)]] = True
-        joined[0] = False
-        out[int(cls)] = joined[regions]
-    return out
+class _Scene:
+    """A photo and its parse at the working size (``WORK_SIDE``), with each class's colour
+    model, made once for every garment judged on it."""
+
+    def __init__(self, photo: np.ndarray, segmentation: np.ndarray) -> None:
+        h, w = segmentation.shape
+        self.scale = WORK_SIDE / max(h, w)
+        self.size = (max(1, round(w * self.scale)), max(1, round(h * self.scale)))
+        if self.scale < 1:
+            photo = cv2.resize(photo, self.size, interpolation=cv2.INTER_LINEAR)
+            segmentation = cv2.resize(segmentation, self.size, interpolation=cv2.INTER_NEAREST)
+        self.segmentation = segmentation
+        self.lab = cv2.cvtColor(photo, cv2.COLOR_RGB2LAB).astype(np.float32)
+        self._classes: dict[int, tuple[np.ndarray, np.ndarray, tuple[np.ndarray, np.ndarray]] | None] = {}
+
+    def _class(self, cls: int) -> tuple[np.ndarray, np.ndarray, tuple[np.ndarray, np.ndarray]] | None:
+        """The class's pixels ``(h, w) uint8``, each pixel's distance to them and their colour
+        model; None with too few pixels for a model."""
+        if cls not in self._classes:
+            mine = (self.segmentation == cls).astype(np.uint8)
+            own = cv2.erode(mine, np.ones((CORE, CORE), np.uint8)) > 0
+            self._classes[cls] = (
+                None
+                if own.sum() < MIN_PIXELS
+                else (
+                    mine,
+                    cv2.distanceTransform(1 - mine, cv2.DIST_L2, 3),
+                    _model(self.lab[..., MODELS[cls][0]][own]),
+                )
+            )
+        return self._classes[cls]
+
+    def lookalikes(self, garment: np.ndarray) -> dict[int, np.ndarray]:
+        """:func:`lookalikes` of ``garment (h, w) bool`` at the working size."""
+        out: dict[int, np.ndarray] = {}
+        if garment.sum() < MIN_PIXELS:
+            return out
+        _, _, w, h = cv2.boundingRect(garment.astype(np.uint8))
+        far = FAR * float(np.hypot(w, h))
+        for cls, (channels, max_share) in MODELS.items():
+            found = self._class(cls)
+            if found is None:
+                continue
+            mine, distance, model = found
+            colours = self.lab[..., channels]
+            # The garment's own colours, away from this class: what a leak beside it is not.
+            away = garment & (distance > far)
+            fabric = colours[away if away.sum() >= MIN_PIXELS else garment]
+            pixels = colours[garment]
+            d2 = _distance2(pixels, model)
+            near = (d2 < DISTANCE**2) & (d2 < _distance2(pixels, _model(fabric)))
+            if near.sum() > max_share * garment.sum():
+                continue
+            like = np.zeros(garment.shape, np.uint8)
+            like[garment] = near
+            count, regions = cv2.connectedComponents(like)
+            joined = np.zeros(count, bool)
+            joined[regions[(cv2.dilate(mine, np.ones((3, 3), np.uint8)) > 0) & (like > 0)]] = True
+            joined[0] = False
+            out[int(cls)] = joined[regions]
+        return out
