@@ -244,7 +244,7 @@ class LandmarkModel:
         logits = cv2.resize(parse.transpose(1, 2, 0), self.input_hw[::-1], interpolation=cv2.INTER_LINEAR)
         x0, y0 = int(round(box.offset_x)), int(round(box.offset_y))
         x1, y1 = x0 + int(round(w * box.scale)), y0 + int(round(h * box.scale))
-        segmentation = refine_labels(image, np.ascontiguousarray(logits[y0:y1, x0:x1]))
+        segmentation = refine_labels(image, np.ascontiguousarray(logits[y0:y1, x0:x1]), boxed[y0:y1, x0:x1])
         if self.relabel:
             segmentation = relabel_lookalikes(image, segmentation)
         forced: GarmentType | None = None
