@@ -116,22 +116,23 @@ class _Scene:
             return out
         _, _, w, h = cv2.boundingRect(garment.astype(np.uint8))
         far = FAR * float(np.hypot(w, h))
+        index = np.flatnonzero(garment.ravel())  # the garment's pixels, gathered once for every class
+        lab = self.lab.reshape(-1, 3)[index]
         for cls, (channels, max_share) in MODELS.items():
             found = self._class(cls)
             if found is None:
                 continue
             mine, distance, model = found
-            colours = self.lab[..., channels]
+            pixels = lab[:, channels]
             # The garment's own colours, away from this class: what a leak beside it is not.
-            away = garment & (distance > far)
-            fabric = colours[away if away.sum() >= MIN_PIXELS else garment]
-            pixels = colours[garment]
+            away = distance.ravel()[index] > far
+            fabric = pixels[away] if away.sum() >= MIN_PIXELS else pixels
             d2 = _distance2(pixels, model)
             near = (d2 < DISTANCE**2) & (d2 < _distance2(pixels, _model(fabric)))
-            if near.sum() > max_share * garment.sum():
+            if near.sum() > max_share * len(index):
                 continue
             like = np.zeros(garment.shape, np.uint8)
-            like[garment] = near
+            like.ravel()[index] = near
             count, regions = cv2.connectedComponents(like)
             joined = np.zeros(count, bool)
             joined[regions[(cv2.dilate(mine, np.ones((3, 3), np.uint8)) > 0) & (like > 0)]] = True
