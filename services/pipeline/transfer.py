@@ -11,6 +11,7 @@ one (flipped left-right, so the wearer's left is on the image's right as in a fr
 else from the front photo by the ``back`` strategy.
 """
 
+from concurrent.futures import Future, ThreadPoolExecutor
 from dataclasses import dataclass
 from typing import Literal
 
@@ -236,10 +237,42 @@ def transfer(
         raise TransferError(f"photo must be (h, w, 3) uint8, got {photo.shape} {photo.dtype}")
     if segmentation.shape != photo.shape[:2]:
         raise TransferError(f"segmentation {segmentation.shape} does not match photo {photo.shape[:2]}")
+    garment = segmentation == GARMENT_CLASS[views.garment]
+    with ThreadPoolExecutor(1) as pool:
+        # a plain back's print mask needs the photo alone: found while the front is warped
+        # (OpenCV and numpy release the GIL)
+        printed = pool.submit(print_mask, photo, garment) if back_photo is None and options.back == "plain" else None
+        return _transfer(
+            views,
+            photo,
+            garment,
+            landmarks,
+            segmentation,
+            printed,
+            back_photo,
+            back_landmarks,
+            back_segmentation,
+            options,
+            dense,
+        )
+
+
+def _transfer(
+    views: CanonicalViews,
+    photo: np.ndarray,
+    garment: np.ndarray,
+    landmarks: np.ndarray,
+    segmentation: np.ndarray,
+    printed: Future | None,
+    back_photo: np.ndarray | None,
+    back_landmarks: np.ndarray | None,
+    back_segmentation: np.ndarray | None,
+    options: TransferOptions,
+    dense: DenseField | None,
+) -> Transfer:
     s = views.atlas_size
     atlas = np.zeros((s, s, 3), np.uint8)
     source = np.where(views.panel >= 0, codes.HOLE, codes.OUTSIDE).astype(np.uint8)
-    garment = segmentation == GARMENT_CLASS[views.garment]
     usable = eroded_mask(garment)  # the front photo's, for its view, its dense points and a copied back
     front = fit_warp(views, landmarks, segmentation, options, dense, usable)
     colour, ok = sample(photo, usable, front.remap(views.texel_remap))
@@ -268,9 +301,9 @@ def transfer(
         positions = views.texel_remap if options.back == "mirror" else views.mirrored_remap
         coords = front.remap(positions)
         colour, ok = sample(photo, usable, coords)
-        if options.back == "plain":
-            printed = print_mask(photo, garment).astype(np.uint8)
-            ok &= cv2.remap(printed, coords[..., 0], coords[..., 1], cv2.INTER_NEAREST, borderValue=0) == 0
+        if options.back == "plain":  # (a back photo that could not be used: found now)
+            prints = (printed.result() if printed is not None else print_mask(photo, garment)).astype(np.uint8)
+            ok &= cv2.remap(prints, coords[..., 0], coords[..., 1], cv2.INTER_NEAREST, borderValue=0) == 0
         got = back_side & ok
         codes.put(atlas, colour, got)
         source[got] = codes.COPIED

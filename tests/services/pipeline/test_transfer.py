@@ -3,11 +3,12 @@
 import numpy as np
 import pytest
 
-from api_schemas.garments import GarmentType
+from api_schemas.garments import GARMENT_CLASS, GarmentType
 from services.factory.evaluation.eval_texture import true_photo_positions
 from services.factory.training.dense_targets import FRONT, VALID, dense_targets
 from services.pipeline import atlas as codes
 from services.pipeline.correspondence import COORD_CENTER, COORD_SCALE, DenseField
+from services.pipeline.prints import print_mask
 from services.pipeline.transfer import TransferError, TransferOptions, fit_warp, tile, transfer
 from services.pipeline.views import canonical_views
 
@@ -101,6 +102,23 @@ def test_a_back_photo_fills_the_back(photos):
     )
     assert result.back is None and "back photo not used: only 0 usable landmarks" in result.back_error
     assert (result.source == codes.COPIED).mean() > 0.1
+
+
+def test_a_back_photo_set_aside_leaves_the_prints_off_the_back_as_without_one(photos):
+    i, g = garments_of(photos)[0]
+    sample = photos[i]
+    views = canonical_views(g, SIZE)
+    lm, seg = truth_landmarks(sample, g), sample["segmentation"]
+    photo = sample["image"].copy()
+    ys, xs = np.nonzero(seg == GARMENT_CLASS[g])
+    cy, cx, r = int(np.median(ys)), int(np.median(xs)), max(3, int(0.08 * np.ptp(xs)))
+    photo[cy - r : cy + r, cx - r : cx + r] = 255 - np.median(photo[ys, xs], axis=0)  # a logo on the chest
+    assert print_mask(photo, seg == GARMENT_CLASS[g]).any()
+    blind = lm.copy()
+    blind[:, 3] = 0
+    set_aside = transfer(views, photo, lm, seg, photo, blind, seg)
+    alone = transfer(views, photo, lm, seg)  # plain: the logo's texels left to the inpainting
+    assert np.array_equal(set_aside.atlas, alone.atlas) and np.array_equal(set_aside.source, alone.source)
 
 
 def test_too_few_landmarks_is_a_clear_error(photos):
