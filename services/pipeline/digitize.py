@@ -9,6 +9,7 @@ import hashlib
 import json
 import time
 from collections.abc import Callable
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field
 from functools import lru_cache, partial
 from pathlib import Path
@@ -283,7 +284,7 @@ class Digitizer:
         fills = {g: self._hole_fill(self._resolve(method, g)) for g in prediction.garments}
         if options.body not in self.avatar.bodies:
             raise DigitizeError(f"no avatar body {options.body!r}; choose from {sorted(self.avatar.bodies)}")
-        results: dict[GarmentType, GarmentResult] = {}
+        parts: dict[GarmentType, dict] = {}  # each garment's result but its GLB
         for stage in ("transfer", "inpaint", "export"):
             timings.setdefault(stage, 0.0)
         for g in prediction.garments:
@@ -310,23 +311,29 @@ class Digitizer:
             source = np.where(holes, codes.INPAINTED, moved.source).astype(np.uint8)
             filled = codes.bleed(filled, bleed_cache(g, options.atlas_size))
             timings["inpaint"] += (time.perf_counter() - t) * 1e3
-            t = time.perf_counter()
-            glb = garment_glb(self.templates[g], filled, self.avatar)
-            timings["export"] += (time.perf_counter() - t) * 1e3
-            results[g] = GarmentResult(
-                garment=g,
-                atlas=filled,
-                raw_atlas=moved.atlas,
-                source=source,
-                landmarks=lm,
-                glb=glb,
-                quality=quality(source, lm),
-                warnings=[moved.back_error] if moved.back_error else [],
-                warp=moved.front,
-            )
+            parts[g] = {
+                "garment": g,
+                "atlas": filled,
+                "raw_atlas": moved.atlas,
+                "source": source,
+                "landmarks": lm,
+                "quality": quality(source, lm),
+                "warnings": [moved.back_error] if moved.back_error else [],
+                "warp": moved.front,
+            }
         t = time.perf_counter()
-        outfit = outfit_glb(self.avatar, {g: (self.templates[g], r.atlas) for g, r in results.items()}, options.body)
-        overlay = draw_overlay(image, prediction.segmentation, {g: r.landmarks for g, r in results.items()})
+        with ThreadPoolExecutor(1) as pool:
+            # the garments' GLBs and the overlay on a second thread while the outfit is built:
+            # JPEG encoding, OpenCV and numpy release the GIL
+            glbs = {g: pool.submit(garment_glb, self.templates[g], p["atlas"], self.avatar) for g, p in parts.items()}
+            overlay_job = pool.submit(
+                draw_overlay, image, prediction.segmentation, {g: p["landmarks"] for g, p in parts.items()}
+            )
+            outfit = outfit_glb(
+                self.avatar, {g: (self.templates[g], p["atlas"]) for g, p in parts.items()}, options.body
+            )
+            results = {g: GarmentResult(**p, glb=glbs[g].result()) for g, p in parts.items()}
+            overlay = overlay_job.result()
         timings["export"] += (time.perf_counter() - t) * 1e3
         timings = {k: round(v, 1) for k, v in timings.items()}
         timings["total"] = round(sum(timings.values()), 1)

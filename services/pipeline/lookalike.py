@@ -34,7 +34,7 @@ def relabel_lookalikes(photo: np.ndarray, segmentation: np.ndarray) -> np.ndarra
     look like (skin or hair); a new array. The colour models are made once for all targets, and
     the relabelling found at the working size is brought to the photo's in one pass."""
     scene = _Scene(photo, segmentation)
-    change = np.zeros(scene.segmentation.shape, np.uint8)
+    change: np.ndarray = np.zeros(scene.segmentation.shape, np.uint8)
     for target in TARGETS:
         for cls, mask in scene.lookalikes(scene.segmentation == target).items():
             change[mask] = cls
@@ -90,9 +90,9 @@ class _Scene:
             segmentation = cv2.resize(segmentation, self.size, interpolation=cv2.INTER_NEAREST)
         self.segmentation = segmentation
         self.lab = cv2.cvtColor(photo, cv2.COLOR_RGB2LAB).astype(np.float32)
-        self._classes: dict[int, tuple[np.ndarray, np.ndarray, tuple[np.ndarray, np.ndarray]] | None] = {}
+        self._classes: dict[SegmentationClass, tuple[np.ndarray, np.ndarray, tuple[np.ndarray, np.ndarray]] | None] = {}
 
-    def _class(self, cls: int) -> tuple[np.ndarray, np.ndarray, tuple[np.ndarray, np.ndarray]] | None:
+    def _class(self, cls: SegmentationClass) -> tuple[np.ndarray, np.ndarray, tuple[np.ndarray, np.ndarray]] | None:
         """The class's pixels ``(h, w) uint8``, each pixel's distance to them and their colour
         model; None with too few pixels for a model."""
         if cls not in self._classes:
@@ -104,7 +104,7 @@ class _Scene:
                 else (
                     mine,
                     cv2.distanceTransform(1 - mine, cv2.DIST_L2, 3),
-                    _model(self.lab[..., MODELS[cls][0]][own]),
+                    _model(self.lab[:, :, MODELS[cls][0]][own]),
                 )
             )
         return self._classes[cls]

@@ -71,7 +71,10 @@ def match_errors(image: np.ndarray, known: np.ndarray, hole: np.ndarray) -> tupl
     # sum over pairs of |a|^2 + |b|^2 - 2 a.b; the |b|^2 term is the |a|^2 one at -d
     total = squares + np.roll(squares[::-1, ::-1], 1, axis=(0, 1))
     # the colours' correlations summed as spectra: one inverse transform instead of three
-    cross = sum(cv2.mulSpectrums(fc, fc, 0, conjB=True) for fc in (spectrum(colour[..., c] * k) for c in range(3)))
+    fcs = [spectrum(colour[..., c] * k) for c in range(3)]
+    cross: np.ndarray = cv2.mulSpectrums(fcs[0], fcs[0], 0, conjB=True)
+    for fc in fcs[1:]:
+        cross += cv2.mulSpectrums(fc, fc, 0, conjB=True)
     total -= 2 * cv2.idft(cross, flags=cv2.DFT_SCALE | cv2.DFT_REAL_OUTPUT)
     reach = _correlate(spectrum(hole.astype(np.float32)), fk)
     return np.maximum(total, 0) / np.maximum(pairs, 1.0) / 3, pairs, reach
