@@ -128,8 +128,9 @@ def _shortest_near_best(values: np.ndarray, lengths: np.ndarray, unrelated: floa
 def shrink(
     image: np.ndarray, known: np.ndarray, hole: np.ndarray, factor: int
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """The crop, its known texels and its hole, ``factor`` times smaller (a texel with any
-    hole in it is a hole)."""
+    """The crop, its known texels and its hole, ``factor`` times smaller: a texel more than
+    half hole is a hole (the 0/1 mask's area average, rounded; a texel with any hole in it a
+    hole measured 42.42 -> 41.95 dB of ring's hole PSNR on 93 garments of the texture photos)."""
     if factor == 1:
         return image, known, hole
     h, w = hole.shape
