@@ -39,6 +39,7 @@ from services.factory.evaluation.image_metrics import psnr, ssim
 from services.factory.synth.dataset import DatasetSplit
 from services.pipeline import atlas as codes
 from services.pipeline.albedo import remove_shading
+from services.pipeline.digitize import AUTO_INPAINT
 from services.pipeline.inpaint import CLASSICAL, inpaint_classical
 from services.pipeline.inpaint_net import WORK_ATLAS
 from services.pipeline.transfer import TransferOptions, transfer
@@ -134,15 +135,17 @@ PRINTED = ("chest_print", "text")  # texture families with placed prints (a tile
 
 def back_metrics(views, sample, landmarks, truth, network=None) -> dict:
     """PSNR of the back panels (the texels only the back shows) against the true atlas, for
-    each back strategy, after the same hole fill (the network, else ``ring``) as the service."""
+    each back strategy, after the same hole fill as the service's ``auto`` (``AUTO_INPAINT``:
+    the network where it is chosen and given, else ``ring``)."""
     back = views.seen["back"] & ~views.seen["front"] & (views.panel >= 0)
+    by_network = network is not None and AUTO_INPAINT[views.garment.category] == "network"
     out = {}
     for strategy in BACKS:
         result = transfer(
             views, sample["image"], landmarks, sample["segmentation"], options=TransferOptions(back=strategy)
         )
         holes = result.source == codes.HOLE
-        if network is not None:
+        if by_network:
             filled = network.inpaint(result.atlas, holes, views.panel)
         else:
             filled = inpaint_classical(result.atlas, holes, views.panel, "ring", threads=THREADS)
