@@ -61,7 +61,7 @@ def match_errors(image: np.ndarray, known: np.ndarray, hole: np.ndarray) -> tupl
     def spectrum(a: np.ndarray) -> np.ndarray:
         padded = np.zeros(shape, np.float32)
         padded[:h, :w] = a
-        return cv2.dft(padded, flags=cv2.DFT_COMPLEX_OUTPUT)
+        return cv2.dft(padded, flags=0, nonzeroRows=h)  # CCS-packed; the zero rows of the padding skipped
 
     colour = image.astype(np.float32) / 255.0
     k = known.astype(np.float32)
