@@ -11,7 +11,7 @@ one (flipped left-right, so the wearer's left is on the image's right as in a fr
 else from the front photo by the ``back`` strategy.
 """
 
-from concurrent.futures import Future, ThreadPoolExecutor
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 from typing import Literal
 
@@ -242,77 +242,49 @@ def transfer(
         # a plain back's print mask needs the photo alone: found while the front is warped
         # (OpenCV and numpy release the GIL)
         printed = pool.submit(print_mask, photo, garment) if back_photo is None and options.back == "plain" else None
-        return _transfer(
-            views,
-            photo,
-            garment,
-            landmarks,
-            segmentation,
-            printed,
-            back_photo,
-            back_landmarks,
-            back_segmentation,
-            options,
-            dense,
-        )
-
-
-def _transfer(
-    views: CanonicalViews,
-    photo: np.ndarray,
-    garment: np.ndarray,
-    landmarks: np.ndarray,
-    segmentation: np.ndarray,
-    printed: Future | None,
-    back_photo: np.ndarray | None,
-    back_landmarks: np.ndarray | None,
-    back_segmentation: np.ndarray | None,
-    options: TransferOptions,
-    dense: DenseField | None,
-) -> Transfer:
-    s = views.atlas_size
-    atlas = np.zeros((s, s, 3), np.uint8)
-    source = np.where(views.panel >= 0, codes.HOLE, codes.OUTSIDE).astype(np.uint8)
-    usable = eroded_mask(garment)  # the front photo's, for its view, its dense points and a copied back
-    front = fit_warp(views, landmarks, segmentation, options, dense, usable)
-    colour, ok = sample(photo, usable, front.remap(views.texel_remap))
-    seen = ok & views.seen["front"] & (views.panel >= 0)
-    codes.put(atlas, colour, seen)
-    source[seen] = codes.SEEN
-    back_side = views.seen["back"] & (views.panel >= 0) & (source == codes.HOLE)
-    back, back_error = None, None
-    if back_photo is not None:
-        if back_landmarks is None or back_segmentation is None:
-            raise TransferError("a back photo needs its landmarks and segmentation")
-        try:
-            back = fit_warp(views, back_landmarks, back_segmentation, options)
-        except TransferError as exc:  # an unusable back view: the front's strategy instead
-            back_error = f"back photo not used: {exc}"
-        else:
-            back_usable = eroded_mask(back_segmentation == GARMENT_CLASS[views.garment])
-            colour, ok = sample(back_photo, back_usable, back.remap(views.texel_remap))
+        s = views.atlas_size
+        atlas = np.zeros((s, s, 3), np.uint8)
+        source = np.where(views.panel >= 0, codes.HOLE, codes.OUTSIDE).astype(np.uint8)
+        usable = eroded_mask(garment)  # the front photo's, for its view, its dense points and a copied back
+        front = fit_warp(views, landmarks, segmentation, options, dense, usable)
+        colour, ok = sample(photo, usable, front.remap(views.texel_remap))
+        seen = ok & views.seen["front"] & (views.panel >= 0)
+        codes.put(atlas, colour, seen)
+        source[seen] = codes.SEEN
+        back_side = views.seen["back"] & (views.panel >= 0) & (source == codes.HOLE)
+        back, back_error = None, None
+        if back_photo is not None:
+            if back_landmarks is None or back_segmentation is None:
+                raise TransferError("a back photo needs its landmarks and segmentation")
+            try:
+                back = fit_warp(views, back_landmarks, back_segmentation, options)
+            except TransferError as exc:  # an unusable back view: the front's strategy instead
+                back_error = f"back photo not used: {exc}"
+            else:
+                back_usable = eroded_mask(back_segmentation == GARMENT_CLASS[views.garment])
+                colour, ok = sample(back_photo, back_usable, back.remap(views.texel_remap))
+                got = back_side & ok
+                codes.put(atlas, colour, got)
+                source[got] = codes.SEEN_BACK
+        if back is None and options.back in ("mirror", "copy", "plain"):
+            # mirror: the back shows the front as if seen through the cloth (the paper's copy);
+            # copy: the front's picture as it is, so a print reads the same way round;
+            # plain: the copy without the front's prints, their texels left to the inpainting.
+            positions = views.texel_remap if options.back == "mirror" else views.mirrored_remap
+            coords = front.remap(positions)
+            colour, ok = sample(photo, usable, coords)
+            if options.back == "plain":  # (a back photo that could not be used: found now)
+                prints = (printed.result() if printed is not None else print_mask(photo, garment)).astype(np.uint8)
+                ok &= cv2.remap(prints, coords[..., 0], coords[..., 1], cv2.INTER_NEAREST, borderValue=0) == 0
             got = back_side & ok
             codes.put(atlas, colour, got)
-            source[got] = codes.SEEN_BACK
-    if back is None and options.back in ("mirror", "copy", "plain"):
-        # mirror: the back shows the front as if seen through the cloth (the paper's copy);
-        # copy: the front's picture as it is, so a print reads the same way round;
-        # plain: the copy without the front's prints, their texels left to the inpainting.
-        positions = views.texel_remap if options.back == "mirror" else views.mirrored_remap
-        coords = front.remap(positions)
-        colour, ok = sample(photo, usable, coords)
-        if options.back == "plain":  # (a back photo that could not be used: found now)
-            prints = (printed.result() if printed is not None else print_mask(photo, garment)).astype(np.uint8)
-            ok &= cv2.remap(prints, coords[..., 0], coords[..., 1], cv2.INTER_NEAREST, borderValue=0) == 0
-        got = back_side & ok
-        codes.put(atlas, colour, got)
-        source[got] = codes.COPIED
-    elif back is None and options.back == "tile":
-        patch = tile_patch(atlas, seen, views.panel)
-        if patch is not None:
-            tiled = tile(patch, s)
-            codes.put(atlas, np.ascontiguousarray(tiled), back_side)
-            source[back_side] = codes.COPIED
-    if options.albedo:
-        atlas = remove_shading(atlas, np.isin(source, (codes.SEEN, codes.SEEN_BACK, codes.COPIED)), views.panel)
-    return Transfer(atlas=atlas, source=source, front=front, back=back, back_error=back_error)
+            source[got] = codes.COPIED
+        elif back is None and options.back == "tile":
+            patch = tile_patch(atlas, seen, views.panel)
+            if patch is not None:
+                tiled = tile(patch, s)
+                codes.put(atlas, np.ascontiguousarray(tiled), back_side)
+                source[back_side] = codes.COPIED
+        if options.albedo:
+            atlas = remove_shading(atlas, np.isin(source, (codes.SEEN, codes.SEEN_BACK, codes.COPIED)), views.panel)
+        return Transfer(atlas=atlas, source=source, front=front, back=back, back_error=back_error)
