@@ -14,7 +14,7 @@ HEIGHT ?= 512
 WORKERS ?= 2
 DATA ?= data/landmarks
 
-.PHONY: help setup setup-factory lint format test test-slow run demo assets dataset contact-sheet bench bench-memory bench-batch chaos train-landmarks gate-landmarks eval-landmarks eval-real train-inpaint train-correspondence eval-texture texture-figure clean
+.PHONY: help setup setup-factory lint format test test-slow run demo assets dataset contact-sheet bench bench-memory bench-batch chaos train-landmarks finetune-landmarks gate-landmarks eval-landmarks eval-real train-inpaint train-correspondence eval-texture texture-figure clean
 
 help:  ## this list
 	@grep -E '^[a-z-]+:.*## ' $(MAKEFILE_LIST) | sed -E 's/^([a-z-]+):.*## (.*)/  \1\t\2/' | expand -t 18
@@ -117,6 +117,19 @@ train-landmarks: setup-factory  ## generate the data and train models/landmarks.
 	$(LM_GEN) --out $(LM_DATA) --split holdout --count 500 --seed 11 $(LM_HOLD)
 	$(PY) -m services.factory.training.train_landmarks --data $(LM_DATA) --data $(LM_DATA)-product --val $(LM_DATA) \
 		--epochs $(LM_EPOCHS) --restart-epochs $(LM_RESTART_EPOCHS) --out $(CANDIDATE)/landmarks.onnx
+	$(MAKE) --no-print-directory gate-landmarks
+
+# Training goes on from the shipped network (a cosine restart on the same data), when a run from
+# scratch would not fit a session: the model card says how many epochs of each it had.
+LM_FINETUNE_EPOCHS ?= 5
+finetune-landmarks: setup-factory  ## train models/landmarks.onnx further on train-landmarks' data, then the gate
+	test -f $(LM_DATA)/train/samples.jsonl || $(LM_GEN) --out $(LM_DATA) --split train --count 7000 --seed 11 $(LM_TRAIN)
+	test -f $(LM_DATA)-product/train/samples.jsonl || \
+		$(LM_GEN) --out $(LM_DATA)-product --split train --count 1500 --seed 12 --mode product $(LM_TRAIN)
+	test -f $(LM_DATA)/val/samples.jsonl || $(LM_GEN) --out $(LM_DATA) --split val --count 400 --seed 11 $(LM_TRAIN)
+	$(PY) -m services.factory.training.train_landmarks --data $(LM_DATA) --data $(LM_DATA)-product --val $(LM_DATA) \
+		--init models/landmarks.onnx --epochs 0 --restart-epochs $(LM_FINETUNE_EPOCHS) --work build/landmarks-finetune \
+		--out $(CANDIDATE)/landmarks.onnx
 	$(MAKE) --no-print-directory gate-landmarks
 
 # The candidate in $(CANDIDATE) replaces the shipped network only when its figures are no worse

@@ -28,11 +28,13 @@ from services.factory.training.checkpoints import (
     save_checkpoint,
 )
 from services.factory.training.landmark_net import INPUT_HW, LANDMARKS, STRIDE, LandmarkNet
+from services.factory.training.warm_start import load_folded_onnx
 from services.pipeline.landmarks import CHANNELS, SOFT_ARGMAX_BETA
 
 SIGMA = 1.5  # heatmap Gaussian, in heatmap cells
 COORD_WEIGHT = 10.0
 TYPE_WEIGHT = 0.5
+CALIBRATION_PHOTOS = 256  # for the batch norms of a network started from an ONNX file
 CATEGORIES = tuple(Category)  # the type targets' order, and the type logits' groups
 
 
@@ -257,6 +259,12 @@ def main() -> None:
         help="epochs after the one-cycle schedule, on a cosine from --restart-lr down to zero",
     )
     parser.add_argument("--restart-lr", type=float, default=5e-4)
+    parser.add_argument(
+        "--init",
+        type=Path,
+        default=None,
+        help="an ONNX file of this network to go on training from (with --epochs 0: the restart only)",
+    )
     args = parser.parse_args()
     torch.set_num_threads(args.threads)
     torch.manual_seed(0)
@@ -269,10 +277,15 @@ def main() -> None:
     # channels-last convolutions: 0.72 s a training step of 16 here, against 0.93 s.
     model = LandmarkNet(args.width).to(memory_format=torch.channels_last)
     opt = torch.optim.AdamW(model.parameters(), lr=args.lr, weight_decay=1e-4)
-    total = args.epochs * len(loader)
+    total = max(args.epochs * len(loader), 1)  # OneCycleLR needs a step even when only restarting
     sched = torch.optim.lr_scheduler.OneCycleLR(opt, max_lr=args.lr, total_steps=total, pct_start=0.1)
     settings = {k: v for k, v in vars(args).items() if k not in ("out", "work", "threads")}
     start_epoch, run = resume_epoch(work, model, opt, sched, splits, settings)
+    if start_epoch == 0 and args.init is not None:
+        # Batch-norm statistics of augmented training photos, as the first training saw them.
+        picks = np.linspace(0, len(train) - 1, CALIBRATION_PHOTOS).astype(int)
+        load_folded_onnx(model, args.init, torch.stack([train[int(k)][0] for k in picks]))
+        print(f"starting from {args.init}")
     log = (work / "log.jsonl").open("a")
     for epoch in range(start_epoch, args.epochs + args.restart_epochs):
         train.epoch = epoch

@@ -1,0 +1,47 @@
+"""A network started from its own ONNX export computes what the file computes."""
+
+import numpy as np
+import onnxruntime as ort
+import pytest
+import torch
+
+from services.factory.training.landmark_net import INPUT_HW, LandmarkNet
+from services.factory.training.train_landmarks import export_onnx
+from services.factory.training.warm_start import load_folded_onnx
+
+
+def trained_export(tmp_path):
+    """A width-8 network whose batch norms hold statistics of their own (a few training-mode
+    passes), exported with them folded."""
+    torch.manual_seed(0)
+    model = LandmarkNet(width=8)
+    with torch.no_grad():
+        for _ in range(3):
+            model(torch.rand(4, 3, *INPUT_HW) * 0.6 + 0.2)
+    path = tmp_path / "net.onnx"
+    export_onnx(model, path)
+    return path
+
+
+def test_the_started_network_matches_the_file_and_keeps_training(tmp_path):
+    path = trained_export(tmp_path)
+    torch.manual_seed(1)
+    fresh = LandmarkNet(width=8)
+    load_folded_onnx(fresh, path, torch.rand(8, 3, *INPUT_HW))
+    assert fresh.training  # the mode it came in
+    image = np.random.default_rng(2).random((1, 3, *INPUT_HW), np.float32)
+    want = ort.InferenceSession(str(path), providers=["CPUExecutionProvider"]).run(None, {"image": image})
+    fresh.eval()
+    with torch.no_grad():
+        got = fresh(torch.from_numpy(image))
+    for a, b in zip(want, got, strict=True):
+        np.testing.assert_allclose(b.numpy(), a, atol=1e-4)
+    # The batch norms hold the calibration's statistics, not an identity.
+    norm = fresh.stem[1]
+    assert not torch.allclose(norm.running_var, torch.ones_like(norm.running_var), atol=1e-2)
+
+
+def test_a_file_of_another_width_is_refused(tmp_path):
+    path = trained_export(tmp_path)
+    with pytest.raises(ValueError, match="weight"):
+        load_folded_onnx(LandmarkNet(width=16), path, torch.rand(2, 3, *INPUT_HW))
