@@ -139,7 +139,8 @@ CANDIDATE ?= build/candidate
 gate-landmarks: setup  ## evaluate build/candidate/landmarks.onnx and ship it if no worse (FORCE=1: anyway)
 	$(PY) -m services.factory.evaluation.eval_landmarks --data $(LM_DATA) --split test --split holdout \
 		--model $(CANDIDATE)/landmarks.onnx --out $(CANDIDATE)/eval-landmarks.json --card $(CANDIDATE)/landmarks.md \
-		--figure $(CANDIDATE)/landmark_predictions.jpg
+		--figure $(CANDIDATE)/landmark_predictions.jpg \
+		--log build/landmarks/log.jsonl --log build/landmarks-finetune/log.jsonl
 	if test -f $(REAL_DATA)/index.txt && test -f $(REAL_LANDMARKS)/annotations.csv; then \
 		$(PY) -m services.factory.evaluation.eval_real --data $(REAL_DATA) --landmarks $(REAL_LANDMARKS) \
 			--model $(CANDIDATE)/landmarks.onnx --out $(CANDIDATE)/eval-real.json --card $(CANDIDATE)/landmarks-real.md; \

@@ -158,7 +158,11 @@ def main() -> None:
     parser.add_argument("--out", default=str(ROOT / "reports" / "eval-landmarks.json"), help="the report (JSON)")
     parser.add_argument("--figure", default="", help="also draw predictions on the first split here (JPEG)")
     parser.add_argument(
-        "--log", default=str(ROOT / "build" / "landmarks" / "log.jsonl"), help="training log, for the card"
+        "--log",
+        action="append",
+        default=None,
+        help="training log for the card, once per run in the order they ran (default build/landmarks/log.jsonl;"
+        " a run that went on from an earlier one's network after it)",
     )
     args = parser.parse_args()
     # The type head for every category: what the network can tell (the service trusts it for
@@ -182,7 +186,8 @@ def main() -> None:
     out.parent.mkdir(parents=True, exist_ok=True)
     out.write_text(json.dumps(report, indent=1) + "\n")
     if args.card:
-        write_card(Path(args.model), report, Path(args.card), Path(args.log))
+        logs = [Path(p) for p in args.log or [ROOT / "build" / "landmarks" / "log.jsonl"]]
+        write_card(Path(args.model), report, Path(args.card), logs)
     if args.figure:
         first = next(iter(report))
         picture = figure(model, DatasetSplit(Path(args.data), first), ranked[first])
@@ -190,8 +195,10 @@ def main() -> None:
         print(f"wrote {args.figure}")
 
 
-def write_card(model_path: Path, report: dict, card: Path, log: Path) -> None:
-    """The model card next to the ONNX file: data, command, input, outputs, metrics, size."""
+def write_card(model_path: Path, report: dict, card: Path, logs: list[Path]) -> None:
+    """The model card next to the ONNX file: data, command, input, outputs, metrics, size, and
+    the training ``logs`` of the runs that made it (from scratch, then any that went on from it;
+    those not here are left out)."""
     rows = []
     for split, r in report.items():
         for g in GarmentType:
@@ -201,7 +208,8 @@ def write_card(model_path: Path, report: dict, card: Path, log: Path) -> None:
                     f"| {split} | {g.value} | {m['ne']:.4f} | {m['pck05']:.3f} | {m['iou_' + g.value]:.3f} | "
                     f"{r['all']['miou']:.3f} |"
                 )
-    epochs = len(log.read_text().splitlines()) if log.exists() else "?"
+    runs = [len(_log_entries(log)) for log in logs if log.exists()]
+    epochs = " + ".join(str(n) for n in runs) if runs else "?"
     first = next(iter(report))
     per_landmark = []
     for g in GarmentType:
@@ -221,8 +229,9 @@ def write_card(model_path: Path, report: dict, card: Path, log: Path) -> None:
         f"""# {model_path.name}: garment landmarks and parsing
 
 - Network: `services/factory/training/landmark_net.py` (JPPNet-style: shared encoder, parsing head, landmark
-  heatmaps, refinement fed with both, a type head fed with all three), trained from scratch, {epochs}
-  epochs (a one-cycle schedule, then a warm restart: `--restart-epochs`).
+  heatmaps, refinement fed with both, a type head fed with all three), trained from scratch
+  (`make train-landmarks`: a one-cycle schedule, then a warm restart, `--restart-epochs`) and further
+  from its own network (`make finetune-landmarks`: a cosine restart), {epochs} epochs.
 - Data: `make train-landmarks` generates 7000 on-model and 1500 product-shot synthetic photos
   (192x256) with 10 texture families, 5 lighting presets and 5 body shapes, every top type
   (T-shirt, long sleeve, tank top) and bottom type (trousers, shorts), and outfits with skirts,
@@ -259,7 +268,7 @@ NE per landmark ({first} split):
         + "\n".join(per_landmark)
         + "\n"
         + _inference_note()
-        + _training_note(log)
+        + "".join(_training_note(log) for log in logs)
     )
 
 
@@ -329,10 +338,14 @@ def _inference_note() -> str:
     )
 
 
+def _log_entries(log: Path) -> list[dict]:
+    return [json.loads(line) for line in log.read_text().splitlines() if line.strip()]
+
+
 def _training_note(log: Path) -> str:
     if not log.exists():
         return ""
-    entries = [json.loads(line) for line in log.read_text().splitlines() if line.strip()]
+    entries = _log_entries(log)
     ne = ", ".join(f"{e['val_ne']:.4f}" for e in entries)
     minutes = [e["seconds"] / 60 for e in entries]
     shown = log.relative_to(ROOT) if log.is_relative_to(ROOT) else log

@@ -52,3 +52,23 @@ def test_the_card_shows_the_service_choice_for_the_categories_it_does_not_trust_
     assert "| test: top (0.625) | tshirt | long_sleeve | tank_top |" in note
     assert "| tank_top | 2 | 0 | 0 |" in note and "long_sleeve from 0.2" in note
     assert _service_note({"test": {"all": {}}}) == ""
+
+
+def test_the_card_counts_the_epochs_of_every_run_that_made_the_network(tmp_path):
+    import json
+
+    from services.factory.evaluation.eval_landmarks import write_card
+
+    logs = [tmp_path / "scratch.jsonl", tmp_path / "finetune.jsonl", tmp_path / "absent.jsonl"]
+    for log, n in zip(logs[:2], (3, 2), strict=True):
+        log.write_text(
+            "".join(json.dumps({"val_ne": 0.02 - k * 1e-3, "val_miou": 0.7, "seconds": 60}) + "\n" for k in range(n))
+        )
+    card = tmp_path / "card.md"
+    report = json.loads((ROOT / "models" / "landmarks.eval.json").read_text())
+    write_card(ROOT / "models" / "landmarks.onnx", report, card, logs)
+    text = card.read_text()
+    assert "3 + 2 epochs" in text
+    assert f"`{logs[0]}`): validation NE by epoch (no flip test) 0.0200, 0.0190, 0.0180" in text
+    assert f"`{logs[1]}`): validation NE by epoch (no flip test) 0.0200, 0.0190;" in text
+    assert "absent" not in text
