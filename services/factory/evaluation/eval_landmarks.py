@@ -198,7 +198,7 @@ def main() -> None:
 def write_card(model_path: Path, report: dict, card: Path, logs: list[Path]) -> None:
     """The model card next to the ONNX file: data, command, input, outputs, metrics, size, and
     the training ``logs`` of the runs that made it (from scratch, then any that went on from it;
-    those not here are left out)."""
+    one not on this machine is said to be missing)."""
     rows = []
     for split, r in report.items():
         for g in GarmentType:
@@ -208,8 +208,7 @@ def write_card(model_path: Path, report: dict, card: Path, logs: list[Path]) -> 
                     f"| {split} | {g.value} | {m['ne']:.4f} | {m['pck05']:.3f} | {m['iou_' + g.value]:.3f} | "
                     f"{r['all']['miou']:.3f} |"
                 )
-    runs = [len(_log_entries(log)) for log in logs if log.exists()]
-    epochs = " + ".join(str(n) for n in runs) if runs else "?"
+    epochs = " + ".join(str(len(_log_entries(log))) if log.exists() else "?" for log in logs)
     first = next(iter(report))
     per_landmark = []
     for g in GarmentType:
@@ -343,12 +342,12 @@ def _log_entries(log: Path) -> list[dict]:
 
 
 def _training_note(log: Path) -> str:
+    shown = log.relative_to(ROOT) if log.is_relative_to(ROOT) else log
     if not log.exists():
-        return ""
+        return f"\nTraining log (`{shown}`): not on this machine.\n"
     entries = _log_entries(log)
     ne = ", ".join(f"{e['val_ne']:.4f}" for e in entries)
     minutes = [e["seconds"] / 60 for e in entries]
-    shown = log.relative_to(ROOT) if log.is_relative_to(ROOT) else log
     return (
         f"\nTraining log (`{shown}`): validation NE by epoch (no flip test) {ne}; "
         f"validation mIoU {entries[0]['val_miou']:.2f} -> {entries[-1]['val_miou']:.2f}; "

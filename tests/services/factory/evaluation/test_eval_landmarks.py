@@ -68,7 +68,7 @@ def test_the_card_counts_the_epochs_of_every_run_that_made_the_network(tmp_path)
     report = json.loads((ROOT / "models" / "landmarks.eval.json").read_text())
     write_card(ROOT / "models" / "landmarks.onnx", report, card, logs)
     text = card.read_text()
-    assert "3 + 2 epochs" in text
+    assert "3 + 2 + ? epochs" in text
     assert f"`{logs[0]}`): validation NE by epoch (no flip test) 0.0200, 0.0190, 0.0180" in text
     assert f"`{logs[1]}`): validation NE by epoch (no flip test) 0.0200, 0.0190;" in text
-    assert "absent" not in text
+    assert f"`{logs[2]}`): not on this machine." in text
