@@ -108,11 +108,20 @@ LM_TRAIN := --texture-families solid,stripes,checks,plaid,dots,floral,noise,grad
 	--bodies default,female_slim,female_average,male_average,male_heavy $(LM_WORLD)
 LM_HOLD := --texture-families camouflage,text --lighting warm_window --bodies female_heavy,male_slim $(LM_WORLD)
 LM_GEN = $(PY) -m services.factory.synth.dataset --width 192 --height 256 --workers $(WORKERS) --no-progress
+LM_TRAIN_SPLIT = $(LM_GEN) --out $(LM_DATA) --split train --count 7000 --seed 11 $(LM_TRAIN)
+LM_PRODUCT_SPLIT = $(LM_GEN) --out $(LM_DATA)-product --split train --count 1500 --seed 12 --mode product $(LM_TRAIN)
+LM_VAL_SPLIT = $(LM_GEN) --out $(LM_DATA) --split val --count 400 --seed 11 $(LM_TRAIN)
+# The landmark photos' training splits, for the trainers that reuse them: made when missing.
+define LM_SPLITS_WHEN_MISSING
+test -f $(LM_DATA)/train/samples.jsonl || $(LM_TRAIN_SPLIT)
+test -f $(LM_DATA)-product/train/samples.jsonl || $(LM_PRODUCT_SPLIT)
+test -f $(LM_DATA)/val/samples.jsonl || $(LM_VAL_SPLIT)
+endef
 
 train-landmarks: setup-factory  ## generate the data and train models/landmarks.onnx (about 90 min here)
-	$(LM_GEN) --out $(LM_DATA) --split train --count 7000 --seed 11 $(LM_TRAIN)
-	$(LM_GEN) --out $(LM_DATA)-product --split train --count 1500 --seed 12 --mode product $(LM_TRAIN)
-	$(LM_GEN) --out $(LM_DATA) --split val --count 400 --seed 11 $(LM_TRAIN)
+	$(LM_TRAIN_SPLIT)
+	$(LM_PRODUCT_SPLIT)
+	$(LM_VAL_SPLIT)
 	$(LM_GEN) --out $(LM_DATA) --split test --count 500 --seed 11 $(LM_TRAIN)
 	$(LM_GEN) --out $(LM_DATA) --split holdout --count 500 --seed 11 $(LM_HOLD)
 	$(PY) -m services.factory.training.train_landmarks --data $(LM_DATA) --data $(LM_DATA)-product --val $(LM_DATA) \
@@ -123,10 +132,7 @@ train-landmarks: setup-factory  ## generate the data and train models/landmarks.
 # scratch would not fit a session: the model card says how many epochs of each it had.
 LM_FINETUNE_EPOCHS ?= 5
 finetune-landmarks: setup-factory  ## train models/landmarks.onnx further on train-landmarks' data, then the gate
-	test -f $(LM_DATA)/train/samples.jsonl || $(LM_GEN) --out $(LM_DATA) --split train --count 7000 --seed 11 $(LM_TRAIN)
-	test -f $(LM_DATA)-product/train/samples.jsonl || \
-		$(LM_GEN) --out $(LM_DATA)-product --split train --count 1500 --seed 12 --mode product $(LM_TRAIN)
-	test -f $(LM_DATA)/val/samples.jsonl || $(LM_GEN) --out $(LM_DATA) --split val --count 400 --seed 11 $(LM_TRAIN)
+	$(LM_SPLITS_WHEN_MISSING)
 	$(PY) -m services.factory.training.train_landmarks --data $(LM_DATA) --data $(LM_DATA)-product --val $(LM_DATA) \
 		--init models/landmarks.onnx --epochs 0 --restart-epochs $(LM_FINETUNE_EPOCHS) --work build/landmarks-finetune \
 		--out $(CANDIDATE)/landmarks.onnx
@@ -181,8 +187,8 @@ eval-real: setup  ## the landmark network on the real development sets (models/l
 # (run after the data step of train-landmarks; generates that data when missing).
 INPAINT_STEPS ?= 1500
 train-inpaint: setup-factory  ## train models/inpaint.onnx
-	test -f $(LM_DATA)/train/samples.jsonl || $(LM_GEN) --out $(LM_DATA) --split train --count 7000 --seed 11 $(LM_TRAIN)
-	test -f $(LM_DATA)/val/samples.jsonl || $(LM_GEN) --out $(LM_DATA) --split val --count 400 --seed 11 $(LM_TRAIN)
+	test -f $(LM_DATA)/train/samples.jsonl || $(LM_TRAIN_SPLIT)
+	test -f $(LM_DATA)/val/samples.jsonl || $(LM_VAL_SPLIT)
 	$(PY) -m services.factory.training.train_inpaint --data $(LM_DATA) --steps $(INPAINT_STEPS) --out models/inpaint.onnx
 	$(TEX_GEN)
 	$(PY) -m services.factory.evaluation.eval_texture --data $(TEX_DATA) --split test --count 60 --card models/inpaint.md
@@ -192,10 +198,7 @@ train-inpaint: setup-factory  ## train models/inpaint.onnx
 # shipped landmark network's heatmaps: retrain it after a new landmark network ships.
 CORR_EPOCHS ?= 4
 train-correspondence: setup-factory  ## train models/correspondence.onnx (about 60 min here, after the landmark data)
-	test -f $(LM_DATA)/train/samples.jsonl || $(LM_GEN) --out $(LM_DATA) --split train --count 7000 --seed 11 $(LM_TRAIN)
-	test -f $(LM_DATA)-product/train/samples.jsonl || \
-		$(LM_GEN) --out $(LM_DATA)-product --split train --count 1500 --seed 12 --mode product $(LM_TRAIN)
-	test -f $(LM_DATA)/val/samples.jsonl || $(LM_GEN) --out $(LM_DATA) --split val --count 400 --seed 11 $(LM_TRAIN)
+	$(LM_SPLITS_WHEN_MISSING)
 	$(PY) -m services.factory.training.train_correspondence --data $(LM_DATA) --data $(LM_DATA)-product \
 		--val $(LM_DATA) --epochs $(CORR_EPOCHS) --out models/correspondence.onnx
 	$(TEX_GEN)
