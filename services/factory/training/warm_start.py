@@ -52,7 +52,7 @@ def load_folded_onnx(model: nn.Module, path: Path, calibration: torch.Tensor) ->
     layers, weighted = _onnx_layers(path), _weighted(model)
     if len(layers) != len(weighted):
         raise ValueError(f"{path} has {len(layers)} Conv/Gemm layers, the model {len(weighted)}")
-    biases: list[tuple[nn.BatchNorm2d, torch.Tensor]] = []
+    norms: list[nn.BatchNorm2d] = []
     with torch.no_grad():
         for k, ((weight, bias), (layer, norm)) in enumerate(zip(layers, weighted, strict=True)):
             if tuple(weight.shape) != tuple(layer.weight.shape):
@@ -68,25 +68,25 @@ def load_folded_onnx(model: nn.Module, path: Path, calibration: torch.Tensor) ->
             norm.running_var.fill_(1.0 - norm.eps)
             norm.weight.fill_(1.0)
             norm.bias.copy_(b)
-            biases.append((norm, b))
+            norms.append(norm)
         sums: dict[nn.BatchNorm2d, list[torch.Tensor]] = {}
 
         def record(norm: nn.BatchNorm2d, inputs: tuple[torch.Tensor, ...], _: torch.Tensor) -> None:
             x = inputs[0].transpose(0, 1).flatten(1)
             sums.setdefault(norm, []).append(torch.stack([x.mean(1), (x * x).mean(1)]))
 
-        hooks = [norm.register_forward_hook(record) for norm, _ in biases]
+        hooks = [norm.register_forward_hook(record) for norm in norms]
         was_training = model.training
         model.eval()
         for batch in calibration.split(16):
             model(batch)
         for hook in hooks:
             hook.remove()
-        for norm, b in biases:
+        for norm in norms:
             mean, square = torch.stack(sums[norm]).mean(0)
             var = (square - mean * mean).clamp_min(0)
             norm.running_mean.copy_(mean)
             norm.running_var.copy_(var)
             norm.weight.copy_(torch.sqrt(var + norm.eps))
-            norm.bias.copy_(mean + b)
+            norm.bias.add_(mean)  # the file's bias, set above
         model.train(was_training)
