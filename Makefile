@@ -131,10 +131,14 @@ train-landmarks: setup-factory  ## generate the data and train models/landmarks.
 # Training goes on from the shipped network (a cosine restart on the same data), when a run from
 # scratch would not fit a session: the model card says how many epochs of each it had.
 LM_FINETUNE_EPOCHS ?= 5
+# Weight of the parse loss's extra cost of a target-garment pixel called other (train_landmarks'
+# parse_loss): a longer training on the synthetic world otherwise takes real targets into other.
+LM_OTHER_MISS ?= 0.5
 finetune-landmarks: setup-factory  ## train models/landmarks.onnx further on train-landmarks' data, then the gate
 	$(LM_SPLITS_WHEN_MISSING)
 	$(PY) -m services.factory.training.train_landmarks --data $(LM_DATA) --data $(LM_DATA)-product --val $(LM_DATA) \
-		--init models/landmarks.onnx --epochs 0 --restart-epochs $(LM_FINETUNE_EPOCHS) --work build/landmarks-finetune \
+		--init models/landmarks.onnx --epochs 0 --restart-epochs $(LM_FINETUNE_EPOCHS) --other-miss $(LM_OTHER_MISS) \
+		--work build/landmarks-finetune \
 		--out $(CANDIDATE)/landmarks.onnx
 	$(MAKE) --no-print-directory gate-landmarks
 

@@ -69,6 +69,16 @@ TYPE_HEAD_CATEGORIES = frozenset({Category.bottom})
 SURE_TYPES: dict[Category, dict[GarmentType, float]] = {
     Category.top: {GarmentType.long_sleeve: 0.2, GarmentType.tank_top: 0.95}
 }
+# Subtracted from the parse's ``other`` logit before a class is chosen. The synthetic world dresses
+# many of its people in skirts, dresses and jackets; real catalog photos are mostly the target
+# garments, and the network sends the unfamiliar ones (tunics, big prints, stripes) to ``other``
+# (4.7 % of real upper clothes, 19.7 % of real pants). Swept on the first 150 real model photos
+# (top IoU / bottom IoU / leak / product IoU): 0: 0.867 / 0.701 / 0.033 / 0.891; 0.5: 0.876 /
+# 0.706 / 0.036 / 0.901; 1: 0.877 / 0.723 / 0.037 / 0.903; 2: 0.877 / 0.738 / 0.038 / 0.906 (bottom
+# precision 0.84 -> 0.80); checked on the other 150, 0 -> 1: 0.879 -> 0.881 / 0.691 -> 0.746 /
+# 0.037 -> 0.039 / 0.896 -> 0.900. Auto detection is the heatmaps' (FashionAI skirts, dresses and
+# coats found as often as before).
+OTHER_BIAS = 1.0
 # Sure types worn on bare arms: chosen only where the parse shows skin over at least this share
 # of the garment's area. The head gives flat sleeved sweaters a tank top's probability (7 of
 # 170 FashionAI blouses over 0.95, skin 0 to 0.16 of the top), while the real model photos'
@@ -187,11 +197,13 @@ class LandmarkModel:
         merge_pieces: bool = True,
         hem: bool = True,
         relabel: bool = True,
+        other_bias: float = OTHER_BIAS,
     ) -> None:
         """``flip_test``: also run the mirrored photo and average (twice the time, lower error).
         ``merge_pieces``: same-fabric patches of ``other`` inside a garment go to it (``pieces``);
         ``hem``: the bottom's cells that are the top's hem by their colour go to the top (``hem``);
-        ``relabel``: garment pixels that look like the wearer's skin or hair go to those (``lookalike``).
+        ``relabel``: garment pixels that look like the wearer's skin or hair go to those (``lookalike``);
+        ``other_bias``: subtracted from the ``other`` logit (``OTHER_BIAS``).
         ``auto`` finds a garment where at least ``min_area`` of the photo is parsed as it and
         the median peak of its landmark heatmaps is at least ``min_garment_confidence``. The type
         head chooses the type of ``type_head_categories``, and elsewhere ``sure_types``' types
@@ -208,6 +220,7 @@ class LandmarkModel:
         self.merge_pieces = merge_pieces
         self.hem = hem
         self.relabel = relabel
+        self.other_bias = other_bias
 
     def run(self, image: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray | None, Letterbox]:
         """Raw outputs for an RGB photo: heatmaps ``(22, h, w)``, parse logits ``(6, h, w)``
@@ -236,6 +249,7 @@ class LandmarkModel:
         h, w = image.shape[:2]
         boxed, box = letterbox(image, self.input_hw)
         heatmaps, raw, type_logits = self._infer(boxed)
+        raw[SegmentationClass.other] -= self.other_bias
         parse = merge_pieces(boxed, raw) if self.merge_pieces else raw
         parse = reclaim_hem(boxed, parse) if self.hem else parse
         stride = self.input_hw[0] / heatmaps.shape[1]

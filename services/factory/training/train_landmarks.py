@@ -17,7 +17,7 @@ import torch
 from torch.nn import functional as F
 from tqdm import tqdm
 
-from api_schemas.garments import CATEGORY_TYPES, Category, GarmentType, flip_permutation
+from api_schemas.garments import CATEGORY_CLASS, CATEGORY_TYPES, Category, GarmentType, SegmentationClass, flip_permutation
 from services.factory.synth.dataset import DatasetSplit
 from services.factory.training.checkpoints import export_onnx as write_onnx
 from services.factory.training.checkpoints import (
@@ -36,6 +36,8 @@ COORD_WEIGHT = 10.0
 TYPE_WEIGHT = 0.5
 CALIBRATION_PHOTOS = 256  # for the batch norms of a network started from an ONNX file
 CATEGORIES = tuple(Category)  # the type targets' order, and the type logits' groups
+TARGET_CLASSES = torch.tensor([int(c) for c in CATEGORY_CLASS.values()])
+NOT_OTHER = [int(c) for c in SegmentationClass if c is not SegmentationClass.other]
 
 
 def combined_landmarks(sample: dict) -> np.ndarray:
@@ -190,16 +192,31 @@ def type_loss(types: torch.Tensor, targets: torch.Tensor) -> torch.Tensor:
     return total
 
 
-def losses(model, batch):
-    """Heatmap MSE on both stages, parse cross-entropy, and an L1 loss on the soft-argmax of
-    the refined heatmaps: the MSE alone starts from flat maps and learns the peaks slowly,
-    the coordinate term pulls them to the right place from the first steps. The type
-    cross-entropy is added at ``TYPE_WEIGHT``."""
+def parse_loss(parse: torch.Tensor, seg: torch.Tensor, other_miss: float = 0.0) -> torch.Tensor:
+    """Cross-entropy of the parse logits ``(b, 6, h, w)`` against ``seg`` ``(b, H, W)`` at input
+    resolution (as the pipeline upsamples them: sharp edges), plus ``other_miss`` times the mean
+    ``-log(1 - p(other))`` over target-garment pixels. On real photos an unfamiliar target falls
+    into ``other`` (a refused or holed garment) far more often than the reverse: the extra term
+    makes that error the dearer one."""
+    logits = F.interpolate(parse, size=INPUT_HW, mode="bilinear", align_corners=False)
+    ce = F.cross_entropy(logits, seg)
+    target = torch.isin(seg, TARGET_CLASSES)
+    if other_miss == 0 or not target.any():
+        return ce
+    log_p = F.log_softmax(logits, 1)
+    not_other = torch.logsumexp(log_p[:, NOT_OTHER], 1)
+    return ce - other_miss * not_other[target].mean()
+
+
+def losses(model, batch, other_miss: float = 0.0):
+    """Heatmap MSE on both stages, the parse loss (:func:`parse_loss`), and an L1 loss on the
+    soft-argmax of the refined heatmaps: the MSE alone starts from flat maps and learns the
+    peaks slowly, the coordinate term pulls them to the right place from the first steps. The
+    type cross-entropy is added at ``TYPE_WEIGHT``."""
     image, heat, seg, pts, type_target = batch
     h1, h2, parse, types = model(image, intermediate=True)
     hm = 100.0 * (F.mse_loss(h1, heat) + F.mse_loss(h2, heat))
-    # The parse is scored at input resolution, as the pipeline upsamples it, for sharp edges.
-    ce = F.cross_entropy(F.interpolate(parse, size=INPUT_HW, mode="bilinear", align_corners=False), seg)
+    ce = parse_loss(parse, seg, other_miss)
     vis = (pts[..., 2] > 0).float()
     err = (soft_argmax(h2) - pts[..., :2] / STRIDE).abs().sum(-1)
     scale = INPUT_HW[1] / STRIDE
@@ -265,6 +282,12 @@ def main() -> None:
         default=None,
         help="an ONNX file of this network to go on training from (with --epochs 0: the restart only)",
     )
+    parser.add_argument(
+        "--other-miss",
+        type=float,
+        default=0.0,
+        help="weight of the extra parse loss on target-garment pixels called other (parse_loss)",
+    )
     args = parser.parse_args()
     torch.set_num_threads(args.threads)
     torch.manual_seed(0)
@@ -297,7 +320,7 @@ def main() -> None:
                 for group in opt.param_groups:
                     group["lr"] = args.restart_lr * 0.5 * (1 + np.cos(np.pi * done))
             batch[0] = batch[0].contiguous(memory_format=torch.channels_last)
-            loss, hm, ce, coord, kind = losses(model, batch)
+            loss, hm, ce, coord, kind = losses(model, batch, args.other_miss)
             opt.zero_grad()
             loss.backward()
             opt.step()

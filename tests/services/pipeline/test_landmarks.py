@@ -249,3 +249,28 @@ def test_a_sure_tank_top_needs_bare_arms_beside_it(tmp_path):
     assert sure is not None and sure[0] is GarmentType.tank_top and sure[1] > 0.99
     less_sure = np.array([0.0, 0.0, 2.5, 0.0, 9.0], np.float32)  # 0.86: under 0.95
     assert model._sure_type(Category.top, less_sure, segmentation) is None
+
+
+def test_the_other_bias_moves_pixels_out_of_other_and_nowhere_else(tmp_path):
+    """``other_bias`` lowers the ``other`` logit alone: a parse that calls every pixel ``other``
+    by less than the bias calls them the runner-up, the other classes keep their pixels."""
+    from services.pipeline.landmarks import LandmarkModel
+
+    def parse_of(heatmaps):
+        logits = np.zeros((6, *heatmaps.shape[1:]), np.float32)
+        logits[SegmentationClass.top, :, : logits.shape[2] // 2] = 2.0  # left: top, sure
+        logits[SegmentationClass.other, :, logits.shape[2] // 2 :] = 0.5  # right: other over background, unsure
+        logits[SegmentationClass.bottom, :, logits.shape[2] // 2 :] = 0.2
+        return logits
+
+    image = np.full((256, 192, 3), 128, np.uint8)
+    labels = {}
+    for bias in (0.0, 1.0):
+        model = LandmarkModel(_random_network(tmp_path), flip_test=False, other_bias=bias, relabel=False)
+        infer = model._infer
+        model._infer = lambda boxed, infer=infer: (heat := infer(boxed)[0], parse_of(heat), None)
+        labels[bias] = model.predict(image, "top").segmentation
+    right = slice(120, None)
+    assert (labels[0.0][:, right] == SegmentationClass.other).mean() > 0.99
+    assert (labels[1.0][:, right] == SegmentationClass.bottom).mean() > 0.99
+    assert (labels[0.0][:, :60] == labels[1.0][:, :60]).all()

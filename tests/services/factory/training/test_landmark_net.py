@@ -7,6 +7,7 @@ from services.factory.training.train_landmarks import (
     export_onnx,
     flip_combined,
     heatmap_targets,
+    parse_loss,
     soft_argmax,
     type_loss,
     type_targets,
@@ -75,3 +76,19 @@ def test_the_type_loss_skips_categories_without_a_target():
     assert type_loss(logits, targets).item() < 0.01  # right, and no bottoms to be wrong about
     assert type_loss(logits, torch.tensor([[0, -1], [0, -1], [-1, -1]])).item() > 3.0
     assert type_loss(logits, torch.full((3, 2), -1)).item() == 0.0
+
+
+def test_parse_loss_costs_a_target_called_other_more_than_the_reverse():
+    seg = torch.zeros(1, *INPUT_HW, dtype=torch.long)
+    seg[:, : INPUT_HW[0] // 2] = 1  # top above, background below
+    cells = (1, CLASSES, INPUT_HW[0] // STRIDE, INPUT_HW[1] // STRIDE)
+    plain = torch.zeros(cells)
+    assert torch.isclose(parse_loss(plain, seg, 2.0) - parse_loss(plain, seg), torch.tensor(-2.0 * np.log(5 / 6), dtype=torch.float32))
+    # Wrong by the same margin either way: top called other, or background called other.
+    top_as_other, background_as_other = torch.zeros(cells), torch.zeros(cells)
+    top_as_other[:, 5, : cells[2] // 2] = 3.0
+    background_as_other[:, 5, cells[2] // 2 :] = 3.0
+    assert torch.isclose(parse_loss(top_as_other, seg), parse_loss(background_as_other, seg), rtol=1e-3)
+    assert parse_loss(top_as_other, seg, 1.0) > parse_loss(background_as_other, seg, 1.0) + 0.5
+    # No target pixel: the cross-entropy alone.
+    assert parse_loss(plain, torch.zeros_like(seg), 1.0) == parse_loss(plain, torch.zeros_like(seg))
