@@ -248,7 +248,8 @@ class LandmarkModel:
         (every category found), a category (its type detected) or a type (forced)."""
         h, w = image.shape[:2]
         boxed, box = letterbox(image, self.input_hw)
-        heatmaps, raw, type_logits = self._infer(boxed)
+        heatmaps, unbiased, type_logits = self._infer(boxed)
+        raw = unbiased.copy()
         raw[SegmentationClass.other] -= self.other_bias
         parse = merge_pieces(boxed, raw) if self.merge_pieces else raw
         parse = reclaim_hem(boxed, parse) if self.hem else parse
@@ -300,9 +301,10 @@ class LandmarkModel:
                     continue
                 vis[i] = 2 if segmentation[int(y), int(x)] == CATEGORY_CLASS[c] else 1
             landmarks[g] = np.column_stack([photo, vis, conf])
-        # Patches merged into a garment that is not there stay other clothing: a dress is refused
-        # as unsupported, not as empty.
-        other = float(((labels if landmarks else raw.argmax(axis=0)) == SegmentationClass.other).mean())
+        # Patches merged into a garment that is not there stay other clothing, and the bias that
+        # gives the garments their uncertain pixels does not count where there is none: a dress is
+        # refused as unsupported, not as empty.
+        other = float(((labels if landmarks else unbiased.argmax(axis=0)) == SegmentationClass.other).mean())
         return Prediction(
             landmarks=landmarks,
             segmentation=segmentation,

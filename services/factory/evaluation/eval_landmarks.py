@@ -346,6 +346,8 @@ def _training_note(log: Path) -> str:
     if not log.exists():
         return f"\nTraining log (`{shown}`): not on this machine.\n"
     entries = _log_entries(log)
+    if not entries:  # a run that has not finished an epoch
+        return f"\nTraining log (`{shown}`): no epoch finished.\n"
     ne = ", ".join(f"{e['val_ne']:.4f}" for e in entries)
     minutes = [e["seconds"] / 60 for e in entries]
     return (

@@ -274,3 +274,23 @@ def test_the_other_bias_moves_pixels_out_of_other_and_nowhere_else(tmp_path):
     assert (labels[0.0][:, right] == SegmentationClass.other).mean() > 0.99
     assert (labels[1.0][:, right] == SegmentationClass.bottom).mean() > 0.99
     assert (labels[0.0][:, :60] == labels[1.0][:, :60]).all()
+
+
+def test_a_photo_of_other_clothing_alone_counts_it_before_the_bias(tmp_path):
+    """Where no garment is found the share of other clothing is the unbiased parse's: a dress
+    is refused as unsupported, not as empty."""
+    from services.pipeline.landmarks import LandmarkModel
+
+    model = LandmarkModel(_random_network(tmp_path), flip_test=False, other_bias=1.0)
+    infer = model._infer
+
+    def unsure_other(boxed):
+        heat = np.zeros_like(infer(boxed)[0])  # no landmark: nothing found
+        logits = np.zeros((6, *heat.shape[1:]), np.float32)
+        logits[SegmentationClass.other] = 0.5
+        return heat, logits, None
+
+    model._infer = unsure_other
+    prediction = model.predict(np.full((256, 192, 3), 128, np.uint8), "auto")
+    assert prediction.garments == [] and prediction.other_share > 0.99
+    assert not (prediction.segmentation == SegmentationClass.other).any()

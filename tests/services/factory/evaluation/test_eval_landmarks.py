@@ -59,7 +59,8 @@ def test_the_card_counts_the_epochs_of_every_run_that_made_the_network(tmp_path)
 
     from services.factory.evaluation.eval_landmarks import write_card
 
-    logs = [tmp_path / "scratch.jsonl", tmp_path / "finetune.jsonl", tmp_path / "absent.jsonl"]
+    logs = [tmp_path / "scratch.jsonl", tmp_path / "finetune.jsonl", tmp_path / "absent.jsonl", tmp_path / "new.jsonl"]
+    logs[3].touch()  # a run that has not finished an epoch yet
     for log, n in zip(logs[:2], (3, 2), strict=True):
         log.write_text(
             "".join(json.dumps({"val_ne": 0.02 - k * 1e-3, "val_miou": 0.7, "seconds": 60}) + "\n" for k in range(n))
@@ -68,7 +69,8 @@ def test_the_card_counts_the_epochs_of_every_run_that_made_the_network(tmp_path)
     report = json.loads((ROOT / "models" / "landmarks.eval.json").read_text())
     write_card(ROOT / "models" / "landmarks.onnx", report, card, logs)
     text = card.read_text()
-    assert "3 + 2 + ? epochs" in text
+    assert "3 + 2 + ? + 0 epochs" in text
     assert f"`{logs[0]}`): validation NE by epoch (no flip test) 0.0200, 0.0190, 0.0180" in text
     assert f"`{logs[1]}`): validation NE by epoch (no flip test) 0.0200, 0.0190;" in text
     assert f"`{logs[2]}`): not on this machine." in text
+    assert f"`{logs[3]}`): no epoch finished." in text
