@@ -17,7 +17,14 @@ import torch
 from torch.nn import functional as F
 from tqdm import tqdm
 
-from api_schemas.garments import CATEGORY_CLASS, CATEGORY_TYPES, Category, GarmentType, SegmentationClass, flip_permutation
+from api_schemas.garments import (
+    CATEGORY_CLASS,
+    CATEGORY_TYPES,
+    Category,
+    GarmentType,
+    SegmentationClass,
+    flip_permutation,
+)
 from services.factory.synth.dataset import DatasetSplit
 from services.factory.training.checkpoints import export_onnx as write_onnx
 from services.factory.training.checkpoints import (

@@ -83,7 +83,8 @@ def test_parse_loss_costs_a_target_called_other_more_than_the_reverse():
     seg[:, : INPUT_HW[0] // 2] = 1  # top above, background below
     cells = (1, CLASSES, INPUT_HW[0] // STRIDE, INPUT_HW[1] // STRIDE)
     plain = torch.zeros(cells)
-    assert torch.isclose(parse_loss(plain, seg, 2.0) - parse_loss(plain, seg), torch.tensor(-2.0 * np.log(5 / 6), dtype=torch.float32))
+    uniform = torch.tensor(-2.0 * np.log(5 / 6), dtype=torch.float32)  # p(other) = 1/6 on every target pixel
+    assert torch.isclose(parse_loss(plain, seg, 2.0) - parse_loss(plain, seg), uniform)
     # Wrong by the same margin either way: top called other, or background called other.
     top_as_other, background_as_other = torch.zeros(cells), torch.zeros(cells)
     top_as_other[:, 5, : cells[2] // 2] = 3.0
