@@ -130,7 +130,7 @@ train-landmarks: setup-factory  ## generate the data and train models/landmarks.
 
 # Training goes on from the shipped network (a cosine restart on the same data), when a run from
 # scratch would not fit a session: the model card says how many epochs of each it had.
-LM_FINETUNE_EPOCHS ?= 5
+LM_FINETUNE_EPOCHS ?= 4
 # Weight of the parse loss's extra cost of a target-garment pixel called other (train_landmarks'
 # parse_loss): a longer training on the synthetic world otherwise takes real targets into other.
 LM_OTHER_MISS ?= 0.5
