@@ -72,12 +72,13 @@ SURE_TYPES: dict[Category, dict[GarmentType, float]] = {
 # Subtracted from the parse's ``other`` logit before a class is chosen. The synthetic world dresses
 # many of its people in skirts, dresses and jackets; real catalog photos are mostly the target
 # garments, and the network sends the unfamiliar ones (tunics, big prints, stripes) to ``other``
-# (4.7 % of real upper clothes, 19.7 % of real pants). Swept on the first 150 real model photos
-# (top IoU / bottom IoU / leak / product IoU): 0: 0.867 / 0.701 / 0.033 / 0.891; 0.5: 0.876 /
-# 0.706 / 0.036 / 0.901; 1: 0.877 / 0.723 / 0.037 / 0.903; 2: 0.877 / 0.738 / 0.038 / 0.906 (bottom
-# precision 0.84 -> 0.80); checked on the other 150, 0 -> 1: 0.879 -> 0.881 / 0.691 -> 0.746 /
-# 0.037 -> 0.039 / 0.896 -> 0.900. Auto detection is the heatmaps' (FashionAI skirts, dresses and
-# coats found as often as before).
+# (4.7 % of real upper clothes, 19.7 % of real pants). Swept with version 9 on the first 150 real
+# model photos (top IoU / bottom IoU / leak / product IoU): 0: 0.867 / 0.701 / 0.033 / 0.891; 0.5:
+# 0.876 / 0.706 / 0.036 / 0.901; 1: 0.877 / 0.723 / 0.037 / 0.903; 2: 0.877 / 0.738 / 0.038 / 0.906
+# (bottom precision 0.84 -> 0.80); checked on the other 150, 0 -> 1: 0.879 -> 0.881 / 0.691 ->
+# 0.746 / 0.037 -> 0.039 / 0.896 -> 0.900. With version 9 + 4 (trained to call targets `other`
+# less), first 150, 0 -> 1: 0.879 -> 0.883 / 0.731 -> 0.736 / 0.035 -> 0.036 / 0.909 -> 0.910.
+# Auto detection is the heatmaps' (FashionAI skirts, dresses and coats found as often as before).
 OTHER_BIAS = 1.0
 # Sure types worn on bare arms: chosen only where the parse shows skin over at least this share
 # of the garment's area. The head gives flat sleeved sweaters a tank top's probability (7 of
