@@ -207,8 +207,10 @@ def parse_loss(parse: torch.Tensor, seg: torch.Tensor, other_miss: float = 0.0) 
     makes that error the dearer one."""
     logits = F.interpolate(parse, size=INPUT_HW, mode="bilinear", align_corners=False)
     ce = F.cross_entropy(logits, seg)
+    if other_miss == 0:
+        return ce
     target = torch.isin(seg, TARGET_CLASSES)
-    if other_miss == 0 or not target.any():
+    if not target.any():
         return ce
     log_p = F.log_softmax(logits, 1)
     not_other = torch.logsumexp(log_p[:, NOT_OTHER], 1)
