@@ -32,6 +32,12 @@ REAL = (
     ("landmarks/trousers/ne", -1, 0.003),
     ("model/all/failures", -1, 2),
     ("product/all/failures", -1, 2),
+    # Photos of garments the service does not digitize, refused under ``auto`` (of 200 / 200 / 178):
+    # version 9 + 4 won its IoUs partly by calling dresses tops (103 / 94 / 71 -> 90 / 77 / 50);
+    # a network must not trade more of the honest "no" away unseen.
+    ("landmarks/skirt/refused", +1, 10),
+    ("landmarks/dress/refused", +1, 10),
+    ("landmarks/outwear/refused", +1, 10),
 )
 SYNTHETIC = (("ne", -1, 0.002), ("pck05", +1, 0.01))
 

@@ -5,11 +5,15 @@ import json
 from services.factory.evaluation.gate import gate, main
 
 
-def real(top_iou=0.72, blouse_ne=0.16, failures=0) -> dict:
+def real(top_iou=0.72, blouse_ne=0.16, failures=0, dresses_refused=90) -> dict:
     return {
         "model": {"top": {"iou": top_iou}, "bottom": {"iou": 0.57}, "all": {"leak": 0.08, "failures": failures}},
         "product": {"garment": {"iou": 0.85}, "all": {"failures": 0}},
-        "landmarks": {"blouse": {"ne": blouse_ne}, "trousers": {"ne": 0.10}},
+        "landmarks": {
+            "blouse": {"ne": blouse_ne},
+            "trousers": {"ne": 0.10},
+            "dress": {"photos": 200, "refused": dresses_refused},
+        },
     }
 
 
@@ -21,6 +25,12 @@ def test_real_figures_decide_within_their_tolerances():
     assert gate(real(), real(top_iou=0.715, blouse_ne=0.162), synthetic(), synthetic()) == []
     failed = gate(real(), real(top_iou=0.70, blouse_ne=0.17, failures=5), synthetic(), synthetic())
     assert [f.split(":")[0] for f in failed] == ["model/top/iou", "landmarks/blouse/ne", "model/all/failures"]
+
+
+def test_fewer_unsupported_garments_refused_is_a_regression():
+    assert gate(real(), real(dresses_refused=81), synthetic(), synthetic()) == []
+    (failed,) = gate(real(), real(dresses_refused=79), synthetic(), synthetic())
+    assert failed.startswith("landmarks/dress/refused: 90.0000 -> 79.0000")
 
 
 def test_synthetic_figures_count_only_within_one_generator_version():
