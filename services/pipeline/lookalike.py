@@ -10,7 +10,14 @@ in a region that touches the skin or hair, takes that class (:func:`relabel_look
 the landmark model applies to its segmentation): the transfer's sampling mask and the
 garment's outline then leave it out, and its texels are inpainted from the panel. A garment
 that looks like the skin or the hair over half of it is left alone: the colours cannot tell
-them apart there."""
+them apart there.
+
+Hands need more: a hand over the trousers, its wrist in a long sleeve, touches no skin the parse
+found (the largest share of the texels the bottoms took from skin or background on real photos).
+A skin-like region is skin also where it comes within ``APART`` of anything but its own garment
+(the sleeve, the backdrop beside the hip), and on a bottom wherever it is ``ALONE`` large, unless
+the fabric's own colour is within ``DISTANCE`` of the skin's. A print of the skin's colour inside
+a top, away from its edge, stays the top's."""
 
 import cv2
 import numpy as np
@@ -27,6 +34,8 @@ MIN_PIXELS = 200  # of the class (after the erosion) and of the garment, for a c
 CORE = 5  # px: the class's pixels are eroded by this square first (its edge mixes colours)
 RIDGE = 4.0  # Lab units² added to the covariance's diagonal: a flat skin still has a spread
 WORK_SIDE = 384  # px, the longer side it works at: the parse it corrects is coarser still
+APART = 9  # px at the working size: a skin-like region this near another class than its garment is skin
+ALONE = 0.001  # of the working image: a skin-like region of a bottom this large is skin wherever it is
 
 
 def relabel_lookalikes(photo: np.ndarray, segmentation: np.ndarray) -> np.ndarray:
@@ -109,6 +118,11 @@ class _Scene:
             )
         return self._classes[cls]
 
+    def _beside(self, own: int) -> np.ndarray:
+        """Pixels within ``APART`` of a class other than ``own`` ``(h, w) bool``."""
+        others = (self.segmentation != own).astype(np.uint8)
+        return cv2.dilate(others, np.ones((APART, APART), np.uint8)) > 0
+
     def lookalikes(self, garment: np.ndarray) -> dict[int, np.ndarray]:
         """:func:`lookalikes` of ``garment (h, w) bool`` at the working size."""
         out: dict[int, np.ndarray] = {}
@@ -118,6 +132,7 @@ class _Scene:
         far = FAR * float(np.hypot(w, h))
         index = np.flatnonzero(garment.ravel())  # the garment's pixels, gathered once for every class
         lab = self.lab.reshape(-1, 3)[index]
+        own = int(np.bincount(self.segmentation.ravel()[index]).argmax())
         for cls, (channels, max_share) in MODELS.items():
             found = self._class(cls)
             if found is None:
@@ -128,14 +143,20 @@ class _Scene:
             away = distance.ravel()[index] > far
             fabric = pixels[away] if away.sum() >= MIN_PIXELS else pixels
             d2 = _distance2(pixels, model)
-            near = (d2 < DISTANCE**2) & (d2 < _distance2(pixels, _model(fabric)))
+            cloth = _model(fabric)
+            near = (d2 < DISTANCE**2) & (d2 < _distance2(pixels, cloth))
             if near.sum() > max_share * len(index):
                 continue
             like = np.zeros(garment.shape, np.uint8)
             like.ravel()[index] = near
-            count, regions = cv2.connectedComponents(like)
+            count, regions, stats, _ = cv2.connectedComponentsWithStats(like)
             joined = np.zeros(count, bool)
             joined[regions[(cv2.dilate(mine, np.ones((3, 3), np.uint8)) > 0) & (like > 0)]] = True
+            # where the fabric's own colour is the skin's, the colours say nothing about hands
+            if cls == SegmentationClass.skin and _distance2(cloth[0][None], model)[0] >= DISTANCE**2:
+                joined[regions[(like > 0) & self._beside(own)]] = True
+                if own == SegmentationClass.bottom:
+                    joined |= stats[:, cv2.CC_STAT_AREA] >= ALONE * garment.size
             joined[0] = False
             out[int(cls)] = joined[regions]
         return out

@@ -83,3 +83,35 @@ def test_a_large_photo_is_judged_at_the_working_size_with_the_same_result():
     found = lookalike_mask(photo4, seg4, seg4 == S.top)
     assert found.shape == seg4.shape and not (found & (seg4 != S.top)).any()
     assert found[290:310, 220:420].mean() > 0.9 and not found[450:].any()
+
+
+def _hands_photo(fabric=(30, 50, 120)):
+    """A 200 x 160 photo: a face of skin, a long-sleeved top down to row 100, trousers below;
+    the parse calls a hand at the end of the sleeve (rows 100-125) and a hand in the middle of a
+    leg (rows 150-170), both of skin, trousers, and a skin-coloured print sits inside the top."""
+    rng = np.random.default_rng(1)
+    photo = np.full((200, 160, 3), 245, np.float64)
+    seg = np.zeros((200, 160), np.uint8)
+    photo[5:40, 60:100], seg[5:40, 60:100] = SKIN, S.skin
+    photo[40:100, 20:140], seg[40:100, 20:140] = FABRIC, S.top
+    photo[100:200, 40:120], seg[100:200, 40:120] = fabric, S.bottom
+    photo[100:125, 42:56] = SKIN  # below the sleeve, inside the trousers' parse
+    photo[150:170, 70:90] = SKIN  # on the thigh, away from every other class
+    photo[60:80, 70:90] = SKIN  # the top's print
+    photo += rng.normal(0, 3, photo.shape)
+    return np.clip(photo, 0, 255).astype(np.uint8), seg
+
+
+def test_a_hand_over_the_trousers_is_skin_though_it_touches_no_skin():
+    photo, seg = _hands_photo()
+    out = relabel_lookalikes(photo, seg)
+    assert (out[102:123, 44:54] == S.skin).mean() > 0.9  # beside the sleeve
+    assert (out[152:168, 72:88] == S.skin).mean() > 0.9  # a bottom's region large enough alone
+    assert (out[60:80, 70:90] == S.top).all()  # the print inside the top stays
+    assert (out[130:145, 60:110] == S.bottom).all() and (out[185:, :] == seg[185:, :]).all()
+
+
+def test_trousers_the_colour_of_the_skin_keep_their_hands():
+    photo, seg = _hands_photo(fabric=SKIN)
+    out = relabel_lookalikes(photo, seg)
+    assert (out[100:200, 40:120] == S.bottom).mean() > 0.98
