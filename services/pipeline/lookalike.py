@@ -61,9 +61,10 @@ def relabel_lookalikes(photo: np.ndarray, segmentation: np.ndarray) -> np.ndarra
 
 def lookalikes(photo: np.ndarray, segmentation: np.ndarray, garment: np.ndarray) -> dict[int, np.ndarray]:
     """Pixels of ``garment (h, w) bool`` in ``photo (h, w, 3) uint8`` RGB that look like the
-    skin or the hair of ``segmentation (h, w)`` more than the fabric and touch it, by the class
-    they look like: class -> ``(h, w) bool`` (a class without a colour model, or that the
-    garment looks like over half of it, is absent)."""
+    skin or the hair of ``segmentation (h, w)`` more than the fabric and touch it (skin also
+    within ``APART`` of another class, or ``ALONE`` large on a bottom), by the class they look
+    like: class -> ``(h, w) bool`` (a class without a colour model, or that the garment looks
+    like over half of it, is absent)."""
     scene = _Scene(photo, segmentation)
     if scene.scale >= 1:
         return scene.lookalikes(garment)
