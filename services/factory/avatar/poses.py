@@ -109,28 +109,37 @@ def sample_pose(rng: np.random.Generator, avatar: Avatar) -> tuple[str, dict[str
     return mode, pose
 
 
+# A sleeve on a hanger hangs within 11° of vertical seen from the front (lowered from the A-pose
+# by this; version 9: 5-21°, 13° at the median), a little in front of the body (swung forward by
+# up to HANGER_FORWARD): real hanging long sleeves lie along the body's sides, and version 9's
+# spread ones left real hanging sweaters looking like a tank top with their cuffs at the elbow.
+HANGER_DOWN = (0.45, 0.7)
+HANGER_FORWARD = 0.1
+
+
 def hanging_pose(rng: np.random.Generator, avatar: Avatar) -> dict[str, np.ndarray]:
     """A top on a hanger, as shops photograph it: both sleeves hang straight down beside the
     body (upper arms lowered from the A-pose, forearms straightened), nearly symmetric."""
-    return _sleeves(rng, avatar, rng.uniform(0.25, 0.5), 0.04, 0.0)
+    return _sleeves(rng, avatar, rng.uniform(*HANGER_DOWN), 0.04, 0.0, rng.uniform(0.0, HANGER_FORWARD))
 
 
 def laid_pose(rng: np.random.Generator, avatar: Avatar) -> dict[str, np.ndarray]:
     """A top laid flat with its sleeves down along the body, as shops lay knits and long
     sleeves: upper arms from a little above the A-pose to beside the body, forearms
     straightened and bent a little in the table's plane, each side on its own."""
-    return _sleeves(rng, avatar, rng.uniform(-0.3, 0.45), 0.12, 0.25)
+    return _sleeves(rng, avatar, rng.uniform(-0.3, 0.45), 0.12, 0.25, 0.0)
 
 
 def _sleeves(
-    rng: np.random.Generator, avatar: Avatar, down: float, jitter: float, bend: float
+    rng: np.random.Generator, avatar: Avatar, down: float, jitter: float, bend: float, forward: float
 ) -> dict[str, np.ndarray]:
-    """Both sleeves lowered by ``down`` rad from the A-pose (each side ``± jitter``), forearms
-    straightened and bent up to ``bend`` rad about the view axis."""
+    """Both sleeves lowered by ``down`` rad from the A-pose (each side ``± jitter``) and swung
+    ``forward`` rad to the front, forearms straightened and bent up to ``bend`` rad about the
+    view axis."""
     world = {}
     straight = rng.uniform(0.55, 0.8)
     for side in ("L", "R"):
-        upper = np.array([rng.uniform(-0.05, 0.05), 0.0, -(down + rng.uniform(-jitter, jitter))])
+        upper = np.array([rng.uniform(-0.05, 0.05) - forward, 0.0, -(down + rng.uniform(-jitter, jitter))])
         lower = np.array([straight + rng.uniform(-0.05, 0.05), 0.0, -rng.uniform(0.0, 0.1) + rng.uniform(-bend, bend)])
         world[f"upperarm01.{side}"] = upper if side == "L" else _mirror(upper)
         world[f"lowerarm01.{side}"] = lower if side == "L" else _mirror(lower)

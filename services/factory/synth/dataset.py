@@ -37,7 +37,7 @@ from api_schemas.garments import (
     GarmentType,
 )
 
-GENERATOR_VERSION = 9  # 2: outfits (skirts, dresses, jackets as other), every worn supported garment a target
+GENERATOR_VERSION = 10  # 2: outfits (skirts, dresses, jackets as other), every worn supported garment a target
 # 3: one-piece dresses (a bodice cut at the waist, mostly sleeveless, its skirt held out by it),
 # product tops on hangers (sleeves hanging down, the hook in view)
 # 4: tops of three lengths (cropped, regular, long to mid-thigh)
@@ -47,6 +47,7 @@ GENERATOR_VERSION = 9  # 2: outfits (skirts, dresses, jackets as other), every w
 # ankle-length trousers and capris (hems.py)
 # 8: version 7 without its waist-down framings; arms that hang against the body (poses.ARMS_DOWN_MAX)
 # 9: loose tops: sleeves wide at the cuff and boxy bodies (generator.LOOSE_SLEEVES, LOOSE_BODY)
+# 10: product tops: more of them, more on hangers, sleeves hanging along the body (poses.HANGER_DOWN)
 SPLITS = {"train": 0, "val": 1, "test": 2, "holdout": 3}
 
 

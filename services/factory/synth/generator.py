@@ -54,7 +54,11 @@ LIGHTING_PRESETS = {
 WARMTH = {"warm_window": (1.0, 0.88, 0.72), "dramatic": (1.0, 0.95, 0.9)}
 BACKGROUNDS = ("sweep_white", "sweep_grey", "sweep_color", "gradient", "textured")
 # Product shots: laid flat, on a ghost mannequin (the drape's rest pose), or a top on a hanger.
-PRODUCT_LAYOUTS = {"flat": 0.35, "ghost": 0.3, "hanger": 0.35}
+# Real product shots are mostly tops, and most of them hang (version 10: hangers 0.35 -> 0.45 and
+# a top chosen over a bottom at PRODUCT_TOP, from one in two): version 9's hanging long sleeves
+# were a hundred photos in 1500, and real ones had their cuffs put at the elbow.
+PRODUCT_LAYOUTS = {"flat": 0.3, "ghost": 0.25, "hanger": 0.45}
+PRODUCT_TOP = 0.6
 OUTFITS = {"separates": 0.58, "skirt": 0.15, "dress": 0.12, "jacket": 0.15}  # drawn among Config.outfits
 # Real dresses are mostly sleeveless or short-sleeved; a long-sleeved one is a rarer case.
 DRESS_BODICES = {GarmentType.tank_top: 0.5, GarmentType.tshirt: 0.35, GarmentType.long_sleeve: 0.15}
@@ -361,7 +365,11 @@ class Generator:
         }[style]
         targets = self.targets(worn)
         if product:  # one garment per product shot
-            targets = [targets[int(rng.integers(len(targets)))]]
+            tops = [g for g in targets if g.category is Category.top]
+            pick = tops if tops and (len(tops) == len(targets) or rng.random() < PRODUCT_TOP) else [
+                g for g in targets if g not in tops
+            ]
+            targets = [pick[int(rng.integers(len(pick)))]]
         mix = self._body_mix(rng)
         body_rest, bone_rest, drapes = self._blend(mix)
         layout = str(rng.choice(list(PRODUCT_LAYOUTS), p=list(PRODUCT_LAYOUTS.values()))) if product else "model"

@@ -39,6 +39,23 @@ def test_a_hanging_pose_lowers_both_sleeves_beside_the_body():
         assert wrist["posed"][1] < wrist["rest"][1] and abs(wrist["posed"][0]) < abs(wrist["rest"][0])
 
 
+def test_sleeves_on_a_hanger_hang_near_vertical_and_not_behind_the_body():
+    from services.factory.avatar.poses import hanging_pose
+    from services.pipeline import skinning
+
+    avatar = load_avatar()
+    rest = avatar.bodies["default"].bone_rest
+    for seed in range(12):
+        pose = hanging_pose(np.random.default_rng(seed), avatar)
+        posed = skinning.forward_kinematics(rest, avatar.parents, skinning.pose_rotations(avatar.bone_names, pose))
+        for side in ("L", "R"):
+            shoulder, wrist = (posed[avatar.bone_index[f"{b}.{side}"], :3, 3] for b in ("upperarm01", "wrist"))
+            arm = wrist - shoulder
+            # seen from the front; version 9's 5-21° read as a tank top's outline on real sweaters
+            assert np.degrees(np.arctan2(abs(arm[0]), -arm[1])) < 12
+            assert wrist[2] > shoulder[2]
+
+
 def test_a_laid_pose_keeps_the_sleeves_below_the_shoulders_each_side_on_its_own():
     from services.factory.avatar.poses import laid_pose
     from services.pipeline import skinning
