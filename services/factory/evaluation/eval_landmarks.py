@@ -101,6 +101,7 @@ def evaluate(
         }
     report["all"] = {
         "generator_version": split.meta.get("generator_version"),  # figures compare within a version
+        "photos_digest": split.digest(),  # or on the same photos
         "miou": float(iou.mean()),
         **{f"iou_{c}": float(v) for c, v in zip(SEGMENTATION_CLASSES, iou, strict=True)},
         "auto_accuracy": auto_right / max(len(split), 1),

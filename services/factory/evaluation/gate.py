@@ -5,7 +5,8 @@ picture), beyond a tolerance each.
 
 Real photos decide: every figure of ``REAL`` is compared when both reports have the real sets.
 The synthetic figures (``SYNTHETIC``, per split and garment type) are compared only when both
-reports come from the same generator version: a new version changes the test photos.
+reports were made on the same photos: the same digest of the split (``photos_digest``), or
+without one the same generator version (a new version changes the test photos, mostly).
 
     python -m services.factory.evaluation.gate --real build/candidate/eval-real.json \\
         --synthetic build/candidate/eval-landmarks.json [--shipped-real ...] [--shipped-synthetic ...]
@@ -51,13 +52,19 @@ def figure(report: dict, path: str) -> float | None:
     return float(value) if isinstance(value, int | float) else None
 
 
+def _same_photos(shipped: dict, candidate: dict) -> bool:
+    """Whether two reports' split holds the same photos: the same digest where both have one (a
+    new version may leave a split's photos as they were), else the same generator version."""
+    if shipped.get("photos_digest") and candidate.get("photos_digest"):
+        return shipped["photos_digest"] == candidate["photos_digest"]
+    return shipped.get("generator_version") == candidate.get("generator_version")
+
+
 def _synthetic(shipped: dict, candidate: dict) -> Iterator[tuple[str, int, float]]:
     for split, garments in candidate.items():
         if split not in shipped:
             continue
-        same = shipped[split].get("all", {}).get("generator_version") == garments.get("all", {}).get(
-            "generator_version"
-        )
+        same = _same_photos(shipped[split].get("all", {}), garments.get("all", {}))
         if not same:
             continue
         for garment in garments:

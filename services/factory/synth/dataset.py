@@ -18,6 +18,7 @@ Runs are resumable (finished samples are skipped) and shards run in parallel pro
 """
 
 import argparse
+import hashlib
 import json
 import multiprocessing as mp
 import time
@@ -213,6 +214,15 @@ class DatasetSplit:
 
     def __len__(self) -> int:
         return len(self.records)
+
+    def digest(self) -> str:
+        """SHA-256 (hex, 16 digits) of the split's records and every file of its samples: two
+        splits with one digest hold the same photos, whatever generator version wrote them."""
+        h = hashlib.sha256((self.dir / "samples.jsonl").read_bytes())
+        for record in self.records:
+            for path in sample_paths(self.dir, record.index).values():
+                h.update(path.read_bytes())
+        return h.hexdigest()[:16]
 
     def __getitem__(self, i: int) -> dict:
         record = self.records[i]

@@ -17,8 +17,9 @@ def real(top_iou=0.72, blouse_ne=0.16, failures=0, dresses_refused=90) -> dict:
     }
 
 
-def synthetic(ne=0.02, version=3) -> dict:
-    return {"test": {"all": {"generator_version": version}, "tshirt": {"ne": ne, "pck05": 0.93}}}
+def synthetic(ne=0.02, version=3, digest=None) -> dict:
+    split = {"generator_version": version} | ({"photos_digest": digest} if digest else {})
+    return {"test": {"all": split, "tshirt": {"ne": ne, "pck05": 0.93}}}
 
 
 def test_real_figures_decide_within_their_tolerances():
@@ -39,6 +40,13 @@ def test_synthetic_figures_count_only_within_one_generator_version():
     assert gate(real(), real(), synthetic(0.02, 2), synthetic(0.03, 3)) == []  # a new world: real photos decide
     (nothing,) = gate(None, None, synthetic(0.02, 2), synthetic(0.03, 3))
     assert nothing.startswith("no figure")
+
+
+def test_a_new_version_that_left_the_test_photos_as_they_were_is_compared_on_them():
+    # version 10 changed product shots only: its on-model test split is byte for byte version 9's
+    assert gate(real(), real(), synthetic(0.02, 9, "ab12"), synthetic(0.03, 10, "ab12"))[0].startswith("test/tshirt/ne")
+    assert gate(real(), real(), synthetic(0.02, 9, "ab12"), synthetic(0.03, 10, "cd34")) == []
+    assert gate(real(), real(), synthetic(0.02, 9), synthetic(0.03, 9, "cd34"))[0].startswith("test/tshirt/ne")
 
 
 def test_the_command_exits_non_zero_on_a_regression(tmp_path, capsys):

@@ -109,6 +109,15 @@ def test_same_seed_same_files_and_split_texture_seeds_disjoint(data, tmp_path):
                 assert g.texture.seed % 4 == SPLITS[split]
 
 
+def test_the_digest_names_the_photos_and_changes_with_any_of_them(data, tmp_path):
+    write_dataset(dataset_args(tmp_path, "train", 10))
+    same = DatasetSplit(tmp_path, "train").digest()
+    assert same == DatasetSplit(data, "train").digest() != DatasetSplit(data, "test").digest()
+    photo = tmp_path / "train" / "000004_seg.png"
+    photo.write_bytes(photo.read_bytes() + b"\0")
+    assert DatasetSplit(tmp_path, "train").digest() != same
+
+
 def test_resume_skips_finished_samples(data):
     before = (data / "train" / "samples.jsonl").read_text()
     write_dataset(dataset_args(data, "train", 10))
