@@ -161,19 +161,50 @@ HANGER_COLORS = ((0.35, 0.2, 0.09), (0.02, 0.02, 0.02), (0.6, 0.6, 0.62), (0.85,
 def hanger(neck: np.ndarray, rng: np.random.Generator, sides: int = 8) -> tuple[np.ndarray, np.ndarray]:
     """The hook of a clothes hanger rising from ``neck (3,)`` (the top of a garment's collar,
     metres): a stem and a curl, as a tube ``(vertices, faces)``; the bar hides in the garment."""
-    height, radius, wire = rng.uniform(0.04, 0.07), rng.uniform(0.018, 0.03), rng.uniform(0.002, 0.004)
-    stem = [neck + [0.0, t, 0.0] for t in np.linspace(-0.02, height, 6)]
-    top = neck + [radius, height, 0.0]
+    return tube(_hook(neck, rng), rng.uniform(0.002, 0.004), sides)
+
+
+def clip_hanger(left: np.ndarray, right: np.ndarray, rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
+    """A trouser hanger over a waistband whose two top corners are ``left, right (3,)`` (metres): a
+    bar a few centimetres above it, a clip from the bar onto each corner and the hook above the
+    bar's middle, as tubes ``(vertices, faces)``."""
+    wire, clip = rng.uniform(0.003, 0.005), rng.uniform(0.006, 0.01)
+    lift = rng.uniform(0.025, 0.06)
+    inset = (right - left) * rng.uniform(0.04, 0.12)
+    a, b = left + inset + [0.0, lift, 0.0], right - inset + [0.0, lift, 0.0]
+    bar = np.linspace(a - (b - a) * 0.08, b + (b - a) * 0.08, 8)
+    parts = [tube(bar, wire), tube(_hook((a + b) / 2, rng), wire)]  # the bar runs a little past the clips
+    for top in (a, b):
+        parts.append(tube(np.linspace(top, top - [0.0, lift + 0.015, 0.0], 4), clip, 6))
+    vertices, faces, offset = [], [], 0
+    for v, f in parts:
+        vertices.append(v)
+        faces.append(f + offset)
+        offset += len(v)
+    return np.concatenate(vertices), np.concatenate(faces)
+
+
+def _hook(base: np.ndarray, rng: np.random.Generator) -> np.ndarray:
+    """The path ``(n, 3)`` of a hanger's hook: a stem up from ``base (3,)``, then a curl."""
+    height, radius = rng.uniform(0.04, 0.07), rng.uniform(0.018, 0.03)
+    stem = [base + [0.0, t, 0.0] for t in np.linspace(-0.02, height, 6)]
+    top = base + [radius, height, 0.0]
     curl = [top + radius * np.array([-np.cos(a), np.sin(a), 0.0]) for a in np.linspace(0.0, 1.3 * np.pi, 14)[1:]]
-    path = np.array(stem + curl)
+    return np.array(stem + curl)
+
+
+def tube(path: np.ndarray, radius: float, sides: int = 8) -> tuple[np.ndarray, np.ndarray]:
+    """A tube of ``radius`` (metres) along ``path (n, 3)``, open at its ends: ``(vertices, faces)``."""
     tangent = np.gradient(path, axis=0)
     tangent /= np.linalg.norm(tangent, axis=1, keepdims=True)
     side = np.cross(tangent, [0.0, 0.0, 1.0])
-    side /= np.linalg.norm(side, axis=1, keepdims=True) + 1e-9
+    flat = np.linalg.norm(side, axis=1) < 1e-6  # a path along the view axis
+    side[flat] = [1.0, 0.0, 0.0]
+    side /= np.linalg.norm(side, axis=1, keepdims=True)
     up = np.cross(side, tangent)
     angles = np.linspace(0, 2 * np.pi, sides, endpoint=False)
     ring = np.cos(angles)[None, :, None] * side[:, None] + np.sin(angles)[None, :, None] * up[:, None]
-    vertices = (path[:, None] + wire * ring).reshape(-1, 3)
+    vertices = (path[:, None] + radius * ring).reshape(-1, 3)
     i, j = np.meshgrid(np.arange(len(path) - 1), np.arange(sides), indexing="ij")
     a, b = i * sides + j, i * sides + (j + 1) % sides
     faces = np.concatenate(

@@ -59,6 +59,9 @@ BACKGROUNDS = ("sweep_white", "sweep_grey", "sweep_color", "gradient", "textured
 # were a hundred photos in 1500, and real ones had their cuffs put at the elbow.
 PRODUCT_LAYOUTS = {"flat": 0.3, "ghost": 0.25, "hanger": 0.45}
 PRODUCT_TOP = 0.6
+# Of the bottoms drawn for a hanger, the share clipped to a trouser hanger (version 10; before,
+# all went to the mannequin, and real shorts on clip hangers read as tops).
+BOTTOM_CLIPS = 0.5
 OUTFITS = {"separates": 0.58, "skirt": 0.15, "dress": 0.12, "jacket": 0.15}  # drawn among Config.outfits
 # Real dresses are mostly sleeveless or short-sleeved; a long-sleeved one is a rarer case.
 DRESS_BODICES = {GarmentType.tank_top: 0.5, GarmentType.tshirt: 0.35, GarmentType.long_sleeve: 0.15}
@@ -373,8 +376,8 @@ class Generator:
         mix = self._body_mix(rng)
         body_rest, bone_rest, drapes = self._blend(mix)
         layout = str(rng.choice(list(PRODUCT_LAYOUTS), p=list(PRODUCT_LAYOUTS.values()))) if product else "model"
-        if layout == "hanger" and targets[0].category is not Category.top:
-            layout = "ghost"  # bottoms are shot flat or on a ghost mannequin
+        if layout == "hanger" and targets[0].category is not Category.top and rng.random() >= BOTTOM_CLIPS:
+            layout = "ghost"  # the other bottoms on a hanger go to the mannequin
         if product:
             mode, pose = "product", (poses.hanging_pose(rng, self.avatar) if layout == "hanger" else {})
         else:
@@ -468,11 +471,17 @@ class Generator:
             sv = self._pose(bone_rest, pose, shoes.vertices, shoes.joints, shoes.weights)
             shoe_color = (textures.garment_color(rng) / 255.0) ** 2.2
             meshes.append(Mesh(sv, shoes.faces, SegmentationClass.other, albedo=tuple(shoe_color)))
-        if layout == "hanger":  # its hook, labelled background: the garment masks leave it out
-            garment = posed_garments[targets[0]]
-            near = garment[np.abs(garment[:, 0]) < 0.03]
-            neck = np.array([0.0, near[:, 1].max() - 0.01, near[:, 2].mean()])
-            hv, hf = props.hanger(neck, rng)
+        if layout == "hanger":  # labelled background: the garment masks leave it out
+            g = targets[0]
+            garment = posed_garments[g]
+            if g.category is Category.top:  # the hook out of the collar
+                near = garment[np.abs(garment[:, 0]) < 0.03]
+                neck = np.array([0.0, near[:, 1].max() - 0.01, near[:, 2].mean()])
+                hv, hf = props.hanger(neck, rng)
+            else:  # a trouser hanger clipped to the waistband's corners
+                lm = self.templates[g].landmark_vertices
+                left, right = (garment[lm[LANDMARK_NAMES[g].index(f"waist_{s}")]] for s in ("right", "left"))
+                hv, hf = props.clip_hanger(left, right, rng)
             color = props.HANGER_COLORS[int(rng.integers(len(props.HANGER_COLORS)))]
             meshes.append(Mesh(hv, hf, SegmentationClass.background, albedo=color, gloss=0.2))
         framing = "garments"

@@ -1,4 +1,5 @@
 import numpy as np
+import pytest
 
 from services.factory.synth.generator import Config, Generator
 
@@ -49,16 +50,21 @@ def test_outfit_styles_label_what_is_worn():
     assert (seen["skirt"].segmentation == SegmentationClass.bottom).sum() == 0
 
 
-def test_product_tops_hang_on_a_hanger_whose_hook_is_background():
-    from api_schemas.garments import SegmentationClass
+@pytest.mark.parametrize("category", ["top", "bottom"])
+def test_product_garments_hang_on_a_hanger_that_is_background(category):
+    """A top from a hook out of its collar, a bottom from a trouser hanger clipped to its waist."""
+    from api_schemas.garments import GARMENT_CLASS, GarmentType, SegmentationClass
 
-    config = Config(width=96, height=128, mode="product", garment="top", tops=("long_sleeve",))
+    config = Config(
+        width=96, height=128, mode="product", garment=category, tops=("long_sleeve",), bottoms=("shorts",)
+    )
     generator = Generator(config)
-    samples = [generator.sample(3, i) for i in range(20)]
+    samples = [generator.sample(3, i) for i in range(24)]
     assert {"product", "product_flat", "product_hanger"} <= {s.record["mode"] for s in samples}
+    label = GARMENT_CLASS[GarmentType.long_sleeve if category == "top" else GarmentType.shorts]
     seen = []
     for hung in (s for s in samples if s.record["mode"] == "product_hanger"):
-        top = np.argwhere(hung.segmentation == SegmentationClass.top)[:, 0].min()
+        top = np.argwhere(hung.segmentation == label)[:, 0].min()
         above = hung.image[: max(top - 1, 1)].astype(int)
         backdrop = np.median(hung.image[:2].reshape(-1, 3), axis=0)
         seen.append((np.abs(above - backdrop).sum(axis=2) > 60).sum())
