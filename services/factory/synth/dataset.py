@@ -49,7 +49,8 @@ GENERATOR_VERSION = 10  # 2: outfits (skirts, dresses, jackets as other), every 
 # 8: version 7 without its waist-down framings; arms that hang against the body (poses.ARMS_DOWN_MAX)
 # 9: loose tops: sleeves wide at the cuff and boxy bodies (generator.LOOSE_SLEEVES, LOOSE_BODY)
 # 10: product tops: more of them, more on hangers, sleeves hanging along the body (poses.HANGER_DOWN);
-# bottoms on trouser hangers (generator.BOTTOM_CLIPS). On-model splits are version 9's, byte for byte
+# bottoms on trouser hangers (generator.BOTTOM_CLIPS); skirts alone as class other (PRODUCT_SKIRTS).
+# On-model splits are version 9's, byte for byte
 SPLITS = {"train": 0, "val": 1, "test": 2, "holdout": 3}
 
 

@@ -62,6 +62,10 @@ PRODUCT_TOP = 0.6
 # Of the bottoms drawn for a hanger, the share clipped to a trouser hanger (version 10; before,
 # all went to the mannequin, and real shorts on clip hangers read as tops).
 BOTTOM_CLIPS = 0.5
+# Product shots of a skirt alone, class other and no target (version 10, of product shots where
+# skirts are among Config.outfits): with more tops on hangers and none of these, real skirts on a
+# hanger or laid flat read as tops and long sleeves.
+PRODUCT_SKIRTS = 0.12
 OUTFITS = {"separates": 0.58, "skirt": 0.15, "dress": 0.12, "jacket": 0.15}  # drawn among Config.outfits
 # Real dresses are mostly sleeveless or short-sleeved; a long-sleeved one is a rarer case.
 DRESS_BODICES = {GarmentType.tank_top: 0.5, GarmentType.tshirt: 0.35, GarmentType.long_sleeve: 0.15}
@@ -356,6 +360,9 @@ class Generator:
         product = c.mode == "product"
         outfit = self.outfit(rng)
         style = self.style(rng)
+        alone = product and "skirt" in c.outfits and rng.random() < PRODUCT_SKIRTS  # a skirt, nothing else
+        if alone:
+            style = "skirt"
         if style == "dress":  # the dress's own bodice; it wears no supported garment
             kinds = [k for k in DRESS_BODICES if k in self.templates]
             p = np.array([DRESS_BODICES[k] for k in kinds])
@@ -366,17 +373,23 @@ class Generator:
             "skirt": {Category.top: outfit[Category.top]},
             "dress": {},
         }[style]
-        targets = self.targets(worn)
-        if product:  # one garment per product shot
+        targets = [] if alone else self.targets(worn)
+        if product and targets:  # one garment per product shot
             tops = [g for g in targets if g.category is Category.top]
-            pick = tops if tops and (len(tops) == len(targets) or rng.random() < PRODUCT_TOP) else [
-                g for g in targets if g not in tops
-            ]
+            pick = (
+                tops
+                if tops and (len(tops) == len(targets) or rng.random() < PRODUCT_TOP)
+                else [g for g in targets if g not in tops]
+            )
             targets = [pick[int(rng.integers(len(pick)))]]
         mix = self._body_mix(rng)
         body_rest, bone_rest, drapes = self._blend(mix)
         layout = str(rng.choice(list(PRODUCT_LAYOUTS), p=list(PRODUCT_LAYOUTS.values()))) if product else "model"
-        if layout == "hanger" and targets[0].category is not Category.top and rng.random() >= BOTTOM_CLIPS:
+        if (
+            layout == "hanger"
+            and (not targets or targets[0].category is not Category.top)
+            and rng.random() >= BOTTOM_CLIPS
+        ):
             layout = "ghost"  # the other bottoms on a hanger go to the mannequin
         if product:
             mode, pose = "product", (poses.hanging_pose(rng, self.avatar) if layout == "hanger" else {})
@@ -445,7 +458,7 @@ class Generator:
                 )
             )
         other_specs = {}
-        pieces = [] if product else self._others(style, outfit, body_rest, bone_rest, drapes, rng)
+        pieces = self._others(style, outfit, body_rest, bone_rest, drapes, rng) if alone or not product else []
         fabric = textures.sample_spec(rng, c.texture_families, residue=seed % 4)  # a dress is one fabric
         for name, piece in pieces:
             v = self._pose(bone_rest, pose, piece.vertices, piece.joints, piece.weights)
@@ -457,6 +470,9 @@ class Generator:
                 texture = self._texture(kind, spec)
             else:
                 texture = _tiled_texture(spec)
+            if flat:
+                v = v.copy()
+                v[:, 2] = v[:, 2] * 0.04
             meshes.append(Mesh(v, piece.faces, SegmentationClass.other, uv=piece.uv, texture=texture, gloss=0.03))
             posed_garments[name] = v
         skin = SKIN_TONES[rng.integers(len(SKIN_TONES))] * rng.uniform(0.9, 1.1)
@@ -472,9 +488,13 @@ class Generator:
             shoe_color = (textures.garment_color(rng) / 255.0) ** 2.2
             meshes.append(Mesh(sv, shoes.faces, SegmentationClass.other, albedo=tuple(shoe_color)))
         if layout == "hanger":  # labelled background: the garment masks leave it out
-            g = targets[0]
+            g = targets[0] if targets else "skirt"
             garment = posed_garments[g]
-            if g.category is Category.top:  # the hook out of the collar
+            if g == "skirt":  # clipped to the waistband's sides
+                rim = garment[garment[:, 1] > garment[:, 1].max() - 0.01]
+                left, right = rim[rim[:, 0].argmin()], rim[rim[:, 0].argmax()]
+                hv, hf = props.clip_hanger(left, right, rng)
+            elif g.category is Category.top:  # the hook out of the collar
                 near = garment[np.abs(garment[:, 0]) < 0.03]
                 neck = np.array([0.0, near[:, 1].max() - 0.01, near[:, 2].mean()])
                 hv, hf = props.hanger(neck, rng)
@@ -486,7 +506,7 @@ class Generator:
             meshes.append(Mesh(hv, hf, SegmentationClass.background, albedo=color, gloss=0.2))
         framing = "garments"
         if product:
-            frame_pts = np.concatenate([posed_garments[g] for g in targets])
+            frame_pts = np.concatenate([posed_garments[g] for g in targets or posed_garments])
         else:
             names = list(FRAMINGS) if targets else ["full_body", "upper_body"]
             p = np.array([FRAMINGS[f] for f in names])

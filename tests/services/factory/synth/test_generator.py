@@ -55,9 +55,7 @@ def test_product_garments_hang_on_a_hanger_that_is_background(category):
     """A top from a hook out of its collar, a bottom from a trouser hanger clipped to its waist."""
     from api_schemas.garments import GARMENT_CLASS, GarmentType, SegmentationClass
 
-    config = Config(
-        width=96, height=128, mode="product", garment=category, tops=("long_sleeve",), bottoms=("shorts",)
-    )
+    config = Config(width=96, height=128, mode="product", garment=category, tops=("long_sleeve",), bottoms=("shorts",))
     generator = Generator(config)
     samples = [generator.sample(3, i) for i in range(24)]
     assert {"product", "product_flat", "product_hanger"} <= {s.record["mode"] for s in samples}
@@ -71,6 +69,22 @@ def test_product_garments_hang_on_a_hanger_that_is_background(category):
         assert (hung.segmentation[: max(top - 1, 1)] == SegmentationClass.background).all()
     # something (the hook) differs from the backdrop above the garment, yet nothing there is labelled
     assert max(seen) > 3
+
+
+def test_some_product_shots_are_a_skirt_alone_labelled_other():
+    from api_schemas.garments import SegmentationClass
+
+    config = Config(width=96, height=128, mode="product", outfits=("separates", "skirt"))
+    generator = Generator(config)
+    alone = [s for s in (generator.sample(3, i) for i in range(30)) if not s.record["garments"]]
+    assert alone and all(set(s.record["other"]) == {"skirt"} for s in alone)
+    for s in alone:
+        assert (s.segmentation == SegmentationClass.other).mean() > 0.05
+        assert not np.isin(
+            s.segmentation, [SegmentationClass.top, SegmentationClass.bottom, SegmentationClass.skin]
+        ).any()
+    without = Config(width=96, height=128, mode="product", outfits=("separates",))
+    assert all(Generator(without).sample(3, i).record["garments"] for i in range(10))
 
 
 def test_flat_long_sleeves_lie_spread_out_or_down_along_the_body():
