@@ -10,6 +10,7 @@ Every proxy is bound to the body's skinning weights, so it poses with the body b
 from dataclasses import dataclass
 
 import numpy as np
+import trimesh
 
 from services.factory.avatar.measure import dominant_bones
 from services.factory.geometry import vertex_normals
@@ -172,16 +173,11 @@ def clip_hanger(left: np.ndarray, right: np.ndarray, rng: np.random.Generator) -
     lift = rng.uniform(0.025, 0.06)
     inset = (right - left) * rng.uniform(0.04, 0.12)
     a, b = left + inset + [0.0, lift, 0.0], right - inset + [0.0, lift, 0.0]
-    bar = np.linspace(a - (b - a) * 0.08, b + (b - a) * 0.08, 8)
-    parts = [tube(bar, wire), tube(_hook((a + b) / 2, rng), wire)]  # the bar runs a little past the clips
-    for top in (a, b):
-        parts.append(tube(np.linspace(top, top - [0.0, lift + 0.015, 0.0], 4), clip, 6))
-    vertices, faces, offset = [], [], 0
-    for v, f in parts:
-        vertices.append(v)
-        faces.append(f + offset)
-        offset += len(v)
-    return np.concatenate(vertices), np.concatenate(faces)
+    bar = np.linspace(a - (b - a) * 0.08, b + (b - a) * 0.08, 8)  # a little past the clips
+    parts = [tube(bar, wire), tube(_hook((a + b) / 2, rng), wire)]
+    parts += [tube(np.linspace(top, top - [0.0, lift + 0.015, 0.0], 4), clip, 6) for top in (a, b)]
+    vertices, faces = trimesh.util.append_faces([v for v, _ in parts], [f for _, f in parts])
+    return vertices, faces
 
 
 def _hook(base: np.ndarray, rng: np.random.Generator) -> np.ndarray:
