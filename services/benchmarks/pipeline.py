@@ -7,6 +7,7 @@
   ``cv2.ThinPlateSplineShapeTransformer.warpImage`` producing a 1024x1024 image from the same
   14 points.
 - ``landmarks``: the ONNX landmark network per photo (pre- and post-processing included).
+- ``landmarks_square``: the same on that photo widened to a square (two views, ``WIDE_VIEW``).
 - ``correspondence``: the ONNX dense-correspondence network per photo, when it is shipped.
 - ``inpaint``: the holes of that photo's T-shirt atlas (1024x1024) filled by the network (its
   panels on ``THREADS`` threads) and by each classical method (on one thread, as ``digitize``
@@ -84,6 +85,12 @@ def photo_sample(tmp: str, width: int = 1024, height: int = 1365) -> dict:
     write_dataset(dataset_options(tmp, count=4, seed=1, split="test", width=width, height=height, workers=1))
     split = DatasetSplit(Path(tmp), "test")
     return next(split[i] for i in range(len(split)) if len(split[i]["landmarks"]) == 2)
+
+
+def square_photo(photo: np.ndarray) -> np.ndarray:
+    """``photo (h, w, 3)`` widened to ``(h, h, 3)`` with its edge columns, as square catalog photos are."""
+    side = photo.shape[0] - photo.shape[1]
+    return cv2.copyMakeBorder(photo, 0, 0, side // 2, side - side // 2, cv2.BORDER_REPLICATE)
 
 
 def bench_tps(sample: dict, repeat: int = 10) -> dict:
@@ -208,6 +215,8 @@ def main() -> None:
             report["tps"] = bench_tps(sample)
         if "landmarks" in only and MODEL.exists():
             report["landmarks"] = bench_network(partial(LandmarkModel, MODEL), (sample["image"],), sample["image"])
+            square = square_photo(sample["image"])  # the wide view: the whole photo and its centre window
+            report["landmarks_square"] = bench_network(partial(LandmarkModel, MODEL), (square,), square)
         if "correspondence" in only and CORRESPONDENCE_MODEL.exists() and MODEL.exists():
             from services.pipeline.correspondence import CorrespondenceModel
 
@@ -237,7 +246,11 @@ def print_table(report: dict) -> None:
             f"tps warp, 1024^2 atlas, {r['landmarks']} points: ours {r['ours_ms']} ms, "
             f"cv2 warpImage {r['opencv_warpimage_ms']} ms, {r['speedup']}x"
         )
-    for name, label in (("landmarks", "landmark network"), ("correspondence", "dense correspondence")):
+    for name, label in (
+        ("landmarks", "landmark network"),
+        ("landmarks_square", "landmark network, square photo"),
+        ("correspondence", "dense correspondence"),
+    ):
         if name in report:
             r = report[name]
             print(f"{label} on {r['photo']}: {r['threads_1_ms']} ms (1 thread), {r['threads_2_ms']} ms (2 threads)")

@@ -9,7 +9,7 @@ correspondences beside the landmarks (``transfer.fit_warp``). Coordinates are ph
 (pixel centres at +0.5).
 """
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -73,9 +73,15 @@ class CorrespondenceModel:
         self.input_hw = (int(shape[2]), int(shape[3]))
         self.flip_test = flip_test
 
-    def predict(self, image: np.ndarray, heatmaps: np.ndarray) -> DenseField:
+    def predict(
+        self, image: np.ndarray, heatmaps: np.ndarray, window: tuple[int, int, int, int] | None = None
+    ) -> DenseField:
         """The dense field of an RGB photo ``(h, w, 3) uint8``, given the landmark network's
-        heatmaps ``(22, H/4, W/4)`` on the same letterboxed input (``Prediction.heatmaps``)."""
+        heatmaps ``(22, H/4, W/4)`` on the same letterboxed input (``Prediction.heatmaps``), which is
+        the photo's ``window`` (x0, y0, x1, y1; ``Prediction.window``) where one is given."""
+        x0, y0 = (0, 0) if window is None else window[:2]
+        if window is not None:
+            image = image[y0 : window[3], x0 : window[2]]
         boxed, box = letterbox(image, self.input_hw)
         x = (boxed.astype(np.float32) / 255.0).transpose(2, 0, 1)[None]
         heat = np.ascontiguousarray(heatmaps, np.float32)[None]
@@ -85,7 +91,8 @@ class CorrespondenceModel:
             mirrored = self.session.run(None, mirrored_input)[0][0, :, :, ::-1].astype(np.float64)
             mirrored[0] = -mirrored[0]  # the templates are symmetric about X = 0
             out = (out + mirrored) / 2
-        return field_of(out, box, self.input_hw)
+        photo_box = replace(box, offset_x=box.offset_x - x0 * box.scale, offset_y=box.offset_y - y0 * box.scale)
+        return field_of(out, photo_box, self.input_hw)
 
 
 def field_of(out: np.ndarray, box: Letterbox, input_hw: tuple[int, int]) -> DenseField:

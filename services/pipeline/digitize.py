@@ -276,7 +276,7 @@ class Digitizer:
         dense = None
         if self.correspondence is not None and options.transfer.dense and prediction.heatmaps is not None:
             t = time.perf_counter()
-            dense = self.correspondence.predict(image, prediction.heatmaps)
+            dense = self.correspondence.predict(image, prediction.heatmaps, prediction.window)
             timings["correspondence"] = (time.perf_counter() - t) * 1e3
         method = options.inpaint
         if method not in INPAINT_METHODS:

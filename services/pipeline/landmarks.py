@@ -5,7 +5,7 @@ The network sees the photo letterboxed to its input size; heatmaps are decoded w
 soft-argmax of training and mapped back through the letterbox.
 """
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import cv2
 import numpy as np
@@ -85,6 +85,15 @@ OTHER_BIAS = 1.0
 # 170 FashionAI blouses over 0.95, skin 0 to 0.16 of the top), while the real model photos'
 # tank tops show 0.53 to 1.8.
 BARE_ARMS: dict[GarmentType, float] = {GarmentType.tank_top: 0.3}
+# A photo wider than the network's input by more than this also runs as its centre window of the
+# input's aspect, at full height, and the view whose landmarks the network is surer of is kept.
+# Letterboxed whole, a square catalog photo shows its garments at three quarters of the scale the
+# network knows best; cut to the centre, a flat lay loses its sleeves. On the 200 FashionAI blouses
+# / 200 trousers (square most of them, version 10 + 4): whole NE 0.1155 / 0.0943; always the centre
+# 0.1035 / 0.0945; the surer view 0.0991 / 0.0881. What ``auto`` finds stays the whole photo's: the
+# centre view finds more of everything, tops 161 -> 177 of the blouses but also of 200 skirts,
+# 200 dresses and 178 coats refused 96 / 77 / 51 -> 59 / 54 / 22.
+WIDE_VIEW = 1.03
 
 
 def type_probabilities(logits: np.ndarray, category: Category) -> dict[GarmentType, float]:
@@ -162,8 +171,44 @@ class Prediction:
     type_source: dict[GarmentType, str] = field(default_factory=dict)
     type_confidence: dict[GarmentType, float] = field(default_factory=dict)  # the network's, for that type
     warnings: list[str] = field(default_factory=list)  # a forced type contradicted, clothing skipped
-    other_share: float = 0.0  # share of the photo parsed as other clothing (skirts, dresses, coats)
-    heatmaps: np.ndarray | None = None  # (22, H/4, W/4) the network's, on the letterboxed photo
+    other_share: float = 0.0  # share of the photo (its window) parsed as other clothing (skirts, dresses, coats)
+    heatmaps: np.ndarray | None = None  # (22, H/4, W/4) the network's, on the letterboxed ``window``
+    # (x0, y0, x1, y1): the part of the photo the network saw (``WIDE_VIEW``), None for all of it
+    window: tuple[int, int, int, int] | None = None
+
+    def moved(self, window: tuple[int, int, int, int], shape: tuple[int, int]) -> "Prediction":
+        """This prediction of the photo's ``window`` (x0, y0, x1, y1) in the photo's coordinates;
+        ``shape`` (h, w): the photo's. The segmentation outside the window is background."""
+        x0, y0, x1, y1 = window
+        segmentation = np.zeros(shape, np.uint8)
+        segmentation[y0:y1, x0:x1] = self.segmentation
+        landmarks = {g: points + [x0, y0, 0, 0] for g, points in self.landmarks.items()}
+        return replace(self, landmarks=landmarks, segmentation=segmentation, window=window)
+
+
+@dataclass(frozen=True)
+class _View:
+    """The network's outputs on one photo (a whole photo or its window), before they are refined on it."""
+
+    image: np.ndarray  # (h, w, 3) uint8
+    boxed: np.ndarray  # (H, W, 3) uint8 the letterboxed network input
+    box: Letterbox
+    heatmaps: np.ndarray  # (22, H/4, W/4)
+    unbiased: np.ndarray  # (6, H/4, W/4) parse logits as the network gives them
+    parse: np.ndarray  # (6, H/4, W/4) with the ``other`` bias and the parse's corrections
+    labels: np.ndarray  # (H/4, W/4) uint8 its argmax
+    type_logits: np.ndarray | None
+
+    def sureness(self, categories: list[Category]) -> float:
+        """How sure the network is of ``categories``' landmarks: the highest median heatmap peak of one."""
+        stride = self.boxed.shape[0] / self.heatmaps.shape[1]
+        return max(
+            (
+                float(np.median(np.clip(decode_heatmaps(self.heatmaps[CHANNELS[c]], stride)[1], 0, 1)))
+                for c in categories
+            ),
+            default=0.0,
+        )
 
 
 def garment_found(
@@ -199,12 +244,14 @@ class LandmarkModel:
         hem: bool = True,
         relabel: bool = True,
         other_bias: float = OTHER_BIAS,
+        wide_view: bool = True,
     ) -> None:
         """``flip_test``: also run the mirrored photo and average (twice the time, lower error).
         ``merge_pieces``: same-fabric patches of ``other`` inside a garment go to it (``pieces``);
         ``hem``: the bottom's cells that are the top's hem by their colour go to the top (``hem``);
         ``relabel``: garment pixels that look like the wearer's skin or hair go to those (``lookalike``);
-        ``other_bias``: subtracted from the ``other`` logit (``OTHER_BIAS``).
+        ``other_bias``: subtracted from the ``other`` logit (``OTHER_BIAS``);
+        ``wide_view``: a wide photo's centre window runs too, the surer view is kept (``WIDE_VIEW``).
         ``auto`` finds a garment where at least ``min_area`` of the photo is parsed as it and
         the median peak of its landmark heatmaps is at least ``min_garment_confidence``. The type
         head chooses the type of ``type_head_categories``, and elsewhere ``sure_types``' types
@@ -222,6 +269,7 @@ class LandmarkModel:
         self.hem = hem
         self.relabel = relabel
         self.other_bias = other_bias
+        self.wide_view = wide_view
 
     def run(self, image: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray | None, Letterbox]:
         """Raw outputs for an RGB photo: heatmaps ``(22, h, w)``, parse logits ``(6, h, w)``
@@ -246,16 +294,58 @@ class LandmarkModel:
 
     def predict(self, image: np.ndarray, garment: GarmentType | Category | str = "auto") -> Prediction:
         """Landmarks and segmentation of an RGB photo ``(h, w, 3) uint8``. ``garment``: ``auto``
-        (every category found), a category (its type detected) or a type (forced)."""
+        (every category found), a category (its type detected) or a type (forced). A wide photo
+        may be seen through its centre window (``wide_view``, ``Prediction.window``); what
+        ``auto`` finds is the whole photo's."""
+        whole = self._look(image)
+        categories = self._categories(whole, garment)
         h, w = image.shape[:2]
+        width = int(round(h * self.input_hw[1] / self.input_hw[0]))
+        if self.wide_view and w > width * WIDE_VIEW and categories:
+            x0 = (w - width) // 2
+            centre = self._look(np.ascontiguousarray(image[:, x0 : x0 + width]))
+            # Only the kept view is refined on the photo: the choice needs the heatmaps alone.
+            if centre.sureness(categories) > whole.sureness(categories):
+                return self._finish(centre, garment, categories).moved((x0, 0, x0 + width, h), (h, w))
+        return self._finish(whole, garment, categories)
+
+    def _look(self, image: np.ndarray) -> "_View":
+        """The network's outputs on all of ``image``, the ``other`` bias and the parse's
+        corrections on the input applied."""
         boxed, box = letterbox(image, self.input_hw)
         heatmaps, unbiased, type_logits = self._infer(boxed)
         raw = unbiased.copy()
         raw[SegmentationClass.other] -= self.other_bias
         parse = merge_pieces(boxed, raw) if self.merge_pieces else raw
         parse = reclaim_hem(boxed, parse) if self.hem else parse
-        stride = self.input_hw[0] / heatmaps.shape[1]
         labels = parse.argmax(axis=0).astype(np.uint8)
+        return _View(image, boxed, box, heatmaps, unbiased, parse, labels, type_logits)
+
+    def _categories(self, view: "_View", garment: GarmentType | Category | str) -> list[Category]:
+        """The categories to digitize: those ``auto`` finds in ``view``, or the one asked for."""
+        if garment == "auto":
+            # The parse alone calls a plain backdrop a bottom (no training photo lacks a
+            # garment); the garment's landmarks are unsure there (median peak 0.36, against
+            # at least 0.50 on 300 validation photos), so they must agree.
+            return [c for c in Category if self._found(c, view.labels, view.heatmaps)]
+        if garment in set(Category):
+            return [Category(garment)]
+        return [GarmentType(garment).category]
+
+    def _finish(self, view: "_View", garment: GarmentType | Category | str, categories: list[Category]) -> Prediction:
+        """The prediction of ``view``'s photo: the parse refined on it, types and landmarks of
+        ``categories``."""
+        image, boxed, box, heatmaps, parse, labels = (
+            view.image,
+            view.boxed,
+            view.box,
+            view.heatmaps,
+            view.parse,
+            view.labels,
+        )
+        type_logits = view.type_logits
+        h, w = image.shape[:2]
+        stride = self.input_hw[0] / heatmaps.shape[1]
         # Logits are upsampled before the class edges are refined on the photo (parse_refine).
         logits = cv2.resize(parse.transpose(1, 2, 0), self.input_hw[::-1], interpolation=cv2.INTER_LINEAR)
         x0, y0 = int(round(box.offset_x)), int(round(box.offset_y))
@@ -263,17 +353,7 @@ class LandmarkModel:
         segmentation = refine_labels(image, np.ascontiguousarray(logits[y0:y1, x0:x1]), boxed[y0:y1, x0:x1])
         if self.relabel:
             segmentation = relabel_lookalikes(image, segmentation)
-        forced: GarmentType | None = None
-        if garment == "auto":
-            # The parse alone calls a plain backdrop a bottom (no training photo lacks a
-            # garment); the garment's landmarks are unsure there (median peak 0.36, against
-            # at least 0.50 on 300 validation photos), so they must agree.
-            categories = [c for c in Category if self._found(c, labels, heatmaps)]
-        elif garment in set(Category):
-            categories = [Category(garment)]
-        else:
-            forced = GarmentType(garment)
-            categories = [forced.category]
+        forced = None if garment == "auto" or garment in set(Category) else GarmentType(garment)
         landmarks, types, confidence, warnings = {}, {}, {}, []
         for c in categories:
             trusted = type_logits is not None and c in self.type_head_categories
@@ -305,7 +385,7 @@ class LandmarkModel:
         # Patches merged into a garment that is not there stay other clothing, and the bias that
         # gives the garments their uncertain pixels does not count where there is none: a dress is
         # refused as unsupported, not as empty.
-        other = float(((labels if landmarks else unbiased.argmax(axis=0)) == SegmentationClass.other).mean())
+        other = float(((labels if landmarks else view.unbiased.argmax(axis=0)) == SegmentationClass.other).mean())
         return Prediction(
             landmarks=landmarks,
             segmentation=segmentation,

@@ -185,7 +185,7 @@ def evaluate(
         predicted = model.predict(sample["image"], "auto") if model is not None else None
         field = None
         if correspondence is not None and predicted is not None and predicted.heatmaps is not None:
-            field = correspondence.predict(sample["image"], predicted.heatmaps)
+            field = correspondence.predict(sample["image"], predicted.heatmaps, predicted.window)
         # The TPS on the landmarks, with the outline, and with the outline and the dense points.
         variants = [("landmarks", False, None), ("outline", True, None)] + (
             [("dense", True, field)] if field is not None else []

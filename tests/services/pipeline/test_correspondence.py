@@ -55,3 +55,20 @@ def test_points_beyond_the_cap_are_thinned_evenly():
     field = field_of(raw_output(views, canonical), Letterbox(1.0, 0.0, 0.0), (16, 24))
     c, _, _ = field.points(views, np.ones((16, 24), bool), max_scale=1.0, max_points=3)
     assert np.allclose(c, canonical.reshape(-1, 2)[[0, 12, 23]])
+
+
+def test_a_window_s_field_lands_where_the_window_is_in_the_photo():
+    """The landmark network may have seen a wide photo's centre window (``Prediction.window``):
+    the field of the window, predicted with it, sits in the photo's coordinates."""
+    from services.pipeline.correspondence import CorrespondenceModel
+    from services.pipeline.digitize import MODELS
+
+    model = CorrespondenceModel(MODELS / "correspondence.onnx")
+    rng = np.random.default_rng(0)
+    photo = rng.integers(0, 256, (300, 360, 3), np.uint8)
+    heatmaps = rng.random((22, 64, 48), np.float32)
+    window = (70, 0, 295, 300)
+    alone = model.predict(np.ascontiguousarray(photo[:, 70:295]), heatmaps)
+    placed = model.predict(photo, heatmaps, window)
+    assert np.allclose(placed.photo_xy, alone.photo_xy + [70, 0])
+    assert np.allclose(placed.metres, alone.metres) and np.allclose(placed.front, alone.front)

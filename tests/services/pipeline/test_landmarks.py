@@ -294,3 +294,84 @@ def test_a_photo_of_other_clothing_alone_counts_it_before_the_bias(tmp_path):
     prediction = model.predict(np.full((256, 192, 3), 128, np.uint8), "auto")
     assert prediction.garments == [] and prediction.other_share > 0.99
     assert not (prediction.segmentation == SegmentationClass.other).any()
+
+
+def _peaks_sure_where(model, surer_without_bars: bool):
+    """``model`` whose heatmaps peak at 0.9 on an input without letterbox bars (white rows) and
+    0.5 with them, or the other way round; its parse calls every cell a top."""
+    infer = model._infer
+    calls = []
+
+    def patched(boxed):
+        heat, parse, types = infer(boxed)
+        barred = bool((boxed[0] == 255).all())
+        peak = 0.9 if barred != surer_without_bars else 0.5
+        heat = np.zeros_like(heat)
+        heat[:, 30, 20] = peak
+        parse = np.zeros_like(parse)
+        parse[SegmentationClass.top] = 5.0
+        calls.append(boxed.shape)
+        return heat, parse, types
+
+    model._infer = patched
+    return calls
+
+
+@pytest.mark.parametrize("surer_in_the_centre", [True, False])
+def test_a_wide_photo_keeps_the_view_the_network_is_surer_of(tmp_path, surer_in_the_centre):
+    """A square photo also runs as its centre 3:4 window (no letterbox bars); the surer view is
+    kept, and a centre view comes back in the photo's coordinates with its window."""
+    from services.pipeline.landmarks import LandmarkModel
+
+    model = LandmarkModel(_random_network(tmp_path), flip_test=False, relabel=False, merge_pieces=False, hem=False)
+    _peaks_sure_where(model, surer_in_the_centre)
+    photo = np.full((256, 256, 3), 128, np.uint8)
+    prediction = model.predict(photo, "top")
+    (points,) = prediction.landmarks.values()
+    if surer_in_the_centre:
+        assert prediction.window == (32, 0, 224, 256)
+        alone = model.predict(np.ascontiguousarray(photo[:, 32:224]), "top")
+        (expected,) = alone.landmarks.values()
+        assert np.allclose(points[:, :2], expected[:, :2] + [32, 0]) and np.allclose(points[:, 3], 0.9)
+        assert (prediction.segmentation[:, :32] == 0).all() and (prediction.segmentation[:, 224:] == 0).all()
+        assert (prediction.segmentation[:, 32:224] == SegmentationClass.top).all()
+    else:
+        assert prediction.window is None and np.allclose(points[:, 3], 0.9)
+        assert (prediction.segmentation[32:224] == SegmentationClass.top).all()
+
+
+def test_a_photo_of_the_network_s_aspect_runs_once(tmp_path):
+    from services.pipeline.landmarks import LandmarkModel
+
+    model = LandmarkModel(_random_network(tmp_path), flip_test=False)
+    calls = _peaks_sure_where(model, True)
+    assert model.predict(np.full((400, 300, 3), 128, np.uint8), "auto").window is None
+    assert len(calls) == 1
+    model.wide_view = False
+    assert model.predict(np.full((300, 300, 3), 128, np.uint8), "auto").window is None
+    assert len(calls) == 2
+
+
+def test_auto_finds_what_the_whole_photo_shows_even_where_the_centre_view_is_surer(tmp_path):
+    """The centre view finds more of everything (a skirt's wearer's top, but also a dress called a
+    top): ``auto``'s garments are the whole photo's, their landmarks the surer view's."""
+    from services.pipeline.landmarks import LandmarkModel
+
+    model = LandmarkModel(_random_network(tmp_path), flip_test=False, relabel=False, merge_pieces=False, hem=False)
+    infer = model._infer
+
+    def patched(boxed):
+        heat, parse, types = infer(boxed)
+        centre = not bool((boxed[0] == 255).all())
+        heat = np.zeros_like(heat)
+        heat[CHANNELS[Category.top], 20, 20] = 0.9 if centre else 0.5
+        heat[CHANNELS[Category.bottom], 50, 20] = 0.9 if centre else 0.3  # under MIN_GARMENT_CONFIDENCE
+        parse = np.zeros_like(parse)
+        parse[SegmentationClass.top, :32] = 5.0
+        parse[SegmentationClass.bottom, 32:] = 5.0
+        return heat, parse, types
+
+    model._infer = patched
+    prediction = model.predict(np.full((256, 256, 3), 128, np.uint8), "auto")
+    assert [g.category for g in prediction.garments] == [Category.top]
+    assert prediction.window == (32, 0, 224, 256)
