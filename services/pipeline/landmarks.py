@@ -92,7 +92,8 @@ BARE_ARMS: dict[GarmentType, float] = {GarmentType.tank_top: 0.3}
 # / 200 trousers (square most of them, version 10 + 4): whole NE 0.1155 / 0.0943; always the centre
 # 0.1035 / 0.0945; the surer view 0.0991 / 0.0881. What ``auto`` finds stays the whole photo's: the
 # centre view finds more of everything, tops 161 -> 177 of the blouses but also of 200 skirts,
-# 200 dresses and 178 coats refused 96 / 77 / 51 -> 59 / 54 / 22.
+# 200 dresses and 178 coats refused 96 / 77 / 51 -> 59 / 54 / 22. The window centred on the whole
+# view's parse instead of the photo's centre: 0.1034 / 0.0934.
 WIDE_VIEW = 1.03
 
 
