@@ -58,9 +58,11 @@ def gain_note(report: dict) -> str:
 
 
 def training_note(log: Path) -> str:
-    if not log.exists():
-        return f"\nNo training log at `{log.name}` when this card was written.\n"
-    last = json.loads(log.read_text().splitlines()[-1])
+    """The last epoch's validation figures of the training log ``log`` (JSON lines)."""
+    lines = log.read_text().splitlines() if log.exists() else []
+    if not lines:  # a training under way has not finished an epoch yet
+        return f"\nNo finished epoch in `{log.name}` when this card was written.\n"
+    last = json.loads(lines[-1])
     return (
         f"\nValidation after the last epoch (`build/correspondence/{log.name}`, epoch {last['epoch'] + 1}): "
         f"mean position error "
