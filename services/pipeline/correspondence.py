@@ -79,9 +79,8 @@ class CorrespondenceModel:
         """The dense field of an RGB photo ``(h, w, 3) uint8``, given the landmark network's
         heatmaps ``(22, H/4, W/4)`` on the same letterboxed input (``Prediction.heatmaps``), which is
         the photo's ``window`` (x0, y0, x1, y1; ``Prediction.window``) where one is given."""
-        x0, y0 = (0, 0) if window is None else window[:2]
-        if window is not None:
-            image = image[y0 : window[3], x0 : window[2]]
+        x0, y0, x1, y1 = window or (0, 0, image.shape[1], image.shape[0])
+        image = image[y0:y1, x0:x1]
         boxed, box = letterbox(image, self.input_hw)
         x = (boxed.astype(np.float32) / 255.0).transpose(2, 0, 1)[None]
         heat = np.ascontiguousarray(heatmaps, np.float32)[None]

@@ -200,12 +200,16 @@ class _View:
     labels: np.ndarray  # (H/4, W/4) uint8 its argmax
     type_logits: np.ndarray | None
 
+    @property
+    def stride(self) -> float:
+        """Input pixels per heatmap cell."""
+        return self.boxed.shape[0] / self.heatmaps.shape[1]
+
     def sureness(self, categories: list[Category]) -> float:
         """How sure the network is of ``categories``' landmarks: the highest median heatmap peak of one."""
-        stride = self.boxed.shape[0] / self.heatmaps.shape[1]
         return max(
             (
-                float(np.median(np.clip(decode_heatmaps(self.heatmaps[CHANNELS[c]], stride)[1], 0, 1)))
+                float(np.median(np.clip(decode_heatmaps(self.heatmaps[CHANNELS[c]], self.stride)[1], 0, 1)))
                 for c in categories
             ),
             default=0.0,
@@ -336,22 +340,13 @@ class LandmarkModel:
     def _finish(self, view: "_View", garment: GarmentType | Category | str, categories: list[Category]) -> Prediction:
         """The prediction of ``view``'s photo: the parse refined on it, types and landmarks of
         ``categories``."""
-        image, boxed, box, heatmaps, parse, labels = (
-            view.image,
-            view.boxed,
-            view.box,
-            view.heatmaps,
-            view.parse,
-            view.labels,
-        )
-        type_logits = view.type_logits
+        image, box, type_logits = view.image, view.box, view.type_logits
         h, w = image.shape[:2]
-        stride = self.input_hw[0] / heatmaps.shape[1]
         # Logits are upsampled before the class edges are refined on the photo (parse_refine).
-        logits = cv2.resize(parse.transpose(1, 2, 0), self.input_hw[::-1], interpolation=cv2.INTER_LINEAR)
+        logits = cv2.resize(view.parse.transpose(1, 2, 0), self.input_hw[::-1], interpolation=cv2.INTER_LINEAR)
         x0, y0 = int(round(box.offset_x)), int(round(box.offset_y))
         x1, y1 = x0 + int(round(w * box.scale)), y0 + int(round(h * box.scale))
-        segmentation = refine_labels(image, np.ascontiguousarray(logits[y0:y1, x0:x1]), boxed[y0:y1, x0:x1])
+        segmentation = refine_labels(image, np.ascontiguousarray(logits[y0:y1, x0:x1]), view.boxed[y0:y1, x0:x1])
         if self.relabel:
             segmentation = relabel_lookalikes(image, segmentation)
         forced = None if garment == "auto" or garment in set(Category) else GarmentType(garment)
@@ -374,7 +369,7 @@ class LandmarkModel:
                 confidence[g] = round(probs[g], 3)
                 if best != g and probs[best] >= CONTRADICT_CONFIDENCE:
                     warnings.append(f"{g.value}: the photo looks like a {best.value} ({probs[best]:.2f})")
-            xy, peak = decode_heatmaps(heatmaps[CHANNELS[c]], stride)
+            xy, peak = decode_heatmaps(view.heatmaps[CHANNELS[c]], view.stride)
             photo = box.to_photo(xy)
             conf = np.clip(peak, 0.0, 1.0)
             vis = np.zeros(len(xy))
@@ -386,7 +381,8 @@ class LandmarkModel:
         # Patches merged into a garment that is not there stay other clothing, and the bias that
         # gives the garments their uncertain pixels does not count where there is none: a dress is
         # refused as unsupported, not as empty.
-        other = float(((labels if landmarks else view.unbiased.argmax(axis=0)) == SegmentationClass.other).mean())
+        parsed = view.labels if landmarks else view.unbiased.argmax(axis=0)
+        other = float((parsed == SegmentationClass.other).mean())
         return Prediction(
             landmarks=landmarks,
             segmentation=segmentation,
@@ -395,7 +391,7 @@ class LandmarkModel:
             type_confidence=confidence,
             warnings=warnings,
             other_share=other,
-            heatmaps=heatmaps,
+            heatmaps=view.heatmaps,
         )
 
     def _sure_type(
