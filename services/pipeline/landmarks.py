@@ -130,6 +130,18 @@ def letterbox(image: np.ndarray, size_hw: tuple[int, int], fill: int = 255) -> t
     return out, Letterbox(scale=nw / w, offset_x=float(ox), offset_y=float(oy))
 
 
+def resized(image: np.ndarray, scale: float) -> np.ndarray:
+    """``image (h, w, 3)`` scaled by ``scale`` on both axes; shrunk by area averaging, first by
+    the whole factor in it (OpenCV's fast path, four times faster on a photo's 5.3) then by the rest."""
+    if scale >= 1:
+        return cv2.resize(image, None, fx=scale, fy=scale, interpolation=cv2.INTER_LINEAR)
+    k = int(1 / scale)
+    if k >= 2:
+        image = cv2.resize(image, None, fx=1 / k, fy=1 / k, interpolation=cv2.INTER_AREA)
+        scale *= k
+    return cv2.resize(image, None, fx=scale, fy=scale, interpolation=cv2.INTER_AREA)
+
+
 def decode_heatmaps(
     heatmaps: np.ndarray, stride: float, beta: float = SOFT_ARGMAX_BETA
 ) -> tuple[np.ndarray, np.ndarray]:
@@ -194,6 +206,7 @@ class _View:
     image: np.ndarray  # (h, w, 3) uint8
     boxed: np.ndarray  # (H, W, 3) uint8 the letterboxed network input
     box: Letterbox
+    guide: np.ndarray  # (h', w', 3) uint8 the photo area-resized, for refine_labels
     heatmaps: np.ndarray  # (22, H/4, W/4)
     unbiased: np.ndarray  # (6, H/4, W/4) parse logits as the network gives them
     parse: np.ndarray  # (6, H/4, W/4) with the ``other`` bias and the parse's corrections
@@ -302,29 +315,44 @@ class LandmarkModel:
         (every category found), a category (its type detected) or a type (forced). A wide photo
         may be seen through its centre window (``wide_view``, ``Prediction.window``); what
         ``auto`` finds is the whole photo's."""
-        whole = self._look(image)
+        (H, W), (h, w) = self.input_hw, image.shape[:2]
+        width = int(round(h * W / H))
+        if not (self.wide_view and w > width * WIDE_VIEW):
+            whole = self._look(image, *letterbox(image, self.input_hw))
+            return self._finish(whole, garment, self._categories(whole, garment))
+        # One resize to the network's height serves both views (cropped for the centre,
+        # shrunk again for the whole) and the whole view's refining guide: the photo's own
+        # resize is a third of the time on a square photo.
+        tall = resized(image, H / h)
+        boxed, box = letterbox(tall, self.input_hw)
+        whole = self._look(image, boxed, replace(box, scale=box.scale * H / h), tall)
         categories = self._categories(whole, garment)
-        h, w = image.shape[:2]
-        width = int(round(h * self.input_hw[1] / self.input_hw[0]))
-        if self.wide_view and w > width * WIDE_VIEW and categories:
+        if categories:
             x0 = (w - width) // 2
-            centre = self._look(np.ascontiguousarray(image[:, x0 : x0 + width]))
+            left = int(round(x0 * H / h))
+            seen = np.ascontiguousarray(tall[:, left : left + W])
+            box = Letterbox(scale=H / h, offset_x=x0 * H / h - left, offset_y=0.0)
+            centre = self._look(np.ascontiguousarray(image[:, x0 : x0 + width]), seen, box, seen)
             # Only the kept view is refined on the photo: the choice needs the heatmaps alone.
             if centre.sureness(categories) > whole.sureness(categories):
                 return self._finish(centre, garment, categories).moved((x0, 0, x0 + width, h), (h, w))
         return self._finish(whole, garment, categories)
 
-    def _look(self, image: np.ndarray) -> "_View":
-        """The network's outputs on all of ``image``, the ``other`` bias and the parse's
-        corrections on the input applied."""
-        boxed, box = letterbox(image, self.input_hw)
+    def _look(self, image: np.ndarray, boxed: np.ndarray, box: Letterbox, guide: np.ndarray | None = None) -> "_View":
+        """The network's outputs on ``image`` letterboxed as ``boxed`` (``box``), the ``other``
+        bias and the parse's corrections on the input applied. ``guide``: the photo
+        area-resized for refine_labels (the letterbox's photo pixels by default)."""
+        if guide is None:
+            x0, y0 = int(round(box.offset_x)), int(round(box.offset_y))
+            h, w = image.shape[:2]
+            guide = boxed[y0 : y0 + int(round(h * box.scale)), x0 : x0 + int(round(w * box.scale))]
         heatmaps, unbiased, type_logits = self._infer(boxed)
         raw = unbiased.copy()
         raw[SegmentationClass.other] -= self.other_bias
         parse = merge_pieces(boxed, raw) if self.merge_pieces else raw
         parse = reclaim_hem(boxed, parse) if self.hem else parse
         labels = parse.argmax(axis=0).astype(np.uint8)
-        return _View(image, boxed, box, heatmaps, unbiased, parse, labels, type_logits)
+        return _View(image, boxed, box, guide, heatmaps, unbiased, parse, labels, type_logits)
 
     def _categories(self, view: "_View", garment: GarmentType | Category | str) -> list[Category]:
         """The categories to digitize: those ``auto`` finds in ``view``, or the one asked for."""
@@ -346,7 +374,7 @@ class LandmarkModel:
         logits = cv2.resize(view.parse.transpose(1, 2, 0), self.input_hw[::-1], interpolation=cv2.INTER_LINEAR)
         x0, y0 = int(round(box.offset_x)), int(round(box.offset_y))
         x1, y1 = x0 + int(round(w * box.scale)), y0 + int(round(h * box.scale))
-        segmentation = refine_labels(image, np.ascontiguousarray(logits[y0:y1, x0:x1]), view.boxed[y0:y1, x0:x1])
+        segmentation = refine_labels(image, np.ascontiguousarray(logits[y0:y1, x0:x1]), view.guide)
         if self.relabel:
             segmentation = relabel_lookalikes(image, segmentation)
         forced = None if garment == "auto" or garment in set(Category) else GarmentType(garment)

@@ -19,12 +19,15 @@ EPS = 0.01  # its regularisation, on probabilities and colours in [0, 1]
 def refine_labels(image: np.ndarray, logits: np.ndarray, shrunk: np.ndarray | None = None) -> np.ndarray:
     """Class ids ``(h, w) uint8`` for the photo ``image (h, w, 3) uint8`` from class logits
     ``(h', w', c) float32`` over the same extent at any resolution. ``shrunk``: the photo
-    already area-resized, used as the guide where it has the refining size (the letterbox's)."""
+    already area-resized (the letterbox's), the guide where it has the refining size and the
+    guide's source where it is larger (a cheaper resize than the photo's)."""
     h, w = image.shape[:2]
     scale = min(1.0, REFINE_SIDE / max(h, w))
     size = (max(1, round(w * scale)), max(1, round(h * scale)))
-    if shrunk is None or shrunk.shape[:2] != size[::-1]:
+    if shrunk is None or shrunk.shape[0] < size[1] or shrunk.shape[1] < size[0]:
         shrunk = cv2.resize(image, size, interpolation=cv2.INTER_AREA)
+    elif shrunk.shape[:2] != size[::-1]:
+        shrunk = cv2.resize(shrunk, size, interpolation=cv2.INTER_AREA)
     guide = shrunk.astype(np.float32) / np.float32(255)
     z = cv2.resize(logits, size, interpolation=cv2.INTER_LINEAR)
     z = z.reshape(size[1], size[0], -1)  # resize drops a single channel's axis

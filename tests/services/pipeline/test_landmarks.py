@@ -10,6 +10,7 @@ from services.pipeline.landmarks import (
     flip_heatmaps,
     garment_found,
     letterbox,
+    resized,
 )
 
 
@@ -66,6 +67,18 @@ def test_letterbox_round_trips_points():
     mapped = photo * box.scale + [box.offset_x, box.offset_y]
     assert np.allclose(box.to_photo(mapped), photo)
     assert mapped[:, 0].max() <= 192 + 1e-6 and mapped[:, 1].max() <= 256 + 1e-6
+
+
+@pytest.mark.parametrize("side", [1365, 512, 200])
+def test_resized_is_an_area_resize_of_the_scale_asked_for(side):
+    import cv2
+
+    rng = np.random.default_rng(0)
+    photo = cv2.GaussianBlur(rng.integers(0, 256, (side, side, 3), dtype=np.uint8), (0, 0), 4)
+    out = resized(photo, 256 / side)
+    assert out.shape == (256, 256, 3) and out.dtype == np.uint8
+    direct = cv2.resize(photo, (256, 256), interpolation=cv2.INTER_AREA if side > 256 else cv2.INTER_LINEAR)
+    assert np.abs(out.astype(int) - direct).mean() < 1.0
 
 
 def test_flip_test_makes_any_network_mirror_equivariant(tmp_path):
@@ -338,6 +351,23 @@ def test_a_wide_photo_keeps_the_view_the_network_is_surer_of(tmp_path, surer_in_
     else:
         assert prediction.window is None and np.allclose(points[:, 3], 0.9)
         assert (prediction.segmentation[32:224] == SegmentationClass.top).all()
+
+
+def test_a_large_wide_photo_s_centre_view_maps_back_as_its_window_alone_does(tmp_path):
+    """A square photo larger than the input is resized once for both views; the centre view's
+    landmarks land where the centre window's own prediction puts them."""
+    from services.pipeline.landmarks import LandmarkModel
+
+    model = LandmarkModel(_random_network(tmp_path), flip_test=False, relabel=False, merge_pieces=False, hem=False)
+    _peaks_sure_where(model, True)
+    photo = np.full((1365, 1365, 3), 128, np.uint8)
+    prediction = model.predict(photo, "top")
+    x0, width = (1365 - 1024) // 2, 1024
+    assert prediction.window == (x0, 0, x0 + width, 1365)
+    (points,) = prediction.landmarks.values()
+    (alone,) = model.predict(np.ascontiguousarray(photo[:, x0 : x0 + width]), "top").landmarks.values()
+    # the one resize moves the window's edge by under a photo pixel
+    assert np.abs(points[:, :2] - alone[:, :2] - [x0, 0]).max() < 1.0
 
 
 def test_a_photo_of_the_network_s_aspect_runs_once(tmp_path):

@@ -33,6 +33,13 @@ def test_a_shrunk_photo_of_the_refining_size_is_the_guide_and_another_is_ignored
     assert np.array_equal(refine_labels(photo, logits, photo[:100, :100]), expected)
 
 
+def test_a_larger_shrunk_photo_is_the_guide_s_source():
+    photo, logits = _photo_and_coarse_logits()
+    larger = cv2.resize(photo, (288, 384), interpolation=cv2.INTER_AREA)
+    guide = cv2.resize(larger, (192, 256), interpolation=cv2.INTER_AREA)
+    assert np.array_equal(refine_labels(photo, logits, larger), refine_labels(photo, logits, guide))
+
+
 def test_folding_over_the_classes_is_numpys_reduction():
     a = np.random.default_rng(0).normal(size=(30, 20, 6)).astype(np.float32)
     assert np.array_equal(_over_classes(np.maximum, a), a.max(axis=2))
