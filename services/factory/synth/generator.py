@@ -23,7 +23,7 @@ from api_schemas.garments import GARMENT_CLASS, LANDMARK_NAMES, Category, Garmen
 from services.factory.avatar import poses, props
 from services.factory.avatar.measure import dominant_bones
 from services.factory.geometry import vertex_normals
-from services.factory.synth import hems, necklines, others, textures
+from services.factory.synth import hems, necklines, others, scenes, textures
 from services.factory.synth.render import Camera, Frame, Lighting, Mesh, Renderer, project
 from services.pipeline.atlas import bleed, bleed_index
 from services.pipeline.avatar import Avatar, load_avatar
@@ -52,7 +52,15 @@ LIGHTING_PRESETS = {
     "warm_window": ((-0.7, 0.4, 0.7), 1.0, (0.6, 0.3, 0.7), 0.25, 0.22),
 }
 WARMTH = {"warm_window": (1.0, 0.88, 0.72), "dramatic": (1.0, 0.95, 0.9)}
-BACKGROUNDS = ("sweep_white", "sweep_grey", "sweep_color", "gradient", "textured")
+# On-model backdrops and their probabilities; a third are rooms and streets (``scenes``, version 11).
+BACKGROUNDS = {
+    "sweep_white": 0.2,
+    "sweep_grey": 0.2,
+    "sweep_color": 0.1,
+    "gradient": 0.1,
+    "textured": 0.1,
+    "scene": 0.3,
+}
 # Product shots: laid flat, on a ghost mannequin (the drape's rest pose), or a top on a hanger.
 # Real product shots are mostly tops, and most of them hang (version 10: hangers 0.35 -> 0.45 and
 # a top chosen over a bottom at PRODUCT_TOP, from one in two): version 9's hanging long sleeves
@@ -213,8 +221,10 @@ class Generator:
         if product:  # shops shoot products on white or light grey
             kind = "sweep_white" if rng.random() < 0.7 else "sweep_grey"
         else:
-            kind = str(rng.choice(BACKGROUNDS))
+            kind = str(rng.choice(list(BACKGROUNDS), p=list(BACKGROUNDS.values())))
         size = 256
+        if kind == "scene":
+            return kind, scenes.scene(rng, size)
         yy = np.linspace(0, 1, size)[:, None, None]
         if kind == "sweep_white":
             base = np.full(3, rng.uniform(225, 255))
