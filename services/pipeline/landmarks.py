@@ -116,6 +116,11 @@ class Letterbox:
     def to_photo(self, xy: np.ndarray) -> np.ndarray:
         return (xy - [self.offset_x, self.offset_y]) / self.scale
 
+    def region(self, h: int, w: int) -> tuple[slice, slice]:
+        """The network input's rows and columns that show a photo of ``h`` x ``w`` pixels."""
+        x0, y0 = int(round(self.offset_x)), int(round(self.offset_y))
+        return np.s_[y0 : y0 + int(round(h * self.scale)), x0 : x0 + int(round(w * self.scale))]
+
 
 def letterbox(image: np.ndarray, size_hw: tuple[int, int], fill: int = 255) -> tuple[np.ndarray, Letterbox]:
     """Resize ``image (h, w, 3)`` to fit ``size_hw`` keeping its aspect, padded with ``fill``."""
@@ -343,9 +348,7 @@ class LandmarkModel:
         bias and the parse's corrections on the input applied. ``guide``: the photo
         area-resized for refine_labels (the letterbox's photo pixels by default)."""
         if guide is None:
-            x0, y0 = int(round(box.offset_x)), int(round(box.offset_y))
-            h, w = image.shape[:2]
-            guide = boxed[y0 : y0 + int(round(h * box.scale)), x0 : x0 + int(round(w * box.scale))]
+            guide = boxed[box.region(*image.shape[:2])]
         heatmaps, unbiased, type_logits = self._infer(boxed)
         raw = unbiased.copy()
         raw[SegmentationClass.other] -= self.other_bias
@@ -372,9 +375,7 @@ class LandmarkModel:
         h, w = image.shape[:2]
         # Logits are upsampled before the class edges are refined on the photo (parse_refine).
         logits = cv2.resize(view.parse.transpose(1, 2, 0), self.input_hw[::-1], interpolation=cv2.INTER_LINEAR)
-        x0, y0 = int(round(box.offset_x)), int(round(box.offset_y))
-        x1, y1 = x0 + int(round(w * box.scale)), y0 + int(round(h * box.scale))
-        segmentation = refine_labels(image, np.ascontiguousarray(logits[y0:y1, x0:x1]), view.guide)
+        segmentation = refine_labels(image, np.ascontiguousarray(logits[box.region(h, w)]), view.guide)
         if self.relabel:
             segmentation = relabel_lookalikes(image, segmentation)
         forced = None if garment == "auto" or garment in set(Category) else GarmentType(garment)

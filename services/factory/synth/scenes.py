@@ -38,7 +38,7 @@ def scene(rng: np.random.Generator, size: int = 256) -> np.ndarray:
 
 def _draw(img: np.ndarray, rng: np.random.Generator, kind: str, size: int) -> None:
     """One object of ``kind`` drawn into ``img (size, size, 3) float`` in place."""
-    colour = tuple(float(c) for c in textures.garment_color(rng))
+    colour = _colour(textures.garment_color(rng))
     w, h = (int(size * rng.uniform(*r)) for r in ((0.08, 0.4), (0.1, 0.5)))
     x, y = int(rng.integers(-w // 2, size)), int(rng.integers(-h // 2, size))
     if kind == "frame":
@@ -53,8 +53,8 @@ def _draw(img: np.ndarray, rng: np.random.Generator, kind: str, size: int) -> No
             img[y0:y1, x0:x1] = patch.astype(float)
     elif kind == "window":
         sky = np.array([rng.uniform(170, 255), rng.uniform(190, 255), rng.uniform(210, 255)])
-        cv2.rectangle(img, (x, y), (x + w, y + h), tuple(float(c) for c in sky), -1)
-        bar = tuple(float(c) for c in np.full(3, rng.uniform(40, 250)))
+        cv2.rectangle(img, (x, y), (x + w, y + h), _colour(sky), -1)
+        bar = _colour(np.full(3, rng.uniform(40, 250)))
         cv2.rectangle(img, (x, y), (x + w, y + h), bar, int(rng.integers(2, 6)))
         cv2.line(img, (x + w // 2, y), (x + w // 2, y + h), bar, int(rng.integers(1, 4)))
         cv2.line(img, (x, y + h // 2), (x + w, y + h // 2), bar, int(rng.integers(1, 4)))
@@ -67,3 +67,8 @@ def _draw(img: np.ndarray, rng: np.random.Generator, kind: str, size: int) -> No
         cv2.ellipse(img, (x, y), axes, float(rng.uniform(0, 180)), 0, 360, colour, -1)
     else:
         raise ValueError(f"unknown scene object {kind!r}")
+
+
+def _colour(rgb: np.ndarray) -> tuple[float, ...]:
+    """``rgb (3,)`` as the tuple OpenCV's drawing takes."""
+    return tuple(float(c) for c in rgb)
