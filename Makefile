@@ -145,19 +145,26 @@ finetune-landmarks: setup-factory  ## train models/landmarks.onnx further on tra
 # The candidate in $(CANDIDATE) replaces the shipped network only when its figures are no worse
 # than the shipped reports' (services/factory/evaluation/gate.py; real photos when their sets are
 # here), or with FORCE=1. The shipped real card's hand-written sections go on in the candidate's.
+# A candidate of a new generator version is compared with the shipped network evaluated on the
+# new test splits (the shipped report's photos are the old version's).
 CANDIDATE ?= build/candidate
 gate-landmarks: setup  ## evaluate build/candidate/landmarks.onnx and ship it if no worse (FORCE=1: anyway)
 	$(PY) -m services.factory.evaluation.eval_landmarks --data $(LM_DATA) --split test --split holdout \
 		--model $(CANDIDATE)/landmarks.onnx --out $(CANDIDATE)/eval-landmarks.json --card $(CANDIDATE)/landmarks.md \
 		--figure $(CANDIDATE)/landmark_predictions.jpg \
 		--log build/landmarks/log.jsonl --log build/landmarks-finetune/log.jsonl
+	rm -f $(CANDIDATE)/shipped-eval-landmarks.json
+	$(PY) -m services.factory.evaluation.gate --same-photos --synthetic $(CANDIDATE)/eval-landmarks.json \
+		|| $(PY) -m services.factory.evaluation.eval_landmarks --data $(LM_DATA) --split test --split holdout \
+			--model models/landmarks.onnx --out $(CANDIDATE)/shipped-eval-landmarks.json
 	mkdir -p $(CANDIDATE) && { test -f $(CANDIDATE)/landmarks-real.md || cp models/landmarks-real.md $(CANDIDATE)/; }
 	if test -f $(REAL_DATA)/index.txt && test -f $(REAL_LANDMARKS)/annotations.csv; then \
 		$(PY) -m services.factory.evaluation.eval_real --data $(REAL_DATA) --landmarks $(REAL_LANDMARKS) \
 			--model $(CANDIDATE)/landmarks.onnx --out $(CANDIDATE)/eval-real.json --card $(CANDIDATE)/landmarks-real.md; \
 	else rm -f $(CANDIDATE)/eval-real.json; fi
-	$(PY) -m services.factory.evaluation.gate --synthetic $(CANDIDATE)/eval-landmarks.json \
-		--real $(CANDIDATE)/eval-real.json || test "$(FORCE)" = 1
+	$(PY) -m services.factory.evaluation.gate --synthetic $(CANDIDATE)/eval-landmarks.json --real $(CANDIDATE)/eval-real.json \
+		--shipped-synthetic $$(ls $(CANDIDATE)/shipped-eval-landmarks.json 2>/dev/null || echo models/landmarks.eval.json) \
+		|| test "$(FORCE)" = 1
 	cp $(CANDIDATE)/landmarks.onnx $(CANDIDATE)/landmarks.md models/
 	cp $(CANDIDATE)/eval-landmarks.json models/landmarks.eval.json
 	cp $(CANDIDATE)/landmark_predictions.jpg docs/images/

@@ -11,7 +11,10 @@ without one the same generator version (a new version changes the test photos, m
     python -m services.factory.evaluation.gate --real build/candidate/eval-real.json \\
         --synthetic build/candidate/eval-landmarks.json [--shipped-real ...] [--shipped-synthetic ...]
 
-Exits 0 when the candidate passes, 1 with the regressions listed.
+Exits 0 when the candidate passes, 1 with the regressions listed. With ``--same-photos`` it only
+says whether the shipped synthetic report was made on the candidate's photos (exit 0) or not (1):
+``make gate-landmarks`` then evaluates the shipped network on the candidate's splits, so that a
+new generator version is still compared on synthetic photos, both networks on the same ones.
 """
 
 import argparse
@@ -58,6 +61,15 @@ def _same_photos(shipped: dict, candidate: dict) -> bool:
     if shipped.get("photos_digest") and candidate.get("photos_digest"):
         return shipped["photos_digest"] == candidate["photos_digest"]
     return shipped.get("generator_version") == candidate.get("generator_version")
+
+
+def same_photos(shipped: dict, candidate: dict) -> bool:
+    """Whether every split of the ``candidate``'s synthetic report was evaluated on the photos of
+    the ``shipped`` report's split of that name."""
+    return bool(candidate) and all(
+        split in shipped and _same_photos(shipped[split].get("all", {}), garments.get("all", {}))
+        for split, garments in candidate.items()
+    )
 
 
 def _synthetic(shipped: dict, candidate: dict) -> Iterator[tuple[str, int, float]]:
@@ -110,10 +122,19 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--real", type=Path, default=None, help="the candidate's eval-real report")
     parser.add_argument("--shipped-synthetic", type=Path, default=ROOT / "models" / "landmarks.eval.json")
     parser.add_argument("--shipped-real", type=Path, default=ROOT / "models" / "landmarks-real.eval.json")
+    parser.add_argument(
+        "--same-photos",
+        action="store_true",
+        help="only check that the shipped synthetic report is of the candidate's photos (exit 0) or not (1)",
+    )
     args = parser.parse_args(argv)
     synthetic, shipped_synthetic = _load(args.synthetic), _load(args.shipped_synthetic) or {}
     if synthetic is None:
         parser.error(f"{args.synthetic} does not exist")
+    if args.same_photos:
+        same = same_photos(shipped_synthetic, synthetic)
+        print(f"gate: {args.shipped_synthetic} is {'' if same else 'not '}of the candidate's synthetic photos")
+        return 0 if same else 1
     real, shipped_real = _load(args.real), _load(args.shipped_real)
     if real is None:
         print("gate: no real-photo report for the candidate; synthetic figures only", file=sys.stderr)

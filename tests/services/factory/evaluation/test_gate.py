@@ -2,7 +2,7 @@
 
 import json
 
-from services.factory.evaluation.gate import gate, main
+from services.factory.evaluation.gate import gate, main, same_photos
 
 
 def real(top_iou=0.72, blouse_ne=0.16, failures=0, dresses_refused=90) -> dict:
@@ -63,3 +63,18 @@ def test_the_command_exits_non_zero_on_a_regression(tmp_path, capsys):
     assert main(argv) == 1 and "model/top/iou" in capsys.readouterr().err
     paths["real"].write_text(json.dumps(real()))
     assert main(argv) == 0 and "passed" in capsys.readouterr().out
+
+
+def test_same_photos_needs_every_split_of_the_candidate_on_the_shipped_photos(tmp_path, capsys):
+    holdout = {"holdout": synthetic(version=3)["test"]}
+    assert same_photos(synthetic() | holdout, synthetic())
+    assert not same_photos(synthetic(), synthetic() | holdout)  # no shipped figures of the holdout
+    assert not same_photos(synthetic(version=10), synthetic(version=11))
+    assert not same_photos(synthetic(), {})
+    shipped, candidate = tmp_path / "shipped.json", tmp_path / "candidate.json"
+    shipped.write_text(json.dumps(synthetic(version=10)))
+    candidate.write_text(json.dumps(synthetic(version=11)))
+    argv = ["--same-photos", f"--synthetic={candidate}", f"--shipped-synthetic={shipped}"]
+    assert main(argv) == 1 and "not of the candidate" in capsys.readouterr().out
+    shipped.write_text(json.dumps(synthetic(version=11)))
+    assert main(argv) == 0
