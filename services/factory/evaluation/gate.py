@@ -34,6 +34,10 @@ REAL = (
     ("product/garment/iou", +1, 0.01),
     ("landmarks/blouse/ne", -1, 0.003),
     ("landmarks/trousers/ne", -1, 0.003),
+    # The type of a real top or bottom (of 176 / 179 with a reference type; 0.02 is 3-4 photos):
+    # version 11's rounds lowered the blouses' by 0.05, long sleeves called T-shirts.
+    ("landmarks/blouse/type_accuracy", +1, 0.02),
+    ("landmarks/trousers/type_accuracy", +1, 0.02),
     ("model/all/failures", -1, 2),
     ("product/all/failures", -1, 2),
     # Photos of garments the service does not digitize, refused under ``auto`` (of 200 / 200 / 178):

@@ -5,12 +5,12 @@ import json
 from services.factory.evaluation.gate import gate, main, same_photos
 
 
-def real(top_iou=0.72, blouse_ne=0.16, failures=0, dresses_refused=90) -> dict:
+def real(top_iou=0.72, blouse_ne=0.16, failures=0, dresses_refused=90, blouse_types=0.8) -> dict:
     return {
         "model": {"top": {"iou": top_iou}, "bottom": {"iou": 0.57}, "all": {"leak": 0.08, "failures": failures}},
         "product": {"garment": {"iou": 0.85}, "all": {"failures": 0}},
         "landmarks": {
-            "blouse": {"ne": blouse_ne},
+            "blouse": {"ne": blouse_ne, "type_accuracy": blouse_types},
             "trousers": {"ne": 0.10},
             "dress": {"photos": 200, "refused": dresses_refused},
         },
@@ -32,6 +32,12 @@ def test_fewer_unsupported_garments_refused_is_a_regression():
     assert gate(real(), real(dresses_refused=81), synthetic(), synthetic()) == []
     (failed,) = gate(real(), real(dresses_refused=79), synthetic(), synthetic())
     assert failed.startswith("landmarks/dress/refused: 90.0000 -> 79.0000")
+
+
+def test_real_types_told_apart_less_often_is_a_regression():
+    assert gate(real(), real(blouse_types=0.785), synthetic(), synthetic()) == []
+    (failed,) = gate(real(), real(blouse_types=0.75), synthetic(), synthetic())
+    assert failed.startswith("landmarks/blouse/type_accuracy: 0.8000 -> 0.7500")
 
 
 def test_synthetic_figures_count_only_within_one_generator_version():
