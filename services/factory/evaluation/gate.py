@@ -4,9 +4,10 @@ it (``models/landmarks-real.eval.json``, ``models/landmarks.eval.json``: figures
 picture), beyond a tolerance each.
 
 Real photos decide: every figure of ``REAL`` is compared when both reports have the real sets.
-The synthetic figures (``SYNTHETIC``, per split and garment type) are compared only when both
-reports were made on the same photos: the same digest of the split (``photos_digest``), or
-without one the same generator version (a new version changes the test photos, mostly).
+The synthetic figures (``SYNTHETIC`` per split and garment type, ``SYNTHETIC_SPLIT`` per split)
+are compared only when both reports were made on the same photos: the same digest of the split
+(``photos_digest``), or without one the same generator version (a new version changes the test
+photos, mostly).
 
     python -m services.factory.evaluation.gate --real build/candidate/eval-real.json \\
         --synthetic build/candidate/eval-landmarks.json [--shipped-real ...] [--shipped-synthetic ...]
@@ -48,6 +49,9 @@ REAL = (
     ("landmarks/outwear/refused", +1, 10),
 )
 SYNTHETIC = (("ne", -1, 0.002), ("pck05", +1, 0.01))
+# Per split: the share of photos whose garments ``auto`` finds right (of 500; 0.01 is 5 photos).
+# Version 11's rounds lost it (0.826 -> 0.810, 0.802) with the dresses refused on real photos.
+SYNTHETIC_SPLIT = (("auto_accuracy", +1, 0.01),)
 
 
 def figure(report: dict, path: str) -> float | None:
@@ -83,6 +87,8 @@ def _synthetic(shipped: dict, candidate: dict) -> Iterator[tuple[str, int, float
         same = _same_photos(shipped[split].get("all", {}), garments.get("all", {}))
         if not same:
             continue
+        for name, sign, tolerance in SYNTHETIC_SPLIT:
+            yield f"{split}/all/{name}", sign, tolerance
         for garment in garments:
             if garment == "all" or garment not in shipped[split]:
                 continue

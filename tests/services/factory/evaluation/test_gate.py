@@ -17,8 +17,8 @@ def real(top_iou=0.72, blouse_ne=0.16, failures=0, dresses_refused=90, blouse_ty
     }
 
 
-def synthetic(ne=0.02, version=3, digest=None) -> dict:
-    split = {"generator_version": version} | ({"photos_digest": digest} if digest else {})
+def synthetic(ne=0.02, version=3, digest=None, auto=0.83) -> dict:
+    split = {"generator_version": version, "auto_accuracy": auto} | ({"photos_digest": digest} if digest else {})
     return {"test": {"all": split, "tshirt": {"ne": ne, "pck05": 0.93}}}
 
 
@@ -46,6 +46,13 @@ def test_synthetic_figures_count_only_within_one_generator_version():
     assert gate(real(), real(), synthetic(0.02, 2), synthetic(0.03, 3)) == []  # a new world: real photos decide
     (nothing,) = gate(None, None, synthetic(0.02, 2), synthetic(0.03, 3))
     assert nothing.startswith("no figure")
+
+
+def test_auto_finding_the_garments_less_often_is_a_regression_on_the_same_photos():
+    assert gate(None, None, synthetic(auto=0.83), synthetic(auto=0.822)) == []
+    (failed,) = gate(None, None, synthetic(auto=0.83), synthetic(auto=0.81))
+    assert failed.startswith("test/all/auto_accuracy: 0.8300 -> 0.8100")
+    assert gate(real(), real(), synthetic(auto=0.83, version=2), synthetic(auto=0.5)) == []
 
 
 def test_a_new_version_that_left_the_test_photos_as_they_were_is_compared_on_them():
