@@ -71,25 +71,26 @@ def _same_photos(shipped: dict, candidate: dict) -> bool:
     return shipped.get("generator_version") == candidate.get("generator_version")
 
 
+def _compared_splits(shipped: dict, candidate: dict) -> list[str]:
+    """The splits of the ``candidate``'s synthetic report that the ``shipped`` one has, of the same photos."""
+    return [
+        split
+        for split, garments in candidate.items()
+        if split in shipped and _same_photos(shipped[split].get("all", {}), garments.get("all", {}))
+    ]
+
+
 def same_photos(shipped: dict, candidate: dict) -> bool:
     """Whether every split of the ``candidate``'s synthetic report was evaluated on the photos of
     the ``shipped`` report's split of that name."""
-    return bool(candidate) and all(
-        split in shipped and _same_photos(shipped[split].get("all", {}), garments.get("all", {}))
-        for split, garments in candidate.items()
-    )
+    return bool(candidate) and _compared_splits(shipped, candidate) == list(candidate)
 
 
 def _synthetic(shipped: dict, candidate: dict) -> Iterator[tuple[str, int, float]]:
-    for split, garments in candidate.items():
-        if split not in shipped:
-            continue
-        same = _same_photos(shipped[split].get("all", {}), garments.get("all", {}))
-        if not same:
-            continue
+    for split in _compared_splits(shipped, candidate):
         for name, sign, tolerance in SYNTHETIC_SPLIT:
             yield f"{split}/all/{name}", sign, tolerance
-        for garment in garments:
+        for garment in candidate[split]:
             if garment == "all" or garment not in shipped[split]:
                 continue
             for name, sign, tolerance in SYNTHETIC:
