@@ -77,6 +77,7 @@ PRODUCT_SKIRTS = 0.12
 OUTFITS = {"separates": 0.58, "skirt": 0.15, "dress": 0.12, "jacket": 0.15}  # drawn among Config.outfits
 # Real dresses are mostly sleeveless or short-sleeved; a long-sleeved one is a rarer case.
 DRESS_BODICES = {GarmentType.tank_top: 0.5, GarmentType.tshirt: 0.35, GarmentType.long_sleeve: 0.15}
+DRESS_TUCK = 0.025  # metres: a dress's skirt starts under its bodice's lower edge, with no rim in view
 # How on-model photos are framed: the targets (tops to mid-thigh), the whole body, or head
 # to mid-thigh; any of them with the head cut off at the chin, as many shops crop. (Version 7's
 # waist-down framings made real head-to-thigh photos of a top and trousers read as a dress.)
@@ -180,13 +181,42 @@ class Generator:
         posed = skinning.forward_kinematics(rest, self.avatar.parents, rotations)
         return skinning.skin(vertices, joints, weights, rest, posed)
 
+    def _chest(self, garment: GarmentType) -> tuple[float, float]:
+        """Pattern position of the chest centre on a top's front panel."""
+        return (0.0, self.templates[garment].meta["measurements"].get("armpit_y", 1.0) - 0.1)
+
     def _texture(self, garment: GarmentType, spec: textures.TextureSpec) -> np.ndarray:
         x, y, panel = self.texels[garment]
-        t = self.templates[garment]
-        chest = (0.0, t.meta["measurements"].get("armpit_y", 1.0) - 0.1)
-        atlas = render_atlas(spec, x, y, panel, chest, self.bleed[garment])
-        detail = textures.fabric_detail(atlas.shape[:2], spec.seed)
-        return np.clip(atlas * detail[..., None], 0, 255).astype(np.uint8)
+        atlas = render_atlas(spec, x, y, panel, self._chest(garment), self.bleed[garment])
+        return _detailed(atlas, spec)
+
+    def _dress_textures(
+        self, kind: GarmentType, pieces: dict[str, others.Piece], spec: textures.TextureSpec
+    ) -> dict[str, np.ndarray]:
+        """The textures of a dress's bodice (its template's atlas) and skirt (its tube uv), drawn
+        as one pattern: each skirt texel takes the pattern position the bodice's front panel
+        would give it if it went on down, so stripes, checks, gradients and colour blocks run on
+        across the waist as they do on a dress cut in one piece."""
+        t, bodice, skirt = self.templates[kind], pieces["dress"], pieces["skirt"]
+        x, y, panel = self.texels[kind]
+        size, front = x.shape[0], t.panel_names.index("front")
+        top_y = skirt.vertices[:, 1].max()
+        ring = skirt.vertices[skirt.uv[:, 1] == 0][:, [0, 2]]
+        center = ring.mean(axis=0)
+        radius = np.linalg.norm(ring - center, axis=1).mean()
+        x_b, y_b, z_b = bodice.vertices.T
+        arc = np.arctan2(x_b - center[0], z_b - center[1]) * radius  # from the front centre, round the waist
+        near = (t.vertex_panel == front) & (np.abs(y_b - top_y) < 0.03) & (np.abs(arc) < 0.12)  # what the camera sees
+        design = np.column_stack([arc[near], y_b[near], np.ones(near.sum())])
+        coef, *_ = np.linalg.lstsq(design, t.pattern[near], rcond=None)  # (3, 2): arc, height -> pattern
+        v, u = (np.mgrid[0:size, 0:size] + 0.5) / size  # the tube's uv: v in metres down from the top
+        rest = np.stack([(u - 0.5) * 2 * np.pi * radius, top_y - v, np.ones_like(u)], axis=-1)
+        sx, sy = (rest @ coef).transpose(2, 0, 1)
+        on = np.where(v <= skirt.uv[:, 1].max() + 2 / size, front, -1)
+        both = textures.render_texture(
+            spec, np.vstack([x, sx]), np.vstack([y, sy]), np.vstack([panel, on]), front, self._chest(kind)
+        )
+        return {"dress": _detailed(bleed(both[:size], self.bleed[kind]), spec), "skirt": _detailed(both[size:], spec)}
 
     def _camera(self, rng, box_lo, box_hi, product: bool) -> Camera:
         c = self.config
@@ -292,15 +322,18 @@ class Generator:
             top = outfit[Category.top]
             t = self.templates[top]
             cut, _ = necklines.cut(t, top, drapes[top], necklines.sample_neckline(rng))
-            faces, band = others.bodice(drapes[top], cut, waist - 0.02)  # under the skirt
-            out.append(("dress", others.Piece(drapes[top], faces, t.uv, t.joints, t.weights)))
+            rest, joints, weights = self._reach(top, drapes[top], waist - 0.05, body_rest)
+            torso = np.isin(t.vertex_panel, [t.panel_names.index("front"), t.panel_names.index("back")])
+            faces, band = others.bodice(rest, cut, waist - 0.02, torso)  # over the skirt's top
+            out.append(("dress", others.Piece(rest, faces, t.uv, joints, weights)))
             holders = np.concatenate([holders, band])
             name = str(rng.choice(list(others.DRESS_LENGTHS), p=list(others.DRESS_LENGTHS.values())))
         elif style == "skirt":
             name = str(rng.choice(list(lengths)))
         if style in ("skirt", "dress"):
             lo, hi = lengths[name]
-            v, faces, uv = others.skirt(holders, waist, rng.uniform(lo, hi), rng.uniform(0.0, 0.35), rng)
+            tuck = DRESS_TUCK if style == "dress" else 0.0
+            v, faces, uv = others.skirt(holders, waist, rng.uniform(lo, hi), rng.uniform(0.0, 0.35), rng, tuck=tuck)
             body = body_rest[self.skirt_holders]
             j, w = others.bind(v, body, av.joints[self.skirt_holders], av.weights[self.skirt_holders])
             out.append(("skirt", others.Piece(v, faces, uv, j, w)))
@@ -312,6 +345,15 @@ class Generator:
         p = np.array([TOP_LENGTHS[n][0] for n in names])
         name = names[int(rng.choice(len(names), p=p / p.sum()))]
         return name, float(rng.uniform(*TOP_LENGTHS[name][1]))
+
+    def _reach(self, g: GarmentType, vertices, hem_y: float, body_rest):
+        """A top's ``vertices (n, 3)`` lengthened (:meth:`_lengthen`) so that its hem reaches down
+        to ``hem_y`` at least: a dress's bodice must go on under its skirt's top, however short
+        the top it is cut from."""
+        names, lm = LANDMARK_NAMES[g], self.templates[g].landmark_vertices
+        armpit = vertices[[lm[names.index("armpit_left")], lm[names.index("armpit_right")]], 1].mean()
+        hem = vertices[lm[names.index("hem_center")], 1]
+        return self._lengthen(g, vertices, max(1.0, (armpit - hem_y) / max(armpit - hem, 1e-6)), body_rest)
 
     def _lengthen(self, g: GarmentType, vertices, scale: float, body_rest):
         """A top's ``vertices (n, 3)`` with its torso panels below the armpits scaled by
@@ -470,14 +512,16 @@ class Generator:
         other_specs = {}
         pieces = self._others(style, outfit, body_rest, bone_rest, drapes, rng) if alone or not product else []
         fabric = textures.sample_spec(rng, c.texture_families, residue=seed % 4)  # a dress is one fabric
+        dress = self._dress_textures(outfit[Category.top], dict(pieces), fabric) if style == "dress" else {}
         for name, piece in pieces:
             v = self._pose(bone_rest, pose, piece.vertices, piece.joints, piece.weights)
             v, sunk[name] = _push_out(v, body_posed, body_normals, tree, 0.006)
             spec = fabric if style == "dress" else textures.sample_spec(rng, c.texture_families, residue=seed % 4)
             other_specs[name] = spec
-            if name in ("jacket", "dress"):  # a template's uv: its own atlas
-                kind = GarmentType.long_sleeve if name == "jacket" else outfit[Category.top]
-                texture = self._texture(kind, spec)
+            if name in dress:
+                texture = dress[name]
+            elif name == "jacket":  # a template's uv: its own atlas
+                texture = self._texture(GarmentType.long_sleeve, spec)
             else:
                 texture = _tiled_texture(spec)
             if flat:
@@ -641,11 +685,15 @@ def _rigid(bone: str, avatar: Avatar) -> tuple[np.ndarray, np.ndarray]:
     return np.array([[avatar.bone_index[bone], 0, 0, 0]]), np.array([[1.0, 0.0, 0.0, 0.0]])
 
 
+def _detailed(texture: np.ndarray, spec: textures.TextureSpec) -> np.ndarray:
+    """``texture (h, w, 3) uint8`` shaded with the knit or weave of its fabric."""
+    return np.clip(texture * textures.fabric_detail(texture.shape[:2], spec.seed)[..., None], 0, 255).astype(np.uint8)
+
+
 def _tiled_texture(spec: textures.TextureSpec, size: int = 256) -> np.ndarray:
     """A fabric texture ``(size, size, 3) uint8`` over a 1.2 x 0.9 m pattern, for a tube uv."""
     xx, yy = np.meshgrid(np.linspace(0, 1.2, size), np.linspace(0, 0.9, size))
-    tex = textures.render_texture(spec, xx, yy, np.zeros((size, size), int), -1, (0, 0))
-    return np.clip(tex * textures.fabric_detail(tex.shape[:2], spec.seed)[..., None], 0, 255).astype(np.uint8)
+    return _detailed(textures.render_texture(spec, xx, yy, np.zeros((size, size), int), -1, (0, 0)), spec)
 
 
 def _camera_effects(image: np.ndarray, rng) -> np.ndarray:

@@ -50,45 +50,53 @@ def skirt(
     rng: np.random.Generator,
     rings: int = 16,
     around: int = 48,
+    tuck: float = 0.0,
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """A skirt surface from ``top_y`` down by ``length`` (metres) around ``body (n, 3)``, the
     rest-pose vertices of the trunk and legs (the rest pose holds the forearms in front of the
     hips: they must not hold the skirt out).
 
-    ``flare`` is the radius gained per metre of length beyond the body. Returns vertices
-    ``(rings * around, 3)``, faces and uv.
+    ``flare`` is the radius gained per metre of length beyond the body; ``tuck`` pulls the top
+    ring in by that much (metres), under a dress's bodice, so that no rim shows at the waist.
+    Returns vertices ``(rings * (around + 1), 3)``, faces and uv: ``u`` runs once around from the
+    back centre (0 and 1, the one seam) through the front centre (0.5), ``v`` is the length in
+    metres from the top ring.
     """
-    angles = np.linspace(0, 2 * np.pi, around, endpoint=False)
+    angles = np.linspace(-np.pi, np.pi, around + 1)  # the back centre twice: the uv seam
     heights = top_y - np.linspace(0, length, rings)
     near = body[np.abs(body[:, 1] - top_y) <= max(0.02, np.abs(body[:, 1] - top_y).min() + 0.01)]
     center = near[:, [0, 2]].mean(axis=0)
-    radius = np.zeros(around)
+    radius = np.zeros(around + 1)
     ease = rng.uniform(0.008, 0.02)
     verts = []
     for k, h in enumerate(heights):
         slab = body[np.abs(body[:, 1] - h) < 0.015][:, [0, 2]]
         if len(slab) >= 8:
             radius = np.maximum(radius, _support(slab, center, angles))
-        r = radius + ease + flare * (top_y - h) * (k > 0)
+        r = radius + ease + (flare * (top_y - h) if k else -tuck)
         verts.append(
-            np.column_stack([center[0] + r * np.sin(angles), np.full(around, h), center[1] + r * np.cos(angles)])
+            np.column_stack([center[0] + r * np.sin(angles), np.full(around + 1, h), center[1] + r * np.cos(angles)])
         )
     v = np.concatenate(verts)
+    n = around + 1
     i, j = np.meshgrid(np.arange(rings - 1), np.arange(around), indexing="ij")
-    a, b = i * around + j, i * around + (j + 1) % around
-    c, d = a + around, b + around
+    a, b = i * n + j, i * n + j + 1
+    c, d = a + n, b + n
     faces = np.concatenate(
         [np.column_stack([a.ravel(), c.ravel(), b.ravel()]), np.column_stack([b.ravel(), c.ravel(), d.ravel()])]
     )
-    uv = np.column_stack([np.tile(angles / (2 * np.pi), rings), np.repeat(np.linspace(0, 1, rings), around) * length])
+    uv = np.column_stack([np.tile((angles + np.pi) / (2 * np.pi), rings), np.repeat(heights[0] - heights, n)])
     return v, faces, uv
 
 
-def bodice(vertices: np.ndarray, faces: np.ndarray, cut_y: float) -> tuple[np.ndarray, np.ndarray]:
+def bodice(
+    vertices: np.ndarray, faces: np.ndarray, cut_y: float, torso: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
     """A dress's bodice from a top's drape ``vertices (n, 3)``: the faces above ``cut_y`` and
-    the vertices in the band ``cut_y ± 3 cm`` that must hold its skirt out, ``(k, 3)``."""
+    the vertices in the band ``cut_y ± 3 cm`` that must hold its skirt out, ``(k, 3)``: those of
+    the ``torso (n,) bool`` alone (a long sleeve's cuff hangs at the hips in the rest pose)."""
     keep = vertices[faces].mean(axis=1)[:, 1] >= cut_y
-    band = vertices[np.abs(vertices[:, 1] - cut_y) < 0.03]
+    band = vertices[torso & (np.abs(vertices[:, 1] - cut_y) < 0.03)]
     return faces[keep], band
 
 

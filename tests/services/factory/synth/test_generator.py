@@ -153,3 +153,37 @@ def test_loose_tops_widen_at_the_cuffs_and_hem_and_not_at_the_shoulders():
         == 0
         for s in range(10)
     )
+
+
+def test_a_dress_is_one_piece_of_one_fabric():
+    """However short the top its bodice is cut from, the bodice goes on under its skirt's top,
+    and diagonal stripes run on from the bodice's front into the skirt across the waist."""
+    from api_schemas.garments import Category, GarmentType
+    from services.factory.synth.textures import TextureSpec
+
+    generator = Generator(Config(width=96, height=128, tops=("tank_top",), outfits=("dress",)))
+    body_rest, bone_rest, drapes = generator._blend({"default": 1.0})
+    outfit = {Category.top: GarmentType.tank_top}
+    stripes = TextureSpec("stripes", 5, {"colors": [[230, 20, 20], [20, 20, 230]], "angle": 45.0, "width": 0.04, "duty": 0.5})
+    for seed in range(3):
+        pieces = dict(generator._others("dress", outfit, body_rest, bone_rest, drapes, np.random.default_rng(seed)))
+        bodice, skirt = pieces["dress"], pieces["skirt"]
+        top_y = skirt.vertices[:, 1].max()
+        assert bodice.vertices[np.unique(bodice.faces), 1].min() < top_y - 0.02
+
+        tex = generator._dress_textures(GarmentType.tank_top, pieces, stripes)
+
+        def colour(name, uv):
+            t = tex[name]
+            rows = np.clip((uv[:, 1] * t.shape[0]).astype(int), 0, t.shape[0] - 1)
+            return t[rows, np.clip((uv[:, 0] * t.shape[1]).astype(int), 0, t.shape[1] - 1)]
+
+        kept = np.unique(bodice.faces)
+        v = bodice.vertices[kept]
+        front = (v[:, 2] > np.median(v[:, 2])) & (np.abs(v[:, 0]) < 0.1) & (np.abs(v[:, 1] - top_y + 0.01) < 0.01)
+        center = skirt.vertices[skirt.uv[:, 1] == 0][:, [0, 2]].mean(axis=0)
+        angle = np.arctan2(v[front, 0] - center[0], v[front, 2] - center[1])
+        on_skirt = np.column_stack([(angle + np.pi) / (2 * np.pi), top_y - v[front, 1]])  # the skirt's uv there
+        red_bodice = colour("dress", bodice.uv[kept][front])[:, 0] > 128
+        red_skirt = colour("skirt", on_skirt)[:, 0] > 128
+        assert front.sum() >= 10 and (red_bodice == red_skirt).mean() > 0.8
