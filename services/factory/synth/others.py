@@ -89,9 +89,7 @@ def skirt(
     return v, faces, uv
 
 
-def bodice(
-    vertices: np.ndarray, faces: np.ndarray, cut_y: float, torso: np.ndarray
-) -> tuple[np.ndarray, np.ndarray]:
+def bodice(vertices: np.ndarray, faces: np.ndarray, cut_y: float, torso: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """A dress's bodice from a top's drape ``vertices (n, 3)``: the faces above ``cut_y`` and
     the vertices in the band ``cut_y ± 3 cm`` that must hold its skirt out, ``(k, 3)``: those of
     the ``torso (n,) bool`` alone (a long sleeve's cuff hangs at the hips in the rest pose)."""

@@ -217,14 +217,29 @@ def parse_loss(parse: torch.Tensor, seg: torch.Tensor, other_miss: float = 0.0) 
     return ce - other_miss * not_other[target].mean()
 
 
-def losses(model, batch, other_miss: float = 0.0):
+def absent_peak_loss(heat: torch.Tensor, type_target: torch.Tensor) -> torch.Tensor:
+    """Mean squared peak of the heatmaps ``(b, 22, h, w)`` of the categories a photo has no
+    target of (``type_target (b, 2)`` -1), 0 without any. ``auto`` finds a category by the
+    median peak of its heatmaps; the heatmap MSE barely costs a peak of 0.5 on a dress (a few
+    cells of thousands), so a dress's bodice or a skirt is found as a top or shorts."""
+    peaks = heat.flatten(2).amax(-1)  # (b, 22)
+    absent = torch.zeros_like(peaks, dtype=torch.bool)
+    for k, c in enumerate(CATEGORIES):
+        absent[:, CHANNELS[c]] = (type_target[:, k] < 0)[:, None]
+    return (peaks[absent] ** 2).mean() if absent.any() else peaks.new_zeros(())
+
+
+def losses(model, batch, other_miss: float = 0.0, absent_peak: float = 0.0):
     """Heatmap MSE on both stages, the parse loss (:func:`parse_loss`), and an L1 loss on the
     soft-argmax of the refined heatmaps: the MSE alone starts from flat maps and learns the
     peaks slowly, the coordinate term pulls them to the right place from the first steps. The
-    type cross-entropy is added at ``TYPE_WEIGHT``."""
+    type cross-entropy is added at ``TYPE_WEIGHT``, the absent categories' peaks
+    (:func:`absent_peak_loss`, refined stage) at ``absent_peak`` and counted in the heatmap term."""
     image, heat, seg, pts, type_target = batch
     h1, h2, parse, types = model(image, intermediate=True)
     hm = 100.0 * (F.mse_loss(h1, heat) + F.mse_loss(h2, heat))
+    if absent_peak:
+        hm = hm + absent_peak * absent_peak_loss(h2, type_target)
     ce = parse_loss(parse, seg, other_miss)
     vis = (pts[..., 2] > 0).float()
     err = (soft_argmax(h2) - pts[..., :2] / STRIDE).abs().sum(-1)
@@ -297,6 +312,12 @@ def main() -> None:
         default=0.0,
         help="weight of the extra parse loss on target-garment pixels called other (parse_loss)",
     )
+    parser.add_argument(
+        "--absent-peak",
+        type=float,
+        default=0.0,
+        help="weight of the squared heatmap peaks of categories a photo has no target of (absent_peak_loss)",
+    )
     args = parser.parse_args()
     torch.set_num_threads(args.threads)
     torch.manual_seed(0)
@@ -329,7 +350,7 @@ def main() -> None:
                 for group in opt.param_groups:
                     group["lr"] = args.restart_lr * 0.5 * (1 + np.cos(np.pi * done))
             batch[0] = batch[0].contiguous(memory_format=torch.channels_last)
-            loss, hm, ce, coord, kind = losses(model, batch, args.other_miss)
+            loss, hm, ce, coord, kind = losses(model, batch, args.other_miss, args.absent_peak)
             opt.zero_grad()
             loss.backward()
             opt.step()

@@ -164,7 +164,9 @@ def test_a_dress_is_one_piece_of_one_fabric():
     generator = Generator(Config(width=96, height=128, tops=("tank_top",), outfits=("dress",)))
     body_rest, bone_rest, drapes = generator._blend({"default": 1.0})
     outfit = {Category.top: GarmentType.tank_top}
-    stripes = TextureSpec("stripes", 5, {"colors": [[230, 20, 20], [20, 20, 230]], "angle": 45.0, "width": 0.04, "duty": 0.5})
+    stripes = TextureSpec(
+        "stripes", 5, {"colors": [[230, 20, 20], [20, 20, 230]], "angle": 45.0, "width": 0.04, "duty": 0.5}
+    )
     for seed in range(3):
         pieces = dict(generator._others("dress", outfit, body_rest, bone_rest, drapes, np.random.default_rng(seed)))
         bodice, skirt = pieces["dress"], pieces["skirt"]

@@ -78,7 +78,9 @@ def test_a_tucked_skirt_starts_inside_its_untucked_top_ring():
     tucked, _, uv = others.skirt(body, 1.05, 0.5, 0.2, np.random.default_rng(4), rings=10, around=32, tuck=0.02)
     top = uv[:, 1] == 0
     center = plain[top][:, [0, 2]].mean(axis=0)
-    inward = np.linalg.norm(plain[top][:, [0, 2]] - center, axis=1) - np.linalg.norm(tucked[top][:, [0, 2]] - center, axis=1)
+    inward = np.linalg.norm(plain[top][:, [0, 2]] - center, axis=1) - np.linalg.norm(
+        tucked[top][:, [0, 2]] - center, axis=1
+    )
     assert np.allclose(np.linalg.norm(plain[top] - tucked[top], axis=1), 0.02) and (inward > 0.01).all()
     assert np.array_equal(plain[~top], tucked[~top])
 

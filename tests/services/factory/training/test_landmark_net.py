@@ -2,8 +2,10 @@ import numpy as np
 import onnxruntime as ort
 import torch
 
+from api_schemas.garments import Category
 from services.factory.training.landmark_net import CLASSES, INPUT_HW, LANDMARKS, STRIDE, TYPES, LandmarkNet
 from services.factory.training.train_landmarks import (
+    absent_peak_loss,
     export_onnx,
     flip_combined,
     heatmap_targets,
@@ -12,7 +14,7 @@ from services.factory.training.train_landmarks import (
     type_loss,
     type_targets,
 )
-from services.pipeline.landmarks import decode_heatmaps
+from services.pipeline.landmarks import CHANNELS, decode_heatmaps
 
 
 def test_onnx_export_matches_torch_on_a_batch(tmp_path):
@@ -93,3 +95,17 @@ def test_parse_loss_costs_a_target_called_other_more_than_the_reverse():
     assert parse_loss(top_as_other, seg, 1.0) > parse_loss(background_as_other, seg, 1.0) + 0.5
     # No target pixel: the cross-entropy alone.
     assert parse_loss(plain, torch.zeros_like(seg), 1.0) == parse_loss(plain, torch.zeros_like(seg))
+
+
+def test_absent_peak_loss_costs_the_peaks_of_categories_without_a_target_only():
+    h, w = INPUT_HW[0] // STRIDE, INPUT_HW[1] // STRIDE
+    heat = torch.zeros(2, LANDMARKS, h, w)
+    heat[:, CHANNELS[Category.top], 3, 4] = 0.5  # a top's peaks in both photos
+    heat[:, CHANNELS[Category.bottom], 5, 6] = 0.8  # and a bottom's
+    top_only = torch.tensor([[1, -1], [1, -1]])  # no bottom: its peaks of 0.8 cost 0.64
+    assert torch.isclose(absent_peak_loss(heat, top_only), torch.tensor(0.64))
+    dress = torch.tensor([[-1, -1], [1, 0]])  # a dress (no target), then a top and a bottom
+    n_top, n_bottom = (len(range(LANDMARKS)[CHANNELS[c]]) for c in (Category.top, Category.bottom))
+    expected = (n_top * 0.25 + n_bottom * 0.64) / (n_top + n_bottom)
+    assert torch.isclose(absent_peak_loss(heat, dress), torch.tensor(expected))
+    assert absent_peak_loss(heat, torch.tensor([[0, 1], [2, 0]])) == 0  # everything has its target
