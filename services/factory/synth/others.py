@@ -7,8 +7,10 @@ drapes rather than by cloth simulation (not yet drafted as sewing patterns):
 - a skirt is a surface of revolution hung from the waist: at each height it follows the
   convex support of the body's cross-section (hips, then both thighs), eased and flared;
 - a dress is one piece in one fabric: a bodice (a top's drape, sleeveless more often than
-  not) cut off where its skirt starts, at the natural waist or higher, and a skirt held out
-  by the bodice there so the two meet without a hem or a step between them;
+  not, lengthened when the top is short) cut off under where its skirt starts, at the natural
+  waist or higher, and a skirt held out by the bodice's torso there, its top ring tucked in
+  under the bodice's lower edge so that no rim or skin shows between them; the generator
+  prints both with one pattern (``Generator._dress_textures``);
 - an open jacket is a long-sleeve drape pushed out along its normals with its front centre
   cut open.
 
