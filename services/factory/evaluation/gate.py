@@ -41,6 +41,13 @@ REAL = (
     ("landmarks/trousers/type_accuracy", +1, 0.02),
     ("model/all/failures", -1, 2),
     ("product/all/failures", -1, 2),
+    # A FashionAI photo digitized as its category (forced) that fails: too few usable landmarks.
+    ("landmarks/blouse/failures", -1, 0),
+    ("landmarks/trousers/failures", -1, 0),
+    # Real on-model photos of tops and bottoms refused under ``auto`` (of 300; the shipped and
+    # version 12's first round refuse 3): a round that taught absent garments' heatmaps to stay
+    # low refused dresses 82 -> 137 and real tops with them (3 -> 28).
+    ("model/all/refused", -1, 5),
     # Photos of garments the service does not digitize, refused under ``auto`` (of 200 / 200 / 178):
     # version 9 + 4 won its IoUs partly by calling dresses tops (103 / 94 / 71 -> 90 / 77 / 50);
     # a network must not trade more of the honest "no" away unseen.

@@ -5,12 +5,18 @@ import json
 from services.factory.evaluation.gate import gate, main, same_photos
 
 
-def real(top_iou=0.72, blouse_ne=0.16, failures=0, dresses_refused=90, blouse_types=0.8) -> dict:
+def real(
+    top_iou=0.72, blouse_ne=0.16, failures=0, dresses_refused=90, blouse_types=0.8, refused=3, blouse_failures=0
+) -> dict:
     return {
-        "model": {"top": {"iou": top_iou}, "bottom": {"iou": 0.57}, "all": {"leak": 0.08, "failures": failures}},
+        "model": {
+            "top": {"iou": top_iou},
+            "bottom": {"iou": 0.57},
+            "all": {"leak": 0.08, "failures": failures, "refused": refused},
+        },
         "product": {"garment": {"iou": 0.85}, "all": {"failures": 0}},
         "landmarks": {
-            "blouse": {"ne": blouse_ne, "type_accuracy": blouse_types},
+            "blouse": {"ne": blouse_ne, "type_accuracy": blouse_types, "failures": blouse_failures},
             "trousers": {"ne": 0.10},
             "dress": {"photos": 200, "refused": dresses_refused},
         },
@@ -32,6 +38,14 @@ def test_fewer_unsupported_garments_refused_is_a_regression():
     assert gate(real(), real(dresses_refused=81), synthetic(), synthetic()) == []
     (failed,) = gate(real(), real(dresses_refused=79), synthetic(), synthetic())
     assert failed.startswith("landmarks/dress/refused: 90.0000 -> 79.0000")
+
+
+def test_real_tops_refused_or_failed_more_often_is_a_regression():
+    assert gate(real(), real(refused=8), synthetic(), synthetic()) == []
+    (failed,) = gate(real(), real(refused=28), synthetic(), synthetic())
+    assert failed.startswith("model/all/refused: 3.0000 -> 28.0000")
+    (failed,) = gate(real(), real(blouse_failures=1), synthetic(), synthetic())
+    assert failed.startswith("landmarks/blouse/failures: 0.0000 -> 1.0000")
 
 
 def test_real_types_told_apart_less_often_is_a_regression():

@@ -175,8 +175,7 @@ def test_a_dress_is_one_piece_of_one_fabric():
 
         tex = generator._dress_textures(GarmentType.tank_top, pieces, stripes)
 
-        def colour(name, uv):
-            t = tex[name]
+        def colour(t, uv):
             rows = np.clip((uv[:, 1] * t.shape[0]).astype(int), 0, t.shape[0] - 1)
             return t[rows, np.clip((uv[:, 0] * t.shape[1]).astype(int), 0, t.shape[1] - 1)]
 
@@ -186,6 +185,6 @@ def test_a_dress_is_one_piece_of_one_fabric():
         center = skirt.vertices[skirt.uv[:, 1] == 0][:, [0, 2]].mean(axis=0)
         angle = np.arctan2(v[front, 0] - center[0], v[front, 2] - center[1])
         on_skirt = np.column_stack([(angle + np.pi) / (2 * np.pi), top_y - v[front, 1]])  # the skirt's uv there
-        red_bodice = colour("dress", bodice.uv[kept][front])[:, 0] > 128
-        red_skirt = colour("skirt", on_skirt)[:, 0] > 128
+        red_bodice = colour(tex["dress"], bodice.uv[kept][front])[:, 0] > 128
+        red_skirt = colour(tex["skirt"], on_skirt)[:, 0] > 128
         assert front.sum() >= 10 and (red_bodice == red_skirt).mean() > 0.8
