@@ -323,8 +323,7 @@ class Generator:
             t = self.templates[top]
             cut, _ = necklines.cut(t, top, drapes[top], necklines.sample_neckline(rng))
             rest, joints, weights = self._reach(top, drapes[top], waist - 0.05, body_rest)
-            torso = np.isin(t.vertex_panel, [t.panel_names.index("front"), t.panel_names.index("back")])
-            faces, band = others.bodice(rest, cut, waist - 0.02, torso)  # over the skirt's top
+            faces, band = others.bodice(rest, cut, waist - 0.02, self._torso(top))  # over the skirt's top
             out.append(("dress", others.Piece(rest, faces, t.uv, joints, weights)))
             holders = np.concatenate([holders, band])
             name = str(rng.choice(list(others.DRESS_LENGTHS), p=list(others.DRESS_LENGTHS.values())))
@@ -346,13 +345,22 @@ class Generator:
         name = names[int(rng.choice(len(names), p=p / p.sum()))]
         return name, float(rng.uniform(*TOP_LENGTHS[name][1]))
 
+    def _torso(self, g: GarmentType) -> np.ndarray:
+        """``(n,) bool``: the vertices of a top's front and back panels."""
+        t = self.templates[g]
+        return np.isin(t.vertex_panel, [t.panel_names.index("front"), t.panel_names.index("back")])
+
+    def _torso_span(self, g: GarmentType, vertices: np.ndarray) -> tuple[float, float]:
+        """Heights of a top's armpits (their mean) and hem centre in ``vertices (n, 3)``."""
+        names, lm = LANDMARK_NAMES[g], self.templates[g].landmark_vertices
+        armpit = vertices[[lm[names.index("armpit_left")], lm[names.index("armpit_right")]], 1].mean()
+        return float(armpit), float(vertices[lm[names.index("hem_center")], 1])
+
     def _reach(self, g: GarmentType, vertices, hem_y: float, body_rest):
         """A top's ``vertices (n, 3)`` lengthened (:meth:`_lengthen`) so that its hem reaches down
         to ``hem_y`` at least: a dress's bodice must go on under its skirt's top, however short
         the top it is cut from."""
-        names, lm = LANDMARK_NAMES[g], self.templates[g].landmark_vertices
-        armpit = vertices[[lm[names.index("armpit_left")], lm[names.index("armpit_right")]], 1].mean()
-        hem = vertices[lm[names.index("hem_center")], 1]
+        armpit, hem = self._torso_span(g, vertices)
         return self._lengthen(g, vertices, max(1.0, (armpit - hem_y) / max(armpit - hem, 1e-6)), body_rest)
 
     def _lengthen(self, g: GarmentType, vertices, scale: float, body_rest):
@@ -360,11 +368,8 @@ class Generator:
         ``scale`` downwards, and the skinning ``(joints, weights)`` that poses them: what now
         hangs below the top's own hem follows the nearest trunk or leg vertex, as a skirt does."""
         t = self.templates[g]
-        lm = t.landmark_vertices
-        names = LANDMARK_NAMES[g]
-        armpit = vertices[[lm[names.index("armpit_left")], lm[names.index("armpit_right")]], 1].mean()
-        hem = vertices[lm[names.index("hem_center")], 1]
-        torso = np.isin(t.vertex_panel, [t.panel_names.index("front"), t.panel_names.index("back")])
+        armpit, hem = self._torso_span(g, vertices)
+        torso = self._torso(g)
         move = torso & (vertices[:, 1] < armpit)
         out = vertices.copy()
         out[move, 1] = armpit - (armpit - vertices[move, 1]) * scale
@@ -390,9 +395,8 @@ class Generator:
         ease = {"sleeves": 0.0, "body": 0.0}
         if rng.random() < LOOSE_BODY[0]:
             ease["body"] = float(rng.uniform(*LOOSE_BODY[1]))
-            armpit = vertices[[lm[names.index("armpit_left")], lm[names.index("armpit_right")]], 1].mean()
-            hem = vertices[lm[names.index("hem_center")], 1]
-            torso = np.isin(t.vertex_panel, [t.panel_names.index("front"), t.panel_names.index("back")])
+            armpit, hem = self._torso_span(g, vertices)
+            torso = self._torso(g)
             push[torso] = ease["body"] * np.clip((armpit - vertices[torso, 1]) / max(armpit - hem, 1e-6), 0, 1)
         if t.landmark_present[names.index("cuff_left_outer")] and rng.random() < LOOSE_SLEEVES[0]:
             ease["sleeves"] = float(rng.uniform(*LOOSE_SLEEVES[1]))
