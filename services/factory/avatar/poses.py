@@ -1,15 +1,15 @@
 """Catalog poses: a documented distribution over the avatar's joint rotations.
 
 A pose is drawn in two steps. First a mode, with probabilities ``MODES``: arms relaxed down
-(out from the body or hanging against it), hands on hips, one hand in a pocket, one hand at
-the hem, arms crossed, one arm raised to the hair. Then continuous jitter on every joint used:
-uniform within the ranges below, all angles in radians about world axes at the bone's head
-(glTF: X the wearer's left, Y up, Z forward; a positive Z rotation raises the left arm, a
-negative X rotation swings a limb forward). In the rest A-pose the forearms already point
-forward and down (elbows bent about 45 degrees), so a positive X rotation of a forearm
-straightens it. Torso twist (up to ±0.52 rad = ±30° over three spine bones), head turn, weight
-shift onto one leg and a slight knee bend are added to every mode. Left and right are mirrored
-with equal probability, and the angles are clamped to joint limits.
+(out from the body or hanging against it), hands meeting in front of the hips, hands on hips,
+one hand in a pocket, one hand at the hem, arms crossed, one arm raised to the hair. Then
+continuous jitter on every joint used: uniform within the ranges below, all angles in radians
+about world axes at the bone's head (glTF: X the wearer's left, Y up, Z forward; a positive Z
+rotation raises the left arm, a negative X rotation swings a limb forward). In the rest A-pose
+the forearms already point forward and down (elbows bent about 45 degrees), so a positive X
+rotation of a forearm straightens it. Torso twist (up to ±0.52 rad = ±30° over three spine
+bones), head turn, weight shift onto one leg and a slight knee bend are added to every mode.
+Left and right are mirrored with equal probability, and the angles are clamped to joint limits.
 """
 
 import numpy as np
@@ -17,13 +17,16 @@ import numpy as np
 from services.pipeline import skinning
 from services.pipeline.avatar import Avatar
 
+# hands_in_front (version 13): real long sleeves whose hands meet before the hips (clasped, in a
+# front pocket, holding a bag) had their cuffs placed out beside the body, where no sleeve was.
 MODES = {
-    "arms_down": 0.35,
-    "hands_on_hips": 0.15,
+    "arms_down": 0.3,
+    "hands_in_front": 0.12,
+    "hands_on_hips": 0.13,
     "hand_in_pocket": 0.15,
     "hand_at_hem": 0.1,
-    "arms_crossed": 0.15,
-    "hand_to_hair": 0.1,
+    "arms_crossed": 0.12,
+    "hand_to_hair": 0.08,
 }
 # Upper arms lowered from the rest A-pose (41.6° from vertical) by up to this: real catalog arms
 # mostly hang beside the body, and without them a real long sleeve read as a bare forearm
@@ -61,6 +64,11 @@ def _arm(rng, mode: str) -> dict:
         return {
             "upperarm01": np.array([-u(0.3, 0.5), 0.0, -u(0.2, 0.35)]),
             "lowerarm01": [np.array([-u(0.3, 0.6), 0.0, 0.0]), np.array([0.0, -u(0.9, 1.3), 0.0])],
+        }
+    if mode == "hands_in_front":  # upper arms hanging, forearms turned in: hands meet before the hips
+        return {
+            "upperarm01": np.array([-u(0.0, 0.25), 0.0, -u(0.4, ARMS_DOWN_MAX)]),
+            "lowerarm01": [np.array([u(-0.1, 0.35), 0.0, 0.0]), np.array([0.0, -u(0.7, 1.1), 0.0])],
         }
     if mode == "hand_to_hair":
         return {

@@ -38,7 +38,7 @@ from api_schemas.garments import (
     GarmentType,
 )
 
-GENERATOR_VERSION = 12  # 2: outfits (skirts, dresses, jackets as other), every worn supported garment a target
+GENERATOR_VERSION = 13  # 2: outfits (skirts, dresses, jackets as other), every worn supported garment a target
 # 3: one-piece dresses (a bodice cut at the waist, mostly sleeveless, its skirt held out by it),
 # product tops on hangers (sleeves hanging down, the hook in view)
 # 4: tops of three lengths (cropped, regular, long to mid-thigh)
@@ -54,6 +54,7 @@ GENERATOR_VERSION = 12  # 2: outfits (skirts, dresses, jackets as other), every 
 # 11: on-model backdrops: rooms and streets (scenes.py), a third of them
 # 12: a dress is one piece of one fabric (its bodice always reaches under its skirt, its skirt
 # continues the bodice's pattern); skirts' uv seam at the back; long sleeves' cuffs hold no skirt out
+# 13: on-model poses with the hands meeting in front of the hips (poses.MODES "hands_in_front")
 SPLITS = {"train": 0, "val": 1, "test": 2, "holdout": 3}
 
 

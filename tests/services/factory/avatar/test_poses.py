@@ -91,3 +91,27 @@ def test_arms_down_reaches_arms_hanging_against_the_body():
             angles.append(np.degrees(np.arctan2(abs(upper[0]), -upper[1])))
     # the rest A-pose holds the upper arms 41.6 degrees out; real catalog arms hang nearly straight
     assert min(angles) < 12 and max(angles) > 30
+
+
+def test_hands_in_front_meet_before_the_hips():
+    from services.pipeline import skinning
+
+    avatar = load_avatar()
+    rest = avatar.bodies["default"].bone_rest
+    hips = rest[avatar.bone_index["upperleg01.L"], :3, 3]
+    chest = rest[avatar.bone_index["upperarm01.L"], 1, 3]
+    inward = []
+    for i in range(300):
+        mode, pose = sample_pose(np.random.default_rng(i), avatar)
+        if mode != "hands_in_front":
+            continue
+        posed = skinning.forward_kinematics(rest, avatar.parents, skinning.pose_rotations(avatar.bone_names, pose))
+        spine = avatar.bone_index["spine03"]
+        twist = posed[spine, :3, :3] @ rest[spine, :3, :3].T  # the torso's turn, which the arms follow
+        for side, outward in (("L", 1.0), ("R", -1.0)):
+            elbow, wrist = (posed[avatar.bone_index[f"{b}.{side}"], :3, 3] for b in ("lowerarm01", "wrist"))
+            forearm = twist.T @ (wrist - elbow)
+            # in front of the hips and below the chest, the forearm forward and (nearly always) in
+            assert wrist[2] > hips[2] + 0.05 and hips[1] - 0.1 < wrist[1] < chest and forearm[2] > 0
+            inward.append(forearm[0] * outward < 0)
+    assert len(inward) >= 20 and np.mean(inward) > 0.9
