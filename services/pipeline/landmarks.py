@@ -95,6 +95,7 @@ BARE_ARMS: dict[GarmentType, float] = {GarmentType.tank_top: 0.3}
 # 200 dresses and 178 coats refused 96 / 77 / 51 -> 59 / 54 / 22. The window centred on the whole
 # view's parse instead of the photo's centre: 0.1034 / 0.0934.
 WIDE_VIEW = 1.03
+LETTERBOX_FILL = 255  # the bands of a photo of another aspect: white, as most shop backdrops
 
 
 def type_probabilities(logits: np.ndarray, category: Category) -> dict[GarmentType, float]:
@@ -122,7 +123,7 @@ class Letterbox:
         return np.s_[y0 : y0 + int(round(h * self.scale)), x0 : x0 + int(round(w * self.scale))]
 
 
-def letterbox(image: np.ndarray, size_hw: tuple[int, int], fill: int = 255) -> tuple[np.ndarray, Letterbox]:
+def letterbox(image: np.ndarray, size_hw: tuple[int, int], fill: int = LETTERBOX_FILL) -> tuple[np.ndarray, Letterbox]:
     """Resize ``image (h, w, 3)`` to fit ``size_hw`` keeping its aspect, padded with ``fill``."""
     h, w = image.shape[:2]
     H, W = size_hw

@@ -36,9 +36,10 @@ from services.factory.training.checkpoints import (
 )
 from services.factory.training.landmark_net import INPUT_HW, LANDMARKS, STRIDE, LandmarkNet
 from services.factory.training.warm_start import load_folded_onnx
-from services.pipeline.landmarks import CHANNELS, SOFT_ARGMAX_BETA
+from services.pipeline.landmarks import CHANNELS, LETTERBOX_FILL, SOFT_ARGMAX_BETA
 
 SIGMA = 1.5  # heatmap Gaussian, in heatmap cells
+GARMENT_CROP_ZOOM = 1.8  # garment_frame's largest zoom over the photo fitted whole
 COORD_WEIGHT = 10.0
 TYPE_WEIGHT = 0.5
 CALIBRATION_PHOTOS = 256  # for the batch norms of a network started from an ONNX file
@@ -89,17 +90,23 @@ class Augmented(NamedTuple):
     flipped: bool  # mirrored left-right (the caller mirrors what the maps' values mean)
 
 
-def augment(image, seg, points, rng, maps: np.ndarray | None = None) -> Augmented:
-    """Random crop/scale/rotation (a quarter zoomed in past the frame), flip with the landmark
-    swap, colour jitter, blur, noise, JPEG artefacts and random erasing; the photo ends at the
-    network's input size. ``maps (h, w, c) float32`` (dense targets) follow the segmentation."""
+def augment(image, seg, points, rng, maps: np.ndarray | None = None, garment_crops: float = 0.0) -> Augmented:
+    """Random crop/scale/rotation (a quarter zoomed in past the frame, ``garment_crops`` of the
+    photos framed on one garment: :func:`garment_frame`), flip with the landmark swap, colour
+    jitter, blur, noise, JPEG artefacts and random erasing; the photo ends at the network's input
+    size. ``maps (h, w, c) float32`` (dense targets) follow the segmentation."""
     H, W = INPUT_HW
     h, w = image.shape[:2]
-    # A quarter of the photos zoomed in past the frame: crops that cut the body, as shops crop.
-    zoom = rng.uniform(1.25, 1.7) if rng.random() < 0.25 else rng.uniform(0.75, 1.25)
-    scale = zoom * min(H / h, W / w)
-    angle = rng.uniform(-15, 15)
-    center = np.array([w / 2, h / 2]) + rng.uniform(-0.08, 0.08, 2) * [w, h]
+    bands = 0
+    if garment_crops and rng.random() < garment_crops:
+        center, scale, bands = garment_frame(points, rng, (h, w))
+        angle = rng.uniform(-5, 5)
+    else:
+        # A quarter of the photos zoomed in past the frame: crops that cut the body, as shops crop.
+        zoom = rng.uniform(1.25, 1.7) if rng.random() < 0.25 else rng.uniform(0.75, 1.25)
+        scale = zoom * min(H / h, W / w)
+        angle = rng.uniform(-15, 15)
+        center = np.array([w / 2, h / 2]) + rng.uniform(-0.08, 0.08, 2) * [w, h]
     m = cv2.getRotationMatrix2D(tuple(center), angle, scale)
     m[:, 2] += np.array([W / 2, H / 2]) - center
     image = cv2.warpAffine(
@@ -111,6 +118,11 @@ def augment(image, seg, points, rng, maps: np.ndarray | None = None) -> Augmente
     pts = points.copy()
     pts[:, :2] = points[:, :2] @ m[:, :2].T + m[:, 2]
     outside = (pts[:, 0] < 0) | (pts[:, 0] >= W) | (pts[:, 1] < 0) | (pts[:, 1] >= H)
+    if bands:  # a square photo letterboxed as the pipeline does (the image's bands come last)
+        seg[:bands], seg[H - bands :] = 0, 0
+        if maps is not None:
+            maps[:bands], maps[H - bands :] = 0, 0
+        outside |= (pts[:, 1] < bands) | (pts[:, 1] >= H - bands)
     pts[outside, 2] = 0
     flipped = bool(rng.random() < 0.5)
     if flipped:
@@ -133,7 +145,33 @@ def augment(image, seg, points, rng, maps: np.ndarray | None = None) -> Augmente
         eh, ew = int(rng.uniform(0.1, 0.3) * H), int(rng.uniform(0.1, 0.3) * W)
         y0, x0 = int(rng.integers(0, H - eh)), int(rng.integers(0, W - ew))
         img[y0 : y0 + eh, x0 : x0 + ew] = rng.integers(0, 256, (eh, ew, 3))
+    if bands:  # white and clean: the pipeline pads the photo after its camera and JPEG
+        img[:bands], img[H - bands :] = LETTERBOX_FILL, LETTERBOX_FILL
     return Augmented(np.ascontiguousarray(img), np.ascontiguousarray(seg), pts, maps, flipped)
+
+
+def garment_frame(points: np.ndarray, rng, photo_hw: tuple[int, int]) -> tuple[np.ndarray, float, int]:
+    """A shop's framing of one garment of the photo's ``points (22, 3)``: the centre and scale
+    (photo to network input) that fit one category's visible landmarks with a margin of 3-20 %
+    of their extent on each side, zoomed in at most ``GARMENT_CROP_ZOOM`` (the photos are
+    rendered at the input's size: more would blur them, and real close-ups are sharp), and the
+    height of the white bands: those of a square photo letterboxed for half of the framings, else
+    0. Real shop photos frame the product: FashionAI trousers start at 0.21 of the height at the
+    median (ours at 0.45) and blouses fill 0.62 of it (ours 0.37), and on such crops the waist
+    points fell to the middle of the trousers. A photo with no such category is fitted whole."""
+    H, W = INPUT_HW
+    h, w = photo_hw
+    shown = [c for c in CATEGORIES if (points[CHANNELS[c], 2] > 0).sum() >= 3]
+    if not shown:
+        return np.array([w / 2, h / 2]), min(H / h, W / w), 0
+    sl = CHANNELS[shown[int(rng.integers(len(shown)))]]
+    xy = points[sl][points[sl, 2] > 0, :2]
+    lo, hi = xy.min(axis=0), xy.max(axis=0)
+    extent = np.maximum(hi - lo, 4.0) * (1 + 2 * rng.uniform(0.03, 0.2))
+    bands = (H - W) // 2 if rng.random() < 0.5 else 0
+    scale = min((H - 2 * bands) / extent[1], W / extent[0], GARMENT_CROP_ZOOM * min(H / h, W / w))
+    center = (lo + hi) / 2 + rng.uniform(-0.05, 0.05, 2) * extent
+    return center, float(scale), bands
 
 
 def heatmap_targets(points: np.ndarray) -> np.ndarray:
@@ -149,9 +187,10 @@ def heatmap_targets(points: np.ndarray) -> np.ndarray:
 
 
 class Samples(torch.utils.data.Dataset):
-    def __init__(self, splits: list[DatasetSplit], train: bool, seed: int = 0) -> None:
+    def __init__(self, splits: list[DatasetSplit], train: bool, seed: int = 0, garment_crops: float = 0.0) -> None:
         self.items = [(s, i) for s in splits for i in range(len(s))]
         self.train, self.seed, self.epoch = train, seed, 0
+        self.garment_crops = garment_crops
 
     def __len__(self) -> int:
         return len(self.items)
@@ -162,7 +201,7 @@ class Samples(torch.utils.data.Dataset):
         image, seg, pts = sample["image"], sample["segmentation"], combined_landmarks(sample)
         if self.train:
             rng = np.random.default_rng([self.seed, self.epoch, k])
-            image, seg, pts = augment(image, seg, pts, rng)[:3]
+            image, seg, pts = augment(image, seg, pts, rng, garment_crops=self.garment_crops)[:3]
         else:
             from services.pipeline.landmarks import letterbox
 
@@ -318,13 +357,19 @@ def main() -> None:
         default=0.0,
         help="weight of the squared heatmap peaks of categories a photo has no target of (absent_peak_loss)",
     )
+    parser.add_argument(
+        "--garment-crops",
+        type=float,
+        default=0.0,
+        help="share of the training photos framed on one garment, as shops crop (garment_frame)",
+    )
     args = parser.parse_args()
     torch.set_num_threads(args.threads)
     torch.manual_seed(0)
     work = Path(args.work)
     work.mkdir(parents=True, exist_ok=True)
     splits = [DatasetSplit(Path(d), "train") for d in args.data] + [DatasetSplit(Path(args.val), "val")]
-    train = Samples(splits[:-1], train=True)
+    train = Samples(splits[:-1], train=True, garment_crops=args.garment_crops)
     val = Samples(splits[-1:], train=False)
     loader, val_loader = photo_loaders(train, val, args.batch)
     # channels-last convolutions: 0.72 s a training step of 16 here, against 0.93 s.

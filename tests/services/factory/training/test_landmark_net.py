@@ -5,16 +5,19 @@ import torch
 from api_schemas.garments import Category
 from services.factory.training.landmark_net import CLASSES, INPUT_HW, LANDMARKS, STRIDE, TYPES, LandmarkNet
 from services.factory.training.train_landmarks import (
+    GARMENT_CROP_ZOOM,
     absent_peak_loss,
+    augment,
     export_onnx,
     flip_combined,
+    garment_frame,
     heatmap_targets,
     parse_loss,
     soft_argmax,
     type_loss,
     type_targets,
 )
-from services.pipeline.landmarks import CHANNELS, decode_heatmaps
+from services.pipeline.landmarks import CHANNELS, LETTERBOX_FILL, decode_heatmaps
 
 
 def test_onnx_export_matches_torch_on_a_batch(tmp_path):
@@ -109,3 +112,45 @@ def test_absent_peak_loss_costs_the_peaks_of_categories_without_a_target_only():
     expected = (n_top * 0.25 + n_bottom * 0.64) / (n_top + n_bottom)
     assert torch.isclose(absent_peak_loss(heat, dress), torch.tensor(expected))
     assert absent_peak_loss(heat, torch.tensor([[0, 1], [2, 0]])) == 0  # everything has its target
+
+
+def _full_body_photo():
+    """A 192x256 photo: a top's points in its upper half, a bottom's in its lower half."""
+    H, W = INPUT_HW
+    image = np.full((H, W, 3), 90, np.uint8)
+    seg = np.zeros((H, W), np.uint8)
+    seg[40:230, 60:130] = 1
+    points = np.zeros((LANDMARKS, 3))
+    rng = np.random.default_rng(0)
+    top, bottom = CHANNELS[Category.top], CHANNELS[Category.bottom]
+    points[top, :2] = rng.uniform([60, 30], [130, 120], (top.stop - top.start, 2))
+    points[bottom, :2] = rng.uniform([70, 125], [120, 240], (bottom.stop - bottom.start, 2))
+    points[:, 2] = 2
+    return image, seg, points
+
+
+def test_a_garment_frame_holds_one_garment_zoomed_in_and_square_photos_get_white_bands():
+    H, W = INPUT_HW
+    band = (H - W) // 2
+    image, seg, points = _full_body_photo()
+    zooms = [garment_frame(points, np.random.default_rng(k), (H, W))[1] for k in range(40)]
+    assert min(zooms) > 1.0 and max(zooms) <= GARMENT_CROP_ZOOM and max(zooms) > 1.3
+    banded = []
+    for k in range(40):
+        a = augment(image.copy(), seg.copy(), points, np.random.default_rng(k), garment_crops=1.0)
+        # every point of the framed garment stays in view (3-20 % margins, +-5 degrees)
+        assert any((a.points[CHANNELS[c], 2] > 0).all() for c in (Category.top, Category.bottom))
+        rows = np.r_[0:band, H - band : H]
+        banded.append(bool((a.image[rows] == LETTERBOX_FILL).all()))
+        if banded[-1]:
+            assert (a.segmentation[rows] == 0).all()
+            visible = a.points[a.points[:, 2] > 0, 1]
+            assert ((visible >= band) & (visible < H - band)).all()
+    assert 0.25 < np.mean(banded) < 0.75
+
+
+def test_augment_without_garment_crops_is_unchanged_by_the_option():
+    image, seg, points = _full_body_photo()
+    plain = augment(image.copy(), seg.copy(), points, np.random.default_rng(5))
+    off = augment(image.copy(), seg.copy(), points, np.random.default_rng(5), garment_crops=0.0)
+    assert np.array_equal(plain.image, off.image) and np.array_equal(plain.points, off.points)
