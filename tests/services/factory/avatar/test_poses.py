@@ -74,17 +74,25 @@ def test_a_laid_pose_keeps_the_sleeves_below_the_shoulders_each_side_on_its_own(
     assert np.ptp(heights) > 0.01  # not mirrored copies of one another
 
 
-def test_arms_down_reaches_arms_hanging_against_the_body():
+def _posed_in_mode(avatar, mode: str, draws: int) -> list[np.ndarray]:
+    """The posed bone frames of the draws of ``sample_pose`` (seeds 0..draws-1) in ``mode``."""
     from services.pipeline import skinning
 
-    avatar = load_avatar()
     rest = avatar.bodies["default"].bone_rest
+    out = []
+    for i in range(draws):
+        drawn, pose = sample_pose(np.random.default_rng(i), avatar)
+        if drawn == mode:
+            out.append(
+                skinning.forward_kinematics(rest, avatar.parents, skinning.pose_rotations(avatar.bone_names, pose))
+            )
+    return out
+
+
+def test_arms_down_reaches_arms_hanging_against_the_body():
+    avatar = load_avatar()
     angles = []
-    for i in range(200):
-        mode, pose = sample_pose(np.random.default_rng(i), avatar)
-        if mode != "arms_down":
-            continue
-        posed = skinning.forward_kinematics(rest, avatar.parents, skinning.pose_rotations(avatar.bone_names, pose))
+    for posed in _posed_in_mode(avatar, "arms_down", 200):
         for side in ("L", "R"):
             elbow, shoulder = (posed[avatar.bone_index[f"{b}01.{side}"], :3, 3] for b in ("lowerarm", "upperarm"))
             upper = elbow - shoulder
@@ -94,19 +102,13 @@ def test_arms_down_reaches_arms_hanging_against_the_body():
 
 
 def test_hands_in_front_meet_before_the_hips():
-    from services.pipeline import skinning
-
     avatar = load_avatar()
     rest = avatar.bodies["default"].bone_rest
     hips = rest[avatar.bone_index["upperleg01.L"], :3, 3]
     chest = rest[avatar.bone_index["upperarm01.L"], 1, 3]
+    spine = avatar.bone_index["spine03"]
     inward = []
-    for i in range(300):
-        mode, pose = sample_pose(np.random.default_rng(i), avatar)
-        if mode != "hands_in_front":
-            continue
-        posed = skinning.forward_kinematics(rest, avatar.parents, skinning.pose_rotations(avatar.bone_names, pose))
-        spine = avatar.bone_index["spine03"]
+    for posed in _posed_in_mode(avatar, "hands_in_front", 300):
         twist = posed[spine, :3, :3] @ rest[spine, :3, :3].T  # the torso's turn, which the arms follow
         for side, outward in (("L", 1.0), ("R", -1.0)):
             elbow, wrist = (posed[avatar.bone_index[f"{b}.{side}"], :3, 3] for b in ("lowerarm01", "wrist"))
