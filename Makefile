@@ -109,7 +109,7 @@ LM_TRAIN := --texture-families solid,stripes,checks,plaid,dots,floral,noise,grad
 LM_HOLD := --texture-families camouflage,text --lighting warm_window --bodies female_heavy,male_slim $(LM_WORLD)
 LM_GEN = $(PY) -m services.factory.synth.dataset --width 192 --height 256 --workers $(WORKERS) --no-progress
 LM_TRAIN_SPLIT = $(LM_GEN) --out $(LM_DATA) --split train --count 7000 --seed 11 $(LM_TRAIN)
-LM_PRODUCT_SPLIT = $(LM_GEN) --out $(LM_DATA)-product --split train --count 1500 --seed 12 --mode product $(LM_TRAIN)
+LM_PRODUCT_SPLIT = $(LM_GEN) --out $(LM_DATA)-product --split train --count 3000 --seed 12 --mode product $(LM_TRAIN)
 LM_VAL_SPLIT = $(LM_GEN) --out $(LM_DATA) --split val --count 400 --seed 11 $(LM_TRAIN)
 # The landmark photos' training splits, for the trainers that reuse them: made when missing.
 define LM_SPLITS_WHEN_MISSING
@@ -134,12 +134,22 @@ LM_FINETUNE_EPOCHS ?= 4
 # Weight of the parse loss's extra cost of a target-garment pixel called other (train_landmarks'
 # parse_loss): a longer training on the synthetic world otherwise takes real targets into other.
 LM_OTHER_MISS ?= 0.5
+# Share of the training photos framed on one garment as shops crop (train_landmarks --garment-crops),
+# and the weight of the loss on heatmap peaks of categories a photo has none of (--absent-peak).
+LM_GARMENT_CROPS ?= 0.25
+LM_ABSENT_PEAK ?= 0.25
+# The candidate is the fine-tune averaged with the network it started from (training.weight_average),
+# the start weighing LM_START_WEIGHT against the fine-tune's 1 (0: the fine-tune alone). The fine-tune
+# alone finds fewer real tops and product shots; the average keeps the start's and most of the gains.
+LM_START_WEIGHT ?= 1
 finetune-landmarks: setup-factory  ## train models/landmarks.onnx further on train-landmarks' data, then the gate
 	$(LM_SPLITS_WHEN_MISSING)
 	$(PY) -m services.factory.training.train_landmarks --data $(LM_DATA) --data $(LM_DATA)-product --val $(LM_DATA) \
 		--init models/landmarks.onnx --epochs 0 --restart-epochs $(LM_FINETUNE_EPOCHS) --other-miss $(LM_OTHER_MISS) \
-		--work build/landmarks-finetune \
-		--out $(CANDIDATE)/landmarks.onnx
+		--garment-crops $(LM_GARMENT_CROPS) --absent-peak $(LM_ABSENT_PEAK) --work build/landmarks-finetune \
+		--out $(CANDIDATE)/finetuned.onnx
+	$(PY) -m services.factory.training.weight_average --model models/landmarks.onnx --weight $(LM_START_WEIGHT) \
+		--model $(CANDIDATE)/finetuned.onnx --weight 1 --out $(CANDIDATE)/landmarks.onnx
 	$(MAKE) --no-print-directory gate-landmarks
 
 # The candidate in $(CANDIDATE) replaces the shipped network only when its figures are no worse

@@ -231,8 +231,9 @@ def write_card(model_path: Path, report: dict, card: Path, logs: list[Path]) -> 
 - Network: `services/factory/training/landmark_net.py` (JPPNet-style: shared encoder, parsing head, landmark
   heatmaps, refinement fed with both, a type head fed with all three), trained from scratch
   (`make train-landmarks`: a one-cycle schedule, then a warm restart, `--restart-epochs`) and further
-  from its own network (`make finetune-landmarks`: a cosine restart), {epochs} epochs.
-- Data: `make train-landmarks` generates 7000 on-model and 1500 product-shot synthetic photos
+  from its own network (`make finetune-landmarks`: a cosine restart, then the weights averaged with
+  the network it started from, `services/factory/training/weight_average.py`), {epochs} epochs.
+- Data: `make train-landmarks` generates 7000 on-model and 3000 product-shot synthetic photos
   (192x256) with 10 texture families, 5 lighting presets and 5 body shapes, every top type
   (T-shirt, long sleeve, tank top) and bottom type (trousers, shorts), and outfits with skirts,
   dresses and open jackets as class `other`; the `holdout` split uses the 2 other families
