@@ -1,7 +1,8 @@
 """Average the weights of ONNX files of one network, fine-tuned from a common start.
 
 ``python -m services.factory.training.weight_average --model models/landmarks.onnx
---model build/candidate/landmarks.onnx [--weight 0.5 --weight 0.5] --out build/soup/landmarks.onnx``
+--model build/candidate/finetuned.onnx [--weight 1 --weight 1] --out build/candidate/landmarks.onnx``
+(``make finetune-landmarks`` runs it on each fine-tune before the gate).
 
 A fine-tune on a new synthetic world gains on what that world adds and loses some of what the
 network it started from did well. The weights on the straight line between the two networks
@@ -73,7 +74,10 @@ def main() -> None:
     parser.add_argument("--out", type=Path, required=True)
     args = parser.parse_args()
     weights = args.weight or [1.0] * len(args.model)
-    average_onnx(args.model, weights, args.out)
+    try:
+        average_onnx(args.model, weights, args.out)
+    except ValueError as error:  # a clear message, not a traceback
+        parser.error(str(error))
     print(f"wrote {args.out}: " + ", ".join(f"{w:g} × {p}" for w, p in zip(weights, args.model, strict=True)))
 
 
