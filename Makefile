@@ -111,6 +111,8 @@ LM_GEN = $(PY) -m services.factory.synth.dataset --width 192 --height 256 --work
 LM_TRAIN_SPLIT = $(LM_GEN) --out $(LM_DATA) --split train --count 7000 --seed 11 $(LM_TRAIN)
 LM_PRODUCT_SPLIT = $(LM_GEN) --out $(LM_DATA)-product --split train --count 3000 --seed 12 --mode product $(LM_TRAIN)
 LM_VAL_SPLIT = $(LM_GEN) --out $(LM_DATA) --split val --count 400 --seed 11 $(LM_TRAIN)
+LM_TEST_SPLIT = $(LM_GEN) --out $(LM_DATA) --split test --count 500 --seed 11 $(LM_TRAIN)
+LM_HOLDOUT_SPLIT = $(LM_GEN) --out $(LM_DATA) --split holdout --count 500 --seed 11 $(LM_HOLD)
 # The landmark photos' training splits, for the trainers that reuse them: made when missing.
 define LM_SPLITS_WHEN_MISSING
 test -f $(LM_DATA)/train/samples.jsonl || $(LM_TRAIN_SPLIT)
@@ -122,8 +124,8 @@ train-landmarks: setup-factory  ## generate the data and train models/landmarks.
 	$(LM_TRAIN_SPLIT)
 	$(LM_PRODUCT_SPLIT)
 	$(LM_VAL_SPLIT)
-	$(LM_GEN) --out $(LM_DATA) --split test --count 500 --seed 11 $(LM_TRAIN)
-	$(LM_GEN) --out $(LM_DATA) --split holdout --count 500 --seed 11 $(LM_HOLD)
+	$(LM_TEST_SPLIT)
+	$(LM_HOLDOUT_SPLIT)
 	$(PY) -m services.factory.training.train_landmarks --data $(LM_DATA) --data $(LM_DATA)-product --val $(LM_DATA) \
 		--epochs $(LM_EPOCHS) --restart-epochs $(LM_RESTART_EPOCHS) --out $(CANDIDATE)/landmarks.onnx
 	$(MAKE) --no-print-directory gate-landmarks
@@ -142,9 +144,20 @@ LM_ABSENT_PEAK ?= 0.25
 # the start weighing LM_START_WEIGHT against the fine-tune's 1 (0: the fine-tune alone). The fine-tune
 # alone finds fewer real tops and product shots; the average keeps the start's and most of the gains.
 LM_START_WEIGHT ?= 1
-finetune-landmarks: setup-factory  ## train models/landmarks.onnx further on train-landmarks' data, then the gate
-	$(LM_SPLITS_WHEN_MISSING)
-	$(PY) -m services.factory.training.train_landmarks --data $(LM_DATA) --data $(LM_DATA)-product --val $(LM_DATA) \
+# A round trains on photos of its own seed, which no earlier round saw (on-model LM_FINETUNE_SEED,
+# product shots the next seed; train-landmarks' are 11 and 12), validated on train-landmarks' val split.
+# A new round takes the next free pair of seeds: the model card's log names the ones used.
+LM_FINETUNE_SEED ?= 13
+LM_FINETUNE_DATA ?= $(LM_DATA)-seed$(LM_FINETUNE_SEED)
+finetune-landmarks: setup-factory  ## train models/landmarks.onnx further on fresh photos, then the gate
+	test -f $(LM_DATA)/val/samples.jsonl || $(LM_VAL_SPLIT)
+	test -f $(LM_DATA)/test/samples.jsonl || $(LM_TEST_SPLIT)
+	test -f $(LM_DATA)/holdout/samples.jsonl || $(LM_HOLDOUT_SPLIT)
+	test -f $(LM_FINETUNE_DATA)/train/samples.jsonl || $(LM_GEN) --out $(LM_FINETUNE_DATA) --split train --count 7000 \
+		--seed $(LM_FINETUNE_SEED) $(LM_TRAIN)
+	test -f $(LM_FINETUNE_DATA)-product/train/samples.jsonl || $(LM_GEN) --out $(LM_FINETUNE_DATA)-product --split train \
+		--count 3000 --seed $$(($(LM_FINETUNE_SEED) + 1)) --mode product $(LM_TRAIN)
+	$(PY) -m services.factory.training.train_landmarks --data $(LM_FINETUNE_DATA) --data $(LM_FINETUNE_DATA)-product --val $(LM_DATA) \
 		--init models/landmarks.onnx --epochs 0 --restart-epochs $(LM_FINETUNE_EPOCHS) --other-miss $(LM_OTHER_MISS) \
 		--garment-crops $(LM_GARMENT_CROPS) --absent-peak $(LM_ABSENT_PEAK) --work build/landmarks-finetune \
 		--out $(CANDIDATE)/finetuned.onnx
