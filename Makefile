@@ -108,8 +108,11 @@ LM_TRAIN := --texture-families solid,stripes,checks,plaid,dots,floral,noise,grad
 	--bodies default,female_slim,female_average,male_average,male_heavy $(LM_WORLD)
 LM_HOLD := --texture-families camouflage,text --lighting warm_window --bodies female_heavy,male_slim $(LM_WORLD)
 LM_GEN = $(PY) -m services.factory.synth.dataset --width 192 --height 256 --workers $(WORKERS) --no-progress
-LM_TRAIN_SPLIT = $(LM_GEN) --out $(LM_DATA) --split train --count 7000 --seed 11 $(LM_TRAIN)
-LM_PRODUCT_SPLIT = $(LM_GEN) --out $(LM_DATA)-product --split train --count 3000 --seed 12 --mode product $(LM_TRAIN)
+# $(call LM_TRAIN_PHOTOS,DIR,SEED), $(call LM_PRODUCT_PHOTOS,DIR,SEED): a training split on a model / of product shots.
+LM_TRAIN_PHOTOS = $(LM_GEN) --out $(1) --split train --count 7000 --seed $(2) $(LM_TRAIN)
+LM_PRODUCT_PHOTOS = $(LM_GEN) --out $(1) --split train --count 3000 --seed $(2) --mode product $(LM_TRAIN)
+LM_TRAIN_SPLIT = $(call LM_TRAIN_PHOTOS,$(LM_DATA),11)
+LM_PRODUCT_SPLIT = $(call LM_PRODUCT_PHOTOS,$(LM_DATA)-product,12)
 LM_VAL_SPLIT = $(LM_GEN) --out $(LM_DATA) --split val --count 400 --seed 11 $(LM_TRAIN)
 LM_TEST_SPLIT = $(LM_GEN) --out $(LM_DATA) --split test --count 500 --seed 11 $(LM_TRAIN)
 LM_HOLDOUT_SPLIT = $(LM_GEN) --out $(LM_DATA) --split holdout --count 500 --seed 11 $(LM_HOLD)
@@ -146,17 +149,16 @@ LM_ABSENT_PEAK ?= 0.25
 LM_START_WEIGHT ?= 1
 # A round trains on photos of its own seed, which no earlier round saw (on-model LM_FINETUNE_SEED,
 # product shots the next seed; train-landmarks' are 11 and 12), validated on train-landmarks' val split.
-# A new round takes the next free pair of seeds: the model card's log names the ones used.
+# A new round takes the next free pair of seeds (docs/synthetic_data.md says which rounds used which).
 LM_FINETUNE_SEED ?= 13
 LM_FINETUNE_DATA ?= $(LM_DATA)-seed$(LM_FINETUNE_SEED)
 finetune-landmarks: setup-factory  ## train models/landmarks.onnx further on fresh photos, then the gate
 	test -f $(LM_DATA)/val/samples.jsonl || $(LM_VAL_SPLIT)
 	test -f $(LM_DATA)/test/samples.jsonl || $(LM_TEST_SPLIT)
 	test -f $(LM_DATA)/holdout/samples.jsonl || $(LM_HOLDOUT_SPLIT)
-	test -f $(LM_FINETUNE_DATA)/train/samples.jsonl || $(LM_GEN) --out $(LM_FINETUNE_DATA) --split train --count 7000 \
-		--seed $(LM_FINETUNE_SEED) $(LM_TRAIN)
-	test -f $(LM_FINETUNE_DATA)-product/train/samples.jsonl || $(LM_GEN) --out $(LM_FINETUNE_DATA)-product --split train \
-		--count 3000 --seed $$(($(LM_FINETUNE_SEED) + 1)) --mode product $(LM_TRAIN)
+	test -f $(LM_FINETUNE_DATA)/train/samples.jsonl || $(call LM_TRAIN_PHOTOS,$(LM_FINETUNE_DATA),$(LM_FINETUNE_SEED))
+	test -f $(LM_FINETUNE_DATA)-product/train/samples.jsonl || \
+		$(call LM_PRODUCT_PHOTOS,$(LM_FINETUNE_DATA)-product,$$(($(LM_FINETUNE_SEED) + 1)))
 	$(PY) -m services.factory.training.train_landmarks --data $(LM_FINETUNE_DATA) --data $(LM_FINETUNE_DATA)-product --val $(LM_DATA) \
 		--init models/landmarks.onnx --epochs 0 --restart-epochs $(LM_FINETUNE_EPOCHS) --other-miss $(LM_OTHER_MISS) \
 		--garment-crops $(LM_GARMENT_CROPS) --absent-peak $(LM_ABSENT_PEAK) --work build/landmarks-finetune \
