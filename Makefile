@@ -152,6 +152,10 @@ LM_START_WEIGHT ?= 1
 # A new round takes the next free pair of seeds (docs/synthetic_data.md says which rounds used which).
 LM_FINETUNE_SEED ?= 13
 LM_FINETUNE_DATA ?= $(LM_DATA)-seed$(LM_FINETUNE_SEED)
+# A part of the network to train alone, the rest frozen as shipped (train_landmarks --train-only;
+# `type`: the type and presence heads, so the heatmaps and the parse stay the shipped ones; the
+# candidate is then the fine-tune itself, not an average); empty: all of it.
+LM_TRAIN_ONLY ?=
 finetune-landmarks: setup-factory  ## train models/landmarks.onnx further on fresh photos, then the gate
 	test -f $(LM_DATA)/val/samples.jsonl || $(LM_VAL_SPLIT)
 	test -f $(LM_DATA)/test/samples.jsonl || $(LM_TEST_SPLIT)
@@ -162,9 +166,10 @@ finetune-landmarks: setup-factory  ## train models/landmarks.onnx further on fre
 	$(PY) -m services.factory.training.train_landmarks --data $(LM_FINETUNE_DATA) --data $(LM_FINETUNE_DATA)-product --val $(LM_DATA) \
 		--init models/landmarks.onnx --epochs 0 --restart-epochs $(LM_FINETUNE_EPOCHS) --other-miss $(LM_OTHER_MISS) \
 		--garment-crops $(LM_GARMENT_CROPS) --absent-peak $(LM_ABSENT_PEAK) --work build/landmarks-finetune \
-		--out $(CANDIDATE)/finetuned.onnx
-	$(PY) -m services.factory.training.weight_average --model models/landmarks.onnx --weight $(LM_START_WEIGHT) \
-		--model $(CANDIDATE)/finetuned.onnx --weight 1 --out $(CANDIDATE)/landmarks.onnx
+		$(if $(LM_TRAIN_ONLY),--train-only $(LM_TRAIN_ONLY)) --out $(CANDIDATE)/finetuned.onnx
+	$(if $(LM_TRAIN_ONLY),cp $(CANDIDATE)/finetuned.onnx $(CANDIDATE)/landmarks.onnx,$(PY) -m services.factory.training.weight_average \
+		--model models/landmarks.onnx --weight $(LM_START_WEIGHT) --model $(CANDIDATE)/finetuned.onnx --weight 1 \
+		--out $(CANDIDATE)/landmarks.onnx)
 	$(MAKE) --no-print-directory gate-landmarks
 
 # The candidate in $(CANDIDATE) replaces the shipped network only when its figures are no worse

@@ -6,6 +6,7 @@ soft-argmax of training and mapped back through the letterbox.
 """
 
 from dataclasses import dataclass, field, replace
+from typing import NamedTuple
 
 import cv2
 import numpy as np
@@ -43,6 +44,9 @@ CONTRADICT_CONFIDENCE = 0.9
 # 0.28; on real catalog photos of tops the peak is lower than on ours (0.45 found 64 % of them,
 # 0.40 finds 85 %), and on the synthetic test splits 0.40 scores as 0.45 (auto right 0.845 / 0.829).
 MIN_GARMENT_CONFIDENCE = 0.40
+# ``auto`` also needs the presence head (a network that has one) to give a supported garment of
+# the category this probability: the parse and the heatmaps see a dress's bodice as a top.
+MIN_PRESENCE = 0.5
 # A photo with no one in it (skin and hair under PRODUCT_PERSON of the parse: a product shot)
 # finds a top from a median peak of PRODUCT_CONFIDENCE where the parse gives it PRODUCT_AREA of
 # the photo: real flat and hanging tops peak lower than worn ones (46 of the 59 real product
@@ -104,6 +108,21 @@ def type_probabilities(logits: np.ndarray, category: Category) -> dict[GarmentTy
     p = np.exp(z - z.max())
     p /= p.sum()
     return {g: float(q) for g, q in zip(CATEGORY_TYPES[category], p, strict=True)}
+
+
+def presence(logits: np.ndarray, category: Category) -> float:
+    """Probability (a sigmoid of ``logits (2,)``, categories in ``Category`` order) that the photo
+    holds a supported garment of ``category``."""
+    return float(1.0 / (1.0 + np.exp(-float(logits[list(Category).index(category)]))))
+
+
+class Outputs(NamedTuple):
+    """The network's outputs on one input, batch axis dropped."""
+
+    heatmaps: np.ndarray  # (22, H/4, W/4)
+    parse: np.ndarray  # (6, H/4, W/4) logits
+    types: np.ndarray | None  # (5,) logits; None from a network without a type head
+    present: np.ndarray | None  # (2,) logits; None from a network without a presence head
 
 
 @dataclass(frozen=True)
@@ -218,6 +237,7 @@ class _View:
     parse: np.ndarray  # (6, H/4, W/4) with the ``other`` bias and the parse's corrections
     labels: np.ndarray  # (H/4, W/4) uint8 its argmax
     type_logits: np.ndarray | None
+    present: np.ndarray | None  # (2,) presence logits, CATEGORIES order
 
     @property
     def stride(self) -> float:
@@ -261,6 +281,7 @@ class LandmarkModel:
         min_confidence: float = 0.2,
         min_area: float = 0.02,
         min_garment_confidence: float = MIN_GARMENT_CONFIDENCE,
+        min_presence: float = MIN_PRESENCE,
         flip_test: bool = True,
         type_head_categories: frozenset[Category] = TYPE_HEAD_CATEGORIES,
         sure_types: dict[Category, dict[GarmentType, float]] = SURE_TYPES,
@@ -277,7 +298,8 @@ class LandmarkModel:
         ``other_bias``: subtracted from the ``other`` logit (``OTHER_BIAS``);
         ``wide_view``: a wide photo's centre window runs too, the surer view is kept (``WIDE_VIEW``).
         ``auto`` finds a garment where at least ``min_area`` of the photo is parsed as it and
-        the median peak of its landmark heatmaps is at least ``min_garment_confidence``. The type
+        the median peak of its landmark heatmaps is at least ``min_garment_confidence`` (and the
+        presence head, where the network has one, gives it ``min_presence``). The type
         head chooses the type of ``type_head_categories``, and elsewhere ``sure_types``' types
         where it is at least that sure of them; other garments get their category's default."""
         self.session = cpu_session(path, threads)
@@ -286,6 +308,7 @@ class LandmarkModel:
         self.min_confidence = min_confidence
         self.min_area = min_area
         self.min_garment_confidence = min_garment_confidence
+        self.min_presence = min_presence
         self.flip_test = flip_test
         self.type_head_categories = type_head_categories
         self.sure_types = sure_types
@@ -299,22 +322,26 @@ class LandmarkModel:
         """Raw outputs for an RGB photo: heatmaps ``(22, h, w)``, parse logits ``(6, h, w)``
         and type logits ``(5,)`` (None from a network without a type head)."""
         boxed, box = letterbox(image, self.input_hw)
-        return (*self._infer(boxed), box)
+        return (*self._infer(boxed)[:3], box)
 
-    def _infer(self, boxed: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray | None]:
-        """:meth:`run`'s outputs for a photo already letterboxed to the network's input."""
+    def _infer(self, boxed: np.ndarray) -> Outputs:
+        """The network's outputs for a photo already letterboxed to the network's input."""
         x = (boxed.astype(np.float32) / 255.0).transpose(2, 0, 1)[None]
         name = self.session.get_inputs()[0].name
-        heatmaps, parse, *types = (a[0] for a in self.session.run(None, {name: x}))
+        names = [o.name for o in self.session.get_outputs()]
+
+        def outputs(x: np.ndarray) -> dict[str, np.ndarray]:
+            return {n: a[0] for n, a in zip(names, self.session.run(None, {name: x}), strict=True)}
+
+        got = outputs(x)
         if self.flip_test:
-            # The mirrored network input: its outputs mirror back onto the same cells exactly.
-            flipped_heat, flipped_parse, *flipped_types = (
-                a[0] for a in self.session.run(None, {name: np.ascontiguousarray(x[..., ::-1])})
-            )
-            heatmaps = (heatmaps + flip_heatmaps(flipped_heat)) / 2
-            parse = (parse + flipped_parse[..., ::-1]) / 2
-            types = [(t + f) / 2 for t, f in zip(types, flipped_types, strict=True)]
-        return heatmaps, parse, (types[0] if types else None)
+            # The mirrored network input: its outputs mirror back onto the same cells exactly;
+            # the type and presence logits are the mirror's too.
+            flipped = outputs(np.ascontiguousarray(x[..., ::-1]))
+            flipped["heatmaps"] = flip_heatmaps(flipped["heatmaps"])
+            flipped["parse"] = flipped["parse"][..., ::-1]
+            got = {n: (a + flipped[n]) / 2 for n, a in got.items()}
+        return Outputs(got["heatmaps"], got["parse"], got.get("types"), got.get("present"))
 
     def predict(self, image: np.ndarray, garment: GarmentType | Category | str = "auto") -> Prediction:
         """Landmarks and segmentation of an RGB photo ``(h, w, 3) uint8``. ``garment``: ``auto``
@@ -350,13 +377,13 @@ class LandmarkModel:
         area-resized for refine_labels (the letterbox's photo pixels by default)."""
         if guide is None:
             guide = boxed[box.region(*image.shape[:2])]
-        heatmaps, unbiased, type_logits = self._infer(boxed)
+        heatmaps, unbiased, type_logits, present = self._infer(boxed)
         raw = unbiased.copy()
         raw[SegmentationClass.other] -= self.other_bias
         parse = merge_pieces(boxed, raw) if self.merge_pieces else raw
         parse = reclaim_hem(boxed, parse) if self.hem else parse
         labels = parse.argmax(axis=0).astype(np.uint8)
-        return _View(image, boxed, box, guide, heatmaps, unbiased, parse, labels, type_logits)
+        return _View(image, boxed, box, guide, heatmaps, unbiased, parse, labels, type_logits, present)
 
     def _categories(self, view: "_View", garment: GarmentType | Category | str) -> list[Category]:
         """The categories to digitize: those ``auto`` finds in ``view``, or the one asked for."""
@@ -364,7 +391,7 @@ class LandmarkModel:
             # The parse alone calls a plain backdrop a bottom (no training photo lacks a
             # garment); the garment's landmarks are unsure there (median peak 0.36, against
             # at least 0.50 on 300 validation photos), so they must agree.
-            return [c for c in Category if self._found(c, view.labels, view.heatmaps)]
+            return [c for c in Category if self._found(c, view)]
         if garment in set(Category):
             return [Category(garment)]
         return [GarmentType(garment).category]
@@ -410,9 +437,11 @@ class LandmarkModel:
             landmarks[g] = np.column_stack([photo, vis, conf])
         # Patches merged into a garment that is not there stay other clothing, and the bias that
         # gives the garments their uncertain pixels does not count where there is none: a dress is
-        # refused as unsupported, not as empty.
+        # refused as unsupported, not as empty. So do the pixels of a garment the presence head
+        # turned down (a dress's bodice parsed as a top).
         parsed = view.labels if landmarks else view.unbiased.argmax(axis=0)
-        other = float((parsed == SegmentationClass.other).mean())
+        declined = [CATEGORY_CLASS[c] for c in self._declined(view, garment, categories)]
+        other = float(np.isin(parsed, [SegmentationClass.other, *declined]).mean())
         return Prediction(
             landmarks=landmarks,
             segmentation=segmentation,
@@ -440,5 +469,20 @@ class LandmarkModel:
         best = max(sure, key=probs.__getitem__) if sure else None
         return (best, probs[best]) if best else None
 
-    def _found(self, category: Category, labels: np.ndarray, heatmaps: np.ndarray) -> bool:
-        return garment_found(category, labels, heatmaps, self.min_area, self.min_garment_confidence)
+    def _declined(
+        self, view: "_View", garment: GarmentType | Category | str, categories: list[Category]
+    ) -> list[Category]:
+        """The categories that ``auto`` would have found in ``view`` but for the presence head."""
+        if garment != "auto" or view.present is None:
+            return []
+        return [
+            c
+            for c in Category
+            if c not in categories
+            and garment_found(c, view.labels, view.heatmaps, self.min_area, self.min_garment_confidence)
+        ]
+
+    def _found(self, category: Category, view: "_View") -> bool:
+        if view.present is not None and presence(view.present, category) < self.min_presence:
+            return False
+        return garment_found(category, view.labels, view.heatmaps, self.min_area, self.min_garment_confidence)

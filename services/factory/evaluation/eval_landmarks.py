@@ -27,6 +27,7 @@ from api_schemas.garments import (
 from services.factory.synth.dataset import DatasetSplit
 from services.pipeline.digitize import OTHER_SHARE
 from services.pipeline.landmarks import SURE_TYPES, TYPE_HEAD_CATEGORIES, LandmarkModel
+from services.pipeline.onnx_session import cpu_session
 
 ROOT = Path(__file__).resolve().parents[3]
 
@@ -37,8 +38,8 @@ def evaluate(
     """Metrics of one split; ``per_sample`` (if given) receives ``(index, mean NE)``.
 
     Types: each target's category is asked for and the type the network chooses is scored
-    (``confusion[category][true][chosen]``), and apart for photos under an open jacket, whose
-    sleeves are the jacket's (``type_accuracy_<category>_jacket`` / ``_seen``). ``service``: a
+    (``confusion[category][true][chosen]``), and apart for the photos that hide what tells the
+    type (:func:`type_hidden`; ``type_accuracy_<category>_hidden`` / ``_seen``). ``service``: a
     model with the service's type rules (``TYPE_HEAD_CATEGORIES``, ``SURE_TYPES``), whose choice
     is scored too (``service_type_accuracy_<category>``, ``service_type_confusion_<category>``). Refusal: photos
     without a target (a dress) must find nothing under ``auto`` and show other clothing over
@@ -49,7 +50,7 @@ def evaluate(
     confusion = {c: {t: dict.fromkeys(CATEGORY_TYPES[c], 0) for t in CATEGORY_TYPES[c]} for c in Category}
     served = {c: {t: dict.fromkeys(CATEGORY_TYPES[c], 0) for t in CATEGORY_TYPES[c]} for c in Category}
     refusals, unsupported = 0, 0
-    by_outfit = {c: {"jacket": [0, 0], "seen": [0, 0]} for c in Category}  # [right, all]
+    by_view = {c: {"hidden": [0, 0], "seen": [0, 0]} for c in Category}  # [right, all]
     inter = np.zeros(len(SEGMENTATION_CLASSES))
     union = np.zeros(len(SEGMENTATION_CLASSES))
     for i in tqdm(range(len(split)), desc=split.dir.name, unit="photo", disable=None, leave=False):
@@ -74,7 +75,7 @@ def evaluate(
                 # where both trust the head the service chooses as the head does: no second pass
                 both = g.category in service.type_head_categories and g.category in model.type_head_categories
                 served[g.category][g][chosen if both else service.predict(sample["image"], g.category).garments[0]] += 1
-            tally = by_outfit[g.category]["jacket" if sample["record"].outfit == "jacket" else "seen"]
+            tally = by_view[g.category]["hidden" if type_hidden(sample, g) else "seen"]
             tally[0] += chosen == g
             tally[1] += 1
             guess = asked.landmarks[chosen]
@@ -119,10 +120,23 @@ def evaluate(
             report["all"][f"{prefix}type_confusion_{c.value}"] = {
                 t.value: {k.value: n for k, n in row.items()} for t, row in table.items()
             }
-        for group, (right, n) in by_outfit[c].items():
+        for group, (right, n) in by_view[c].items():
             report["all"][f"type_accuracy_{c.value}_{group}"] = right / n if n else None
             report["all"][f"type_photos_{c.value}_{group}"] = n
     return report
+
+
+def type_hidden(sample: dict, garment: GarmentType) -> bool:
+    """Whether the photo of ``sample`` hides what tells ``garment``'s type from the others of its
+    category: a top under an open jacket (the sleeves seen are the jacket's), a bottom whose hem
+    points all lie outside the photo (an upper-body framing cut above the hems)."""
+    if garment.category is Category.top:
+        return sample["record"].outfit == "jacket"
+    h, w = sample["image"].shape[:2]
+    pts = np.asarray(sample["landmarks"][garment], float)
+    hems = [i for i, n in enumerate(LANDMARK_NAMES[garment]) if n.startswith("hem")]
+    x, y = pts[hems, 0], pts[hems, 1]
+    return not ((x >= 0) & (x < w) & (y >= 0) & (y < h)).any()
 
 
 def figure(model: LandmarkModel, split: DatasetSplit, per_sample: list, count: int = 4) -> np.ndarray:
@@ -225,6 +239,12 @@ def write_card(model_path: Path, report: dict, card: Path, logs: list[Path]) -> 
         if r["all"]["unsupported_refused"] is not None
     )
     types = "\n".join(_type_table(split, r["all"], c) for split, r in report.items() for c in Category)
+    presence = (
+        ", and `present (1, 2)` logits (a sigmoid each: a supported top, a supported bottom in the"
+        " photo; `auto` needs `MIN_PRESENCE`)"
+        if "present" in {o.name for o in cpu_session(model_path, 1).get_outputs()}
+        else ""
+    )
     card.write_text(
         f"""# {model_path.name}: garment landmarks and parsing
 
@@ -243,7 +263,7 @@ def write_card(model_path: Path, report: dict, card: Path, logs: list[Path]) -> 
 - Input: `image (1, 3, 256, 192)` float RGB in [0, 1], the photo letterboxed (white) to 3:4.
 - Outputs: `heatmaps (1, 22, 64, 48)` (top 14 then bottom 8, order of the design),
   `parse (1, 6, 64, 48)` logits of the design's classes and `types (1, 5)` logits (tshirt,
-  long_sleeve, tank_top | trousers, shorts; a softmax within each category). Decoding:
+  long_sleeve, tank_top | trousers, shorts; a softmax within each category){presence}. Decoding:
   `services/pipeline/landmarks.py`.
 - Size: {model_path.stat().st_size / 1e6:.2f} MB.
 
@@ -261,7 +281,7 @@ for the categories of `TYPE_HEAD_CATEGORIES` in `services/pipeline/landmarks.py`
 others their default type); rows are the truth:
 
 {types}
-{_outfit_note(report)}{_service_note(report)}
+{_hidden_note(report)}{_service_note(report)}
 
 NE per landmark ({first} split):
 
@@ -273,25 +293,26 @@ NE per landmark ({first} split):
     )
 
 
-def _outfit_note(report: dict) -> str:
-    """Type accuracy apart for the photos under an open jacket: the sleeves seen there are the
-    jacket's, so a top's type is mostly not in the photo."""
+def _hidden_note(report: dict) -> str:
+    """Type accuracy apart for the photos that hide what tells the type (:func:`type_hidden`)."""
     rows = []
     for split, r in report.items():
         a = r["all"]
         for c in Category:
-            seen, jacket = a.get(f"type_accuracy_{c.value}_seen"), a.get(f"type_accuracy_{c.value}_jacket")
-            if seen is None or jacket is None:
+            seen, hidden = a.get(f"type_accuracy_{c.value}_seen"), a.get(f"type_accuracy_{c.value}_hidden")
+            if seen is None or hidden is None:
                 continue
             rows.append(
                 f"| {split} | {c.value} | {seen:.3f} ({a[f'type_photos_{c.value}_seen']}) | "
-                f"{jacket:.3f} ({a[f'type_photos_{c.value}_jacket']}) |"
+                f"{hidden:.3f} ({a[f'type_photos_{c.value}_hidden']}) |"
             )
     if not rows:
         return ""
     head = (
-        "Type accuracy apart for the photos under an open jacket, whose sleeves are the jacket's "
-        "(photos in brackets):\n\n| split | category | sleeves seen | under a jacket |\n| --- | --- | --- | --- |\n"
+        "Type accuracy apart for the photos that hide what tells the type: a top under an open jacket "
+        "(the sleeves seen are the jacket's), a bottom whose hems are all out of the photo (an "
+        "upper-body framing); photos in brackets:\n\n"
+        "| split | category | type seen | type hidden |\n| --- | --- | --- | --- |\n"
     )
     return head + "\n".join(rows) + "\n"
 

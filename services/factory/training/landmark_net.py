@@ -9,11 +9,14 @@ and ``auto`` garment detection falls out of it; two networks would double the ti
 
 A type head sees the decoder features, the parse and the refined heatmaps (where the cuffs
 and hems are against the shoulders and waist is what tells a long sleeve from a T-shirt) and
-gives each category's type logits.
+gives each category's type logits, and beside them whether the photo holds a supported garment of
+each category at all (a dress's bodice or a skirt looks like a top or a bottom to the parse and
+the heatmaps, not to a head that sees the whole garment).
 
 Input ``(b, 3, 256, 192)`` RGB in [0, 1] normalised inside the network; outputs
 ``heatmaps (b, 22, 64, 48)`` (refined), ``parse (b, 6, 64, 48)`` logits and ``types (b, 5)``
-logits (the top's types, then the bottom's: ``CATEGORY_TYPES``; a softmax within each).
+logits (the top's types, then the bottom's: ``CATEGORY_TYPES``; a softmax within each) and
+``present (b, 2)`` logits (a sigmoid each: a supported top, a supported bottom in the photo).
 """
 
 import torch
@@ -94,6 +97,7 @@ class LandmarkNet(nn.Module):
             conv_bn(2 * feat, 2 * feat, 3, 2),  # /32
         )
         self.type_logits = nn.Linear(4 * feat, TYPES)
+        self.present_logits = nn.Linear(4 * feat, len(CATEGORY_TYPES))
 
     def forward(self, image: torch.Tensor, intermediate: bool = False):
         x = (image - self.mean) / self.std
@@ -109,7 +113,8 @@ class LandmarkNet(nn.Module):
         probs = torch.softmax(parse, 1)
         heat2 = heat1 + self.refine(torch.cat([feat, heat1, probs], 1))
         t = self.type_features(torch.cat([feat, heat2, probs], 1))
-        types = self.type_logits(torch.cat([t.mean((2, 3)), t.amax((2, 3))], 1))
+        pooled = torch.cat([t.mean((2, 3)), t.amax((2, 3))], 1)
+        types, present = self.type_logits(pooled), self.present_logits(pooled)
         if intermediate:
-            return heat1, heat2, parse, types
-        return heat2, parse, types
+            return heat1, heat2, parse, types, present
+        return heat2, parse, types, present

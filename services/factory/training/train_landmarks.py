@@ -35,14 +35,16 @@ from services.factory.training.checkpoints import (
     save_checkpoint,
 )
 from services.factory.training.landmark_net import INPUT_HW, LANDMARKS, STRIDE, LandmarkNet
-from services.factory.training.warm_start import load_folded_onnx
+from services.factory.training.warm_start import load_folded_onnx, onnx_outputs
 from services.pipeline.landmarks import CHANNELS, LETTERBOX_FILL, SOFT_ARGMAX_BETA
 
 SIGMA = 1.5  # heatmap Gaussian, in heatmap cells
 GARMENT_CROP_ZOOM = 1.8  # garment_frame's largest zoom over the photo fitted whole
 COORD_WEIGHT = 10.0
 TYPE_WEIGHT = 0.5
+PRESENT_WEIGHT = 0.5
 CALIBRATION_PHOTOS = 256  # for the batch norms of a network started from an ONNX file
+PARTS = {"type": ("type_features", "type_logits", "present_logits")}  # --train-only: the network's parts by name
 CATEGORIES = tuple(Category)  # the type targets' order, and the type logits' groups
 TARGET_CLASSES = torch.tensor([int(c) for c in CATEGORY_CLASS.values()])
 NOT_OTHER = [int(c) for c in SegmentationClass if c is not SegmentationClass.other]
@@ -238,6 +240,12 @@ def type_loss(types: torch.Tensor, targets: torch.Tensor) -> torch.Tensor:
     return total
 
 
+def present_loss(present: torch.Tensor, targets: torch.Tensor) -> torch.Tensor:
+    """Binary cross-entropy of the presence logits ``(b, 2)``: a category is present where the
+    photo has its target (``targets (b, 2)`` type index, -1 without)."""
+    return F.binary_cross_entropy_with_logits(present, (targets >= 0).to(present.dtype))
+
+
 def parse_loss(parse: torch.Tensor, seg: torch.Tensor, other_miss: float = 0.0) -> torch.Tensor:
     """Cross-entropy of the parse logits ``(b, 6, h, w)`` against ``seg`` ``(b, H, W)`` at input
     resolution (as the pipeline upsamples them: sharp edges), plus ``other_miss`` times the mean
@@ -272,10 +280,11 @@ def losses(model, batch, other_miss: float = 0.0, absent_peak: float = 0.0):
     """Heatmap MSE on both stages, the parse loss (:func:`parse_loss`), and an L1 loss on the
     soft-argmax of the refined heatmaps: the MSE alone starts from flat maps and learns the
     peaks slowly, the coordinate term pulls them to the right place from the first steps. The
-    type cross-entropy is added at ``TYPE_WEIGHT``, the absent categories' peaks
+    type cross-entropy and the presence loss (:func:`present_loss`) are added at ``TYPE_WEIGHT``
+    and ``PRESENT_WEIGHT`` and counted together, the absent categories' peaks
     (:func:`absent_peak_loss`, refined stage) at ``absent_peak`` and counted in the heatmap term."""
     image, heat, seg, pts, type_target = batch
-    h1, h2, parse, types = model(image, intermediate=True)
+    h1, h2, parse, types, present = model(image, intermediate=True)
     hm = 100.0 * (F.mse_loss(h1, heat) + F.mse_loss(h2, heat))
     if absent_peak:
         hm = hm + absent_peak * absent_peak_loss(h2, type_target)
@@ -284,20 +293,21 @@ def losses(model, batch, other_miss: float = 0.0, absent_peak: float = 0.0):
     err = (soft_argmax(h2) - pts[..., :2] / STRIDE).abs().sum(-1)
     scale = INPUT_HW[1] / STRIDE
     coord = COORD_WEIGHT * (err * vis).sum() / vis.sum().clamp(min=1) / scale
-    kind = TYPE_WEIGHT * type_loss(types, type_target)
+    kind = TYPE_WEIGHT * type_loss(types, type_target) + PRESENT_WEIGHT * present_loss(present, type_target)
     return hm + ce + coord + kind, hm.item(), ce.item(), coord.item(), kind.item()
 
 
 @torch.no_grad()
 def validate(model, loader) -> dict:
     """Normalised error of visible landmarks (decoded as in the pipeline, input pixels), parse
-    mIoU and type accuracy."""
+    mIoU, type accuracy and presence accuracy (each category, logit > 0)."""
     from services.pipeline.landmarks import decode_heatmaps
 
     model.eval()
-    errors, inter, union, right, count = [], np.zeros(6), np.zeros(6), 0, 0
+    errors, inter, union, right, count, present_right = [], np.zeros(6), np.zeros(6), 0, 0, 0
     for image, _, seg, pts, type_target in loader:
-        heat, parse, types = model(image)
+        heat, parse, types, present = model(image)
+        present_right += int(((present > 0) == (type_target >= 0)).sum())
         for k, sl in enumerate(type_groups()):
             has = type_target[:, k] >= 0
             right += int((types[has, sl].argmax(1) == type_target[has, k]).sum())
@@ -320,13 +330,34 @@ def validate(model, loader) -> dict:
         "miou": float(iou.mean()),
         "iou": iou.round(4).tolist(),
         "type_accuracy": right / max(count, 1),
+        "present_accuracy": present_right / max(len(loader.dataset) * len(CATEGORIES), 1),
     }
+
+
+def train_only(model: LandmarkNet, part: str | None) -> list[torch.nn.Parameter]:
+    """Put ``model`` in training mode with only the modules of ``PARTS[part]`` learning (all of
+    it for None) and return their parameters. The other modules are frozen in eval mode, their
+    batch norms included, so the network computes their outputs as it started: a round that
+    trains the type head alone leaves the heatmaps and the parse exactly as shipped.
+
+    Raises ValueError for a part that is not in ``PARTS``."""
+    if part is not None and part not in PARTS:
+        raise ValueError(f"unknown part {part!r}: one of {sorted(PARTS)}")
+    model.train()
+    learning = []
+    for name, module in model.named_children():
+        learns = part is None or name in PARTS[part]
+        module.train(learns)
+        for param in module.parameters():
+            param.requires_grad_(learns)
+        learning += list(module.parameters()) if learns else []
+    return learning
 
 
 def export_onnx(model: LandmarkNet, path: Path) -> float:
     """Write the ONNX file and return the largest difference from torch on a random batch."""
     model.to(memory_format=torch.contiguous_format)
-    return write_onnx(model, {"image": torch.rand(1, 3, *INPUT_HW)}, path, ["heatmaps", "parse", "types"])
+    return write_onnx(model, {"image": torch.rand(1, 3, *INPUT_HW)}, path, ["heatmaps", "parse", "types", "present"])
 
 
 def main() -> None:
@@ -363,7 +394,15 @@ def main() -> None:
         default=0.0,
         help="share of the training photos framed on one garment, as shops crop (garment_frame)",
     )
+    parser.add_argument(
+        "--train-only",
+        choices=sorted(PARTS),
+        default=None,
+        help="train this part alone, the rest frozen as it starts (train_only); with --init",
+    )
     args = parser.parse_args()
+    if args.train_only and args.init is None:
+        parser.error("--train-only needs --init: a frozen part must start trained")
     torch.set_num_threads(args.threads)
     torch.manual_seed(0)
     work = Path(args.work)
@@ -374,7 +413,7 @@ def main() -> None:
     loader, val_loader = photo_loaders(train, val, args.batch)
     # channels-last convolutions: 0.72 s a training step of 16 here, against 0.93 s.
     model = LandmarkNet(args.width).to(memory_format=torch.channels_last)
-    opt = torch.optim.AdamW(model.parameters(), lr=args.lr, weight_decay=1e-4)
+    opt = torch.optim.AdamW(train_only(model, args.train_only), lr=args.lr, weight_decay=1e-4)
     total = max(args.epochs * len(loader), 1)  # OneCycleLR needs a step even when only restarting
     sched = torch.optim.lr_scheduler.OneCycleLR(opt, max_lr=args.lr, total_steps=total, pct_start=0.1)
     settings = {k: v for k, v in vars(args).items() if k not in ("out", "work", "threads")}
@@ -382,11 +421,14 @@ def main() -> None:
     if start_epoch == 0 and args.init is not None:
         # Batch-norm statistics of augmented training photos, as the first training saw them.
         picks = np.linspace(0, len(train) - 1, CALIBRATION_PHOTOS).astype(int)
-        load_folded_onnx(model, args.init, torch.stack([train[int(k)][0] for k in picks]))
+        # A file of the network before its presence head: the head starts fresh.
+        fresh = () if "present" in onnx_outputs(args.init) else (model.present_logits,)
+        load_folded_onnx(model, args.init, torch.stack([train[int(k)][0] for k in picks]), fresh)
         print(f"starting from {args.init}")
     log = (work / "log.jsonl").open("a")
     for epoch in range(start_epoch, args.epochs + args.restart_epochs):
         train.epoch = epoch
+        train_only(model, args.train_only)  # validate() leaves every module in training mode
         t0, sums, n = time.perf_counter(), np.zeros(5), 0
         bar = tqdm(loader, desc=f"epoch {epoch + 1}", unit="batch", disable=None, leave=False)
         for k, batch in enumerate(bar):
@@ -415,6 +457,7 @@ def main() -> None:
             "val_ne": metrics["ne"],
             "val_miou": metrics["miou"],
             "val_type_accuracy": metrics["type_accuracy"],
+            "val_present_accuracy": metrics["present_accuracy"],
             "seconds": round(time.perf_counter() - t0, 1),
         }
         log_entry(log, entry)

@@ -44,12 +44,22 @@ def _onnx_layers(path: Path) -> list[tuple[np.ndarray, np.ndarray | None]]:
     return layers
 
 
-def load_folded_onnx(model: nn.Module, path: Path, calibration: torch.Tensor) -> None:
+def onnx_outputs(path: Path) -> list[str]:
+    """The names of the ONNX file's outputs, in order."""
+    return [o.name for o in onnx.load(str(path)).graph.output]
+
+
+def load_folded_onnx(
+    model: nn.Module, path: Path, calibration: torch.Tensor, fresh: tuple[nn.Module, ...] = ()
+) -> None:
     """Give ``model`` the weights of the ONNX file ``path`` that an identical network exported
     (batch norms folded); ``calibration (n, ...)`` inputs set the batch norms' statistics.
+    ``fresh``: layers with a bias of their own that the file's network did not have yet (a new
+    head), left as initialised.
 
     Raises ValueError when the file's layers do not match the model's (count or shapes)."""
-    layers, weighted = _onnx_layers(path), _weighted(model)
+    layers = _onnx_layers(path)
+    weighted = [(layer, norm) for layer, norm in _weighted(model) if layer not in fresh]
     if len(layers) != len(weighted):
         raise ValueError(f"{path} has {len(layers)} Conv/Gemm layers, the model {len(weighted)}")
     norms: list[nn.BatchNorm2d] = []

@@ -6,6 +6,7 @@ from services.pipeline.landmarks import (
     CHANNELS,
     MIN_GARMENT_CONFIDENCE,
     SOFT_ARGMAX_BETA,
+    Outputs,
     decode_heatmaps,
     flip_heatmaps,
     garment_found,
@@ -140,8 +141,7 @@ def _with_type_logits(model, logits):
     infer = model._infer
 
     def fixed(boxed):
-        heat, parse, _ = infer(boxed)
-        return heat, parse, np.asarray(logits, np.float32)
+        return infer(boxed)._replace(types=np.asarray(logits, np.float32))
 
     model._infer = fixed
     return model
@@ -281,7 +281,7 @@ def test_the_other_bias_moves_pixels_out_of_other_and_nowhere_else(tmp_path):
     for bias in (0.0, 1.0):
         model = LandmarkModel(_random_network(tmp_path), flip_test=False, other_bias=bias, relabel=False)
         infer = model._infer
-        model._infer = lambda boxed, infer=infer: (heat := infer(boxed)[0], parse_of(heat), None)
+        model._infer = lambda boxed, infer=infer: Outputs(heat := infer(boxed)[0], parse_of(heat), None, None)
         labels[bias] = model.predict(image, "top").segmentation
     right = slice(120, None)
     assert (labels[0.0][:, right] == SegmentationClass.other).mean() > 0.99
@@ -301,7 +301,7 @@ def test_a_photo_of_other_clothing_alone_counts_it_before_the_bias(tmp_path):
         heat = np.zeros_like(infer(boxed)[0])  # no landmark: nothing found
         logits = np.zeros((6, *heat.shape[1:]), np.float32)
         logits[SegmentationClass.other] = 0.5
-        return heat, logits, None
+        return Outputs(heat, logits, None, None)
 
     model._infer = unsure_other
     prediction = model.predict(np.full((256, 192, 3), 128, np.uint8), "auto")
@@ -316,7 +316,7 @@ def _peaks_sure_where(model, surer_without_bars: bool):
     calls = []
 
     def patched(boxed):
-        heat, parse, types = infer(boxed)
+        heat, parse, types, _ = infer(boxed)  # no presence head: the heatmaps decide
         barred = bool((boxed[0] == 255).all())
         peak = 0.9 if barred != surer_without_bars else 0.5
         heat = np.zeros_like(heat)
@@ -324,7 +324,7 @@ def _peaks_sure_where(model, surer_without_bars: bool):
         parse = np.zeros_like(parse)
         parse[SegmentationClass.top] = 5.0
         calls.append(boxed.shape)
-        return heat, parse, types
+        return Outputs(heat, parse, types, None)
 
     model._infer = patched
     return calls
@@ -391,7 +391,7 @@ def test_auto_finds_what_the_whole_photo_shows_even_where_the_centre_view_is_sur
     infer = model._infer
 
     def patched(boxed):
-        heat, parse, types = infer(boxed)
+        heat, parse, types, _ = infer(boxed)  # no presence head: the heatmaps decide
         centre = not bool((boxed[0] == 255).all())
         heat = np.zeros_like(heat)
         heat[CHANNELS[Category.top], 20, 20] = 0.9 if centre else 0.5
@@ -399,9 +399,35 @@ def test_auto_finds_what_the_whole_photo_shows_even_where_the_centre_view_is_sur
         parse = np.zeros_like(parse)
         parse[SegmentationClass.top, :32] = 5.0
         parse[SegmentationClass.bottom, 32:] = 5.0
-        return heat, parse, types
+        return Outputs(heat, parse, types, None)
 
     model._infer = patched
     prediction = model.predict(np.full((256, 256, 3), 128, np.uint8), "auto")
     assert [g.category for g in prediction.garments] == [Category.top]
     assert prediction.window == (32, 0, 224, 256)
+
+
+def test_auto_finds_only_the_categories_the_presence_head_sees(tmp_path):
+    from services.pipeline.landmarks import LandmarkModel, presence
+
+    assert presence(np.array([0.0, 2.0]), Category.top) == 0.5
+    image = np.random.default_rng(4).integers(0, 255, (256, 192, 3), dtype=np.uint8)
+    model = LandmarkModel(_random_network(tmp_path), flip_test=False, relabel=False, min_garment_confidence=0.0)
+    infer = model._infer
+    assert infer(letterbox(image, model.input_hw)[0]).present.shape == (2,)
+
+    def parsed(boxed, present):  # a top above a bottom, whatever the presence head says
+        out = infer(boxed)
+        parse = np.zeros_like(out.parse)
+        parse[SegmentationClass.top, :32] = 5.0
+        parse[SegmentationClass.bottom, 32:] = 5.0
+        return out._replace(parse=parse, present=np.asarray(present, np.float32))
+
+    for logits, found, other in (([9, 9], {"top", "bottom"}, 0.0), ([9, -9], {"top"}, 0.5), ([-9, -9], set(), 1.0)):
+        model._infer = lambda boxed, z=logits: parsed(boxed, z)
+        prediction = model.predict(image, "auto")
+        assert {g.category.value for g in prediction.garments} == found
+        # What the presence head turned down counts as other clothing (a dress: unsupported).
+        assert prediction.other_share == pytest.approx(other, abs=0.02)
+    # A category asked for is digitized whatever the presence head says.
+    assert model.predict(image, "top").garments

@@ -1,29 +1,47 @@
-from api_schemas.garments import Category, GarmentType
-from services.factory.evaluation.eval_landmarks import _outfit_note, _service_note, evaluate
+from types import SimpleNamespace
+
+import numpy as np
+
+from api_schemas.garments import LANDMARK_NAMES, Category, GarmentType
+from services.factory.evaluation.eval_landmarks import _hidden_note, _service_note, evaluate, type_hidden
 from services.pipeline.landmarks import LandmarkModel
 from services.settings import ROOT
 
 
-def test_type_accuracy_is_kept_apart_for_photos_under_an_open_jacket(photos):
+def test_type_accuracy_is_kept_apart_for_photos_that_hide_the_type(photos):
     model = LandmarkModel(ROOT / "models" / "landmarks.onnx")
     overall = evaluate(model, photos)["all"]
     for category in ("top", "bottom"):
         targets = sum(1 for i in range(len(photos)) for g in photos.records[i].garments if g.category.value == category)
-        assert overall[f"type_photos_{category}_seen"] + overall[f"type_photos_{category}_jacket"] == targets
-    assert overall["type_photos_top_jacket"] == 0 and overall["type_accuracy_top_jacket"] is None
+        assert overall[f"type_photos_{category}_seen"] + overall[f"type_photos_{category}_hidden"] == targets
+    assert overall["type_photos_top_hidden"] == 0 and overall["type_accuracy_top_hidden"] is None
 
 
-def test_the_card_shows_the_jacket_photos_apart():
+def test_a_top_under_a_jacket_and_a_bottom_cut_above_its_hems_hide_their_type():
+    record = SimpleNamespace(outfit="jacket")
+    image = np.zeros((256, 192, 3), np.uint8)
+    top = np.full((len(LANDMARK_NAMES[GarmentType.tshirt]), 3), 50.0)
+    assert type_hidden({"record": record, "image": image, "landmarks": {"tshirt": top}}, GarmentType.tshirt)
+    names = LANDMARK_NAMES[GarmentType.shorts]
+    bottom = np.array([[96.0, 300.0 if n.startswith("hem") else 150.0, 2] for n in names])
+    sample = {"record": SimpleNamespace(outfit="separates"), "image": image, "landmarks": {"shorts": bottom}}
+    assert type_hidden(sample, GarmentType.shorts)
+    bottom[names.index("hem_left_outer"), 1] = 250.0  # one hem in the photo: the length shows
+    assert not type_hidden(sample, GarmentType.shorts)
+    assert not type_hidden({**sample, "landmarks": {"tshirt": top}}, GarmentType.tshirt)
+
+
+def test_the_card_shows_the_hidden_type_photos_apart():
     a = {
         "type_accuracy_top_seen": 0.983,
         "type_photos_top_seen": 301,
-        "type_accuracy_top_jacket": 0.5,
-        "type_photos_top_jacket": 58,
+        "type_accuracy_top_hidden": 0.5,
+        "type_photos_top_hidden": 58,
     }
-    note = _outfit_note({"test": {"all": a}})
+    note = _hidden_note({"test": {"all": a}})
     assert "| test | top | 0.983 (301) | 0.500 (58) |" in note
-    assert "bottom" not in note
-    assert _outfit_note({"test": {"all": {}}}) == ""
+    assert "| bottom |" not in note
+    assert _hidden_note({"test": {"all": {}}}) == ""
 
 
 def test_the_service_choice_is_scored_beside_the_head_choice(photos):

@@ -26,10 +26,12 @@ def test_onnx_export_matches_torch_on_a_batch(tmp_path):
     path = tmp_path / "net.onnx"
     assert export_onnx(model, path) < 1e-4
     session = ort.InferenceSession(str(path), providers=["CPUExecutionProvider"])
-    heat, parse, types = session.run(None, {"image": np.random.default_rng(0).random((1, 3, *INPUT_HW), np.float32)})
+    heat, parse, types, present = session.run(
+        None, {"image": np.random.default_rng(0).random((1, 3, *INPUT_HW), np.float32)}
+    )
     assert heat.shape == (1, LANDMARKS, INPUT_HW[0] // STRIDE, INPUT_HW[1] // STRIDE)
     assert parse.shape == (1, CLASSES, INPUT_HW[0] // STRIDE, INPUT_HW[1] // STRIDE)
-    assert types.shape == (1, TYPES)
+    assert types.shape == (1, TYPES) and present.shape == (1, len(Category))
 
 
 def test_heatmap_targets_decode_back_to_their_points():

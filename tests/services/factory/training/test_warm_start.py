@@ -5,6 +5,7 @@ import onnxruntime as ort
 import pytest
 import torch
 
+from services.factory.training.checkpoints import export_onnx as write_onnx
 from services.factory.training.landmark_net import INPUT_HW, LandmarkNet
 from services.factory.training.train_landmarks import export_onnx
 from services.factory.training.warm_start import load_folded_onnx
@@ -45,3 +46,35 @@ def test_a_file_of_another_width_is_refused(tmp_path):
     path = trained_export(tmp_path)
     with pytest.raises(ValueError, match="weight"):
         load_folded_onnx(LandmarkNet(width=16), path, torch.rand(2, 3, *INPUT_HW))
+
+
+def test_a_head_the_file_lacks_starts_fresh(tmp_path):
+    torch.manual_seed(0)
+    old = LandmarkNet(width=8)
+    old.present_logits = torch.nn.Identity()
+    with torch.no_grad():  # batch norms with statistics of their own, as in trained_export
+        for _ in range(3):
+            old(torch.rand(4, 3, *INPUT_HW) * 0.6 + 0.2)
+
+    class BeforePresence(torch.nn.Module):  # the network as it was exported before the head
+        def __init__(self) -> None:
+            super().__init__()
+            self.net = old
+
+        def forward(self, image):
+            return self.net(image)[:3]
+
+    path = tmp_path / "old.onnx"
+    write_onnx(BeforePresence(), {"image": torch.rand(1, 3, *INPUT_HW)}, path, ["heatmaps", "parse", "types"])
+    new = LandmarkNet(width=8)
+    with pytest.raises(ValueError, match="Conv/Gemm layers"):
+        load_folded_onnx(new, path, torch.rand(2, 3, *INPUT_HW))
+    load_folded_onnx(new, path, torch.rand(2, 3, *INPUT_HW), fresh=(new.present_logits,))
+    image = np.random.default_rng(2).random((1, 3, *INPUT_HW), np.float32)
+    want = ort.InferenceSession(str(path), providers=["CPUExecutionProvider"]).run(None, {"image": image})
+    new.eval()
+    with torch.no_grad():
+        got = new(torch.from_numpy(image))
+    for a, b in zip(want[:3], got[:3], strict=True):
+        np.testing.assert_allclose(b.numpy(), a, atol=1e-4)
+    assert got[3].shape == (1, 2)
