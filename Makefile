@@ -153,8 +153,8 @@ LM_START_WEIGHT ?= 1
 LM_FINETUNE_SEED ?= 13
 LM_FINETUNE_DATA ?= $(LM_DATA)-seed$(LM_FINETUNE_SEED)
 # A part of the network to train alone, the rest frozen as shipped (train_landmarks --train-only;
-# `type`: the type and presence heads, so the heatmaps and the parse stay the shipped ones; the
-# candidate is then the fine-tune itself, not an average); empty: all of it.
+# `type` or `presence`: that head, the heatmaps, the parse and the other head stay the shipped
+# ones; the candidate is then the fine-tune itself, not an average); empty: all of it.
 LM_TRAIN_ONLY ?=
 finetune-landmarks: setup-factory  ## train models/landmarks.onnx further on fresh photos, then the gate
 	test -f $(LM_DATA)/val/samples.jsonl || $(LM_VAL_SPLIT)

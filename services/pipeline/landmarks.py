@@ -45,8 +45,14 @@ CONTRADICT_CONFIDENCE = 0.9
 # 0.40 finds 85 %), and on the synthetic test splits 0.40 scores as 0.45 (auto right 0.845 / 0.829).
 MIN_GARMENT_CONFIDENCE = 0.40
 # ``auto`` also needs the presence head (a network that has one) to give a supported garment of
-# the category this probability: the parse and the heatmaps see a dress's bodice as a top.
-MIN_PRESENCE = 0.5
+# the category this probability: the parse and the heatmaps see a dress's bodice as a top and a
+# skirt as a bottom. On the synthetic val split the head is sure (keeping 0.99 of the targets
+# takes 0.20 for tops, 0.59 for bottoms, and lets 27 % of the dresses and 8 % of the skirts
+# through); on real photos it is not, and only its surest "no" is used. With 0.02 / 0.1, `make
+# eval-real` refuses 8 more of 200 FashionAI skirts and finds the bottom of 7 fewer of 200
+# trousers; a top's threshold of 0.05 refuses 6 more of the 300 real model photos, 0.2 / 0.2 14
+# more (and 49 more dresses, 18 more skirts).
+MIN_PRESENCE: dict[Category, float] = {Category.top: 0.02, Category.bottom: 0.1}
 # A photo with no one in it (skin and hair under PRODUCT_PERSON of the parse: a product shot)
 # finds a top from a median peak of PRODUCT_CONFIDENCE where the parse gives it PRODUCT_AREA of
 # the photo: real flat and hanging tops peak lower than worn ones (46 of the 59 real product
@@ -281,7 +287,7 @@ class LandmarkModel:
         min_confidence: float = 0.2,
         min_area: float = 0.02,
         min_garment_confidence: float = MIN_GARMENT_CONFIDENCE,
-        min_presence: float = MIN_PRESENCE,
+        min_presence: dict[Category, float] = MIN_PRESENCE,
         flip_test: bool = True,
         type_head_categories: frozenset[Category] = TYPE_HEAD_CATEGORIES,
         sure_types: dict[Category, dict[GarmentType, float]] = SURE_TYPES,
@@ -483,6 +489,6 @@ class LandmarkModel:
         ]
 
     def _found(self, category: Category, view: "_View") -> bool:
-        if view.present is not None and presence(view.present, category) < self.min_presence:
+        if view.present is not None and presence(view.present, category) < self.min_presence[category]:
             return False
         return garment_found(category, view.labels, view.heatmaps, self.min_area, self.min_garment_confidence)

@@ -68,6 +68,21 @@ def stage(cin: int, cout: int, n: int, stride: int, dilation: int = 1) -> nn.Seq
     return nn.Sequential(*blocks)
 
 
+def pooled(x: torch.Tensor) -> torch.Tensor:
+    """``(b, c, h, w)`` -> ``(b, 2c)``: the mean and the maximum of each channel."""
+    return torch.cat([x.mean((2, 3)), x.amax((2, 3))], 1)
+
+
+def type_branch(feat: int) -> nn.Sequential:
+    """Decoder features, refined heatmaps and parse probabilities down to stride 32 (``2 * feat``
+    channels), to be pooled by a head that looks at the whole garment."""
+    return nn.Sequential(
+        conv_bn(feat + LANDMARKS + CLASSES, feat, 3, 2),  # /8
+        conv_bn(feat, 2 * feat, 3, 2),  # /16
+        conv_bn(2 * feat, 2 * feat, 3, 2),  # /32
+    )
+
+
 class LandmarkNet(nn.Module):
     def __init__(self, width: int = 32) -> None:
         super().__init__()
@@ -91,12 +106,9 @@ class LandmarkNet(nn.Module):
             conv_bn(feat, feat, 3),
             nn.Conv2d(feat, LANDMARKS, 1),
         )
-        self.type_features = nn.Sequential(
-            conv_bn(feat + LANDMARKS + CLASSES, feat, 3, 2),  # /8
-            conv_bn(feat, 2 * feat, 3, 2),  # /16
-            conv_bn(2 * feat, 2 * feat, 3, 2),  # /32
-        )
+        self.type_features = type_branch(feat)
         self.type_logits = nn.Linear(4 * feat, TYPES)
+        self.present_features = type_branch(feat)  # its own: the type head's features stay the types'
         self.present_logits = nn.Linear(4 * feat, len(CATEGORY_TYPES))
 
     def forward(self, image: torch.Tensor, intermediate: bool = False):
@@ -112,9 +124,9 @@ class LandmarkNet(nn.Module):
         heat1 = self.heat1(feat)
         probs = torch.softmax(parse, 1)
         heat2 = heat1 + self.refine(torch.cat([feat, heat1, probs], 1))
-        t = self.type_features(torch.cat([feat, heat2, probs], 1))
-        pooled = torch.cat([t.mean((2, 3)), t.amax((2, 3))], 1)
-        types, present = self.type_logits(pooled), self.present_logits(pooled)
+        seen = torch.cat([feat, heat2, probs], 1)
+        types = self.type_logits(pooled(self.type_features(seen)))
+        present = self.present_logits(pooled(self.present_features(seen)))
         if intermediate:
             return heat1, heat2, parse, types, present
         return heat2, parse, types, present

@@ -44,7 +44,8 @@ COORD_WEIGHT = 10.0
 TYPE_WEIGHT = 0.5
 PRESENT_WEIGHT = 0.5
 CALIBRATION_PHOTOS = 256  # for the batch norms of a network started from an ONNX file
-PARTS = {"type": ("type_features", "type_logits", "present_logits")}  # --train-only: the network's parts by name
+# --train-only: the network's parts by name
+PARTS = {"type": ("type_features", "type_logits"), "presence": ("present_features", "present_logits")}
 CATEGORIES = tuple(Category)  # the type targets' order, and the type logits' groups
 TARGET_CLASSES = torch.tensor([int(c) for c in CATEGORY_CLASS.values()])
 NOT_OTHER = [int(c) for c in SegmentationClass if c is not SegmentationClass.other]
@@ -421,9 +422,13 @@ def main() -> None:
     if start_epoch == 0 and args.init is not None:
         # Batch-norm statistics of augmented training photos, as the first training saw them.
         picks = np.linspace(0, len(train) - 1, CALIBRATION_PHOTOS).astype(int)
-        # A file of the network before its presence head: the head starts fresh.
-        fresh = () if "present" in onnx_outputs(args.init) else (model.present_logits,)
-        load_folded_onnx(model, args.init, torch.stack([train[int(k)][0] for k in picks]), fresh)
+        calibration = torch.stack([train[int(k)][0] for k in picks])
+        if "present" in onnx_outputs(args.init):
+            load_folded_onnx(model, args.init, calibration)
+        else:  # a file of the network before its presence head: the head starts from the type head's
+            head = [m for m in model.present_features.modules() if isinstance(m, torch.nn.Conv2d)]
+            load_folded_onnx(model, args.init, calibration, fresh=(*head, model.present_logits))
+            model.present_features.load_state_dict(model.type_features.state_dict())
         print(f"starting from {args.init}")
     log = (work / "log.jsonl").open("a")
     for epoch in range(start_epoch, args.epochs + args.restart_epochs):

@@ -54,8 +54,8 @@ def load_folded_onnx(
 ) -> None:
     """Give ``model`` the weights of the ONNX file ``path`` that an identical network exported
     (batch norms folded); ``calibration (n, ...)`` inputs set the batch norms' statistics.
-    ``fresh``: layers with a bias of their own that the file's network did not have yet (a new
-    head), left as initialised.
+    ``fresh``: layers that the file's network did not have yet (a new head), left as initialised
+    with their batch norms.
 
     Raises ValueError when the file's layers do not match the model's (count or shapes)."""
     layers = _onnx_layers(path)

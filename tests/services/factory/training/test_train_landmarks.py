@@ -26,9 +26,16 @@ def test_training_the_type_head_alone_keeps_heatmaps_and_parse():
     assert not model.s4.training and model.type_features.training
     model.eval()
     with torch.no_grad():
-        heat2, parse2, types2, _ = model(images)
-    assert torch.equal(heat, heat2) and torch.equal(parse, parse2)
+        heat2, parse2, types2, present2 = model(images)
+    assert torch.equal(heat, heat2) and torch.equal(parse, parse2) and torch.equal(present, present2)
     assert (types - types2).abs().max() > 1e-3
+
+
+def test_the_presence_head_learns_apart_from_the_type_head():
+    model = LandmarkNet(width=8)
+    learning = {id(p) for p in train_only(model, "presence")}
+    assert learning == {id(p) for m in (model.present_features, model.present_logits) for p in m.parameters()}
+    assert not model.type_features.training and model.present_features.training
 
 
 def test_all_of_the_network_learns_without_a_part():

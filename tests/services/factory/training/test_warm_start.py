@@ -51,7 +51,7 @@ def test_a_file_of_another_width_is_refused(tmp_path):
 def test_a_head_the_file_lacks_starts_fresh(tmp_path):
     torch.manual_seed(0)
     old = LandmarkNet(width=8)
-    old.present_logits = torch.nn.Identity()
+    old.present_features, old.present_logits = torch.nn.Identity(), torch.nn.Identity()
     with torch.no_grad():  # batch norms with statistics of their own, as in trained_export
         for _ in range(3):
             old(torch.rand(4, 3, *INPUT_HW) * 0.6 + 0.2)
@@ -69,7 +69,8 @@ def test_a_head_the_file_lacks_starts_fresh(tmp_path):
     new = LandmarkNet(width=8)
     with pytest.raises(ValueError, match="Conv/Gemm layers"):
         load_folded_onnx(new, path, torch.rand(2, 3, *INPUT_HW))
-    load_folded_onnx(new, path, torch.rand(2, 3, *INPUT_HW), fresh=(new.present_logits,))
+    head = [m for m in new.present_features.modules() if isinstance(m, torch.nn.Conv2d)]
+    load_folded_onnx(new, path, torch.rand(2, 3, *INPUT_HW), fresh=(*head, new.present_logits))
     image = np.random.default_rng(2).random((1, 3, *INPUT_HW), np.float32)
     want = ort.InferenceSession(str(path), providers=["CPUExecutionProvider"]).run(None, {"image": image})
     new.eval()
