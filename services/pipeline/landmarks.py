@@ -446,7 +446,7 @@ class LandmarkModel:
         # refused as unsupported, not as empty. So do the pixels of a garment the presence head
         # turned down (a dress's bodice parsed as a top).
         parsed = view.labels if landmarks else view.unbiased.argmax(axis=0)
-        declined = [CATEGORY_CLASS[c] for c in self._declined(view, garment, categories)]
+        declined = [CATEGORY_CLASS[c] for c in self._declined(view, garment)]
         other = float(np.isin(parsed, [SegmentationClass.other, *declined]).mean())
         return Prediction(
             landmarks=landmarks,
@@ -475,20 +475,18 @@ class LandmarkModel:
         best = max(sure, key=probs.__getitem__) if sure else None
         return (best, probs[best]) if best else None
 
-    def _declined(
-        self, view: "_View", garment: GarmentType | Category | str, categories: list[Category]
-    ) -> list[Category]:
+    def _declined(self, view: "_View", garment: GarmentType | Category | str) -> list[Category]:
         """The categories that ``auto`` would have found in ``view`` but for the presence head."""
-        if garment != "auto" or view.present is None:
+        if garment != "auto":
             return []
-        return [
-            c
-            for c in Category
-            if c not in categories
-            and garment_found(c, view.labels, view.heatmaps, self.min_area, self.min_garment_confidence)
-        ]
+        return [c for c in Category if self._vetoed(c, view) and self._parsed(c, view)]
 
     def _found(self, category: Category, view: "_View") -> bool:
-        if view.present is not None and presence(view.present, category) < self.min_presence[category]:
-            return False
+        return not self._vetoed(category, view) and self._parsed(category, view)
+
+    def _vetoed(self, category: Category, view: "_View") -> bool:
+        """Whether the presence head (a network that has one) says ``view`` has no ``category``."""
+        return view.present is not None and presence(view.present, category) < self.min_presence[category]
+
+    def _parsed(self, category: Category, view: "_View") -> bool:
         return garment_found(category, view.labels, view.heatmaps, self.min_area, self.min_garment_confidence)
