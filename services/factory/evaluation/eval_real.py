@@ -196,6 +196,9 @@ def type_scores(pairs: list[tuple[GarmentType | None, GarmentType]]) -> dict:
     }
 
 
+GROSS = 0.1  # NE of a point put on the wrong part of the garment (a cuff at the elbow, a waist at the hips)
+
+
 def landmark_errors(predicted: np.ndarray, truth: np.ndarray, width: int, height: int) -> np.ndarray:
     """NE of each landmark ``(l,) float``: predicted ``(l, >=2)`` against truth ``(l, 3)``, x over
     the width and y over the height; nan where the truth is not visible."""
@@ -204,13 +207,19 @@ def landmark_errors(predicted: np.ndarray, truth: np.ndarray, width: int, height
 
 
 def summarize_errors(errors: np.ndarray, names: tuple[str, ...]) -> dict:
-    """NE, PCK@0.05 and NE per landmark of errors ``(n, l) float`` (nan: not visible)."""
+    """NE, PCK@0.05 and NE per landmark of errors ``(n, l) float`` (nan: not visible), and where
+    the NE comes from: its median, the share of points off by more than ``GROSS`` (a point on
+    the wrong part of the garment) and the NE of the other points."""
     flat = errors[~np.isnan(errors)]
     per = [column[~np.isnan(column)] for column in errors.T]
+    near = flat[flat <= GROSS]
     return {
         "ne": float(flat.mean()) if flat.size else None,
         "pck05": float((flat < 0.05).mean()) if flat.size else None,
         "count": int(flat.size),
+        "median_ne": float(np.median(flat)) if flat.size else None,
+        "gross_share": float((flat > GROSS).mean()) if flat.size else None,
+        "ne_within_gross": float(near.mean()) if near.size else None,
         "ne_per_landmark": {n: float(e.mean()) if e.size else None for n, e in zip(names, per, strict=True)},
     }
 
@@ -536,6 +545,10 @@ def print_tables(report: dict) -> None:
     for category, m in report.get("landmarks", {}).items():
         if "ne" in m:
             print(f"{category:<10}{m['garment']:<10}{m['ne']:>8.4f}{m['pck05']:>9.3f}{m['count']:>8}")
+            print(
+                f"  median NE {m['median_ne']:.4f}; {m['gross_share']:.3f} of the points off by more than {GROSS}, "
+                f"the others' NE {m['ne_within_gross']:.4f}"
+            )
             accuracy = "-" if m["type_accuracy"] is None else f"{m['type_accuracy']:.3f}"
             print(
                 f"  type accuracy {accuracy} on {m['type_reference_photos']} photos with a reference type; "
@@ -614,6 +627,12 @@ def write_card(report: dict, path: Path, model: Path) -> None:
                 f"| {category} | {m['ne']:.4f} | {m['pck05']:.3f} | {m['count']} | "
                 f"{accuracy} ({m['type_reference_photos']}) | {chosen} |"
             )
+    lines += ["", f"Where the NE comes from: points off by more than {GROSS} (on the wrong part of the garment):", ""]
+    lines += [f"| category | median NE | points off by more than {GROSS} | NE of the other points |"]
+    lines += ["| --- | --- | --- | --- |"]
+    for category, m in report.get("landmarks", {}).items():
+        if m.get("median_ne") is not None:
+            lines.append(f"| {category} | {m['median_ne']:.4f} | {m['gross_share']:.3f} | {m['ne_within_gross']:.4f} |")
     lines += ["", "Landmark NE by the type the hand-placed points describe (sleeve or leg length; photos):", ""]
     lines += ["| category | type | photos | NE | PCK@0.05 |", "| --- | --- | --- | --- | --- |"]
     for category, m in report.get("landmarks", {}).items():

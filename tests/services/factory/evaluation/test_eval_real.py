@@ -98,6 +98,16 @@ def test_summarize_errors_pools_visible_landmarks():
     assert report["pck05"] == pytest.approx(2 / 3)
     assert report["count"] == 3
     assert report["ne_per_landmark"] == {"a": pytest.approx(0.04), "b": pytest.approx(0.03), "c": None}
+    assert report["median_ne"] == pytest.approx(0.03)
+    assert report["gross_share"] == 0.0 and report["ne_within_gross"] == pytest.approx(0.11 / 3)
+
+
+def test_summarize_errors_keeps_apart_the_points_on_the_wrong_part_of_the_garment():
+    report = summarize_errors(np.array([[0.02, 0.04, 0.3, np.nan]]), ("a", "b", "c", "d"))
+    assert report["gross_share"] == pytest.approx(1 / 3)
+    assert report["ne_within_gross"] == pytest.approx(0.03)
+    assert report["median_ne"] == pytest.approx(0.04)
+    assert report["ne"] == pytest.approx(0.12)
 
 
 def test_errors_by_type_split_the_photos_by_their_reference_type():
@@ -282,6 +292,9 @@ def test_the_card_holds_the_figures_of_every_set(tmp_path):
                 "ne": 0.05,
                 "pck05": 0.6,
                 "count": 10,
+                "median_ne": 0.03,
+                "gross_share": 0.2,
+                "ne_within_gross": 0.035,
                 "by_reference_type": {"tshirt": {"photos": 3, "ne": 0.04, "pck05": 0.7}},
                 **types,
                 **shares,
@@ -297,6 +310,7 @@ def test_the_card_holds_the_figures_of_every_set(tmp_path):
     assert "| product | garment_checked | 0.900 |" in text and "(1 left out: 000001)" in text
     assert "| blouse | 0.0500 | 0.600 | 10 | 0.750 (4) | tshirt 1.00 |" in text
     assert "| blouse | tshirt | 3 | 0.0400 | 0.700 |" in text
+    assert "| blouse | 0.0300 | 0.200 | 0.0350 |" in text
     assert "| landmarks/blouse | 2 | 1.000 | 0.500 | 0.000 | 2 | 0 | 0 | 0 |" in text
     # Written again over a card with hand-written notes: new figures, the notes kept once.
     path.write_text(text.replace("0.800", "0.100") + "\n## What still fails\n\nLong tunics.\n")
