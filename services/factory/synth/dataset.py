@@ -38,7 +38,7 @@ from api_schemas.garments import (
     GarmentType,
 )
 
-GENERATOR_VERSION = 14  # 2: outfits (skirts, dresses, jackets as other), every worn supported garment a target
+GENERATOR_VERSION = 13  # 2: outfits (skirts, dresses, jackets as other), every worn supported garment a target
 # 3: one-piece dresses (a bodice cut at the waist, mostly sleeveless, its skirt held out by it),
 # product tops on hangers (sleeves hanging down, the hook in view)
 # 4: tops of three lengths (cropped, regular, long to mid-thigh)
@@ -55,8 +55,6 @@ GENERATOR_VERSION = 14  # 2: outfits (skirts, dresses, jackets as other), every 
 # 12: a dress is one piece of one fabric (its bodice always reaches under its skirt, its skirt
 # continues the bodice's pattern); skirts' uv seam at the back; long sleeves' cuffs hold no skirt out
 # 13: on-model poses with the hands meeting in front of the hips (poses.MODES "hands_in_front")
-# 14: product shots of a dress alone, class other (generator.PRODUCT_DRESSES); on-model splits and the
-# other product shots are version 13's, byte for byte
 SPLITS = {"train": 0, "val": 1, "test": 2, "holdout": 3}
 
 
@@ -288,9 +286,7 @@ def _parser() -> argparse.ArgumentParser:
     parser.add_argument("--tops", default="", help="top types worn, comma separated (default tshirt)")
     parser.add_argument("--bottoms", default="", help="bottom types worn, comma separated (default trousers)")
     parser.add_argument(
-        "--outfits",
-        default="",
-        help="outfit styles, comma separated (default separates); product shots: skirts and dresses alone",
+        "--outfits", default="", help="outfit styles of on-model photos, comma separated (default separates)"
     )
     parser.add_argument("--mode", default="model", choices=["model", "product"])
     parser.add_argument("--width", type=int, default=384)

@@ -3,8 +3,7 @@
 Every sample is drawn from its own generator seeded by ``(seed, index)``, so samples are
 reproducible one by one (shards and resumed runs give the same files). A sample is an
 on-model photo (the avatar wearing an outfit, posed by LBS, with hair and shoes) or a
-product shot (the garment alone on a ghost mannequin, laid flat or on a hanger; or, where the
-outfits name them, a skirt or a dress alone, class ``other``).
+product shot (the garment alone on a ghost mannequin, or laid flat).
 
 Outfits (``Config.outfits``): ``separates`` (a top and a bottom), ``skirt`` (a top over a
 skirt, bare legs), ``dress`` (no supported garment at all), ``jacket`` (separates under an
@@ -75,10 +74,6 @@ BOTTOM_CLIPS = 0.5
 # skirts are among Config.outfits): with more tops on hangers and none of these, real skirts on a
 # hanger or laid flat read as tops and long sleeves.
 PRODUCT_SKIRTS = 0.12
-# Product shots of a dress alone (version 14, of product shots where dresses are among
-# Config.outfits), flat, on the mannequin or from a hook out of its bodice's collar: real shops
-# show dresses so, and with none of them the network took a dress laid flat for a top.
-PRODUCT_DRESSES = 0.1
 OUTFITS = {"separates": 0.58, "skirt": 0.15, "dress": 0.12, "jacket": 0.15}  # drawn among Config.outfits
 # Real dresses are mostly sleeveless or short-sleeved; a long-sleeved one is a rarer case.
 DRESS_BODICES = {GarmentType.tank_top: 0.5, GarmentType.tshirt: 0.35, GarmentType.long_sleeve: 0.15}
@@ -115,7 +110,7 @@ class Config:
     garment: str = "both"  # both, a category or a type: which garments are targets
     tops: tuple[str, ...] = ("tshirt",)  # the top types worn, drawn uniformly
     bottoms: tuple[str, ...] = ("trousers",)
-    outfits: tuple[str, ...] = ("separates",)  # keys of OUTFITS; product shots: skirts and dresses alone
+    outfits: tuple[str, ...] = ("separates",)  # keys of OUTFITS; on-model photos only
     mode: str = "model"  # model | product
     texture_families: tuple[str, ...] = textures.FAMILIES
     lighting: tuple[str, ...] = tuple(LIGHTING_PRESETS)
@@ -421,14 +416,9 @@ class Generator:
         product = c.mode == "product"
         outfit = self.outfit(rng)
         style = self.style(rng)
-        # One draw picks a skirt or a dress alone (nothing else in the photo): the product shots
-        # of neither are version 13's, byte for byte.
-        draw = rng.random() if product and {"skirt", "dress"} & set(c.outfits) else 1.0
-        alone = "skirt" if draw < PRODUCT_SKIRTS else "dress" if draw < PRODUCT_SKIRTS + PRODUCT_DRESSES else None
-        if alone not in c.outfits:
-            alone = None
+        alone = product and "skirt" in c.outfits and rng.random() < PRODUCT_SKIRTS  # a skirt, nothing else
         if alone:
-            style = alone
+            style = "skirt"
         if style == "dress":  # the dress's own bodice; it wears no supported garment
             kinds = [k for k in DRESS_BODICES if k in self.templates]
             p = np.array([DRESS_BODICES[k] for k in kinds])
@@ -453,7 +443,6 @@ class Generator:
         layout = str(rng.choice(list(PRODUCT_LAYOUTS), p=list(PRODUCT_LAYOUTS.values()))) if product else "model"
         if (
             layout == "hanger"
-            and style != "dress"  # a dress hangs from its collar, as a top does
             and (not targets or targets[0].category is not Category.top)
             and rng.random() >= BOTTOM_CLIPS
         ):
@@ -557,13 +546,13 @@ class Generator:
             shoe_color = (textures.garment_color(rng) / 255.0) ** 2.2
             meshes.append(Mesh(sv, shoes.faces, SegmentationClass.other, albedo=tuple(shoe_color)))
         if layout == "hanger":  # labelled background: the garment masks leave it out
-            g = targets[0] if targets else style  # a skirt or a dress alone
+            g = targets[0] if targets else "skirt"
             garment = posed_garments[g]
             if g == "skirt":  # clipped to the waistband's sides
                 rim = garment[garment[:, 1] > garment[:, 1].max() - 0.01]
                 left, right = rim[rim[:, 0].argmin()], rim[rim[:, 0].argmax()]
                 hv, hf = props.clip_hanger(left, right, rng)
-            elif g == "dress" or g.category is Category.top:  # the hook out of the collar
+            elif g.category is Category.top:  # the hook out of the collar
                 near = garment[np.abs(garment[:, 0]) < 0.03]
                 neck = np.array([0.0, near[:, 1].max() - 0.01, near[:, 2].mean()])
                 hv, hf = props.hanger(neck, rng)

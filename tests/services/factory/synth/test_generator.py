@@ -71,22 +71,13 @@ def test_product_garments_hang_on_a_hanger_that_is_background(category):
     assert max(seen) > 3
 
 
-def test_some_product_shots_are_a_skirt_or_a_dress_alone_labelled_other():
+def test_some_product_shots_are_a_skirt_alone_labelled_other():
     from api_schemas.garments import SegmentationClass
 
-    config = Config(width=96, height=128, mode="product", outfits=("separates", "skirt", "dress"))
+    config = Config(width=96, height=128, mode="product", outfits=("separates", "skirt"))
     generator = Generator(config)
-    alone = [s for s in (generator.sample(3, i) for i in range(60)) if not s.record["garments"]]
-    kinds = {s.record["outfit"]: set(s.record["other"]) for s in alone}
-    assert kinds == {"skirt": {"skirt"}, "dress": {"dress", "skirt"}}  # a dress: its bodice and its skirt
-    # a dress hangs from its collar, as a top does, and is laid flat or on the mannequin too
-    dresses = {s.record["mode"] for s in alone if s.record["outfit"] == "dress"}
-    assert dresses == {"product", "product_flat", "product_hanger"}
-    # with skirts alone among the outfits, the same draws give the same skirts and no dress
-    skirts = Generator(Config(width=96, height=128, mode="product", outfits=("separates", "skirt")))
-    assert {i for i in range(60) if not skirts.sample(3, i).record["garments"]} == {
-        s.record["index"] for s in alone if s.record["outfit"] == "skirt"
-    }
+    alone = [s for s in (generator.sample(3, i) for i in range(30)) if not s.record["garments"]]
+    assert alone and all(set(s.record["other"]) == {"skirt"} for s in alone)
     for s in alone:
         assert (s.segmentation == SegmentationClass.other).mean() > 0.05
         assert not np.isin(
