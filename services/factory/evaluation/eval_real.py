@@ -258,6 +258,26 @@ def leak_counts(segmentation: np.ndarray, reference: np.ndarray) -> np.ndarray:
     return np.array([np.sum(garment & np.isin(reference, LEAK_CLASSES)), np.sum(garment)])
 
 
+EDGE = (
+    3  # pixels: a leak this near what the reference calls clothing is on the outline (a parse at 192x256 either side)
+)
+
+
+def class_leak_counts(segmentation: np.ndarray, reference: np.ndarray) -> np.ndarray:
+    """For each of ``GARMENT_CLASSES`` ``(c, 3) int``: the pixels we call that class that the
+    reference calls background, skin or hair; those of them farther than ``EDGE`` pixels from
+    all that the reference calls clothing (not on the garment's outline: a neck, a leg, a
+    backdrop); and all pixels we call that class. ``segmentation``, ``reference`` ``(h, w)``
+    class ids."""
+    leaked = np.isin(reference, LEAK_CLASSES)
+    far = cv2.distanceTransform(leaked.astype(np.uint8), cv2.DIST_L2, 3) > EDGE
+    rows = []
+    for cls in GARMENT_CLASSES:
+        ours = segmentation == cls
+        rows.append([np.sum(ours & leaked), np.sum(ours & leaked & far), np.sum(ours)])
+    return np.array(rows)
+
+
 def texel_leak_counts(result: Digitization, reference: np.ndarray, options: DigitizeOptions) -> np.ndarray:
     """Atlas texels taken from the photo whose photo pixel the reference (our classes, at the
     photo's size) calls background, skin or hair, and all texels taken from it ``(2,) int``:
@@ -399,6 +419,7 @@ def evaluate_model(
     """The ``model`` set: segmentation against the LIP maps, auto detection, digitizations."""
     counts = {c: np.zeros(3, int) for c in Category}
     leak, texel_leak = np.zeros(2, int), np.zeros(2, int)
+    by_class = np.zeros((len(GARMENT_CLASSES), 3), int)
     found, sleeves, worst = [], [], WorstPhotos()
     outcomes = Outcomes("auto")
     top = CATEGORY_CLASS[Category.top]
@@ -415,6 +436,7 @@ def evaluate_model(
             counts[c] += mask_counts(pred.segmentation == CATEGORY_CLASS[c], reference == CATEGORY_CLASS[c])
         photo_leak = leak_counts(pred.segmentation, reference)
         leak += photo_leak
+        by_class += class_leak_counts(pred.segmentation, reference)
         iou = mask_scores(mask_counts(pred.segmentation == top, reference == top))["iou"]
         label = f"{i} IoU {iou:.2f} leak {photo_leak[0] / max(photo_leak[1], 1):.2f}"
         worst.add(iou, label, image, (pred.segmentation, pred.landmarks), (reference, {}))
@@ -422,10 +444,13 @@ def evaluate_model(
         if result is not None:
             texel_leak += texel_leak_counts(result, reference, options)
     report: dict = {c.value: mask_scores(counts[c]) for c in Category}
+    for c, (leaked, far, ours) in zip(Category, by_class, strict=True):  # GARMENT_CLASSES' order
+        report[c.value] |= {"leak": leaked / max(ours, 1), "leak_off_edge": far / max(ours, 1)}
     report["top"] |= sleeve_scores(sleeves)
     report["all"] = {
         "photos": len(ids),
         "leak": leak[0] / max(leak[1], 1),
+        "leak_off_edge": by_class[:, 1].sum() / max(leak[1], 1),
         "texel_leak": texel_leak[0] / max(texel_leak[1], 1),
         **auto_shares(found),
         **outcomes.report(),
@@ -524,11 +549,11 @@ def evaluate_landmarks(
 
 
 def print_tables(report: dict) -> None:
-    print(f"\n{'set':<10}{'class':<10}{'IoU':>7}{'prec':>7}{'recall':>7}{'leak':>7}")
+    print(f"\n{'set':<10}{'class':<10}{'IoU':>7}{'prec':>7}{'recall':>7}{'leak':>7}{f'>{EDGE}px':>7}")
     for s in ("model", "product"):
         for name, m in report.get(s, {}).items():
             if name != "all":
-                leak = f"{report[s]['all']['leak']:>7.3f}" if s == "model" else ""
+                leak = f"{m['leak']:>7.3f}{m['leak_off_edge']:>7.3f}" if "leak" in m else ""
                 print(f"{s:<10}{name:<10}{m['iou']:>7.3f}{m['precision']:>7.3f}{m['recall']:>7.3f}{leak}")
     top = report.get("model", {}).get("top", {})
     if top.get("sleeve_accuracy") is not None:
@@ -583,17 +608,25 @@ def write_card(report: dict, path: Path, model: Path) -> None:
         "",
         "Development sets extracted by `../shared/tools/` (research licence: evaluation only, never",
         "committed); `reports/eval-real.json` holds every figure. Segmentation against reference",
-        "parsing maps; leak is the share of the pixels we call garment that the reference calls",
-        "background, skin or hair.",
+        "parsing maps; leak is the share of the pixels we call a garment that the reference calls",
+        f"background, skin or hair, and off the edge the share of them farther than {EDGE} px from all it",
+        "calls clothing (not on the garment's outline).",
         "",
-        "| set | class | IoU | precision | recall | leak |",
-        "| --- | --- | --- | --- | --- | --- |",
+        f"| set | class | IoU | precision | recall | leak | leak off the edge (> {EDGE} px) |",
+        "| --- | --- | --- | --- | --- | --- | --- |",
     ]
     for name in ("model", "product"):
         for cls, m in report.get(name, {}).items():
             if cls != "all":
-                leak = f"{report[name]['all']['leak']:.3f}" if name == "model" else "-"
+                leak = f"{m['leak']:.3f} | {m['leak_off_edge']:.3f}" if "leak" in m else "- | -"
                 lines.append(f"| {name} | {cls} | {m['iou']:.3f} | {m['precision']:.3f} | {m['recall']:.3f} | {leak} |")
+    every = report.get("model", {}).get("all", {})
+    if "leak_off_edge" in every:
+        lines += [
+            "",
+            f"Leak over both garments (the share of all pixels we call garment): {every['leak']:.3f}, off the edge "
+            f"{every['leak_off_edge']:.3f}.",
+        ]
     bad = report.get("product", {}).get("all", {}).get("implausible_masks")
     if bad is not None:
         lines += [

@@ -10,6 +10,7 @@ from services.factory.evaluation.eval_real import (
     Outcomes,
     WorstPhotos,
     auto_shares,
+    class_leak_counts,
     errors_by_type,
     landmark_errors,
     leak_counts,
@@ -147,6 +148,17 @@ def test_a_mask_that_misses_the_garment_or_fills_the_frame_is_implausible():
     assert plausible_mask(white, shadows)
 
 
+def test_class_leak_counts_keep_apart_each_garment_and_the_leak_off_its_outline():
+    reference = np.full((1, 12), C.background)
+    reference[0, :4] = C.top  # the reference's top, then its backdrop
+    ours = np.full((1, 12), C.background)
+    ours[0, :6] = C.top  # 2 px over the edge: on the outline
+    ours[0, 9:] = C.bottom  # 5 px and more from the top: off the edge
+    counts = class_leak_counts(ours, reference)
+    np.testing.assert_array_equal(counts, [[2, 0, 6], [3, 3, 3]])  # GARMENT_CLASSES: top, bottom
+    assert counts[:, 0].sum() == leak_counts(ours, reference)[0]
+
+
 def test_lip_ids_map_to_our_classes():
     lip = [0, 1, 2, 5, 6, 7, 9, 12, 13, 14, 15, 16, 17, 18]
     expected = ["background", "other", "hair", "top", "other", "other", "bottom", "other"] + ["skin"] * 5
@@ -274,13 +286,16 @@ def test_the_card_holds_the_figures_of_every_set(tmp_path):
     from services.factory.evaluation.eval_real import write_card
 
     scores = {"iou": 0.8, "precision": 0.9, "recall": 0.85}
+    leaks = {"leak": 0.05, "leak_off_edge": 0.02}
     shares = {"auto_top": 1.0, "auto_bottom": 0.5, "auto_nothing": 0.0}
     outcome = {"photos": 2, "digitized": 2, "refused": 0, "unsupported": 0, "failures": 0}
     types = {"type_accuracy": 0.75, "type_reference_photos": 4, "types_chosen": {"tshirt": 1.0}}
     report = {
         "model": {
-            "top": scores | {"sleeve_accuracy": 0.9, "sleeve_photos": 10, "sleeve_confusion": {"long -> tshirt": 1}},
-            "all": {"leak": 0.05, **shares, **outcome},
+            "top": scores
+            | leaks
+            | {"sleeve_accuracy": 0.9, "sleeve_photos": 10, "sleeve_confusion": {"long -> tshirt": 1}},
+            "all": {"leak": 0.04, "leak_off_edge": 0.01, **shares, **outcome},
         },
         "product": {
             "garment": scores,
@@ -305,7 +320,9 @@ def test_the_card_holds_the_figures_of_every_set(tmp_path):
     path = tmp_path / "card.md"
     write_card(report, path, tmp_path / "landmarks.onnx")
     text = path.read_text()
-    assert "| model | top | 0.800 | 0.900 | 0.850 | 0.050 |" in text
+    assert "| model | top | 0.800 | 0.900 | 0.850 | 0.050 | 0.020 |" in text
+    assert "| product | garment | 0.800 | 0.900 | 0.850 | - | - |" in text
+    assert "both garments (the share of all pixels we call garment): 0.040, off the edge 0.010." in text
     assert "0.900 of 10 found tops (long -> tshirt 1)" in text
     assert "| product | garment_checked | 0.900 |" in text and "(1 left out: 000001)" in text
     assert "| blouse | 0.0500 | 0.600 | 10 | 0.750 (4) | tshirt 1.00 |" in text
