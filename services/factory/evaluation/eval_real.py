@@ -258,9 +258,9 @@ def leak_counts(segmentation: np.ndarray, reference: np.ndarray) -> np.ndarray:
     return np.array([np.sum(garment & np.isin(reference, LEAK_CLASSES)), np.sum(garment)])
 
 
-EDGE = (
-    3  # pixels: a leak this near what the reference calls clothing is on the outline (a parse at 192x256 either side)
-)
+# Pixels: a leak this near what the reference calls clothing lies on the garment's outline, where
+# a parse at 192x256 (ours or the reference's) is a pixel or two off.
+EDGE = 3
 
 
 def class_leak_counts(segmentation: np.ndarray, reference: np.ndarray) -> np.ndarray:
@@ -444,7 +444,8 @@ def evaluate_model(
         if result is not None:
             texel_leak += texel_leak_counts(result, reference, options)
     report: dict = {c.value: mask_scores(counts[c]) for c in Category}
-    for c, (leaked, far, ours) in zip(Category, by_class, strict=True):  # GARMENT_CLASSES' order
+    for c in Category:
+        leaked, far, ours = by_class[GARMENT_CLASSES.index(CATEGORY_CLASS[c])]
         report[c.value] |= {"leak": leaked / max(ours, 1), "leak_off_edge": far / max(ours, 1)}
     report["top"] |= sleeve_scores(sleeves)
     report["all"] = {
