@@ -251,13 +251,6 @@ def mask_scores(counts: np.ndarray) -> dict:
     }
 
 
-def leak_counts(segmentation: np.ndarray, reference: np.ndarray) -> np.ndarray:
-    """Pixels we call garment that the reference (our classes) calls background, skin or hair,
-    and all pixels we call garment ``(2,) int``; both ``(h, w)`` class ids."""
-    garment = np.isin(segmentation, GARMENT_CLASSES)
-    return np.array([np.sum(garment & np.isin(reference, LEAK_CLASSES)), np.sum(garment)])
-
-
 # Pixels: a leak this near what the reference calls clothing lies on the garment's outline, where
 # a parse at 192x256 (ours or the reference's) is a pixel or two off.
 EDGE = 3
@@ -276,6 +269,17 @@ def class_leak_counts(segmentation: np.ndarray, reference: np.ndarray) -> np.nda
         ours = segmentation == cls
         rows.append([np.sum(ours & leaked), np.sum(ours & leaked & far), np.sum(ours)])
     return np.array(rows)
+
+
+def leak_counts(segmentation: np.ndarray, reference: np.ndarray) -> np.ndarray:
+    """Pixels we call garment that the reference (our classes) calls background, skin or hair,
+    and all pixels we call garment ``(2,) int``; both ``(h, w)`` class ids."""
+    return leak_totals(class_leak_counts(segmentation, reference))
+
+
+def leak_totals(by_class: np.ndarray) -> np.ndarray:
+    """The leaked and all garment pixels ``(2,) int`` of :func:`class_leak_counts` rows ``(c, 3)``."""
+    return by_class[:, [0, 2]].sum(axis=0)
 
 
 def texel_leak_counts(result: Digitization, reference: np.ndarray, options: DigitizeOptions) -> np.ndarray:
@@ -418,7 +422,7 @@ def evaluate_model(
 ) -> tuple[dict, WorstPhotos]:
     """The ``model`` set: segmentation against the LIP maps, auto detection, digitizations."""
     counts = {c: np.zeros(3, int) for c in Category}
-    leak, texel_leak = np.zeros(2, int), np.zeros(2, int)
+    texel_leak = np.zeros(2, int)
     by_class = np.zeros((len(GARMENT_CLASSES), 3), int)
     found, sleeves, worst = [], [], WorstPhotos()
     outcomes = Outcomes("auto")
@@ -434,9 +438,9 @@ def evaluate_model(
             sleeves.append((long, chosen[0]))
         for c in Category:
             counts[c] += mask_counts(pred.segmentation == CATEGORY_CLASS[c], reference == CATEGORY_CLASS[c])
-        photo_leak = leak_counts(pred.segmentation, reference)
-        leak += photo_leak
-        by_class += class_leak_counts(pred.segmentation, reference)
+        photo = class_leak_counts(pred.segmentation, reference)
+        by_class += photo
+        photo_leak = leak_totals(photo)
         iou = mask_scores(mask_counts(pred.segmentation == top, reference == top))["iou"]
         label = f"{i} IoU {iou:.2f} leak {photo_leak[0] / max(photo_leak[1], 1):.2f}"
         worst.add(iou, label, image, (pred.segmentation, pred.landmarks), (reference, {}))
@@ -448,6 +452,7 @@ def evaluate_model(
         leaked, far, ours = by_class[GARMENT_CLASSES.index(CATEGORY_CLASS[c])]
         report[c.value] |= {"leak": leaked / max(ours, 1), "leak_off_edge": far / max(ours, 1)}
     report["top"] |= sleeve_scores(sleeves)
+    leak = leak_totals(by_class)
     report["all"] = {
         "photos": len(ids),
         "leak": leak[0] / max(leak[1], 1),
