@@ -38,7 +38,7 @@ from api_schemas.garments import (
     GarmentType,
 )
 
-GENERATOR_VERSION = 13  # 2: outfits (skirts, dresses, jackets as other), every worn supported garment a target
+GENERATOR_VERSION = 15  # 2: outfits (skirts, dresses, jackets as other), every worn supported garment a target
 # 3: one-piece dresses (a bodice cut at the waist, mostly sleeveless, its skirt held out by it),
 # product tops on hangers (sleeves hanging down, the hook in view)
 # 4: tops of three lengths (cropped, regular, long to mid-thigh)
@@ -55,6 +55,8 @@ GENERATOR_VERSION = 13  # 2: outfits (skirts, dresses, jackets as other), every 
 # 12: a dress is one piece of one fabric (its bodice always reaches under its skirt, its skirt
 # continues the bodice's pattern); skirts' uv seam at the back; long sleeves' cuffs hold no skirt out
 # 13: on-model poses with the hands meeting in front of the hips (poses.MODES "hands_in_front")
+# 14: product shots of a dress alone (taken back: docs/synthetic_data.md, "Version 14")
+# 15: half the long sleeves run past the wrist (generator.LONG_CUFFS)
 SPLITS = {"train": 0, "val": 1, "test": 2, "holdout": 3}
 
 
@@ -70,6 +72,7 @@ class GarmentRecord(BaseModel):
     length: str | None = None  # tops: cropped, regular or long (generator.TOP_LENGTHS); trousers: hems.TROUSER_LENGTHS
     sleeves: str | None = None  # tops laid flat: spread or laid (generator.FLAT_SLEEVES)
     ease: dict[str, float] | None = None  # tops: the ease of the sleeves and body in metres (generator.LOOSE_*)
+    reach: float | None = None  # long sleeves: metres they run past the drafted cuff (generator.LONG_CUFFS)
 
 
 class SampleRecord(BaseModel):

@@ -98,6 +98,13 @@ FLAT_SLEEVES = {"spread": 0.4, "laid": 0.6}
 # the normals, growing from nothing at the armhole (sleeves) or the armpits (body).
 LOOSE_SLEEVES = (0.6, (0.01, 0.045))
 LOOSE_BODY = (0.5, (0.005, 0.03))
+# Long sleeves that run past the wrist (version 15). On the real FashionAI blouses the cuff lies
+# 0.99 of the shoulder-to-hem distance from the shoulder at the median, 1.14 / 1.30 at the 75th /
+# 90th percentile (version 13's long sleeves: 0.90 / 0.98 / 1.06), and the network put real cuffs
+# at the elbow. Share of long sleeves and the length added at the cuff in metres (of 0.46), spread
+# over the sleeve beyond REACH_FROM of its length.
+LONG_CUFFS = (0.5, (0.03, 0.13))
+REACH_FROM = 0.4
 # Bones that hold a skirt: its vertices take the skinning of the nearest vertex on these.
 SKIRT_BONES = ("root", "pelvis", "spine05", "spine04", "upperleg", "lowerleg")
 
@@ -384,6 +391,34 @@ class Generator:
             out[below] += 0.012 * vertex_normals(out, t.faces)[below]  # over the bottom's legs
         return out, joints, weights
 
+    def sleeve_reach(self, g: GarmentType, rng) -> float:
+        """The metres a top's sleeves reach past the drafted cuff (``LONG_CUFFS``; long sleeves only)."""
+        if g is not GarmentType.long_sleeve or rng.random() >= LONG_CUFFS[0]:
+            return 0.0
+        return float(rng.uniform(*LONG_CUFFS[1]))
+
+    def _reach_past_cuffs(self, g: GarmentType, vertices: np.ndarray, reach: float) -> np.ndarray:
+        """A top's ``vertices (n, 3)`` with each sleeve ``reach`` metres longer at the cuff: the
+        sleeve beyond ``REACH_FROM`` of its length stretched along the line from there to the
+        cuff (the drapes' arms are straight), the cuff ring moved whole."""
+        if reach <= 0:
+            return vertices
+        t = self.templates[g]
+        names, lm = LANDMARK_NAMES[g], t.landmark_vertices
+        out = vertices.copy()
+        for side in ("left", "right"):
+            sleeve = t.vertex_panel == t.panel_names.index(f"sleeve_{side[0]}")
+            shoulder = vertices[lm[names.index(f"shoulder_{side}")]]
+            ends = vertices[[lm[names.index(f"cuff_{side}_outer")], lm[names.index(f"cuff_{side}_inner")]]]
+            cuff = ends.mean(axis=0)
+            axis = cuff - shoulder
+            along = (vertices[sleeve] - shoulder) @ axis / float(axis @ axis)
+            ring = vertices[sleeve][np.abs(along - REACH_FROM) < 0.05].mean(axis=0)
+            unit = (cuff - ring) / np.linalg.norm(cuff - ring)
+            start = ((ends - shoulder) @ axis).min() / float(axis @ axis)  # the cuff's edge is slanted
+            out[sleeve] += reach * np.clip((along - REACH_FROM) / (start - REACH_FROM), 0, 1)[:, None] * unit
+        return out
+
     def _loosen(self, g: GarmentType, vertices: np.ndarray, rng) -> tuple[np.ndarray, dict[str, float]]:
         """A top's ``vertices (n, 3)`` made looser (``LOOSE_*``): sleeves pushed out along their
         normals by up to their ease at the cuff, the body by up to its ease at the hem. Returns
@@ -458,7 +493,7 @@ class Generator:
         tree = cKDTree(body_posed)
         flat = layout == "flat"
         wear = list(targets) if product else list(worn.values())
-        lengths, laid_out, cut_necks, faces, moved, eases = {}, {}, {}, {}, {}, {}
+        lengths, laid_out, cut_necks, faces, moved, eases, reaches = {}, {}, {}, {}, {}, {}, {}
         for g in wear:
             t = self.templates[g]
             rest, joints, weights = drapes[g], t.joints, t.weights
@@ -469,6 +504,8 @@ class Generator:
                 lengths[g], scale = self.top_length(style, rng)
                 band_y = rest[t.landmark_vertices[LANDMARK_NAMES[g].index("hem_center")], 1] + 0.08
                 rest, joints, weights = self._lengthen(g, rest, scale, body_rest)
+                reaches[g] = self.sleeve_reach(g, rng)
+                rest = self._reach_past_cuffs(g, rest, reaches[g])
                 rest, eases[g] = self._loosen(g, rest, rng)
                 band = rest[:, 1] < band_y  # the top's hem lies over the bottom's waistband
                 rest = rest + band[:, None] * 0.007 * vertex_normals(rest, t.faces)
@@ -486,7 +523,8 @@ class Generator:
                     if laid_out[g] == "laid":
                         v = self._pose(bone_rest, poses.laid_pose(rng, av), rest, joints, weights)
                     else:
-                        v = self._lengthen(g, t.vertices_tpose.astype(np.float64), scale, None)[0]
+                        tpose = self._reach_past_cuffs(g, t.vertices_tpose.astype(np.float64), reaches[g])
+                        v = self._lengthen(g, tpose, scale, None)[0]
                 v = v.copy()
                 v[:, 2] = v[:, 2] * 0.04
             else:
@@ -602,6 +640,7 @@ class Generator:
                 | ({"length": lengths[g]} if g in lengths else {})
                 | ({"sleeves": laid_out[g]} if g in laid_out else {})
                 | ({"ease": eases[g]} if g in eases else {})
+                | ({"reach": round(reaches[g], 4)} if reaches.get(g) else {})
                 | ({"neckline": cut_necks[g].to_json()} if g in cut_necks else {})
                 for g in targets
             },

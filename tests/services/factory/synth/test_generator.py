@@ -188,3 +188,29 @@ def test_a_dress_is_one_piece_of_one_fabric():
         red_bodice = colour(tex["dress"], bodice.uv[kept][front])[:, 0] > 128
         red_skirt = colour(tex["skirt"], on_skirt)[:, 0] > 128
         assert front.sum() >= 10 and (red_bodice == red_skirt).mean() > 0.8
+
+
+def test_long_sleeves_reach_past_the_cuff_and_only_they():
+    """The cuff ring moves ``reach`` metres along the forearm, whole; the shoulder and the sleeve's
+    upper part stay; t-shirts and tank tops never reach."""
+    from api_schemas.garments import LANDMARK_NAMES, GarmentType
+
+    generator = Generator(Config(width=96, height=128, tops=("tshirt", "long_sleeve", "tank_top")))
+    g = GarmentType.long_sleeve
+    t = generator.templates[g]
+    lm, names = t.landmark_vertices, LANDMARK_NAMES[g]
+    rest = t.vertices.astype(np.float64)
+    moved = generator._reach_past_cuffs(g, rest, 0.1)
+    shift = np.linalg.norm(moved - rest, axis=1)
+    for side in ("left", "right"):
+        assert shift[lm[names.index(f"shoulder_{side}")]] < 1e-9
+        assert shift[lm[names.index(f"armpit_{side}")]] < 1e-9
+        outer, inner = lm[names.index(f"cuff_{side}_outer")], lm[names.index(f"cuff_{side}_inner")]
+        assert shift[outer] == pytest.approx(0.1, abs=1e-6) and shift[inner] == pytest.approx(0.1, abs=1e-6)
+        assert np.allclose(moved[outer] - moved[inner], rest[outer] - rest[inner])
+    assert np.array_equal(generator._reach_past_cuffs(g, rest, 0.0), rest)
+    reaches = [generator.sleeve_reach(g, np.random.default_rng(s)) for s in range(40)]
+    assert any(r == 0 for r in reaches) and all(r == 0 or 0.03 <= r <= 0.13 for r in reaches)
+    assert any(r > 0 for r in reaches)
+    for other in (GarmentType.tshirt, GarmentType.tank_top):
+        assert all(generator.sleeve_reach(other, np.random.default_rng(s)) == 0 for s in range(20))
