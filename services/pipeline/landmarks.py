@@ -33,6 +33,10 @@ CHANNELS = {
     Category.bottom: slice(_TOP, _TOP + len(CATEGORY_LANDMARKS[Category.bottom])),
 }
 SOFT_ARGMAX_BETA = 20.0  # sharpness of the soft-argmax on heatmaps in [0, 1], shared with training
+# Cells under this share of a map's maximum carry no weight in its soft-argmax (decode_heatmaps).
+# On the real FashionAI photos (round (o)'s network) the whole map gave NE 0.0911 / 0.0818
+# (blouses / trousers), 0.1 of the peak 0.0870 / 0.0690, 0.05 0.0867 / 0.0695, 0.25 0.0873 / 0.0689.
+PEAK_FLOOR = 0.1
 # The type logits of each category: its types in ``CATEGORY_TYPES`` order, categories in turn.
 TYPE_LOGITS = {
     Category.top: slice(0, len(CATEGORY_TYPES[Category.top])),
@@ -178,17 +182,21 @@ def decode_heatmaps(
 ) -> tuple[np.ndarray, np.ndarray]:
     """Peak positions and values of heatmaps ``(k, h, w)``.
 
-    The position is the soft-argmax the network is trained with (``softmax(beta * heatmap)``
-    over the whole map, then the expected cell): on a clean peak it is the sub-pixel centre,
-    and where the network is unsure (a hem centre on a plain straight hem) it spreads its
-    mass and the expectation beats the argmax (validation NE 0.0128 -> 0.0114 on T-shirts).
+    The position is the soft-argmax the network is trained with (``softmax(beta * heatmap)``,
+    then the expected cell) over the cells of at least ``PEAK_FLOOR`` of the map's maximum: on
+    a clean peak it is the sub-pixel centre, and where the network is unsure (a hem centre on a
+    plain straight hem) it spreads its mass and the expectation beats the argmax (validation NE
+    0.0128 -> 0.0114 on T-shirts). Over the whole map, a low peak's thousands of cells near zero
+    outweighed it and pulled the point to the middle of the map.
     Returns ``xy (k, 2)`` in input pixels (heatmap cell centres at ``(i + 0.5) * stride``)
     and ``peak (k,)``, the maximum of each map.
     """
     k, h, w = heatmaps.shape
     flat = heatmaps.reshape(k, -1).astype(np.float64)
     peak = flat.max(axis=1)
-    p = np.exp(beta * (flat - peak[:, None])).reshape(k, h, w)
+    p = np.exp(beta * (flat - peak[:, None]))
+    p[flat < np.minimum(PEAK_FLOOR * peak, peak)[:, None]] = 0  # a map with no positive cell keeps its peak
+    p = p.reshape(k, h, w)
     p /= p.sum(axis=(1, 2), keepdims=True)
     x = (p.sum(axis=1) * (np.arange(w) + 0.5)).sum(axis=-1)
     y = (p.sum(axis=2) * (np.arange(h) + 0.5)).sum(axis=-1)

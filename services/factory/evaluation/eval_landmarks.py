@@ -239,17 +239,19 @@ def write_card(model_path: Path, report: dict, card: Path, logs: list[Path]) -> 
         if r["all"]["unsupported_refused"] is not None
     )
     types = "\n".join(_type_table(split, r["all"], c) for split, r in report.items() for c in Category)
+    has_presence = "present" in {o.name for o in cpu_session(model_path, 1).get_outputs()}
+    heads = "a type head and a presence head" if has_presence else "a type head"
     presence = (
-        ", and `present (1, 2)` logits (a sigmoid each: a supported top, a supported bottom in the"
-        " photo; `auto` needs `MIN_PRESENCE`)"
-        if "present" in {o.name for o in cpu_session(model_path, 1).get_outputs()}
+        ", and `present (1, 2)`\n  logits (a sigmoid each: a supported top, a supported bottom in the"
+        " photo; `auto` needs\n  `MIN_PRESENCE`)"
+        if has_presence
         else ""
     )
     card.write_text(
         f"""# {model_path.name}: garment landmarks and parsing
 
 - Network: `services/factory/training/landmark_net.py` (JPPNet-style: shared encoder, parsing head, landmark
-  heatmaps, refinement fed with both, a type head fed with all three), trained from scratch
+  heatmaps, refinement fed with both, {heads} fed with all three), trained from scratch
   (`make train-landmarks`: a one-cycle schedule, then a warm restart, `--restart-epochs`) and further
   from its own network (`make finetune-landmarks`: a cosine restart, then the weights averaged with
   the network it started from, `services/factory/training/weight_average.py`), {epochs} epochs.

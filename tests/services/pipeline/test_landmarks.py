@@ -42,6 +42,19 @@ def test_an_unsure_map_decodes_between_its_candidates():
     assert np.allclose(xy, [[15.0, 30.0]], atol=0.01)
 
 
+def test_a_low_peak_is_not_pulled_to_the_middle_of_the_map():
+    """An unsure network's low peak over thousands of cells near zero: the cells under
+    PEAK_FLOOR of the peak carry no weight, and a map with nothing positive keeps its peak."""
+    low = 0.3 * soft_peak(64, 48, 6.0, 9.0) + 0.01
+    xy, value = decode_heatmaps(low[None], stride=1)
+    assert np.allclose(xy, [[6.0, 9.0]], atol=0.3)
+    assert value[0] == pytest.approx(low.max())
+    negative = np.full((1, 64, 48), -0.2)
+    negative[0, 40, 30] = -0.1
+    xy, _ = decode_heatmaps(negative, stride=1)
+    assert np.allclose(xy, [[30.5, 40.5]])
+
+
 def test_flip_of_heatmaps_maps_to_mirrored_swapped_points():
     rng = np.random.default_rng(0)
     points = rng.uniform([3, 3], [45, 61], size=(22, 2))
