@@ -101,7 +101,7 @@ LOOSE_BODY = (0.5, (0.005, 0.03))
 # Long sleeves that run past the wrist (version 15). On the real FashionAI blouses the cuff lies
 # 0.99 of the shoulder-to-hem distance from the shoulder at the median, 1.14 / 1.30 at the 75th /
 # 90th percentile (version 13's long sleeves: 0.90 / 0.98 / 1.06), and the network put real cuffs
-# at the elbow. Share of long sleeves and the length added at the cuff in metres (of 0.46), spread
+# too high. Share of long sleeves and the length added at the cuff in metres (of 0.46), spread
 # over the sleeve beyond REACH_FROM of its length.
 LONG_CUFFS = (0.5, (0.03, 0.13))
 REACH_FROM = 0.4
