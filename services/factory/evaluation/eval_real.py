@@ -271,14 +271,9 @@ def class_leak_counts(segmentation: np.ndarray, reference: np.ndarray) -> np.nda
     return np.array(rows)
 
 
-def leak_counts(segmentation: np.ndarray, reference: np.ndarray) -> np.ndarray:
-    """Pixels we call garment that the reference (our classes) calls background, skin or hair,
-    and all pixels we call garment ``(2,) int``; both ``(h, w)`` class ids."""
-    return leak_totals(class_leak_counts(segmentation, reference))
-
-
 def leak_totals(by_class: np.ndarray) -> np.ndarray:
-    """The leaked and all garment pixels ``(2,) int`` of :func:`class_leak_counts` rows ``(c, 3)``."""
+    """The pixels we call garment that the reference calls background, skin or hair, and all
+    pixels we call garment ``(2,) int``, from :func:`class_leak_counts` rows ``(c, 3)``."""
     return by_class[:, [0, 2]].sum(axis=0)
 
 

@@ -412,10 +412,11 @@ class Generator:
             ends = vertices[[lm[names.index(f"cuff_{side}_outer")], lm[names.index(f"cuff_{side}_inner")]]]
             cuff = ends.mean(axis=0)
             axis = cuff - shoulder
-            along = (vertices[sleeve] - shoulder) @ axis / float(axis @ axis)
+            span = float(axis @ axis)
+            along = (vertices[sleeve] - shoulder) @ axis / span
             ring = vertices[sleeve][np.abs(along - REACH_FROM) < 0.05].mean(axis=0)
             unit = (cuff - ring) / np.linalg.norm(cuff - ring)
-            start = ((ends - shoulder) @ axis).min() / float(axis @ axis)  # the cuff's edge is slanted
+            start = ((ends - shoulder) @ axis).min() / span  # the cuff's edge is slanted
             out[sleeve] += reach * np.clip((along - REACH_FROM) / (start - REACH_FROM), 0, 1)[:, None] * unit
         return out
 

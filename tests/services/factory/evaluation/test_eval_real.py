@@ -13,7 +13,7 @@ from services.factory.evaluation.eval_real import (
     class_leak_counts,
     errors_by_type,
     landmark_errors,
-    leak_counts,
+    leak_totals,
     long_sleeves,
     mask_counts,
     mask_scores,
@@ -156,7 +156,7 @@ def test_class_leak_counts_keep_apart_each_garment_and_the_leak_off_its_outline(
     ours[0, 9:] = C.bottom  # 5 px and more from the top: off the edge
     counts = class_leak_counts(ours, reference)
     np.testing.assert_array_equal(counts, [[2, 0, 6], [3, 3, 3]])  # GARMENT_CLASSES: top, bottom
-    assert counts[:, 0].sum() == leak_counts(ours, reference)[0]
+    assert counts[:, 0].sum() == leak_totals(counts)[0]
 
 
 def test_lip_ids_map_to_our_classes():
@@ -165,12 +165,12 @@ def test_lip_ids_map_to_our_classes():
     assert LIP_TO_CLASS[lip].tolist() == [C[c] for c in [*expected, "other"]]
 
 
-def test_leak_counts_garment_pixels_on_skin_hair_and_background():
+def test_leak_totals_count_garment_pixels_on_skin_hair_and_background():
     ours = np.array([[C.top, C.top, C.bottom, C.other, C.top, C.skin]])
     reference = np.array([[C.top, C.skin, C.background, C.background, C.hair, C.skin]])
-    np.testing.assert_array_equal(leak_counts(ours, reference), [3, 4])
+    np.testing.assert_array_equal(leak_totals(class_leak_counts(ours, reference)), [3, 4])
     reference = LIP_TO_CLASS[np.array([[5, 7, 13, 0, 12, 2]])]  # a coat or skirt under a garment is no leak
-    np.testing.assert_array_equal(leak_counts(ours, reference), [1, 4])
+    np.testing.assert_array_equal(leak_totals(class_leak_counts(ours, reference)), [1, 4])
 
 
 def test_auto_shares_count_photos_by_category():
