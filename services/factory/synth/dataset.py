@@ -38,7 +38,7 @@ from api_schemas.garments import (
     GarmentType,
 )
 
-GENERATOR_VERSION = 15  # 2: outfits (skirts, dresses, jackets as other), every worn supported garment a target
+GENERATOR_VERSION = 16  # 2: outfits (skirts, dresses, jackets as other), every worn supported garment a target
 # 3: one-piece dresses (a bodice cut at the waist, mostly sleeveless, its skirt held out by it),
 # product tops on hangers (sleeves hanging down, the hook in view)
 # 4: tops of three lengths (cropped, regular, long to mid-thigh)
@@ -57,6 +57,8 @@ GENERATOR_VERSION = 15  # 2: outfits (skirts, dresses, jackets as other), every 
 # 13: on-model poses with the hands meeting in front of the hips (poses.MODES "hands_in_front")
 # 14: product shots of a dress alone (taken back: docs/synthetic_data.md, "Version 14")
 # 15: half the long sleeves run past the wrist (generator.LONG_CUFFS)
+# 16: busier scenes (brick, tiles, curtains; bushes, cars, lettering, clothes racks; sharp more
+# often); product backdrops on floors and mats (generator.PRODUCT_BACKGROUNDS)
 SPLITS = {"train": 0, "val": 1, "test": 2, "holdout": 3}
 
 

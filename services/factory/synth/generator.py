@@ -52,15 +52,20 @@ LIGHTING_PRESETS = {
     "warm_window": ((-0.7, 0.4, 0.7), 1.0, (0.6, 0.3, 0.7), 0.25, 0.22),
 }
 WARMTH = {"warm_window": (1.0, 0.88, 0.72), "dramatic": (1.0, 0.95, 0.9)}
-# On-model backdrops and their probabilities; a third are rooms and streets (``scenes``, version 11).
+# On-model backdrops and their probabilities; a third are rooms and streets (``scenes``, version 11;
+# 0.35 and busier from version 16).
 BACKGROUNDS = {
     "sweep_white": 0.2,
     "sweep_grey": 0.2,
     "sweep_color": 0.1,
-    "gradient": 0.1,
+    "gradient": 0.05,
     "textured": 0.1,
-    "scene": 0.3,
+    "scene": 0.35,
 }
+# Product backdrops (version 16): shops shoot on white or light grey, and flat lays are also
+# photographed on floors, beds and mats (a real flat pair of trousers on a bamboo mat had its
+# hems put on the mat's slats).
+PRODUCT_BACKGROUNDS = {"sweep_white": 0.6, "sweep_grey": 0.25, "surface": 0.15}
 # Product shots: laid flat, on a ghost mannequin (the drape's rest pose), or a top on a hanger.
 # Real product shots are mostly tops, and most of them hang (version 10: hangers 0.35 -> 0.45 and
 # a top chosen over a bottom at PRODUCT_TOP, from one in two): version 9's hanging long sleeves
@@ -143,6 +148,12 @@ class Sample:
 def _orthonormal(m: np.ndarray) -> np.ndarray:
     u, _, vt = np.linalg.svd(m)
     return u @ vt
+
+
+def _patterned(spec: textures.TextureSpec, size: int) -> np.ndarray:
+    """A backdrop ``(size, size, 3) float`` of the texture ``spec`` drawn over 1.2 x 1.6 pattern units."""
+    xx, y2 = np.meshgrid(np.linspace(0, 1.2, size), np.linspace(0, 1.6, size))
+    return textures.render_texture(spec, xx, y2, np.zeros((size, size), int), -1, (0, 0)).astype(float)
 
 
 class Generator:
@@ -255,10 +266,8 @@ class Generator:
         )
 
     def _background(self, rng, product: bool) -> tuple[str, np.ndarray]:
-        if product:  # shops shoot products on white or light grey
-            kind = "sweep_white" if rng.random() < 0.7 else "sweep_grey"
-        else:
-            kind = str(rng.choice(list(BACKGROUNDS), p=list(BACKGROUNDS.values())))
+        kinds = PRODUCT_BACKGROUNDS if product else BACKGROUNDS
+        kind = str(rng.choice(list(kinds), p=list(kinds.values())))
         size = 256
         if kind == "scene":
             return kind, scenes.scene(rng, size)
@@ -274,10 +283,11 @@ class Generator:
         elif kind == "gradient":
             a, b = textures.garment_color(rng).astype(float), textures.garment_color(rng).astype(float)
             img = a * (1 - yy) + b * yy + np.zeros((size, size, 1))
+        elif kind == "surface":  # a floor, a bed or a mat: a light, low-contrast pattern
+            img = _patterned(textures.sample_spec(rng, ("noise", "stripes", "checks")), size)
+            img = img * rng.uniform(0.2, 0.45) + rng.uniform(120, 170)
         else:
-            spec = textures.sample_spec(rng, ("noise", "camouflage", "stripes", "checks", "floral"))
-            xx, y2 = np.meshgrid(np.linspace(0, 1.2, size), np.linspace(0, 1.6, size))
-            img = textures.render_texture(spec, xx, y2, np.zeros((size, size), int), -1, (0, 0)).astype(float)
+            img = _patterned(textures.sample_spec(rng, ("noise", "camouflage", "stripes", "checks", "floral")), size)
             if rng.random() < 0.6:  # out of focus; else sharp, as prints and posters behind models are
                 img = cv2.GaussianBlur(img, (0, 0), rng.uniform(1, 6))
             img = img * rng.uniform(0.5, 0.9) + 40
