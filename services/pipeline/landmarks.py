@@ -109,6 +109,14 @@ BARE_ARMS: dict[GarmentType, float] = {GarmentType.tank_top: 0.3}
 # 200 dresses and 178 coats refused 96 / 77 / 51 -> 59 / 54 / 22. The window centred on the whole
 # view's parse instead of the photo's centre: 0.1034 / 0.0934.
 WIDE_VIEW = 1.03
+# A point within this many network-input pixels (a heatmap cell) of the photo's edge is out of
+# frame (visibility 0): where a garment runs off the photo, the network puts the point it cannot
+# see on the edge, and warped there the hem would pull the garment's panel over whatever the edge
+# shows. On the first 150 real model photos (`make eval-real`'s VITON set, shipped network) the
+# texels taken from skin, hair or background fall from 0.89 % to 0.79 % (2 px) and 0.73 % (5 px).
+# A garment with most of its points on the edge fills the frame (a product shot cropped to it):
+# its edges are its own, and its points stay.
+FRAME_EDGE = 4.0
 LETTERBOX_FILL = 255  # the bands of a photo of another aspect: white, as most shop backdrops
 
 
@@ -201,6 +209,23 @@ def decode_heatmaps(
     x = (p.sum(axis=1) * (np.arange(w) + 0.5)).sum(axis=-1)
     y = (p.sum(axis=2) * (np.arange(h) + 0.5)).sum(axis=-1)
     return np.column_stack([x, y]) * stride, peak.astype(heatmaps.dtype)
+
+
+def in_frame(xy: np.ndarray, shape: tuple[int, int], margin: float) -> np.ndarray:
+    """Which points ``xy (k, 2)`` lie inside a photo of ``shape`` (h, w), at least ``margin``
+    pixels from its edges ``(k,) bool``."""
+    h, w = shape
+    x, y = xy[:, 0], xy[:, 1]
+    return (x >= margin) & (x < w - margin) & (y >= margin) & (y < h - margin)
+
+
+def framed(xy: np.ndarray, shape: tuple[int, int], margin: float, sure: np.ndarray) -> np.ndarray:
+    """Which of a garment's points ``xy (k, 2)`` the photo of ``shape`` (h, w) shows ``(k,) bool``:
+    the ``sure (k,) bool`` ones at least ``margin`` pixels inside its edges, or all the sure
+    ones inside it where fewer than half of those are that far in (``FRAME_EDGE``)."""
+    inside = sure & in_frame(xy, shape, 0.0)
+    clear = sure & in_frame(xy, shape, margin)
+    return clear if 2 * clear.sum() >= inside.sum() else inside
 
 
 def flip_heatmaps(heatmaps: np.ndarray) -> np.ndarray:
@@ -443,11 +468,10 @@ class LandmarkModel:
             xy, peak = decode_heatmaps(view.heatmaps[CHANNELS[c]], view.stride)
             photo = box.to_photo(xy)
             conf = np.clip(peak, 0.0, 1.0)
+            on = framed(photo, (h, w), FRAME_EDGE / box.scale, conf >= self.min_confidence)
             vis = np.zeros(len(xy))
-            for i, (x, y) in enumerate(photo):
-                if conf[i] < self.min_confidence or not (0 <= x < w and 0 <= y < h):
-                    continue
-                vis[i] = 2 if segmentation[int(y), int(x)] == CATEGORY_CLASS[c] else 1
+            under = segmentation[photo[on, 1].astype(int), photo[on, 0].astype(int)]
+            vis[on] = np.where(under == CATEGORY_CLASS[c], 2, 1)
             landmarks[g] = np.column_stack([photo, vis, conf])
         # Patches merged into a garment that is not there stay other clothing, and the bias that
         # gives the garments their uncertain pixels does not count where there is none: a dress is

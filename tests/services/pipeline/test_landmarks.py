@@ -9,7 +9,9 @@ from services.pipeline.landmarks import (
     Outputs,
     decode_heatmaps,
     flip_heatmaps,
+    framed,
     garment_found,
+    in_frame,
     letterbox,
     resized,
 )
@@ -71,6 +73,22 @@ def test_flip_of_heatmaps_maps_to_mirrored_swapped_points():
         atol=0.15,
     )
     assert np.allclose(flip_heatmaps(flip_heatmaps(maps)), maps)
+
+
+def test_a_point_on_the_photo_s_edge_is_out_of_frame():
+    xy = np.array([[50.0, 60.0], [1.0, 60.0], [50.0, 118.0], [95.0, 60.0], [-3.0, 60.0], [4.0, 4.0]])
+    assert in_frame(xy, (120, 100), 4.0).tolist() == [True, False, False, True, False, True]
+    assert in_frame(xy, (120, 100), 0.0).tolist() == [True, True, True, True, False, True]
+
+
+def test_a_garment_cut_by_the_edge_loses_its_edge_points_one_that_fills_the_frame_keeps_them():
+    shorts_cut = np.array([[40.0, 10.0], [60.0, 10.0], [50.0, 40.0], [30.0, 118.5], [70.0, 118.5]])
+    sure = np.ones(5, bool)
+    assert framed(shorts_cut, (120, 100), 4.0, sure).tolist() == [True, True, True, False, False]
+    filling = np.array([[30.0, 1.0], [70.0, 1.0], [50.0, 30.0], [30.0, 118.5], [70.0, 118.5]])
+    assert framed(filling, (120, 100), 4.0, sure).tolist() == [True] * 5
+    unsure = np.array([True, True, True, True, False])
+    assert framed(shorts_cut, (120, 100), 4.0, unsure).tolist() == [True, True, True, False, False]
 
 
 def test_letterbox_round_trips_points():
