@@ -31,8 +31,9 @@ from services.factory.training.checkpoints import (
 from services.factory.training.correspondence_net import COORD_SCALE, INPUT_HW, STRIDE, CorrespondenceNet
 from services.factory.training.dense_targets import FRONT, VALID, X, dense_targets
 from services.factory.training.landmark_net import LANDMARKS
+from services.factory.training.train_landmarks import CALIBRATION_PHOTOS, augment, combined_landmarks
 from services.factory.training.train_landmarks import Samples as LandmarkSamples
-from services.factory.training.train_landmarks import augment, combined_landmarks
+from services.factory.training.warm_start import load_folded_onnx
 from services.pipeline.digitize import file_version
 from services.pipeline.onnx_session import cpu_session
 
@@ -150,6 +151,12 @@ def main() -> None:
     photo_arguments(parser, "models/correspondence.onnx", "build/correspondence", 6)
     parser.add_argument("--landmarks", default=str(LANDMARK_MODEL), help="the landmark network that guides it")
     parser.add_argument("--limit", type=int, default=0, help="train on the first N samples of each split (0: all)")
+    parser.add_argument(
+        "--init",
+        type=Path,
+        default=None,
+        help="an ONNX file of this network to go on training from (a new landmark network's heatmaps)",
+    )
     args = parser.parse_args()
     torch.set_num_threads(args.threads)
     torch.manual_seed(0)
@@ -169,6 +176,11 @@ def main() -> None:
     settings = {k: v for k, v in vars(args).items() if k not in ("out", "work", "threads")}
     settings["landmarks"] = file_version(Path(args.landmarks))  # a new landmark network is a new run
     start_epoch, run = resume_epoch(work, model, opt, sched, splits, settings)
+    if start_epoch == 0 and args.init is not None:
+        picks = np.linspace(0, len(train) - 1, CALIBRATION_PHOTOS).astype(int)
+        images, heatmaps, _ = zip(*(train[int(k)] for k in picks), strict=True)
+        load_folded_onnx(model, args.init, (torch.stack(images), torch.stack(heatmaps)))
+        print(f"starting from {args.init}")
     log = (work / "log.jsonl").open("a")
     for epoch in range(start_epoch, args.epochs):
         train.epoch = epoch

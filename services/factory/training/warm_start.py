@@ -50,10 +50,14 @@ def onnx_outputs(path: Path) -> list[str]:
 
 
 def load_folded_onnx(
-    model: nn.Module, path: Path, calibration: torch.Tensor, fresh: tuple[nn.Module, ...] = ()
+    model: nn.Module,
+    path: Path,
+    calibration: torch.Tensor | tuple[torch.Tensor, ...],
+    fresh: tuple[nn.Module, ...] = (),
 ) -> None:
     """Give ``model`` the weights of the ONNX file ``path`` that an identical network exported
-    (batch norms folded); ``calibration (n, ...)`` inputs set the batch norms' statistics.
+    (batch norms folded); ``calibration (n, ...)`` inputs set the batch norms' statistics (a
+    tuple of them, one per argument of its forward, for a network of several inputs).
     ``fresh``: layers that the file's network did not have yet (a new head), left as initialised
     with their batch norms.
 
@@ -88,8 +92,9 @@ def load_folded_onnx(
         hooks = [norm.register_forward_hook(record) for norm in norms]
         was_training = model.training
         model.eval()
-        for batch in calibration.split(16):
-            model(batch)
+        inputs = calibration if isinstance(calibration, tuple) else (calibration,)
+        for batch in zip(*(x.split(16) for x in inputs), strict=True):
+            model(*batch)
         for hook in hooks:
             hook.remove()
         for norm in norms:

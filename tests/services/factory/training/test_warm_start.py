@@ -79,3 +79,29 @@ def test_a_head_the_file_lacks_starts_fresh(tmp_path):
     for a, b in zip(want[:3], got[:3], strict=True):
         np.testing.assert_allclose(b.numpy(), a, atol=1e-4)
     assert got[3].shape == (1, 2)
+
+
+def test_a_network_of_two_inputs_is_calibrated_with_both(tmp_path):
+    from services.factory.training.correspondence_net import STRIDE, CorrespondenceNet
+    from services.factory.training.train_correspondence import export_onnx as export_dense
+
+    torch.manual_seed(0)
+    heatmaps_hw = (INPUT_HW[0] // STRIDE, INPUT_HW[1] // STRIDE)
+    model = CorrespondenceNet(width=8)
+    with torch.no_grad():
+        for _ in range(3):
+            model(torch.rand(4, 3, *INPUT_HW) * 0.6 + 0.2, torch.rand(4, 22, *heatmaps_hw))
+    path = tmp_path / "dense.onnx"
+    export_dense(model, path)
+    fresh = CorrespondenceNet(width=8)
+    load_folded_onnx(fresh, path, (torch.rand(8, 3, *INPUT_HW), torch.rand(8, 22, *heatmaps_hw)))
+    rng = np.random.default_rng(2)
+    feed = {
+        "image": rng.random((1, 3, *INPUT_HW), np.float32),
+        "heatmaps": rng.random((1, 22, *heatmaps_hw), np.float32),
+    }
+    (want,) = ort.InferenceSession(str(path), providers=["CPUExecutionProvider"]).run(None, feed)
+    fresh.eval()
+    with torch.no_grad():
+        got = fresh(*(torch.from_numpy(v) for v in feed.values()))
+    np.testing.assert_allclose(got.numpy(), want, atol=1e-4)
