@@ -152,6 +152,12 @@ LM_START_WEIGHT ?= 1
 # A new round takes the next free pair of seeds (docs/synthetic_data.md says which rounds used which).
 LM_FINETUNE_SEED ?= 13
 LM_FINETUNE_DATA ?= $(LM_DATA)-seed$(LM_FINETUNE_SEED)
+# The round's photos, made when missing.
+define LM_FINETUNE_PHOTOS
+test -f $(LM_FINETUNE_DATA)/train/samples.jsonl || $(call LM_TRAIN_PHOTOS,$(LM_FINETUNE_DATA),$(LM_FINETUNE_SEED))
+test -f $(LM_FINETUNE_DATA)-product/train/samples.jsonl || \
+	$(call LM_PRODUCT_PHOTOS,$(LM_FINETUNE_DATA)-product,$$(($(LM_FINETUNE_SEED) + 1)))
+endef
 # A part of the network to train alone, the rest frozen as shipped (train_landmarks --train-only;
 # `type` or `presence`: that head, the heatmaps, the parse and the other head stay the shipped
 # ones; the candidate is then the fine-tune itself, not an average); empty: all of it.
@@ -160,9 +166,7 @@ finetune-landmarks: setup-factory  ## train models/landmarks.onnx further on fre
 	test -f $(LM_DATA)/val/samples.jsonl || $(LM_VAL_SPLIT)
 	test -f $(LM_DATA)/test/samples.jsonl || $(LM_TEST_SPLIT)
 	test -f $(LM_DATA)/holdout/samples.jsonl || $(LM_HOLDOUT_SPLIT)
-	test -f $(LM_FINETUNE_DATA)/train/samples.jsonl || $(call LM_TRAIN_PHOTOS,$(LM_FINETUNE_DATA),$(LM_FINETUNE_SEED))
-	test -f $(LM_FINETUNE_DATA)-product/train/samples.jsonl || \
-		$(call LM_PRODUCT_PHOTOS,$(LM_FINETUNE_DATA)-product,$$(($(LM_FINETUNE_SEED) + 1)))
+	$(LM_FINETUNE_PHOTOS)
 	$(PY) -m services.factory.training.train_landmarks --data $(LM_FINETUNE_DATA) --data $(LM_FINETUNE_DATA)-product --val $(LM_DATA) \
 		--init models/landmarks.onnx --epochs 0 --restart-epochs $(LM_FINETUNE_EPOCHS) --other-miss $(LM_OTHER_MISS) \
 		--garment-crops $(LM_GARMENT_CROPS) --absent-peak $(LM_ABSENT_PEAK) --work build/landmarks-finetune \
@@ -243,6 +247,19 @@ train-correspondence: setup-factory  ## train models/correspondence.onnx (about 
 	$(LM_SPLITS_WHEN_MISSING)
 	$(PY) -m services.factory.training.train_correspondence --data $(LM_DATA) --data $(LM_DATA)-product \
 		--val $(LM_DATA) --epochs $(CORR_EPOCHS) --out models/correspondence.onnx
+	$(TEX_GEN)
+	$(PY) -m services.factory.evaluation.eval_texture --data $(TEX_DATA) --split test --count 60 \
+		--transfer-only --correspondence-card models/correspondence.md
+
+# After a landmark round ships, quicker than training again: the shipped network goes on from its
+# file for CORR_FINETUNE_EPOCHS on the round's photos, guided by the new network's heatmaps.
+CORR_FINETUNE_EPOCHS ?= 2
+CORR_FINETUNE_LR ?= 5e-4
+finetune-correspondence: setup-factory  ## train models/correspondence.onnx further on the round's photos (about 30 min)
+	$(LM_FINETUNE_PHOTOS)
+	$(PY) -m services.factory.training.train_correspondence --data $(LM_FINETUNE_DATA) --data $(LM_FINETUNE_DATA)-product \
+		--val $(LM_DATA) --init models/correspondence.onnx --epochs $(CORR_FINETUNE_EPOCHS) --lr $(CORR_FINETUNE_LR) \
+		--work build/correspondence-finetune --out models/correspondence.onnx
 	$(TEX_GEN)
 	$(PY) -m services.factory.evaluation.eval_texture --data $(TEX_DATA) --split test --count 60 \
 		--transfer-only --correspondence-card models/correspondence.md
