@@ -262,7 +262,8 @@ finetune-correspondence: setup-factory  ## train models/correspondence.onnx furt
 		--work build/correspondence-finetune --out models/correspondence.onnx
 	$(TEX_GEN)
 	$(PY) -m services.factory.evaluation.eval_texture --data $(TEX_DATA) --split test --count 60 \
-		--transfer-only --correspondence-card models/correspondence.md
+		--transfer-only --correspondence-card models/correspondence.md \
+		--correspondence-log build/correspondence-finetune/log.jsonl
 
 # Texture transfer and inpainting: 60 photos at 768x1024 (generated once), atlas 512.
 TEX_DATA = $(if $(filter command line,$(origin DATA)),$(DATA),data/texture)

@@ -64,7 +64,7 @@ def training_note(log: Path) -> str:
         return f"\nNo finished epoch in `{log.name}` when this card was written.\n"
     last = json.loads(lines[-1])
     return (
-        f"\nValidation after the last epoch (`build/correspondence/{log.name}`, epoch {last['epoch'] + 1}): "
+        f"\nValidation after the last epoch (`{log.parent.name}/{log.name}`, epoch {last['epoch'] + 1}): "
         f"mean position error "
         f"{100 * last['val_error_m']:.2f} cm over garment pixels, {100 * last['val_confident_error_m']:.2f} cm over "
         f"the more confident half of each photo's; side right for {last['val_side_accuracy']:.1%} of the pixels.\n"
@@ -87,9 +87,10 @@ def write_card(model_path: Path, report: dict, card: Path, log: Path, bench: Pat
         f"""# {model_path.name}: dense correspondence
 
 - Network: `services/factory/training/correspondence_net.py`, an encoder to 1/16 with dilated
-  context and a decoder to 1/4 (64x48 cells on the 256x192 input), trained from scratch. The
-  shipped landmark network's heatmaps join its features at 1/4: it is trained with that
-  network's heatmaps of each augmented photo, so a new landmark network needs it retrained.
+  context and a decoder to 1/4 (64x48 cells on the 256x192 input), trained from scratch, and
+  after a landmark round further from its own file. The shipped landmark network's heatmaps
+  join its features at 1/4: it is trained with that network's heatmaps of each augmented photo,
+  so a new landmark network needs it retrained or trained further.
 - Output: `dense (1, 4, 64, 48)`: per cell the position on the garment draped on the default
   avatar in its A-pose (X, Y in metres, `0.5 * output + (0, 0.9)`: the frame of every
   template's canonical view, shared by all types), the log of a Laplace scale over it (its
@@ -102,7 +103,8 @@ def write_card(model_path: Path, report: dict, card: Path, log: Path, bench: Pat
   photos with X negated.
 - Loss: L1 on the position, the Laplace negative log-likelihood (the scale), cross-entropy on
   the side.
-- Command: `make train-correspondence` (training, ONNX export, the texture figures and this card).
+- Command: `make train-correspondence` (training, ONNX export, the texture figures and this card);
+  `make finetune-correspondence` goes on from the shipped file on a landmark round's photos.
 - Use (`services/pipeline/correspondence.py`, `transfer.fit_warp`): the front photo's cells on
   the garment's parse (less its edge band), facing the front, surer than
   `TransferOptions.dense_scale` metres and landing on the canonical silhouette, thinned to at

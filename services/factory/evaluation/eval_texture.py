@@ -284,6 +284,11 @@ def main() -> None:
     parser.add_argument("--inpaint-model", default=str(INPAINT_MODEL), help="skipped when missing")
     parser.add_argument("--correspondence-model", default=str(CORRESPONDENCE_MODEL), help="skipped when missing")
     parser.add_argument("--correspondence-card", default="", help="also write the correspondence network's card here")
+    parser.add_argument(
+        "--correspondence-log",
+        default=str(ROOT / "build" / "correspondence" / "log.jsonl"),
+        help="the correspondence network's training log, for its card",
+    )
     parser.add_argument("--transfer-only", action="store_true", help="the transfers alone: no back or inpainting rows")
     parser.add_argument("--card", default="", help="also write the inpainting network's model card here")
     parser.add_argument(
@@ -324,8 +329,8 @@ def main() -> None:
 
         if correspondence is None:
             raise SystemExit(f"no correspondence network at {args.correspondence_model}: no card to write")
-        log = ROOT / "build" / "correspondence" / "log.jsonl"
-        write_correspondence_card(Path(args.correspondence_model), report, Path(args.correspondence_card), log, BENCH)
+        card, log = Path(args.correspondence_card), Path(args.correspondence_log)
+        write_correspondence_card(Path(args.correspondence_model), report, card, log, BENCH)
     if args.card:
         if network is None:
             raise SystemExit(f"no inpainting network at {args.inpaint_model}: no card to write")

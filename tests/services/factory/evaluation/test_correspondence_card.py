@@ -12,6 +12,7 @@ def test_the_training_note_gives_the_last_epoch_s_validation(tmp_path):
     log.write_text("".join(json.dumps(e) + "\n" for e in entries))
     note = training_note(log)
     assert "epoch 2" in note and "3.00 cm over garment pixels" in note and "98.0%" in note
+    assert f"`{tmp_path.name}/log.jsonl`" in note  # the log it read: a training's or a fine-tune's
 
 
 def test_a_missing_or_empty_log_is_said_so(tmp_path):
