@@ -243,13 +243,14 @@ train-inpaint: setup-factory  ## train models/inpaint.onnx
 # ONNX export, then the texture figures with and without it and its card. It is guided by the
 # shipped landmark network's heatmaps: retrain it after a new landmark network ships.
 CORR_EPOCHS ?= 4
+# The texture figures with and without the network, and its card; then the training log it names.
+CORR_FIGURES = $(TEX_GEN) && $(PY) -m services.factory.evaluation.eval_texture --data $(TEX_DATA) --split test \
+	--count 60 --transfer-only --correspondence-card models/correspondence.md --correspondence-log
 train-correspondence: setup-factory  ## train models/correspondence.onnx (about 60 min here, after the landmark data)
 	$(LM_SPLITS_WHEN_MISSING)
 	$(PY) -m services.factory.training.train_correspondence --data $(LM_DATA) --data $(LM_DATA)-product \
 		--val $(LM_DATA) --epochs $(CORR_EPOCHS) --out models/correspondence.onnx
-	$(TEX_GEN)
-	$(PY) -m services.factory.evaluation.eval_texture --data $(TEX_DATA) --split test --count 60 \
-		--transfer-only --correspondence-card models/correspondence.md
+	$(CORR_FIGURES) build/correspondence/log.jsonl
 
 # After a landmark round ships, quicker than training again: the shipped network goes on from its
 # file for CORR_FINETUNE_EPOCHS on the round's photos, guided by the new network's heatmaps.
@@ -260,10 +261,7 @@ finetune-correspondence: setup-factory  ## train models/correspondence.onnx furt
 	$(PY) -m services.factory.training.train_correspondence --data $(LM_FINETUNE_DATA) --data $(LM_FINETUNE_DATA)-product \
 		--val $(LM_DATA) --init models/correspondence.onnx --epochs $(CORR_FINETUNE_EPOCHS) --lr $(CORR_FINETUNE_LR) \
 		--work build/correspondence-finetune --out models/correspondence.onnx
-	$(TEX_GEN)
-	$(PY) -m services.factory.evaluation.eval_texture --data $(TEX_DATA) --split test --count 60 \
-		--transfer-only --correspondence-card models/correspondence.md \
-		--correspondence-log build/correspondence-finetune/log.jsonl
+	$(CORR_FIGURES) build/correspondence-finetune/log.jsonl
 
 # Texture transfer and inpainting: 60 photos at 768x1024 (generated once), atlas 512.
 TEX_DATA = $(if $(filter command line,$(origin DATA)),$(DATA),data/texture)
