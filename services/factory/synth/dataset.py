@@ -38,7 +38,7 @@ from api_schemas.garments import (
     GarmentType,
 )
 
-GENERATOR_VERSION = 16  # 2: outfits (skirts, dresses, jackets as other), every worn supported garment a target
+GENERATOR_VERSION = 17  # 2: outfits (skirts, dresses, jackets as other), every worn supported garment a target
 # 3: one-piece dresses (a bodice cut at the waist, mostly sleeveless, its skirt held out by it),
 # product tops on hangers (sleeves hanging down, the hook in view)
 # 4: tops of three lengths (cropped, regular, long to mid-thigh)
@@ -59,6 +59,8 @@ GENERATOR_VERSION = 16  # 2: outfits (skirts, dresses, jackets as other), every 
 # 15: half the long sleeves run past the wrist (generator.LONG_CUFFS)
 # 16: busier scenes (brick, tiles, curtains; bushes, cars, lettering, clothes racks; sharp more
 # often); product backdrops on floors and mats (generator.PRODUCT_BACKGROUNDS)
+# 17: camisoles: tank tops cut down to thin straps (straps.py); more long tank tops in product
+# shots (generator.PRODUCT_LONG_TANKS)
 SPLITS = {"train": 0, "val": 1, "test": 2, "holdout": 3}
 
 

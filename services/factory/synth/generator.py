@@ -23,7 +23,7 @@ from api_schemas.garments import GARMENT_CLASS, LANDMARK_NAMES, Category, Garmen
 from services.factory.avatar import poses, props
 from services.factory.avatar.measure import dominant_bones
 from services.factory.geometry import vertex_normals
-from services.factory.synth import hems, necklines, others, scenes, textures
+from services.factory.synth import hems, necklines, others, scenes, straps, textures
 from services.factory.synth.render import Camera, Frame, Lighting, Mesh, Renderer, project
 from services.pipeline.atlas import bleed, bleed_index
 from services.pipeline.avatar import Avatar, load_avatar
@@ -95,6 +95,9 @@ HEADLESS = 0.25
 # Version 4's 28 % of long tops to 1.9 taught the network that skin and trousers at the thigh
 # can be a top (real leak 7.6 % -> 9.2 %): fewer, and to the upper thigh.
 TOP_LENGTHS = {"regular": (0.73, (0.9, 1.12)), "cropped": (0.12, (0.55, 0.85)), "long": (0.15, (1.25, 1.6))}
+# The share of long tank tops in product shots (version 17): real long sleeveless tops and tunics
+# on a mannequin or a hanger had their upper half called other, as a dress's bodice.
+PRODUCT_LONG_TANKS = 0.35
 # A sleeved top laid flat: sleeves spread out (the T-posed drape) or laid down along the body,
 # as shops lay knits; with spread sleeves only, real flat long sleeves read as tank tops.
 FLAT_SLEEVES = {"spread": 0.4, "laid": 0.6}
@@ -355,10 +358,15 @@ class Generator:
             out.append(("skirt", others.Piece(v, faces, uv, j, w)))
         return out
 
-    def top_length(self, style: str, rng) -> tuple[str, float]:
-        """A top's length class and the scale of its torso below the armpits."""
+    def top_length(self, style: str, rng, product_tank: bool = False) -> tuple[str, float]:
+        """A top's length class and the scale of its torso below the armpits (a tank top's
+        product shot: long at ``PRODUCT_LONG_TANKS``)."""
         names = [n for n in TOP_LENGTHS if not (n == "long" and style == "skirt")]
         p = np.array([TOP_LENGTHS[n][0] for n in names])
+        if product_tank:
+            long = names.index("long")
+            p = np.delete(p, long) * (1 - PRODUCT_LONG_TANKS) / np.delete(p, long).sum()
+            p = np.insert(p, long, PRODUCT_LONG_TANKS)
         name = names[int(rng.choice(len(names), p=p / p.sum()))]
         return name, float(rng.uniform(*TOP_LENGTHS[name][1]))
 
@@ -510,9 +518,14 @@ class Generator:
             rest, joints, weights = drapes[g], t.joints, t.weights
             faces[g] = t.faces
             if g.category is Category.top:
-                cut_necks[g] = necklines.sample_neckline(rng)
-                faces[g], moved[g] = necklines.cut(t, g, rest, cut_necks[g])
-                lengths[g], scale = self.top_length(style, rng)
+                cut_straps = straps.sample_straps(rng) if g is GarmentType.tank_top else None
+                if cut_straps is not None:
+                    cut_necks[g] = cut_straps
+                    faces[g], moved[g] = straps.cut(t, g, rest, cut_straps)
+                else:
+                    cut_necks[g] = necklines.sample_neckline(rng)
+                    faces[g], moved[g] = necklines.cut(t, g, rest, cut_necks[g])
+                lengths[g], scale = self.top_length(style, rng, product and g is GarmentType.tank_top)
                 band_y = rest[t.landmark_vertices[LANDMARK_NAMES[g].index("hem_center")], 1] + 0.08
                 rest, joints, weights = self._lengthen(g, rest, scale, body_rest)
                 reaches[g] = self.sleeve_reach(g, rng)
