@@ -31,7 +31,8 @@ class Straps:
     half_width: float
 
     def to_json(self) -> dict:
-        return {"shape": "camisole", "edge": round(self.edge, 4), "dip": round(self.dip, 4), "half_width": round(self.half_width, 4)}
+        sizes = {"edge": self.edge, "dip": self.dip, "half_width": self.half_width}
+        return {"shape": "camisole"} | {k: round(v, 4) for k, v in sizes.items()}
 
 
 def sample_straps(rng: np.random.Generator) -> Straps | None:
