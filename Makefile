@@ -180,8 +180,10 @@ finetune-landmarks: setup-factory  ## train models/landmarks.onnx further on fre
 # than the shipped reports' (services/factory/evaluation/gate.py; real photos when their sets are
 # here), or with FORCE=1. The shipped real card's hand-written sections go on in the candidate's.
 # A candidate of a new generator version is compared with the shipped network evaluated on the
-# new test splits (the shipped report's photos are the old version's).
+# new test splits (the shipped report's photos are the old version's). That evaluation is kept in
+# SHIPPED_LM_EVALS under the shipped file's digest: the next candidate of a round reuses it.
 CANDIDATE ?= build/candidate
+SHIPPED_LM_EVALS ?= build/shipped-eval-landmarks
 gate-landmarks: setup  ## evaluate build/candidate/landmarks.onnx and ship it if no worse (FORCE=1: anyway)
 	$(PY) -m services.factory.evaluation.eval_landmarks --data $(LM_DATA) --split test --split holdout \
 		--model $(CANDIDATE)/landmarks.onnx --out $(CANDIDATE)/eval-landmarks.json --card $(CANDIDATE)/landmarks.md \
@@ -189,8 +191,12 @@ gate-landmarks: setup  ## evaluate build/candidate/landmarks.onnx and ship it if
 		--log build/landmarks/log.jsonl --log build/landmarks-finetune/log.jsonl
 	rm -f $(CANDIDATE)/shipped-eval-landmarks.json
 	$(PY) -m services.factory.evaluation.gate --same-photos --synthetic $(CANDIDATE)/eval-landmarks.json \
-		|| $(PY) -m services.factory.evaluation.eval_landmarks --data $(LM_DATA) --split test --split holdout \
-			--model models/landmarks.onnx --out $(CANDIDATE)/shipped-eval-landmarks.json
+		|| { cached=$(SHIPPED_LM_EVALS)/$$(sha256sum models/landmarks.onnx | cut -c1-16).json; \
+			$(PY) -m services.factory.evaluation.gate --same-photos --synthetic $(CANDIDATE)/eval-landmarks.json \
+				--shipped-synthetic $$cached \
+			|| { mkdir -p $(SHIPPED_LM_EVALS) && $(PY) -m services.factory.evaluation.eval_landmarks --data $(LM_DATA) \
+				--split test --split holdout --model models/landmarks.onnx --out $$cached; } \
+			&& cp $$cached $(CANDIDATE)/shipped-eval-landmarks.json; }
 	mkdir -p $(CANDIDATE) && { test -f $(CANDIDATE)/landmarks-real.md || cp models/landmarks-real.md $(CANDIDATE)/; }
 	if test -f $(REAL_DATA)/index.txt && test -f $(REAL_LANDMARKS)/annotations.csv; then \
 		$(PY) -m services.factory.evaluation.eval_real --data $(REAL_DATA) --landmarks $(REAL_LANDMARKS) \
