@@ -512,7 +512,7 @@ class Generator:
         tree = cKDTree(body_posed)
         flat = layout == "flat"
         wear = list(targets) if product else list(worn.values())
-        lengths, laid_out, cut_necks, faces, moved, eases, reaches = {}, {}, {}, {}, {}, {}, {}
+        lengths, laid_out, cut_necks, faces, moved, eases, reaches, snaps = {}, {}, {}, {}, {}, {}, {}, {}
         for g in wear:
             t = self.templates[g]
             rest, joints, weights = drapes[g], t.joints, t.weights
@@ -521,7 +521,8 @@ class Generator:
                 cut_straps = straps.sample_straps(rng) if g is GarmentType.tank_top else None
                 if cut_straps is not None:
                     cut_necks[g] = cut_straps
-                    faces[g], moved[g] = straps.cut(t, g, rest, cut_straps)
+                    faces[g], moved[g], snaps[g] = straps.cut(t, g, rest, cut_straps)
+                    rest = rest + snaps[g]
                 else:
                     cut_necks[g] = necklines.sample_neckline(rng)
                     faces[g], moved[g] = necklines.cut(t, g, rest, cut_necks[g])
@@ -548,6 +549,7 @@ class Generator:
                         v = self._pose(bone_rest, poses.laid_pose(rng, av), rest, joints, weights)
                     else:
                         tpose = self._reach_past_cuffs(g, t.vertices_tpose.astype(np.float64), reaches[g])
+                        tpose = tpose + snaps.get(g, 0.0)  # a camisole's edges: the torso is posed alike
                         v = self._lengthen(g, tpose, scale, None)[0]
                 v = v.copy()
                 v[:, 2] = v[:, 2] * 0.04

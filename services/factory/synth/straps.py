@@ -44,10 +44,11 @@ def sample_straps(rng: np.random.Generator) -> Straps | None:
 
 def cut(
     template: GarmentTemplate, garment: GarmentType, vertices: np.ndarray, straps: Straps
-) -> tuple[np.ndarray, dict[str, int]]:
+) -> tuple[np.ndarray, dict[str, int], np.ndarray]:
     """The faces ``(k, 3) int`` of the tank top whose rest drape is ``vertices (n, 3)`` cut to
-    ``straps``, and the landmarks that move: name -> the vertex on the cut's edge nearest to
-    where the cut puts it."""
+    ``straps``, the landmarks that move (name -> the vertex on the cut's edge nearest to where
+    the cut puts it) and ``(n, 3) float`` shifts that put the edge's vertices on the cut's lines
+    (across, or on the straps' sides): without them the edge is the faces' saw teeth."""
     if garment is not GarmentType.tank_top:
         raise ValueError(f"only a tank top is cut to straps, not {garment.value!r}")
     names = LANDMARK_NAMES[garment]
@@ -71,6 +72,20 @@ def cut(
     removed = above & ~strap
     faces = template.faces[~removed]
     edge = np.intersect1d(template.faces[removed].ravel(), faces.ravel())
+    shift = np.zeros_like(vertices, dtype=np.float64)
+    used = np.unique(faces)
+    off_v = vertices[used, 0] - cx
+    line = (
+        armpit_y
+        + straps.edge
+        - np.where(template.vertex_panel[used] == front, straps.dip * np.clip(1 - np.abs(off_v) / armpit_x, 0, 1), 0.0)
+    )
+    near = np.abs(np.abs(off_v) - strap_x) < straps.half_width + 0.02  # a face's edge from the band
+    on_strap = (vertices[used, 1] > line + straps.half_width) & near  # the straps' sides, the neck's too
+    clamped = np.clip(np.abs(off_v), strap_x - straps.half_width, strap_x + straps.half_width)
+    shift[used[on_strap], 0] = (np.sign(off_v) * clamped - off_v)[on_strap]
+    across = ~on_strap & np.isin(used, edge)
+    shift[used[across], 1] = (line - vertices[used, 1])[across]
     edge = edge[template.vertex_panel[edge] == front]
     if not len(edge):
         raise ValueError(f"straps {straps} cut nothing from the front")
@@ -82,6 +97,9 @@ def cut(
         sign = np.sign(at(f"shoulder_{side}")[0] - cx)
         points[f"neck_{side}"] = (cx + sign * (strap_x - straps.half_width), strap_top)
         points[f"shoulder_{side}"] = (cx + sign * (strap_x + straps.half_width), strap_top)
-    return faces, {
-        k: int(edge[np.argmin(np.hypot(vertices[edge, 0] - x, vertices[edge, 1] - y))]) for k, (x, y) in points.items()
-    }
+    snapped = vertices + shift
+    return (
+        faces,
+        {k: int(edge[np.argmin(np.hypot(snapped[edge, 0] - x, snapped[edge, 1] - y))]) for k, (x, y) in points.items()},
+        shift,
+    )

@@ -11,8 +11,8 @@ TANK = GarmentType.tank_top
 def _cut(s: straps.Straps):
     t = load_template(TANK.value)
     v = t.vertices.astype(np.float64)
-    faces, moved = straps.cut(t, TANK, v, s)
-    return t, v, faces, moved
+    faces, moved, shift = straps.cut(t, TANK, v, s)
+    return t, v + shift, faces, moved
 
 
 def _at(t, v, name: str) -> np.ndarray:
@@ -63,3 +63,17 @@ def test_straps_are_drawn_in_their_ranges():
         assert straps.EDGE[0] <= s.edge <= straps.EDGE[1] and straps.DIP[0] <= s.dip <= straps.DIP[1]
         assert straps.HALF_WIDTH[0] <= s.half_width <= straps.HALF_WIDTH[1]
         assert s.to_json()["shape"] == "camisole"
+
+
+def test_the_edges_lie_on_the_cut_lines_not_on_saw_teeth():
+    s = straps.Straps(edge=0.04, dip=0.0, half_width=0.012)
+    t, v, faces, _ = _cut(s)
+    armpit = (_at(t, v, "armpit_left")[1] + _at(t, v, "armpit_right")[1]) / 2
+    rest = t.vertices.astype(np.float64)  # the neck and shoulder points move with the cut
+    sides = [abs(_at(t, rest, f"{p}_{s}")[0]) for p in ("neck", "shoulder") for s in ("left", "right")]
+    strap_x = sum(sides) / 4
+    used = np.unique(faces)
+    off = np.abs(np.abs(v[used, 0]) - strap_x)
+    assert v[used[off > s.half_width + 0.02], 1].max() <= armpit + s.edge + 1e-6  # the edge across
+    high = used[v[used, 1] > armpit + s.edge + 0.03]
+    assert (np.abs(np.abs(v[high, 0]) - strap_x) <= s.half_width + 1e-6).all()  # the straps' sides
