@@ -65,6 +65,11 @@ class TransferOptions:
     dense_points: int = 200
     dense_regularization: float = 3e6
     dense_outlier: float = 0.08
+    # Texels turned further from the view than this (``CanonicalViews.facing``: a sleeve's fold,
+    # the torso's sides) are left to the inpainting: every photo foreshortens them, and a warp
+    # smears a pixel or two over all of them. 0, the default: every texel the view sees (at 0.25
+    # or 0.4 the filled front atlas lost up to 0.4 dB on synthetic photos; docs/texture_transfer.md).
+    min_facing: float = 0.0
 
 
 @dataclass
@@ -245,13 +250,16 @@ def transfer(
         s = views.atlas_size
         atlas = np.zeros((s, s, 3), np.uint8)
         source = np.where(views.panel >= 0, codes.HOLE, codes.OUTSIDE).astype(np.uint8)
+        faces_view = views.panel >= 0
+        if options.min_facing > 0:
+            faces_view = faces_view & (views.facing >= options.min_facing)
         usable = eroded_mask(garment)  # the front photo's, for its view, its dense points and a copied back
         front = fit_warp(views, landmarks, segmentation, options, dense, usable)
         colour, ok = sample(photo, usable, front.remap(views.texel_remap))
-        seen = ok & views.seen["front"] & (views.panel >= 0)
+        seen = ok & views.seen["front"] & faces_view
         codes.put(atlas, colour, seen)
         source[seen] = codes.SEEN
-        back_side = views.seen["back"] & (views.panel >= 0) & (source == codes.HOLE)
+        back_side = views.seen["back"] & faces_view & (source == codes.HOLE)
         back, back_error = None, None
         if back_photo is not None:
             if back_landmarks is None or back_segmentation is None:

@@ -52,6 +52,26 @@ class CanonicalViews:
         out[..., 0] = 2 * center - out[..., 0]
         return remap_coordinates(out)
 
+    @cached_property
+    def facing(self) -> np.ndarray:
+        """``(s, s) float32``: how squarely each texel faces the canonical view, its area there
+        over the median of its panel's, averaged over a few texels (the drape's faces stretch
+        one by one); about 1 face-on, towards 0 where the surface turns away (a sleeve's fold,
+        the torso's sides), 0 off the panels. A photo foreshortens the same texels, and a warp
+        stretches a pixel or two of it over all of them."""
+        gy, gx = np.gradient(self.texel_xy.astype(np.float64), axis=(0, 1))
+        area = np.abs(gx[..., 0] * gy[..., 1] - gx[..., 1] * gy[..., 0])
+        valid = np.isfinite(area)  # not at a panel's edge, whose texels take their neighbours' value
+        k = max(3, self.atlas_size // 64) | 1
+        total = cv2.blur(np.where(valid, area, 0.0), (k, k))
+        count = cv2.blur(valid.astype(np.float64), (k, k))
+        smooth = total / np.maximum(count, 1e-9)
+        out = np.zeros(self.panel.shape, np.float32)
+        for p in np.unique(self.panel[self.panel >= 0]):
+            mask = (self.panel == p) & (count > 0)
+            out[mask] = smooth[mask] / max(float(np.median(smooth[mask & valid])), 1e-12)
+        return out
+
     def canonical_of(self, metres: np.ndarray) -> np.ndarray:
         """Canonical pixels ``(..., 2)`` of avatar-space positions ``metres (..., 2)`` (X, Y)."""
         m = np.asarray(metres, np.float64)

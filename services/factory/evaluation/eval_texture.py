@@ -105,13 +105,26 @@ def exact_metrics(views, sample, garment, truth, seen) -> dict:
     }
 
 
-def transfer_metrics(views, sample, landmarks, truth, seen, positions, outline: bool, dense=None) -> dict:
+def service_fill(views, atlas: np.ndarray, holes: np.ndarray, network=None) -> np.ndarray:
+    """``atlas (s, s, 3) uint8`` with ``holes (s, s) bool`` filled as the service's ``auto``
+    fills them (``AUTO_INPAINT``: the network where it is chosen and given, else ``ring``)."""
+    if network is not None and AUTO_INPAINT[views.garment.category] == "network":
+        return network.inpaint(atlas, holes, views.panel)
+    return inpaint_classical(atlas, holes, views.panel, "ring", threads=THREADS)
+
+
+def transfer_metrics(
+    views, sample, landmarks, truth, seen, positions, outline: bool, dense=None, network=None, min_facing: float = 0.0
+) -> dict:
+    """The transfer's figures; with ``network``, also ``filled_psnr``: the atlas after the
+    service's hole fill against the truth over every front-facing texel (what a buyer sees of
+    the front, the fill of what the transfer left out included)."""
     result = transfer(
         views,
         sample["image"],
         landmarks,
         sample["segmentation"],
-        options=TransferOptions(outline=outline, back="inpaint", albedo=False),
+        options=TransferOptions(outline=outline, back="inpaint", albedo=False, min_facing=min_facing),
         dense=dense,
     )
     scored = (result.source == codes.SEEN) & seen
@@ -126,7 +139,17 @@ def transfer_metrics(views, sample, landmarks, truth, seen, positions, outline: 
         "warp_error": float(np.linalg.norm(xy[both] - positions[both], axis=1).mean() / diag),
         "seen_fraction": float(scored.sum() / max(seen.sum(), 1)),
         "dense_points": float(result.front.dense_points),
-    }
+    } | (
+        {}
+        if network is None
+        else {
+            "filled_psnr": psnr(
+                service_fill(views, result.atlas, result.source == codes.HOLE, network),
+                truth,
+                views.seen["front"] & (views.panel >= 0),
+            )
+        }
+    )
 
 
 BACKS = ("mirror", "copy", "plain")  # the back strategies without a back photo, compared
@@ -138,17 +161,12 @@ def back_metrics(views, sample, landmarks, truth, network=None) -> dict:
     each back strategy, after the same hole fill as the service's ``auto`` (``AUTO_INPAINT``:
     the network where it is chosen and given, else ``ring``)."""
     back = views.seen["back"] & ~views.seen["front"] & (views.panel >= 0)
-    by_network = network is not None and AUTO_INPAINT[views.garment.category] == "network"
     out = {}
     for strategy in BACKS:
         result = transfer(
             views, sample["image"], landmarks, sample["segmentation"], options=TransferOptions(back=strategy)
         )
-        holes = result.source == codes.HOLE
-        if by_network:
-            filled = network.inpaint(result.atlas, holes, views.panel)
-        else:
-            filled = inpaint_classical(result.atlas, holes, views.panel, "ring", threads=THREADS)
+        filled = service_fill(views, result.atlas, result.source == codes.HOLE, network)
         out[f"back_{strategy}_psnr"] = psnr(filled, truth, back)
     return out
 
@@ -176,9 +194,17 @@ def inpaint_metrics(views, truth, seen, method: str, network=None) -> dict:
 
 
 def evaluate(
-    split: DatasetSplit, size: int, count: int, model=None, network=None, correspondence=None, fills: bool = True
+    split: DatasetSplit,
+    size: int,
+    count: int,
+    model=None,
+    network=None,
+    correspondence=None,
+    fills: bool = True,
+    min_facing: float = 0.0,
 ) -> dict:
-    """The report of one split; ``fills`` False: the transfers alone (no back or inpainting rows)."""
+    """The report of one split; ``fills`` False: the transfers alone (no back or inpainting
+    rows); ``min_facing``: the transfers' ``TransferOptions.min_facing``."""
     rows: dict[GarmentType, dict[str, list[float]]] = {}
     for i in range(min(count, len(split))):
         sample = split[i]
@@ -210,7 +236,9 @@ def evaluate(
                 for variant, outline, dense in variants:
                     key = f"{source}_{variant}"
                     try:
-                        m = transfer_metrics(views, sample, lm, truth, seen, positions, outline, dense)
+                        m = transfer_metrics(
+                            views, sample, lm, truth, seen, positions, outline, dense, network, min_facing
+                        )
                     except ValueError:  # too few usable predicted landmarks: counted, not scored
                         row.setdefault(f"{key}_failed", []).append(1.0)
                         continue
@@ -246,7 +274,7 @@ def print_table(report: dict) -> None:
     for split, r in report.items():
         for g, m in r.items():
             print(f"\n{split} / {g} ({m['count']} garments)")
-            print(f"  {'transfer':<28}{'PSNR':>7}{'albedo':>7}{'SSIM':>7}{'warp err':>10}{'seen':>7}")
+            print(f"  {'transfer':<28}{'PSNR':>7}{'albedo':>7}{'SSIM':>7}{'warp err':>10}{'seen':>7}{'filled':>8}")
             if "exact_uv_psnr" in m:
                 print(f"  {'exact UV map':<28}{m['exact_uv_psnr']:>7.2f}{m['exact_uv_albedo_psnr']:>7.2f}")
             for key in (f"{s}_{v}" for s in ("truth", "predicted") for v in ("landmarks", "outline", "dense")):
@@ -254,6 +282,7 @@ def print_table(report: dict) -> None:
                     print(
                         f"  {key:<28}{m[key + '_psnr']:>7.2f}{m[key + '_albedo_psnr']:>7.2f}{m[key + '_ssim']:>7.3f}"
                         f"{m[key + '_warp_error']:>10.4f}{m[key + '_seen_fraction']:>7.2f}"
+                        + (f"{m[key + '_filled_psnr']:>8.2f}" if key + "_filled_psnr" in m else "")
                     )
             print(f"  {'back (no back photo) PSNR':<28}" + "".join(f"{b:>8}" for b in BACKS))
             for group, label in (("back", "all"), ("printed_back", "printed"), ("plain_fabric_back", "no print")):
@@ -290,6 +319,9 @@ def main() -> None:
         help="the correspondence network's training log, for its card",
     )
     parser.add_argument("--transfer-only", action="store_true", help="the transfers alone: no back or inpainting rows")
+    parser.add_argument(
+        "--min-facing", type=float, default=TransferOptions.min_facing, help="the transfers' TransferOptions.min_facing"
+    )
     parser.add_argument("--card", default="", help="also write the inpainting network's model card here")
     parser.add_argument(
         "--log", default=str(ROOT / "build" / "inpaint" / "log.jsonl"), help="training log, for the card"
@@ -317,6 +349,7 @@ def main() -> None:
             network,
             correspondence,
             not args.transfer_only,
+            args.min_facing,
         )
         for s in args.split or ["test"]
     }

@@ -152,3 +152,17 @@ def test_the_parse_edge_left_out_grows_with_the_garment():
         row = kept[10 + side // 2, 10 : 10 + side]
         assert row[:band].sum() == 0 and row[band] == 1 and row[side // 2] == 1
     assert not eroded_mask(np.zeros((8, 8), bool)).any()
+
+
+def test_texels_turned_away_from_the_view_are_left_to_the_inpainting(photos):
+    i, g = garments_of(photos)[0]
+    sample = photos[i]
+    views = canonical_views(g, SIZE)
+    marks = truth_landmarks(sample, g)
+    every = transfer(views, sample["image"], marks, sample["segmentation"])
+    turned = transfer(views, sample["image"], marks, sample["segmentation"], options=TransferOptions(min_facing=0.4))
+    away = views.facing < 0.4
+    assert (turned.source[away & (views.panel >= 0)] == codes.HOLE).all()
+    assert ((every.source == codes.SEEN) & away).sum() > 100
+    kept = ~away
+    assert (turned.source[kept] == every.source[kept]).all()

@@ -71,3 +71,19 @@ def test_the_mirrored_remap_reflects_every_texel_about_the_centre_line():
     assert np.allclose(x + mirrored, 2 * center - 1, atol=1e-3)  # remap coordinates: pixel centres less 0.5
     assert np.array_equal(views.mirrored_remap[..., 1], views.texel_remap[..., 1])
     assert views.mirrored_remap is views.mirrored_remap  # made once per cached view
+
+
+@pytest.mark.parametrize("garment", list(GarmentType))
+def test_texels_face_the_view_across_a_panel_and_turn_away_at_its_sides(garment):
+    views = canonical_views(garment, 256)
+    facing = views.facing
+    assert facing.shape == views.panel.shape and (facing[views.panel < 0] == 0).all()
+    on = views.panel >= 0
+    assert (facing[on] > 0).all()
+    for p in np.unique(views.panel[on]):
+        assert 0.8 < np.median(facing[views.panel == p]) < 1.2
+    front = views.panel == 0  # a front panel: its middle column faces the view, its sides turn away
+    xs = np.nonzero(front)[1]
+    middle = front & (np.abs(np.arange(256) - np.median(xs)) < 0.1 * np.ptp(xs))[None, :]
+    sides = front & (np.abs(np.arange(256) - np.median(xs)) > 0.4 * np.ptp(xs))[None, :]
+    assert facing[middle].mean() > facing[sides].mean()
