@@ -116,9 +116,9 @@ def service_fill(views, atlas: np.ndarray, holes: np.ndarray, network=None) -> n
 def transfer_metrics(
     views, sample, landmarks, truth, seen, positions, outline: bool, dense=None, network=None, min_facing: float = 0.0
 ) -> dict:
-    """The transfer's figures; with ``network``, also ``filled_psnr``: the atlas after the
-    service's hole fill against the truth over every front-facing texel (what a buyer sees of
-    the front, the fill of what the transfer left out included)."""
+    """The transfer's figures, ``filled_psnr`` among them: the atlas after the service's hole
+    fill (:func:`service_fill`) against the truth over every front-facing texel (what a buyer
+    sees of the front, the fill of what the transfer left out included)."""
     result = transfer(
         views,
         sample["image"],
@@ -139,17 +139,12 @@ def transfer_metrics(
         "warp_error": float(np.linalg.norm(xy[both] - positions[both], axis=1).mean() / diag),
         "seen_fraction": float(scored.sum() / max(seen.sum(), 1)),
         "dense_points": float(result.front.dense_points),
-    } | (
-        {}
-        if network is None
-        else {
-            "filled_psnr": psnr(
-                service_fill(views, result.atlas, result.source == codes.HOLE, network),
-                truth,
-                views.seen["front"] & (views.panel >= 0),
-            )
-        }
-    )
+        "filled_psnr": psnr(
+            service_fill(views, result.atlas, result.source == codes.HOLE, network),
+            truth,
+            views.seen["front"] & (views.panel >= 0),
+        ),
+    }
 
 
 BACKS = ("mirror", "copy", "plain")  # the back strategies without a back photo, compared
