@@ -38,7 +38,7 @@ from api_schemas.garments import (
     GarmentType,
 )
 
-GENERATOR_VERSION = 17  # 2: outfits (skirts, dresses, jackets as other), every worn supported garment a target
+GENERATOR_VERSION = 18  # 2: outfits (skirts, dresses, jackets as other), every worn supported garment a target
 # 3: one-piece dresses (a bodice cut at the waist, mostly sleeveless, its skirt held out by it),
 # product tops on hangers (sleeves hanging down, the hook in view)
 # 4: tops of three lengths (cropped, regular, long to mid-thigh)
@@ -61,6 +61,7 @@ GENERATOR_VERSION = 17  # 2: outfits (skirts, dresses, jackets as other), every 
 # often); product backdrops on floors and mats (generator.PRODUCT_BACKGROUNDS)
 # 17: camisoles: tank tops cut down to thin straps (straps.py); more long tank tops in product
 # shots (generator.PRODUCT_LONG_TANKS)
+# 18: half the long tops flare, 3-8 cm of ease at the hem (generator.LONG_FLARE)
 SPLITS = {"train": 0, "val": 1, "test": 2, "holdout": 3}
 
 

@@ -106,6 +106,10 @@ FLAT_SLEEVES = {"spread": 0.4, "laid": 0.6}
 # the normals, growing from nothing at the armhole (sleeves) or the armpits (body).
 LOOSE_SLEEVES = (0.6, (0.01, 0.045))
 LOOSE_BODY = (0.5, (0.005, 0.03))
+# Long tops that flare (version 18): real tunics and long sleeveless tops are mostly A-line, wider
+# at the hem than at the hips; on real product shots those on a mannequin had their upper half
+# called other. Share of long tops and their ease at the hem in metres (instead of LOOSE_BODY's).
+LONG_FLARE = (0.5, (0.03, 0.08))
 # Long sleeves that run past the wrist (version 15). On the real FashionAI blouses the cuff lies
 # 0.99 of the shoulder-to-hem distance from the shoulder at the median, 1.14 / 1.30 at the 75th /
 # 90th percentile (version 13's long sleeves: 0.90 / 0.98 / 1.06), and the network put real cuffs
@@ -438,17 +442,20 @@ class Generator:
             out[sleeve] += reach * np.clip((along - REACH_FROM) / (start - REACH_FROM), 0, 1)[:, None] * unit
         return out
 
-    def _loosen(self, g: GarmentType, vertices: np.ndarray, rng) -> tuple[np.ndarray, dict[str, float]]:
+    def _loosen(
+        self, g: GarmentType, vertices: np.ndarray, rng, long: bool = False
+    ) -> tuple[np.ndarray, dict[str, float]]:
         """A top's ``vertices (n, 3)`` made looser (``LOOSE_*``): sleeves pushed out along their
-        normals by up to their ease at the cuff, the body by up to its ease at the hem. Returns
-        the vertices and the eases drawn, in metres."""
+        normals by up to their ease at the cuff, the body by up to its ease at the hem (a
+        ``long`` top's flared by ``LONG_FLARE``). Returns the vertices and the eases drawn, in metres."""
         t = self.templates[g]
         names, lm = LANDMARK_NAMES[g], t.landmark_vertices
         normals = vertex_normals(vertices, t.faces)
         push = np.zeros(len(vertices))
         ease = {"sleeves": 0.0, "body": 0.0}
-        if rng.random() < LOOSE_BODY[0]:
-            ease["body"] = float(rng.uniform(*LOOSE_BODY[1]))
+        flare = long and rng.random() < LONG_FLARE[0]
+        if flare or rng.random() < LOOSE_BODY[0]:
+            ease["body"] = float(rng.uniform(*(LONG_FLARE if flare else LOOSE_BODY)[1]))
             armpit, hem = self._torso_span(g, vertices)
             torso = self._torso(g)
             push[torso] = ease["body"] * np.clip((armpit - vertices[torso, 1]) / max(armpit - hem, 1e-6), 0, 1)
@@ -531,7 +538,7 @@ class Generator:
                 rest, joints, weights = self._lengthen(g, rest, scale, body_rest)
                 reaches[g] = self.sleeve_reach(g, rng)
                 rest = self._reach_past_cuffs(g, rest, reaches[g])
-                rest, eases[g] = self._loosen(g, rest, rng)
+                rest, eases[g] = self._loosen(g, rest, rng, lengths[g] == "long")
                 band = rest[:, 1] < band_y  # the top's hem lies over the bottom's waistband
                 rest = rest + band[:, None] * 0.007 * vertex_normals(rest, t.faces)
             elif g is GarmentType.trousers:

@@ -214,3 +214,17 @@ def test_long_sleeves_reach_past_the_cuff_and_only_they():
     assert any(r > 0 for r in reaches)
     for other in (GarmentType.tshirt, GarmentType.tank_top):
         assert all(generator.sleeve_reach(other, np.random.default_rng(s)) == 0 for s in range(20))
+
+
+def test_half_the_long_tops_flare_at_the_hem():
+    from api_schemas.garments import GarmentType
+    from services.factory.synth.generator import LONG_FLARE, LOOSE_BODY
+
+    generator = Generator(Config(width=96, height=128, tops=("tank_top",)))
+    g = GarmentType.tank_top
+    rest = generator.templates[g].vertices.astype(np.float64)
+    long = [generator._loosen(g, rest, np.random.default_rng(s), long=True)[1]["body"] for s in range(60)]
+    flared = [e for e in long if e >= LONG_FLARE[1][0]]
+    assert 0.3 < len(flared) / len(long) < 0.8 and max(long) <= LONG_FLARE[1][1]
+    regular = [generator._loosen(g, rest, np.random.default_rng(s))[1]["body"] for s in range(60)]
+    assert max(regular) <= LOOSE_BODY[1][1] <= LONG_FLARE[1][0]
