@@ -59,7 +59,8 @@ class CanonicalViews:
         one by one); about 1 face-on, towards 0 where the surface turns away (a sleeve's fold,
         the torso's sides), 0 off the panels. A photo foreshortens the same texels, and a warp
         stretches a pixel or two of it over all of them."""
-        gy, gx = np.gradient(self.texel_xy.astype(np.float64), axis=(0, 1))
+        xy = self.texel_xy.astype(np.float64)
+        gy, gx = np.asarray(np.gradient(xy, axis=0)), np.asarray(np.gradient(xy, axis=1))
         area = np.abs(gx[..., 0] * gy[..., 1] - gx[..., 1] * gy[..., 0])
         valid = np.isfinite(area)  # not at a panel's edge, whose texels take their neighbours' value
         k = max(3, self.atlas_size // 64) | 1
