@@ -64,10 +64,15 @@ def cut(
     shoulder_x = float(abs(at("shoulder_left")[0] - at("shoulder_right")[0]) / 2)
     strap_x = (neck_x + shoulder_x) / 2
     front = template.panel_names.index("front")
+
+    def edge_height(off: np.ndarray, panel: np.ndarray) -> np.ndarray:
+        """The bodice's top edge at ``off`` metres from the centre line on ``panel``: the front's dips."""
+        dip = np.where(panel == front, straps.dip * np.clip(1 - off / armpit_x, 0, 1), 0.0)
+        return armpit_y + straps.edge - dip
+
     centroid = vertices[template.faces].mean(axis=1)
     off = np.abs(centroid[:, 0] - cx)
-    dip = np.where(template.face_panel == front, straps.dip * np.clip(1 - off / armpit_x, 0, 1), 0.0)
-    above = centroid[:, 1] > armpit_y + straps.edge - dip
+    above = centroid[:, 1] > edge_height(off, template.face_panel)
     strap = np.abs(off - strap_x) < straps.half_width
     removed = above & ~strap
     faces = template.faces[~removed]
@@ -75,11 +80,7 @@ def cut(
     shift = np.zeros_like(vertices, dtype=np.float64)
     used = np.unique(faces)
     off_v = vertices[used, 0] - cx
-    line = (
-        armpit_y
-        + straps.edge
-        - np.where(template.vertex_panel[used] == front, straps.dip * np.clip(1 - np.abs(off_v) / armpit_x, 0, 1), 0.0)
-    )
+    line = edge_height(np.abs(off_v), template.vertex_panel[used])
     near = np.abs(np.abs(off_v) - strap_x) < straps.half_width + 0.02  # a face's edge from the band
     on_strap = (vertices[used, 1] > line + straps.half_width) & near  # the straps' sides, the neck's too
     clamped = np.clip(np.abs(off_v), strap_x - straps.half_width, strap_x + straps.half_width)
